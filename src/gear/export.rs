@@ -1,0 +1,156 @@
+//! Pitch-curve export: CSV tables (θ, r, x, y in each gear's body frame) and
+//! SVG pictures (the pair in mesh at positions along the slew; n(θ)).
+
+use super::SlewGear;
+use crate::fsutil::write_atomic;
+use crate::plot::{equal_aspect_svg, line_chart_svg, Series};
+use std::path::Path;
+
+/// Samples along the design range used for export.
+const SAMPLES: usize = 721;
+
+/// Parameter samples over the design range [−m, span + m].
+fn samples(g: &SlewGear) -> Vec<f64> {
+    let (lo, hi) = (-g.margin, g.span() + g.margin);
+    (0..SAMPLES)
+        .map(|i| lo + (hi - lo) * i as f64 / (SAMPLES - 1) as f64)
+        .collect()
+}
+
+/// CSV text of both pitch curves: one row per sample.
+pub fn curves_csv(g: &SlewGear) -> (String, String) {
+    let mut drv = String::from("theta1_rad,r1_m,x_m,y_m\n");
+    let mut dvn = String::from("theta2_rad,r2_m,x_m,y_m\n");
+    for s in samples(g) {
+        let p = g.pair.point(s);
+        let (s1, c1) = p.theta1.sin_cos();
+        let (s2, c2) = p.theta2.sin_cos();
+        drv.push_str(&format!(
+            "{:.12e},{:.12e},{:.12e},{:.12e}\n",
+            p.theta1,
+            p.r1,
+            p.r1 * c1,
+            p.r1 * s1
+        ));
+        dvn.push_str(&format!(
+            "{:.12e},{:.12e},{:.12e},{:.12e}\n",
+            p.theta2,
+            p.r2,
+            p.r2 * c2,
+            p.r2 * s2
+        ));
+    }
+    (drv, dvn)
+}
+
+/// The pair drawn in mesh at `positions` (fractions of the slew), side by
+/// side: driving pivot O1 at the origin, driven pivot O2 at (C, 0); the
+/// driving body point at angle φ1 sits at world angle φ1 − θ1*, the driven one
+/// (turning the other way) at π − (φ2 − θ2*), so the contact is on O1O2.
+pub fn mesh_svg(g: &SlewGear, title: &str, positions: &[f64]) -> Result<String, String> {
+    let c = g.pair.c;
+    let ss = samples(g);
+    let pts: Vec<_> = ss.iter().map(|&s| g.pair.point(s)).collect();
+    let rmax = pts.iter().map(|p| p.r1.max(p.r2)).fold(0.0, f64::max);
+    let shift = c + 2.2 * rmax;
+    let mut series = Vec::new();
+    let mut markers = Vec::new();
+    for (k, &f) in positions.iter().enumerate() {
+        let at = g.pair.point(f * g.span());
+        let dx = k as f64 * shift;
+        let drv = pts
+            .iter()
+            .map(|p| {
+                let a = p.theta1 - at.theta1;
+                (dx + p.r1 * a.cos(), p.r1 * a.sin())
+            })
+            .collect();
+        let dvn = pts
+            .iter()
+            .map(|p| {
+                let a = std::f64::consts::PI - (p.theta2 - at.theta2);
+                (dx + c + p.r2 * a.cos(), p.r2 * a.sin())
+            })
+            .collect();
+        let label = |w: &str| {
+            if k == 0 {
+                w.to_string()
+            } else {
+                String::new()
+            }
+        };
+        series.push(Series {
+            label: label("driving"),
+            points: drv,
+            color: 0,
+            dashed: false,
+        });
+        series.push(Series {
+            label: label("driven"),
+            points: dvn,
+            color: 1,
+            dashed: false,
+        });
+        series.push(Series {
+            label: String::new(),
+            points: vec![(dx, 0.0), (dx + c, 0.0)],
+            color: 5,
+            dashed: true,
+        });
+        markers.push((dx, 0.0));
+        markers.push((dx + c, 0.0));
+        markers.push((dx + at.r1, 0.0));
+    }
+    let pos: Vec<String> = positions
+        .iter()
+        .map(|f| format!("{:.0}°", (f * g.span()).to_degrees()))
+        .collect();
+    equal_aspect_svg(
+        &format!("{title} — in mesh at θ = {}", pos.join(", ")),
+        &series,
+        &markers,
+    )
+}
+
+/// n(θ) of the pair over the design range.
+pub fn ratio_svg(g: &SlewGear, title: &str) -> Result<String, String> {
+    let pts = samples(g)
+        .into_iter()
+        .map(|s| (s.to_degrees(), g.pair.point(s).n))
+        .collect();
+    line_chart_svg(
+        title,
+        "driven angle θ (deg)",
+        "speed ratio n = dθ2/dθ1",
+        &[Series {
+            label: String::new(),
+            points: pts,
+            color: 0,
+            dashed: false,
+        }],
+    )
+}
+
+/// Writes `pitch_driving.csv`, `pitch_driven.csv`, `pitch_mesh.svg` and
+/// `ratio.svg` into `dir`; `prefix` is prepended to each name.
+pub fn write_gear_files(
+    g: &SlewGear,
+    dir: &Path,
+    prefix: &str,
+    title: &str,
+) -> std::io::Result<()> {
+    let (a, b) = curves_csv(g);
+    write_atomic(
+        &dir.join(format!("{prefix}pitch_driving.csv")),
+        a.as_bytes(),
+    )?;
+    write_atomic(&dir.join(format!("{prefix}pitch_driven.csv")), b.as_bytes())?;
+    let io = |e: String| std::io::Error::other(e);
+    let mesh = mesh_svg(g, title, &[0.0, 0.5, 1.0]).map_err(io)?;
+    write_atomic(
+        &dir.join(format!("{prefix}pitch_mesh.svg")),
+        mesh.as_bytes(),
+    )?;
+    let ratio = ratio_svg(g, &format!("{title} — speed ratio")).map_err(io)?;
+    write_atomic(&dir.join(format!("{prefix}ratio.svg")), ratio.as_bytes())
+}

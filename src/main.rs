@@ -1,0 +1,230 @@
+//! The `slewgear` command line: parses arguments, calls the library, prints.
+//! Exit codes: 0 success, 2 bad input (problem file rejected, with the field's
+//! path), 1 any other failure.
+
+use clap::{Parser, Subcommand};
+use slewgear::gear::export::write_gear_files;
+use slewgear::gear::SlewGear;
+use slewgear::problem::{self, ProblemSpec};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "slewgear",
+    version,
+    about = "Noncircular gear and gain design for slewing flexible structures"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Validate problem files and say what each holds.
+    Check {
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+    /// Check the gear pair(s) of a problem (MODEL.md §1).
+    Gear {
+        problem: PathBuf,
+        /// One JSON object on stdout instead of the table.
+        #[arg(long)]
+        json: bool,
+        /// Write pitch curves (CSV) and pictures (SVG) here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// A failure with its exit code.
+struct Failure {
+    code: u8,
+    msg: String,
+}
+
+impl From<problem::ProblemError> for Failure {
+    fn from(e: problem::ProblemError) -> Self {
+        let code = match e {
+            problem::ProblemError::Io { .. } => 2,
+            problem::ProblemError::Invalid { .. } => 2,
+        };
+        let msg = match &e {
+            problem::ProblemError::Invalid { file, errors } => {
+                let mut s = format!("{file}: invalid problem file ({} error(s))", errors.len());
+                for er in errors {
+                    s.push_str(&format!("\n  {er}"));
+                }
+                s
+            }
+            _ => e.to_string(),
+        };
+        Failure { code, msg }
+    }
+}
+
+fn io_fail(e: std::io::Error) -> Failure {
+    Failure {
+        code: 1,
+        msg: format!("output: {e}"),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let r = match cli.cmd {
+        Cmd::Check { files } => cmd_check(&files),
+        Cmd::Gear { problem, json, out } => cmd_gear(&problem, json, out.as_deref()),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {}", f.msg);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+fn summary(p: &ProblemSpec) -> String {
+    let plant = match &p.plant {
+        None => "geometry only".to_string(),
+        Some(problem::PlantSpec::OneBeam(o)) => format!("one beam, {} modes", o.beam.modes),
+        Some(problem::PlantSpec::TwoBeam(t)) => {
+            format!("two beams, {}+{} modes", t.link1.modes, t.link2.modes)
+        }
+    };
+    let laws: Vec<&str> = p
+        .pairs
+        .iter()
+        .map(|q| match q.law {
+            problem::LawSpec::Hyperbolic { .. } => "hyperbolic",
+            problem::LawSpec::Constant { .. } => "constant",
+            problem::LawSpec::RatioTable { .. } => "ratio table",
+        })
+        .collect();
+    format!(
+        "{}: {plant}; {} pair(s) ({}); control: {}; design: {}",
+        p.name,
+        p.pairs.len(),
+        laws.join(", "),
+        if p.control.is_some() { "yes" } else { "no" },
+        if p.design.is_some() { "yes" } else { "no" }
+    )
+}
+
+fn cmd_check(files: &[PathBuf]) -> Result<(), Failure> {
+    let mut failed: Vec<Failure> = Vec::new();
+    for f in files {
+        match problem::load(f) {
+            Ok(p) => println!("{}: ok — {}", f.display(), summary(&p)),
+            Err(e) => failed.push(e.into()),
+        }
+    }
+    match failed.len() {
+        0 => Ok(()),
+        _ => Err(Failure {
+            code: 2,
+            msg: failed
+                .into_iter()
+                .map(|f| f.msg)
+                .collect::<Vec<_>>()
+                .join("\nerror: "),
+        }),
+    }
+}
+
+fn cmd_gear(path: &Path, json: bool, out: Option<&Path>) -> Result<(), Failure> {
+    let p = problem::load(path)?;
+    let mut reports = Vec::new();
+    for (k, (pair, slew)) in p.pairs.iter().zip(&p.slew.joints).enumerate() {
+        let g = SlewGear::from_spec(pair, slew, false);
+        let rep = g.check();
+        if let Some(dir) = out {
+            let prefix = if p.pairs.len() > 1 {
+                format!("pair{}_", k + 1)
+            } else {
+                String::new()
+            };
+            write_gear_files(&g, dir, &prefix, &format!("{} pair {}", p.name, k + 1))
+                .map_err(io_fail)?;
+        }
+        reports.push(rep);
+    }
+    if json {
+        let v = if reports.len() == 1 {
+            serde_json::to_value(&reports[0])
+        } else {
+            serde_json::to_value(&reports)
+        }
+        .map_err(|e| Failure {
+            code: 1,
+            msg: e.to_string(),
+        })?;
+        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+    } else {
+        for (k, r) in reports.iter().enumerate() {
+            print_gear_table(&p.name, k, r);
+        }
+    }
+    Ok(())
+}
+
+fn print_gear_table(name: &str, k: usize, r: &slewgear::gear::GearReport) {
+    let d = f64::to_degrees;
+    println!("{name} — gear pair {}", k + 1);
+    println!("  {:<34} {:>14} {:>14}", "check", "driving", "driven");
+    println!(
+        "  {:<34} {:>13.2}° {:>14}",
+        "driver travel (slew)",
+        d(r.driver_travel),
+        ""
+    );
+    println!(
+        "  {:<34} {:>13.2}° {:>13.2}°",
+        "extent over design range",
+        d(r.cam_extent),
+        d(r.driven_extent)
+    );
+    println!(
+        "  {:<34} {:>14.5} {:>14.5}",
+        "convexity margin min κ·r_max", r.convexity_margin.driving, r.convexity_margin.driven
+    );
+    println!(
+        "  {:<34} {:>14.6} {:>14.6}",
+        "minimum radius (m)", r.min_radius.driving, r.min_radius.driven
+    );
+    println!(
+        "  {:<34} {:>13.2}% {:>13.2}%",
+        "minimum radius / C",
+        100.0 * r.min_radius_fraction.driving,
+        100.0 * r.min_radius_fraction.driven
+    );
+    println!(
+        "  {:<34} {:>13.2}° {:>13.2}°",
+        "max transmission angle",
+        d(r.max_transmission_angle.driving),
+        d(r.max_transmission_angle.driven)
+    );
+    println!(
+        "  {:<34} {:>14.6} {:>14.6}",
+        "arc length (m)", r.arc_length.driving, r.arc_length.driven
+    );
+    println!(
+        "  {:<34} {:>14.2e}",
+        "arc-length mismatch |a−b|/a", r.arc_length_mismatch
+    );
+    println!(
+        "  {:<34} {:>14.5} {:>14.5}",
+        "ratio n min / max", r.ratio_min, r.ratio_max
+    );
+    if r.feasible {
+        println!("  feasible: yes");
+    } else {
+        println!("  feasible: NO — {} failed check(s):", r.violations.len());
+        for v in &r.violations {
+            println!("    - {v}");
+        }
+    }
+}

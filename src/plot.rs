@@ -1,0 +1,180 @@
+//! SVG figures (plotters, SVG backend only: no system font libraries).
+//! Two kinds: line charts of several series (circular dashed, noncircular
+//! solid, by convention of the callers) and equal-aspect x–y drawings for
+//! pitch curves in mesh.
+
+use plotters::prelude::*;
+
+/// One curve of a figure.
+#[derive(Clone, Debug)]
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    /// Index into the palette.
+    pub color: usize,
+    pub dashed: bool,
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(0, 90, 181),
+    RGBColor(220, 50, 32),
+    RGBColor(0, 140, 70),
+    RGBColor(150, 60, 170),
+    RGBColor(230, 140, 0),
+    RGBColor(90, 90, 90),
+];
+
+fn bounds(series: &[Series], pad: f64) -> (f64, f64, f64, f64) {
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for s in series {
+        for &(x, y) in &s.points {
+            if x.is_finite() && y.is_finite() {
+                x0 = x0.min(x);
+                x1 = x1.max(x);
+                y0 = y0.min(y);
+                y1 = y1.max(y);
+            }
+        }
+    }
+    if x0 > x1 {
+        return (0.0, 1.0, 0.0, 1.0);
+    }
+    let fix = |a: f64, b: f64| {
+        if (b - a).abs() < 1e-300 {
+            (a - 0.5 * a.abs().max(1e-12), b + 0.5 * b.abs().max(1e-12))
+        } else {
+            let d = (b - a) * pad;
+            (a - d, b + d)
+        }
+    };
+    let (x0, x1) = fix(x0, x1);
+    let (y0, y1) = fix(y0, y1);
+    (x0, x1, y0, y1)
+}
+
+fn draw_series<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    series: &[Series],
+) -> Result<(), String> {
+    for s in series {
+        let color = PALETTE[s.color % PALETTE.len()];
+        let style = ShapeStyle::from(&color).stroke_width(2);
+        let pts = s
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.0.is_finite() && p.1.is_finite());
+        let anno = if s.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(pts, 6, 4, style))
+                .map_err(|e| e.to_string())?
+        } else {
+            chart
+                .draw_series(LineSeries::new(pts, style))
+                .map_err(|e| e.to_string())?
+        };
+        if !s.label.is_empty() {
+            anno.label(s.label.clone()).legend(move |(x, y)| {
+                PathElement::new(
+                    vec![(x, y), (x + 20, y)],
+                    ShapeStyle::from(&color).stroke_width(2),
+                )
+            });
+        }
+    }
+    Ok(())
+}
+
+/// A line chart written as SVG text.
+pub fn line_chart_svg(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<String, String> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (820, 480)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let (x0, x1, y0, y1) = bounds(series, 0.05);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        draw_series(&mut chart, series)?;
+        if series.iter().any(|s| !s.label.is_empty()) {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(out)
+}
+
+/// An x–y drawing with equal scales on both axes (square pixels), for
+/// pitch curves.
+pub fn equal_aspect_svg(
+    title: &str,
+    series: &[Series],
+    markers: &[(f64, f64)],
+) -> Result<String, String> {
+    let mut out = String::new();
+    {
+        let (x0, x1, y0, y1) = bounds(series, 0.06);
+        let (w, h) = (x1 - x0, y1 - y0);
+        let px = 900.0;
+        let (pw, ph) = if w >= h {
+            (px, px * h / w)
+        } else {
+            (px * w / h, px)
+        };
+        let (lx, ly) = (60u32, 40u32);
+        let root = SVGBackend::with_string(&mut out, (pw as u32 + lx + 24, ph as u32 + ly + 60))
+            .into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(ly)
+            .y_label_area_size(lx)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("x (m)")
+            .y_desc("y (m)")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        draw_series(&mut chart, series)?;
+        chart
+            .draw_series(markers.iter().map(|&p| Circle::new(p, 4, BLACK.filled())))
+            .map_err(|e| e.to_string())?;
+        if series.iter().any(|s| !s.label.is_empty()) {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(out)
+}

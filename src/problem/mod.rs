@@ -1,0 +1,528 @@
+//! Problem files: the schema ([`schema`]), reading with field paths, and the
+//! physical validation that runs before any model is built. A problem that
+//! passes [`load`] has every value the models rely on checked (positive
+//! lengths, uncrossed bounds, sizes that match), so the models can assume it.
+
+pub mod schema;
+
+pub use schema::*;
+
+use std::fmt;
+use std::path::Path;
+
+/// One rejected field: its JSON path and why.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FieldError {
+    pub path: String,
+    pub reason: String,
+}
+
+impl fmt::Display for FieldError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let path = if self.path.is_empty() || self.path == "." {
+            "(top level)"
+        } else {
+            &self.path
+        };
+        write!(f, "{path}: {}", self.reason)
+    }
+}
+
+/// Why a problem file was rejected.
+#[derive(Debug, thiserror::Error)]
+pub enum ProblemError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        source: std::io::Error,
+    },
+    #[error("{file}: {}", .errors.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))]
+    Invalid {
+        file: String,
+        errors: Vec<FieldError>,
+    },
+}
+
+impl ProblemError {
+    pub fn errors(&self) -> &[FieldError] {
+        match self {
+            ProblemError::Io { .. } => &[],
+            ProblemError::Invalid { errors, .. } => errors,
+        }
+    }
+}
+
+/// Reads and validates a problem file.
+pub fn load(path: &Path) -> Result<ProblemSpec, ProblemError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| ProblemError::Io {
+        file: file.clone(),
+        source,
+    })?;
+    parse(&text).map_err(|errors| ProblemError::Invalid { file, errors })
+}
+
+/// Parses and validates problem JSON text.
+pub fn parse(text: &str) -> Result<ProblemSpec, Vec<FieldError>> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    let spec: ProblemSpec = serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        vec![FieldError {
+            path,
+            reason: inner.to_string(),
+        }]
+    })?;
+    let errors = validate(&spec);
+    if errors.is_empty() {
+        Ok(spec)
+    } else {
+        Err(errors)
+    }
+}
+
+/// Collects field errors with their paths.
+struct Checker {
+    errors: Vec<FieldError>,
+}
+
+impl Checker {
+    fn fail(&mut self, path: impl Into<String>, reason: impl Into<String>) {
+        self.errors.push(FieldError {
+            path: path.into(),
+            reason: reason.into(),
+        });
+    }
+    fn positive(&mut self, path: &str, v: f64) {
+        if !(v.is_finite() && v > 0.0) {
+            self.fail(path, format!("must be a positive finite number, got {v}"));
+        }
+    }
+    fn non_negative(&mut self, path: &str, v: f64) {
+        if !(v.is_finite() && v >= 0.0) {
+            self.fail(path, format!("must be finite and not negative, got {v}"));
+        }
+    }
+}
+
+/// Physical and structural validation of a parsed problem; empty when valid.
+pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
+    let mut c = Checker { errors: Vec::new() };
+    if p.name.trim().is_empty() {
+        c.fail("name", "must not be empty");
+    }
+    if p.pairs.is_empty() {
+        c.fail("pairs", "at least one gear pair is required");
+    }
+    if p.slew.joints.len() != p.pairs.len() {
+        c.fail(
+            "slew.joints",
+            format!(
+                "{} joint slews given for {} gear pairs; give one per pair",
+                p.slew.joints.len(),
+                p.pairs.len()
+            ),
+        );
+    }
+    for (j, js) in p.slew.joints.iter().enumerate() {
+        if js.target.rad() == js.start.rad() {
+            c.fail(
+                format!("slew.joints[{j}].target"),
+                "target equals start: there is no slew",
+            );
+        }
+    }
+    for (k, pair) in p.pairs.iter().enumerate() {
+        check_pair(&mut c, &format!("pairs[{k}]"), pair);
+    }
+    let dofs = match &p.plant {
+        None => None,
+        Some(plant) => {
+            for (field, v) in [
+                ("slew.duration_s", p.slew.duration_s),
+                ("slew.required_time_s", p.slew.required_time_s),
+            ] {
+                match v {
+                    None => c.fail(field, "required for a problem with a plant"),
+                    Some(v) => c.positive(field, v),
+                }
+            }
+            if let (Some(t), Some(tr)) = (p.slew.duration_s, p.slew.required_time_s) {
+                if tr > t {
+                    c.fail(
+                        "slew.required_time_s",
+                        format!("T_req = {tr} s is after the horizon T = {t} s"),
+                    );
+                }
+            }
+            Some(check_plant(&mut c, plant, p.pairs.len()))
+        }
+    };
+    if let Some(ctrl) = &p.control {
+        match dofs {
+            None => c.fail("control", "control needs a plant"),
+            Some((dof, motors, outputs)) => check_control(&mut c, ctrl, dof, motors, outputs),
+        }
+    }
+    if let Some(d) = &p.design {
+        if p.plant.is_none() {
+            c.fail("design", "a design needs a plant");
+        }
+        if p.control.is_none() {
+            c.fail("design", "a design needs a control section (LQR weights)");
+        }
+        check_design(&mut c, d, &p.pairs);
+    }
+    let s = &p.simulation;
+    if !(s.rtol > 0.0 && s.rtol < 1.0) {
+        c.fail(
+            "simulation.rtol",
+            format!("must be in (0, 1), got {}", s.rtol),
+        );
+    }
+    c.positive("simulation.atol", s.atol);
+    if s.max_steps == 0 {
+        c.fail("simulation.max_steps", "must be at least 1");
+    }
+    c.errors
+}
+
+fn check_pair(c: &mut Checker, path: &str, pair: &PairSpec) {
+    c.positive(&format!("{path}.center_distance_m"), pair.center_distance_m);
+    c.positive(&format!("{path}.baseline_ratio"), pair.baseline_ratio);
+    let m = pair.design_margin.rad();
+    c.non_negative(&format!("{path}.design_margin"), m);
+    match &pair.law {
+        LawSpec::Hyperbolic { c1, c2 } => {
+            c.positive(&format!("{path}.law.hyperbolic.c1"), c1.rad());
+            c.positive(&format!("{path}.law.hyperbolic.c2"), c2.rad());
+            if c1.rad() <= m {
+                c.fail(
+                    format!("{path}.law.hyperbolic.c1"),
+                    format!(
+                        "c1 = {:.6} rad must exceed the design margin m = {m:.6} rad (n is singular at θ = −c1)",
+                        c1.rad()
+                    ),
+                );
+            }
+        }
+        LawSpec::Constant { ratio } => c.positive(&format!("{path}.law.constant.ratio"), *ratio),
+        LawSpec::RatioTable { points, .. } => {
+            let lp = format!("{path}.law.ratio_table.points");
+            if points.len() < 2 {
+                c.fail(&lp, "at least two (angle, ratio) points are needed");
+            }
+            for (i, pt) in points.iter().enumerate() {
+                if !(pt[1].is_finite() && pt[1] > 0.0) {
+                    c.fail(format!("{lp}[{i}]"), "ratio must be positive");
+                }
+                if i > 0 && pt[0] <= points[i - 1][0] {
+                    c.fail(format!("{lp}[{i}]"), "angles must increase strictly");
+                }
+            }
+        }
+    }
+    let l = &pair.limits;
+    let band = l.band_limit.rad();
+    if !(band > 0.0 && band <= std::f64::consts::TAU) {
+        c.fail(
+            format!("{path}.limits.band_limit"),
+            "must be in (0, 360°]: a band-wrapped cam turns less than a revolution",
+        );
+    }
+    if !(l.min_radius_fraction >= 0.0 && l.min_radius_fraction < 0.5) {
+        c.fail(
+            format!("{path}.limits.min_radius_fraction"),
+            "must be in [0, 0.5): both radii add up to C",
+        );
+    }
+    if !l.min_convexity_margin.is_finite() {
+        c.fail(
+            format!("{path}.limits.min_convexity_margin"),
+            "must be finite",
+        );
+    }
+}
+
+fn check_beam(c: &mut Checker, path: &str, b: &BeamSpec) {
+    for (f, v) in [
+        ("length_m", b.length_m),
+        ("width_m", b.width_m),
+        ("thickness_m", b.thickness_m),
+        ("density_kg_m3", b.density_kg_m3),
+        ("youngs_modulus_pa", b.youngs_modulus_pa),
+    ] {
+        c.positive(&format!("{path}.{f}"), v);
+    }
+    if b.modes == 0 {
+        c.fail(
+            format!("{path}.modes"),
+            "at least one assumed mode is needed",
+        );
+    } else if b.modes > crate::model::MAX_MODES {
+        c.fail(
+            format!("{path}.modes"),
+            format!("at most {} modes are supported", crate::model::MAX_MODES),
+        );
+    }
+    if let Some(z) = &b.damping_ratios {
+        if z.len() != b.modes {
+            c.fail(
+                format!("{path}.damping_ratios"),
+                format!("{} ratios for {} modes", z.len(), b.modes),
+            );
+        }
+        for (i, &zi) in z.iter().enumerate() {
+            if !(zi.is_finite() && (0.0..1.0).contains(&zi)) {
+                c.fail(format!("{path}.damping_ratios[{i}]"), "must be in [0, 1)");
+            }
+        }
+    }
+}
+
+fn check_body(c: &mut Checker, path: &str, b: &PayloadSpec) {
+    c.non_negative(&format!("{path}.mass_kg"), b.mass_kg);
+    c.non_negative(&format!("{path}.inertia_kg_m2"), b.inertia_kg_m2);
+}
+
+fn check_drive(c: &mut Checker, path: &str, d: &DriveSpec) {
+    let m = &d.motor;
+    c.positive(&format!("{path}.motor.resistance_ohm"), m.resistance_ohm);
+    c.positive(
+        &format!("{path}.motor.torque_constant_n_m_per_a"),
+        m.torque_constant_n_m_per_a,
+    );
+    c.non_negative(
+        &format!("{path}.motor.back_emf_v_s_per_rad"),
+        m.back_emf_v_s_per_rad,
+    );
+    c.non_negative(
+        &format!("{path}.motor.viscous_drag_n_m_s_per_rad"),
+        m.viscous_drag_n_m_s_per_rad,
+    );
+    c.positive(
+        &format!("{path}.motor.rotor_inertia_kg_m2"),
+        m.rotor_inertia_kg_m2,
+    );
+    c.positive(&format!("{path}.motor.max_voltage_v"), m.max_voltage_v);
+    c.positive(&format!("{path}.gearbox_reduction"), d.gearbox_reduction);
+}
+
+/// Checks the sensor block; returns the number of gauges.
+fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> usize {
+    c.positive(
+        &format!("{path}.potentiometer_v_per_rad"),
+        s.potentiometer_v_per_rad,
+    );
+    c.positive(
+        &format!("{path}.tachometer_v_s_per_rad"),
+        s.tachometer_v_s_per_rad,
+    );
+    c.positive(
+        &format!("{path}.strain_gauge_v_per_strain"),
+        s.strain_gauge_v_per_strain,
+    );
+    match (&s.gauge_positions_m, &s.gauge_positions_fraction) {
+        (Some(x), None) => {
+            for (i, &xi) in x.iter().enumerate() {
+                if !(xi >= 0.0 && xi <= length) {
+                    c.fail(
+                        format!("{path}.gauge_positions_m[{i}]"),
+                        format!("gauge at {xi} m is outside the beam [0, {length}] m"),
+                    );
+                }
+            }
+            x.len()
+        }
+        (None, Some(f)) => {
+            for (i, &fi) in f.iter().enumerate() {
+                if !(0.0..=1.0).contains(&fi) {
+                    c.fail(
+                        format!("{path}.gauge_positions_fraction[{i}]"),
+                        format!("fraction {fi} is outside the beam [0, 1]"),
+                    );
+                }
+            }
+            f.len()
+        }
+        (None, None) => 0,
+        (Some(_), Some(_)) => {
+            c.fail(
+                path,
+                "give gauge_positions_m or gauge_positions_fraction, not both",
+            );
+            0
+        }
+    }
+}
+
+/// Returns (degrees of freedom, motors, outputs).
+fn check_plant(c: &mut Checker, plant: &PlantSpec, pairs: usize) -> (usize, usize, usize) {
+    match plant {
+        PlantSpec::OneBeam(o) => {
+            let p = "plant.one_beam";
+            check_beam(c, &format!("{p}.beam"), &o.beam);
+            c.positive(&format!("{p}.hub_inertia_kg_m2"), o.hub_inertia_kg_m2);
+            if let Some(pl) = &o.payload {
+                check_body(c, &format!("{p}.payload"), pl);
+            }
+            check_drive(c, &format!("{p}.drive"), &o.drive);
+            let g = check_sensors(c, &format!("{p}.sensors"), &o.sensors, o.beam.length_m);
+            if pairs != 1 {
+                c.fail(
+                    "pairs",
+                    format!("one_beam has one joint; {pairs} pairs given"),
+                );
+            }
+            (1 + o.beam.modes, 1, 2 + g)
+        }
+        PlantSpec::TwoBeam(t) => {
+            let p = "plant.two_beam";
+            check_beam(c, &format!("{p}.link1"), &t.link1);
+            check_beam(c, &format!("{p}.link2"), &t.link2);
+            c.positive(&format!("{p}.hub_inertia_kg_m2"), t.hub_inertia_kg_m2);
+            check_body(c, &format!("{p}.joint_hub"), &t.joint_hub);
+            check_body(c, &format!("{p}.payload"), &t.payload);
+            if t.drives.len() != 2 {
+                c.fail(
+                    format!("{p}.drives"),
+                    format!("two drives needed, {} given", t.drives.len()),
+                );
+            }
+            for (k, d) in t.drives.iter().enumerate() {
+                check_drive(c, &format!("{p}.drives[{k}]"), d);
+            }
+            let mut outputs = 0;
+            if t.sensors.len() != 2 {
+                c.fail(
+                    format!("{p}.sensors"),
+                    format!("two sensor blocks needed, {} given", t.sensors.len()),
+                );
+            }
+            for (k, s) in t.sensors.iter().enumerate() {
+                let len = if k == 0 {
+                    t.link1.length_m
+                } else {
+                    t.link2.length_m
+                };
+                outputs += 2 + check_sensors(c, &format!("{p}.sensors[{k}]"), s, len);
+            }
+            if pairs != 2 {
+                c.fail(
+                    "pairs",
+                    format!("two_beam has two joints; {pairs} pairs given"),
+                );
+            }
+            (2 + t.link1.modes + t.link2.modes, 2, outputs)
+        }
+    }
+}
+
+fn check_control(c: &mut Checker, ctrl: &ControlSpec, dof: usize, motors: usize, outputs: usize) {
+    let q = &ctrl.lqr.q_diag;
+    if q.len() != 2 * dof {
+        c.fail(
+            "control.lqr.q_diag",
+            format!(
+                "{} entries for a state of dimension {} (2 × {dof} degrees of freedom)",
+                q.len(),
+                2 * dof
+            ),
+        );
+    }
+    for (i, &v) in q.iter().enumerate() {
+        c.non_negative(&format!("control.lqr.q_diag[{i}]"), v);
+    }
+    if ctrl.lqr.r_diag.len() != motors {
+        c.fail(
+            "control.lqr.r_diag",
+            format!("{} entries for {motors} motor(s)", ctrl.lqr.r_diag.len()),
+        );
+    }
+    for (i, &v) in ctrl.lqr.r_diag.iter().enumerate() {
+        c.positive(&format!("control.lqr.r_diag[{i}]"), v);
+    }
+    if let Some(g) = &ctrl.gains {
+        if g.len() != motors {
+            c.fail(
+                "control.gains",
+                format!(
+                    "{} rows for {motors} motor(s): G is {motors} × {outputs}",
+                    g.len()
+                ),
+            );
+        }
+        for (i, row) in g.iter().enumerate() {
+            if row.len() != outputs {
+                c.fail(
+                    format!("control.gains[{i}]"),
+                    format!(
+                        "{} columns for {outputs} outputs: G is {motors} × {outputs}",
+                        row.len()
+                    ),
+                );
+            }
+            if row.iter().any(|v| !v.is_finite()) {
+                c.fail(format!("control.gains[{i}]"), "gains must be finite");
+            }
+        }
+    }
+}
+
+fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
+    for (f, b) in [("c1_bounds", d.c1_bounds), ("c2_bounds", d.c2_bounds)] {
+        let path = format!("design.{f}");
+        if !(b.lo.is_finite() && b.hi.is_finite()) {
+            c.fail(&path, "bounds must be finite");
+        } else if b.lo >= b.hi {
+            c.fail(
+                &path,
+                format!("bounds crossed: lower {} ≥ upper {} (rad)", b.lo, b.hi),
+            );
+        } else if b.lo <= 0.0 {
+            c.fail(&path, "c1 and c2 must stay positive: lower bound ≤ 0");
+        }
+    }
+    let max_margin = pairs
+        .iter()
+        .map(|p| p.design_margin.rad())
+        .fold(0.0, f64::max);
+    if d.c1_bounds.lo <= max_margin {
+        c.fail(
+            "design.c1_bounds",
+            format!(
+                "lower bound {} rad must exceed the design margin {max_margin} rad",
+                d.c1_bounds.lo
+            ),
+        );
+    }
+    c.positive("design.gain_bound_factor", d.gain_bound_factor);
+    if d.objective.is_empty() {
+        c.fail("design.objective", "give at least one weighted metric");
+    }
+    for (k, &w) in &d.objective {
+        if !OBJECTIVE_METRICS.contains(&k.as_str()) {
+            c.fail(
+                format!("design.objective.{k}"),
+                format!("unknown metric; known: {}", OBJECTIVE_METRICS.join(", ")),
+            );
+        }
+        if !(w.is_finite() && w >= 0.0) {
+            c.fail(format!("design.objective.{k}"), "weight must be ≥ 0");
+        }
+    }
+    let k = &d.constraints;
+    c.positive("design.constraints.max_undershoot", k.max_undershoot);
+    c.non_negative("design.constraints.max_overshoot", k.max_overshoot);
+    c.positive(
+        "design.constraints.max_residual_tip_m",
+        k.max_residual_tip_m,
+    );
+    c.non_negative(
+        "design.constraints.min_stability_margin_per_s",
+        k.min_stability_margin_per_s,
+    );
+    if d.multistart == 0 {
+        c.fail("design.multistart", "must be at least 1");
+    }
+}

@@ -1,0 +1,241 @@
+//! Bad problem files: each is rejected with the offending field's path and
+//! the reason, exit code 2, never a panic.
+
+use serde_json::{json, Value};
+use std::process::Command;
+
+fn base() -> Value {
+    serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap()
+}
+
+/// Runs `slewgear check` on `text`; returns (exit code, stderr).
+fn check_text(name: &str, text: &str) -> (i32, String) {
+    let dir = std::env::temp_dir().join(format!("slewgear_cli_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join(format!("{name}.json"));
+    std::fs::write(&f, text).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .arg("check")
+        .arg(&f)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!err.contains("panicked"), "{err}");
+    (out.status.code().unwrap_or(-1), err)
+}
+
+fn rejected(name: &str, v: Value, path: &str, reason: &str) {
+    let (code, err) = check_text(name, &serde_json::to_string_pretty(&v).unwrap());
+    assert_eq!(code, 2, "{name}: {err}");
+    assert!(err.contains(path), "{name}: no path `{path}` in: {err}");
+    assert!(
+        err.contains(reason),
+        "{name}: no reason `{reason}` in: {err}"
+    );
+}
+
+fn set(v: &mut Value, pointer: &str, new: Value) {
+    *v.pointer_mut(pointer)
+        .unwrap_or_else(|| panic!("{pointer}")) = new;
+}
+
+#[test]
+fn shipped_problems_pass() {
+    for f in ["one_beam", "two_beam", "gear_example"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+            .args(["check", &format!("problems/{f}.json")])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{f}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn malformed_json() {
+    let (code, err) = check_text("malformed", "{\"name\": \"x\", \"pairs\": [");
+    assert_eq!(code, 2);
+    assert!(err.contains("EOF"), "{err}");
+}
+
+#[test]
+fn unknown_field() {
+    let mut v = base();
+    v["plant"]["one_beam"]["beam"]["lenght_m"] = json!(1.0);
+    rejected(
+        "unknown",
+        v,
+        "plant.one_beam.beam",
+        "unknown field `lenght_m`",
+    );
+}
+
+#[test]
+fn wrong_type() {
+    let mut v = base();
+    set(&mut v, "/plant/one_beam/beam/modes", json!("three"));
+    rejected("wrongtype", v, "plant.one_beam.beam.modes", "invalid type");
+}
+
+#[test]
+fn missing_required_field() {
+    let mut v = base();
+    v["plant"]["one_beam"]["drive"]["motor"]
+        .as_object_mut()
+        .unwrap()
+        .remove("resistance_ohm");
+    rejected(
+        "missing",
+        v,
+        "plant.one_beam.drive.motor",
+        "missing field `resistance_ohm`",
+    );
+}
+
+#[test]
+fn missing_angle_unit() {
+    let mut v = base();
+    set(&mut v, "/slew/joints/0/target", json!(90));
+    rejected("nounit", v, "slew.joints[0].target", "missing unit");
+}
+
+#[test]
+fn negative_length() {
+    let mut v = base();
+    set(&mut v, "/plant/one_beam/beam/length_m", json!(-1.0));
+    rejected("neglength", v, "plant.one_beam.beam.length_m", "positive");
+}
+
+#[test]
+fn zero_mass_density() {
+    let mut v = base();
+    set(&mut v, "/plant/one_beam/beam/density_kg_m3", json!(0.0));
+    rejected(
+        "zeromass",
+        v,
+        "plant.one_beam.beam.density_kg_m3",
+        "positive",
+    );
+}
+
+#[test]
+fn negative_payload_mass() {
+    let mut v = base();
+    v["plant"]["one_beam"]["payload"] = json!({"mass_kg": -0.1, "inertia_kg_m2": 0.0});
+    rejected(
+        "negpayload",
+        v,
+        "plant.one_beam.payload.mass_kg",
+        "not negative",
+    );
+}
+
+#[test]
+fn non_positive_inertia() {
+    let mut v = base();
+    set(&mut v, "/plant/one_beam/hub_inertia_kg_m2", json!(0.0));
+    rejected("inertia", v, "plant.one_beam.hub_inertia_kg_m2", "positive");
+}
+
+#[test]
+fn non_positive_resistance() {
+    let mut v = base();
+    set(
+        &mut v,
+        "/plant/one_beam/drive/motor/resistance_ohm",
+        json!(-2.0),
+    );
+    rejected(
+        "resistance",
+        v,
+        "plant.one_beam.drive.motor.resistance_ohm",
+        "positive",
+    );
+}
+
+#[test]
+fn non_positive_centre_distance() {
+    let mut v = base();
+    set(&mut v, "/pairs/0/center_distance_m", json!(0.0));
+    rejected("centre", v, "pairs[0].center_distance_m", "positive");
+}
+
+#[test]
+fn crossed_bounds() {
+    let mut v = base();
+    set(&mut v, "/design/c2_bounds", json!({"rad": [5.0, 1.0]}));
+    rejected("crossed", v, "design.c2_bounds", "bounds crossed");
+}
+
+#[test]
+fn c1_not_above_margin() {
+    let mut v = base();
+    set(&mut v, "/pairs/0/law/hyperbolic/c1", json!({"deg": 4.0}));
+    rejected(
+        "c1margin",
+        v,
+        "pairs[0].law.hyperbolic.c1",
+        "must exceed the design margin",
+    );
+}
+
+#[test]
+fn gauge_outside_beam() {
+    let mut v = base();
+    set(
+        &mut v,
+        "/plant/one_beam/sensors/gauge_positions_m/2",
+        json!(1.2),
+    );
+    rejected(
+        "gauge",
+        v,
+        "plant.one_beam.sensors.gauge_positions_m[2]",
+        "outside the beam",
+    );
+}
+
+#[test]
+fn zero_modes() {
+    let mut v = base();
+    set(&mut v, "/plant/one_beam/beam/modes", json!(0));
+    rejected(
+        "modes",
+        v,
+        "plant.one_beam.beam.modes",
+        "at least one assumed mode",
+    );
+}
+
+#[test]
+fn mis_sized_gain_matrix() {
+    let mut v = base();
+    v["control"]["gains"] = json!([[1.0, 2.0, 3.0]]);
+    rejected("gains", v, "control.gains[0]", "G is 1 × 5");
+}
+
+#[test]
+fn several_errors_are_all_reported() {
+    let mut v = base();
+    set(&mut v, "/plant/one_beam/beam/length_m", json!(-1.0));
+    set(&mut v, "/pairs/0/center_distance_m", json!(-0.1));
+    let (code, err) = check_text("several", &v.to_string());
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("beam.length_m") && err.contains("center_distance_m"),
+        "{err}"
+    );
+}
+
+#[test]
+fn missing_file_is_a_clear_error() {
+    let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .args(["gear", "no/such/file.json"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read"));
+}

@@ -1,0 +1,57 @@
+//! Property tests of the rolling identities over random laws (MODEL.md §1).
+
+use proptest::prelude::*;
+use slewgear::gear::{GearPair, Law, Poly};
+use slewgear::num::Pchip;
+
+/// Central-difference check of r1 dθ1 = r2 dθ2 and of the analytic radius
+/// derivatives. h = 1e-5 makes the O(h²) truncation ≈ 1e-10 relative, well
+/// under the 1e-7 tolerance, and round-off (1e-16/h ≈ 1e-11) too.
+fn rolling_identities(pair: &GearPair, s: f64) {
+    let h = 1e-5;
+    let (a, p, b) = (pair.point(s - h), pair.point(s), pair.point(s + h));
+    assert!((p.r1 + p.r2 - pair.c).abs() < 1e-12 * pair.c);
+    let d1 = (b.theta1 - a.theta1) / (2.0 * h);
+    let d2 = (b.theta2 - a.theta2) / (2.0 * h);
+    let scale = (p.r1 * d1).abs().max(1e-12);
+    assert!(
+        (p.r1 * d1 - p.r2 * d2).abs() < 1e-7 * scale,
+        "rolling at s = {s}"
+    );
+    // dr1/dθ1 from samples: (Δr1/Δs)/(Δθ1/Δs).
+    let fd1 = (b.r1 - a.r1) / (b.theta1 - a.theta1);
+    assert!((fd1 - p.dr1).abs() < 1e-6 * (p.dr1.abs() + p.r1));
+    let fd2 = (b.r2 - a.r2) / (b.theta2 - a.theta2);
+    assert!((fd2 - p.dr2).abs() < 1e-6 * (p.dr2.abs() + p.r2));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn hyperbolic_laws_roll(c1 in 0.2f64..5.0, c2 in 0.1f64..5.0, c in 0.01f64..10.0, s in 0.0f64..1.5) {
+        let pair = GearPair::new(c, Law::Hyperbolic { c1, c2 }, -0.1, 1.7);
+        rolling_identities(&pair, s);
+        let (a, b) = pair.arc_lengths(-0.1, 1.6);
+        prop_assert!(((a - b) / a).abs() < 1e-9, "arc mismatch {}", (a - b) / a);
+    }
+
+    #[test]
+    fn polynomial_input_ratio_laws_roll(a0 in 0.3f64..3.0, a1 in -0.2f64..0.2, a2 in -0.1f64..0.1, s in 0.0f64..1.0) {
+        let pair = GearPair::new(1.0, Law::InputRatio(Poly(vec![a0, a1, a2])), -0.2, 1.2);
+        rolling_identities(&pair, s);
+        let (a, b) = pair.arc_lengths(0.0, 1.0);
+        prop_assert!(((a - b) / a).abs() < 1e-9, "arc mismatch {}", (a - b) / a);
+    }
+
+    #[test]
+    fn table_laws_roll(n0 in 0.3f64..3.0, n1 in 0.3f64..3.0, n2 in 0.3f64..3.0, s in 0.05f64..1.4) {
+        // Knots at 0, 0.75, 1.5 rad; the table law needs a numerical θ1(θ2).
+        let t = Pchip::new(vec![0.0, 0.75, 1.5], vec![n0, n1, n2]);
+        let pair = GearPair::new(0.1, Law::RatioTable(t), -0.1, 1.6);
+        rolling_identities(&pair, s);
+        // Arc lengths within one cubic piece (the law is C¹ at knots only).
+        let (a, b) = pair.arc_lengths(0.0, 0.75);
+        prop_assert!(((a - b) / a).abs() < 1e-9, "arc mismatch {}", (a - b) / a);
+    }
+}
