@@ -4,9 +4,17 @@
 //! optimiser → design run → report. The specification is `MODEL.md`
 //! (shared with the project); equation references in the code point there.
 
+// Checks are written `!(x <= limit)` on purpose throughout: a NaN must fail
+// a check, never pass it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod control;
 pub mod fsutil;
 pub mod gear;
 pub mod model;
 pub mod num;
 pub mod plot;
 pub mod problem;
+pub mod report;
+pub mod sim;
+pub mod study;

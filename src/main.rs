@@ -37,12 +37,33 @@ enum Cmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Simulate the reference slew (MODEL.md §6).
+    Simulate {
+        problem: PathBuf,
+        /// A design file (laws and gains), as written by `slewgear design`.
+        #[arg(long)]
+        design: Option<PathBuf>,
+        /// Use the circular baseline pair (n0) instead of the noncircular law.
+        #[arg(long, conflicts_with = "both")]
+        circular: bool,
+        /// Run both the noncircular pair and the circular baseline.
+        #[arg(long)]
+        both: bool,
+        /// One JSON object on stdout instead of the summary.
+        #[arg(long)]
+        json: bool,
+        /// Write time histories (CSV) and figures (SVG) here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
+mod simulate_cmd;
+
 /// A failure with its exit code.
-struct Failure {
-    code: u8,
-    msg: String,
+pub(crate) struct Failure {
+    pub(crate) code: u8,
+    pub(crate) msg: String,
 }
 
 impl From<problem::ProblemError> for Failure {
@@ -65,7 +86,7 @@ impl From<problem::ProblemError> for Failure {
     }
 }
 
-fn io_fail(e: std::io::Error) -> Failure {
+pub(crate) fn io_fail(e: std::io::Error) -> Failure {
     Failure {
         code: 1,
         msg: format!("output: {e}"),
@@ -77,6 +98,21 @@ fn main() -> ExitCode {
     let r = match cli.cmd {
         Cmd::Check { files } => cmd_check(&files),
         Cmd::Gear { problem, json, out } => cmd_gear(&problem, json, out.as_deref()),
+        Cmd::Simulate {
+            problem,
+            design,
+            circular,
+            both,
+            json,
+            out,
+        } => simulate_cmd::run(
+            &problem,
+            design.as_deref(),
+            circular,
+            both,
+            json,
+            out.as_deref(),
+        ),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

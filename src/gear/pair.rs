@@ -240,8 +240,6 @@ const ARC_TOL: f64 = 1e-7;
 
 impl GearPair {
     /// Runs every check over `range` against `limits`.
-    // `!(v >= limit)` on purpose: a NaN value must count as a failed check.
-    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn check(&self, range: &CheckRange, limits: &GearLimits) -> GearReport {
         let (lo, hi) = (range.lo, range.hi);
         let c = self.c;

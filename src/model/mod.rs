@@ -6,3 +6,10 @@
 /// Largest number of assumed modes per beam that the fixed-size simulation
 /// kernels are instantiated for.
 pub const MAX_MODES: usize = 12;
+
+pub mod actuator;
+pub mod modes;
+pub mod one_beam;
+
+pub use actuator::{Drive, Motor};
+pub use one_beam::{Beam, OneBeam, Sensors};

@@ -483,3 +483,16 @@ pub const OBJECTIVE_METRICS: &[&str] = &[
     "peak_torque",
     "quadratic_index",
 ];
+
+/// A design: what `slewgear simulate --design` reads and a design run writes
+/// (`result.json`'s `design` member has the same form).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DesignFileSpec {
+    /// Name of the problem the design is for (checked against the problem).
+    pub problem: String,
+    /// One law per gear pair.
+    pub laws: Vec<LawSpec>,
+    /// Output-feedback gains G (rows = motors, columns = outputs).
+    pub gains: Vec<Vec<f64>>,
+}

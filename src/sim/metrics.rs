@@ -1,0 +1,264 @@
+//! The slew metrics of MODEL.md §6, accumulated on the integrator's dense
+//! output. Maxima use a parabolic refinement through the three samples
+//! around each sampled local maximum, so a peak between samples is not
+//! under-read; integrals come from the integrator's augmented state.
+
+use serde::{Deserialize, Serialize};
+
+/// Streaming maximum of a sampled signal with parabolic peak refinement.
+#[derive(Clone, Copy, Debug)]
+pub struct PeakTracker {
+    prev: [(f64, f64); 2],
+    count: usize,
+    pub max: f64,
+}
+
+impl Default for PeakTracker {
+    fn default() -> Self {
+        PeakTracker {
+            prev: [(0.0, 0.0); 2],
+            count: 0,
+            max: f64::NEG_INFINITY,
+        }
+    }
+}
+
+impl PeakTracker {
+    #[inline]
+    pub fn push(&mut self, t: f64, v: f64) {
+        if v > self.max {
+            self.max = v;
+        }
+        if self.count >= 2 {
+            let (t0, v0) = self.prev[0];
+            let (t1, v1) = self.prev[1];
+            if v1 >= v0 && v1 >= v && (v1 > v0 || v1 > v) {
+                // Vertex of the parabola through the three samples.
+                let (a, b) = (t1 - t0, t - t1);
+                let (d0, d1) = ((v1 - v0) / a, (v - v1) / b);
+                let curv = (d1 - d0) / (a + b);
+                if curv < 0.0 {
+                    let slope = d0 + curv * a;
+                    let peak = v1 - slope * slope / (4.0 * curv);
+                    if peak.is_finite() && peak > self.max && peak < v1 + (v1 - v0.min(v)) {
+                        self.max = peak;
+                    }
+                }
+            }
+        }
+        self.prev[0] = self.prev[1];
+        self.prev[1] = (t, v);
+        self.count += 1;
+    }
+}
+
+/// The metrics of one joint and its link (MODEL.md §6 names).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct JointMetrics {
+    pub final_error: f64,
+    pub settle_band_error: f64,
+    pub undershoot: f64,
+    pub settling_time: Option<f64>,
+    pub overshoot: f64,
+    pub peak_rate: f64,
+    pub tip_peak: f64,
+    pub tip_rms: f64,
+    pub tip_ise: f64,
+    pub residual_tip: f64,
+    pub peak_voltage: f64,
+    pub peak_current: f64,
+    pub electrical_energy: f64,
+    pub peak_torque: f64,
+    pub motor_angle_final: f64,
+    pub driver_angle_final: f64,
+    pub gear_range_exit: Option<f64>,
+    /// max and min of θ over the horizon (for the gear-range constraints).
+    pub theta_max: f64,
+    pub theta_min: f64,
+}
+
+/// One sample of a joint's signals.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct JointSample {
+    pub theta: f64,
+    pub rate: f64,
+    pub tip: f64,
+    pub ea: f64,
+    pub current: f64,
+    pub torque: f64,
+}
+
+/// Accumulates one joint's metrics from samples in time order.
+#[derive(Clone, Debug)]
+pub struct JointAccumulator {
+    start: f64,
+    target: f64,
+    span: f64,
+    dir: f64,
+    t_req: f64,
+    range: (f64, f64),
+    band: f64,
+    over: PeakTracker,
+    under_late: PeakTracker,
+    band_late: PeakTracker,
+    rate: PeakTracker,
+    tip: PeakTracker,
+    tip_late: PeakTracker,
+    volt: PeakTracker,
+    current: PeakTracker,
+    torque: PeakTracker,
+    theta_hi: PeakTracker,
+    theta_lo: PeakTracker,
+    last_out_of_band: Option<f64>,
+    prev: Option<(f64, f64)>,
+    exit: Option<f64>,
+    final_theta: f64,
+}
+
+impl JointAccumulator {
+    /// `range` is the designed gear range of θ.
+    pub fn new(start: f64, target: f64, t_req: f64, range: (f64, f64)) -> Self {
+        let span = (target - start).abs();
+        JointAccumulator {
+            start,
+            target,
+            span,
+            dir: if target >= start { 1.0 } else { -1.0 },
+            t_req,
+            range,
+            band: 0.02 * span,
+            over: PeakTracker::default(),
+            under_late: PeakTracker::default(),
+            band_late: PeakTracker::default(),
+            rate: PeakTracker::default(),
+            tip: PeakTracker::default(),
+            tip_late: PeakTracker::default(),
+            volt: PeakTracker::default(),
+            current: PeakTracker::default(),
+            torque: PeakTracker::default(),
+            theta_hi: PeakTracker::default(),
+            theta_lo: PeakTracker::default(),
+            last_out_of_band: None,
+            prev: None,
+            exit: None,
+            final_theta: start,
+        }
+    }
+
+    #[inline]
+    pub fn push(&mut self, t: f64, s: &JointSample) {
+        let err = s.theta - self.target;
+        self.over.push(t, self.dir * err / self.span);
+        self.rate.push(t, s.rate.abs());
+        self.tip.push(t, s.tip.abs());
+        self.volt.push(t, s.ea.abs());
+        self.current.push(t, s.current.abs());
+        self.torque.push(t, s.torque.abs());
+        self.theta_hi.push(t, s.theta);
+        self.theta_lo.push(t, -s.theta);
+        if t >= self.t_req {
+            self.under_late.push(t, -self.dir * err / self.span);
+            self.band_late.push(t, err.abs() / self.span);
+            self.tip_late.push(t, s.tip.abs());
+        }
+        let out = err.abs() > self.band;
+        if out {
+            // Crossing time by linear interpolation from the previous sample.
+            self.last_out_of_band = Some(t);
+        } else if let (Some(_), Some((tp, ep))) = (self.last_out_of_band, self.prev) {
+            if ep.abs() > self.band && (ep.abs() - err.abs()).abs() > 0.0 {
+                let f = (ep.abs() - self.band) / (ep.abs() - err.abs());
+                self.last_out_of_band = Some(tp + f * (t - tp));
+            }
+        }
+        if self.exit.is_none() && (s.theta < self.range.0 || s.theta > self.range.1) {
+            self.exit = Some(match self.prev {
+                Some((tp, ep)) => {
+                    let tp_theta = ep + self.target;
+                    let edge = if s.theta > self.range.1 {
+                        self.range.1
+                    } else {
+                        self.range.0
+                    };
+                    let d = s.theta - tp_theta;
+                    if d.abs() > 0.0 {
+                        tp + ((edge - tp_theta) / d).clamp(0.0, 1.0) * (t - tp)
+                    } else {
+                        t
+                    }
+                }
+                None => t,
+            });
+        }
+        self.prev = Some((t, err));
+        self.final_theta = s.theta;
+    }
+
+    /// Final metrics; integrals (tip ISE, electrical energy) and the motor
+    /// and driver angles come from the integrator's augmented state.
+    pub fn finish(
+        &self,
+        horizon: f64,
+        tip_ise: f64,
+        energy: f64,
+        motor: f64,
+        driver: f64,
+        settled_at_end: bool,
+    ) -> JointMetrics {
+        let _ = self.start;
+        JointMetrics {
+            final_error: (self.final_theta - self.target).abs(),
+            settle_band_error: self.band_late.max,
+            undershoot: self.under_late.max,
+            settling_time: if settled_at_end {
+                Some(self.last_out_of_band.unwrap_or(0.0))
+            } else {
+                None
+            },
+            overshoot: self.over.max.max(0.0),
+            peak_rate: self.rate.max,
+            tip_peak: self.tip.max,
+            tip_rms: (tip_ise / horizon).sqrt(),
+            tip_ise,
+            residual_tip: self.tip_late.max,
+            peak_voltage: self.volt.max,
+            peak_current: self.current.max,
+            electrical_energy: energy,
+            peak_torque: self.torque.max,
+            motor_angle_final: motor,
+            driver_angle_final: driver,
+            gear_range_exit: self.exit,
+            theta_max: self.theta_hi.max,
+            theta_min: -self.theta_lo.max,
+        }
+    }
+
+    /// Whether the last sample is inside the 2 % band.
+    pub fn in_band(&self) -> bool {
+        (self.final_theta - self.target).abs() <= self.band
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parabolic_refinement_finds_a_peak_between_samples() {
+        // Phase spacing 0.15 rad (as at ~4 samples a step on mode 3).
+        let mut p = PeakTracker::default();
+        let mut raw: f64 = 0.0;
+        // Peak at t = 0.875, midway between two samples.
+        let phase = 3.0 * 0.875 - std::f64::consts::FRAC_PI_2;
+        for i in 0..=40 {
+            let t = i as f64 * 0.05;
+            let v = (3.0 * t - phase).sin();
+            raw = raw.max(v);
+            p.push(t, v);
+        }
+        // True max 1; the samples alone miss it by 1 − cos(0.075) = 2.8e-3,
+        // the parabola through the three best by O(spacing⁴) ≈ 1e-5.
+        assert!(1.0 - raw > 1e-3);
+        assert!((p.max - 1.0).abs() < 2e-5, "{}", p.max);
+    }
+}

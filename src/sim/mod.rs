@@ -1,0 +1,12 @@
+//! Simulation (MODEL.md §6): the Dormand–Prince integrator with dense output
+//! ([`integrator`]), the slew metrics ([`metrics`]) and the one-beam slew
+//! ([`slew`]).
+
+pub mod integrator;
+pub mod metrics;
+pub mod slew;
+
+pub use metrics::JointMetrics;
+pub use slew::{
+    simulate_one_beam, RunOptions, RunTrace, SimError, SimSettings, SlewResult, StepPlan,
+};

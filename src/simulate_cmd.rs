@@ -1,0 +1,209 @@
+//! `slewgear simulate`: one reference slew (or the noncircular pair and the
+//! circular baseline side by side), as a summary, JSON, CSV and SVG.
+
+use crate::{io_fail, Failure};
+use nalgebra::DMatrix;
+use serde_json::json;
+use slewgear::control::Eig;
+use slewgear::fsutil::write_atomic;
+use slewgear::model::OneBeam;
+use slewgear::problem::{self, DesignFileSpec};
+use slewgear::report::{history_csv, write_slew_figures, Trace};
+use slewgear::sim::{RunOptions, SlewResult};
+use slewgear::study::{matrix_to_rows, OneBeamStudy, StudyError};
+use std::path::Path;
+
+fn study_fail(e: StudyError) -> Failure {
+    let code = match e {
+        StudyError::Invalid(_) | StudyError::NoPlant(_) | StudyError::TwoBeamUnsupported => 2,
+        StudyError::Lqr(_) => 1,
+    };
+    Failure {
+        code,
+        msg: e.to_string(),
+    }
+}
+
+struct Run {
+    case: &'static str,
+    plant: OneBeam,
+    gains: DMatrix<f64>,
+    source: &'static str,
+    result: SlewResult,
+    history: Vec<slewgear::sim::slew::HistoryRow>,
+    eigs: Vec<Eig>,
+}
+
+fn read_design(path: &Path) -> Result<DesignFileSpec, Failure> {
+    let text = std::fs::read_to_string(path).map_err(|e| Failure {
+        code: 2,
+        msg: format!("{}: cannot read: {e}", path.display()),
+    })?;
+    let de = &mut serde_json::Deserializer::from_str(&text);
+    serde_path_to_error::deserialize(de).map_err(|e| Failure {
+        code: 2,
+        msg: format!("{}: {}: {}", path.display(), e.path(), e.inner()),
+    })
+}
+
+pub fn run(
+    path: &Path,
+    design: Option<&Path>,
+    circular: bool,
+    both: bool,
+    json_out: bool,
+    out: Option<&Path>,
+) -> Result<(), Failure> {
+    let p = problem::load(path)?;
+    let study = OneBeamStudy::new(&p).map_err(study_fail)?;
+    let (nc_plant, nc_gains, source) = match design {
+        Some(d) => {
+            let spec = read_design(d)?;
+            let (pl, g) = study.apply_design(&spec).map_err(|e| Failure {
+                code: 2,
+                msg: format!("{}: {e}", d.display()),
+            })?;
+            (pl, g, "design")
+        }
+        None => {
+            let src = if p.control.as_ref().is_some_and(|c| c.gains.is_some()) {
+                "problem"
+            } else {
+                "lqr_g0"
+            };
+            (study.noncircular.clone(), study.default_gains(), src)
+        }
+    };
+    let mut cases: Vec<(&'static str, OneBeam, DMatrix<f64>, &'static str)> = Vec::new();
+    if !circular {
+        cases.push(("noncircular", nc_plant, nc_gains.clone(), source));
+    }
+    if circular || both {
+        cases.push(("circular", study.circular.clone(), nc_gains, source));
+    }
+    let mut runs = Vec::new();
+    for (case, plant, gains, source) in cases {
+        let opts = RunOptions {
+            history: out.is_some(),
+            ..RunOptions::default()
+        };
+        let (result, trace) = study.simulate(&plant, &gains, opts).map_err(|e| Failure {
+            code: 1,
+            msg: format!("{case} slew failed: {e}"),
+        })?;
+        let eigs = study.closed_loop_eigs(&plant, &gains);
+        runs.push(Run {
+            case,
+            plant,
+            gains,
+            source,
+            result,
+            history: trace.history,
+            eigs,
+        });
+    }
+    if let Some(dir) = out {
+        for r in &runs {
+            let csv = history_csv(&r.history, study.settings.samples_per_step);
+            write_atomic(&dir.join(format!("history_{}.csv", r.case)), csv.as_bytes())
+                .map_err(io_fail)?;
+        }
+        let traces: Vec<Trace> = runs
+            .iter()
+            .map(|r| Trace {
+                label: r.case.to_string(),
+                dashed: r.case == "circular",
+                color: if r.case == "circular" { 5 } else { 0 },
+                rows: &r.history,
+            })
+            .collect();
+        write_slew_figures(&traces, dir, "", &p.name).map_err(io_fail)?;
+    }
+    let as_json = |r: &Run| {
+        let max_re = r
+            .eigs
+            .iter()
+            .map(|e| e.re)
+            .fold(f64::NEG_INFINITY, f64::max);
+        json!({
+            "case": r.case,
+            "law": law_json(&r.plant),
+            "metrics": r.result,
+            "gains": matrix_to_rows(&r.gains),
+            "gain_source": r.source,
+            "eigenvalues": r.eigs,
+            "max_real_eigenvalue": max_re,
+            "gear": r.plant.drive.gear.check(),
+        })
+    };
+    if json_out {
+        let mut top = as_json(&runs[0]);
+        top["problem"] = json!(p.name);
+        top["lqr"] = json!({
+            "k": matrix_to_rows(&study.lqr.k),
+            "g0": matrix_to_rows(&study.lqr.g0),
+            "care_relative_residual": study.lqr.care.relative_residual,
+            "eigenvalues_state_feedback": study.lqr.eig_state,
+            "eigenvalues_output_feedback": study.lqr.eig_output,
+        });
+        top["settings"] = json!(study.settings);
+        if runs.len() > 1 {
+            top["circular"] = as_json(&runs[1]);
+        }
+        println!("{}", serde_json::to_string_pretty(&top).unwrap_or_default());
+    } else {
+        for r in &runs {
+            print_summary(r);
+        }
+    }
+    Ok(())
+}
+
+fn law_json(plant: &OneBeam) -> serde_json::Value {
+    match &plant.drive.gear.pair.law {
+        slewgear::gear::Law::Hyperbolic { c1, c2 } => {
+            json!({"hyperbolic": {"c1": {"rad": c1}, "c2": {"rad": c2}}})
+        }
+        slewgear::gear::Law::Constant { n0 } => json!({"constant": {"ratio": n0}}),
+        _ => json!("table"),
+    }
+}
+
+fn print_summary(r: &Run) {
+    let m = &r.result.joint;
+    let opt = |v: Option<f64>| v.map_or("never".to_string(), |t| format!("{t:.3} s"));
+    println!(
+        "{} slew ({} gains): {} steps, {} rejected",
+        r.case, r.source, r.result.steps, r.result.rejected_steps
+    );
+    println!("  settling_time      {}", opt(m.settling_time));
+    println!("  final_error        {:.3e} rad", m.final_error);
+    println!(
+        "  undershoot         {:.4}   overshoot {:.4}",
+        m.undershoot, m.overshoot
+    );
+    println!("  tip_ise            {:.4e} m²·s", m.tip_ise);
+    println!(
+        "  tip_peak           {:.4e} m   residual_tip {:.4e} m",
+        m.tip_peak, m.residual_tip
+    );
+    println!(
+        "  peak_voltage       {:.3} V   peak_current {:.3} A   peak_torque {:.4} N·m",
+        m.peak_voltage, m.peak_current, m.peak_torque
+    );
+    println!(
+        "  electrical_energy  {:.4} J   quadratic_index {:.4}",
+        m.electrical_energy, r.result.quadratic_index
+    );
+    println!(
+        "  gear_range_exit    {}",
+        m.gear_range_exit
+            .map_or("none".into(), |t| format!("{t:.3} s"))
+    );
+    let max_re = r
+        .eigs
+        .iter()
+        .map(|e| e.re)
+        .fold(f64::NEG_INFINITY, f64::max);
+    println!("  max Re λ (closed loop at target) {max_re:.4} 1/s");
+}

@@ -1,0 +1,144 @@
+//! `slewgear simulate` end to end.
+
+use serde_json::{json, Value};
+use std::process::Command;
+
+fn run(args: &[&str]) -> (i32, Value, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .args(args)
+        .output()
+        .unwrap();
+    let v = serde_json::from_slice(&out.stdout).unwrap_or(Value::Null);
+    (
+        out.status.code().unwrap_or(-1),
+        v,
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn json_has_metrics_gains_eigenvalues_and_gear_checks() {
+    let (code, v, err) = run(&["simulate", "problems/one_beam.json", "--json", "--both"]);
+    assert_eq!(code, 0, "{err}");
+    for key in [
+        "final_error",
+        "settle_band_error",
+        "undershoot",
+        "settling_time",
+        "overshoot",
+        "peak_rate",
+        "tip_peak",
+        "tip_rms",
+        "tip_ise",
+        "residual_tip",
+        "peak_voltage",
+        "peak_current",
+        "electrical_energy",
+        "peak_torque",
+        "quadratic_index",
+        "motor_angle_final",
+        "driver_angle_final",
+        "gear_range_exit",
+    ] {
+        assert!(v["metrics"].get(key).is_some(), "metrics.{key} missing");
+    }
+    assert_eq!(
+        v["gains"].as_array().unwrap()[0].as_array().unwrap().len(),
+        5
+    );
+    assert!(v["max_real_eigenvalue"].as_f64().unwrap() < 0.0);
+    assert_eq!(v["eigenvalues"].as_array().unwrap().len(), 8);
+    assert_eq!(v["gear"]["feasible"], true);
+    assert_eq!(v["circular"]["case"], "circular");
+    assert!(v["lqr"]["care_relative_residual"].as_f64().unwrap() < 1e-9);
+}
+
+#[test]
+fn design_file_round_trip_and_bad_design_files() {
+    let (_, base, _) = run(&["simulate", "problems/one_beam.json", "--json"]);
+    let dir = std::env::temp_dir().join(format!("slewgear_sim_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // The problem's own law and G₀ as a design file: the same slew.
+    let design = json!({
+        "problem": "one_beam",
+        "laws": [base["law"].clone()],
+        "gains": base["gains"].clone(),
+    });
+    let f = dir.join("design.json");
+    std::fs::write(&f, design.to_string()).unwrap();
+    let (code, v, err) = run(&[
+        "simulate",
+        "problems/one_beam.json",
+        "--json",
+        "--design",
+        f.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["metrics"], base["metrics"]);
+    assert_eq!(v["gain_source"], "design");
+    // A design for another problem, a mis-sized G, and an unknown field.
+    let cases = [
+        (
+            json!({"problem": "two_beam", "laws": [base["law"].clone()], "gains": base["gains"].clone()}),
+            "problem",
+        ),
+        (
+            json!({"problem": "one_beam", "laws": [base["law"].clone()], "gains": [[1.0, 2.0]]}),
+            "gains",
+        ),
+        (
+            json!({"problem": "one_beam", "laws": [base["law"].clone()], "gains": base["gains"].clone(), "x": 1}),
+            "unknown field",
+        ),
+    ];
+    for (k, (d, needle)) in cases.into_iter().enumerate() {
+        let f = dir.join(format!("bad{k}.json"));
+        std::fs::write(&f, d.to_string()).unwrap();
+        let (code, _, err) = run(&[
+            "simulate",
+            "problems/one_beam.json",
+            "--design",
+            f.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(needle), "{err}");
+        assert!(!err.contains("panicked"));
+    }
+}
+
+#[test]
+fn out_writes_histories_and_figures() {
+    let dir = std::env::temp_dir().join(format!("slewgear_simout_{}", std::process::id()));
+    let (code, _, err) = run(&[
+        "simulate",
+        "problems/one_beam.json",
+        "--both",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    for f in [
+        "history_noncircular.csv",
+        "history_circular.csv",
+        "angle.svg",
+        "rate.svg",
+        "tip.svg",
+        "voltage.svg",
+        "torque.svg",
+    ] {
+        assert!(std::fs::metadata(dir.join(f)).unwrap().len() > 1000, "{f}");
+    }
+    let csv = std::fs::read_to_string(dir.join("history_circular.csv")).unwrap();
+    assert!(
+        csv.starts_with("t_s,theta_rad,rate_rad_s,q1_m,q2_m,q3_m,tip_m,ea_v,current_a,torque_n_m")
+    );
+    let svg = std::fs::read_to_string(dir.join("tip.svg")).unwrap();
+    assert!(svg.contains("stroke-dasharray") || svg.matches("<polyline").count() > 2);
+}
+
+#[test]
+fn geometry_only_problem_cannot_be_simulated() {
+    let (code, _, err) = run(&["simulate", "problems/gear_example.json"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("no plant"), "{err}");
+}

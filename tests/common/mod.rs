@@ -1,0 +1,14 @@
+//! Shared fixtures: the shipped reference problems.
+#![allow(dead_code)]
+
+use slewgear::problem::{self, ProblemSpec};
+use slewgear::study::OneBeamStudy;
+use std::path::Path;
+
+pub fn one_beam_problem() -> ProblemSpec {
+    problem::load(Path::new("problems/one_beam.json")).unwrap()
+}
+
+pub fn one_beam_study() -> OneBeamStudy {
+    OneBeamStudy::new(&one_beam_problem()).unwrap()
+}
