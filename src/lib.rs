@@ -13,6 +13,7 @@ pub mod fsutil;
 pub mod gear;
 pub mod model;
 pub mod num;
+pub mod opt;
 pub mod plot;
 pub mod problem;
 pub mod report;

@@ -1,0 +1,160 @@
+//! Finite-difference Jacobians of a vector-valued evaluation, in parallel
+//! (rayon) with the results collected in index order, so the numbers are
+//! bit-identical for any thread count; and a noise estimate (Hamming's
+//! difference table, as in Moré & Wild's ECnoise) that sizes the step.
+
+use super::{DerivativeContext, EvalError, Evaluation, FdSettings, Jacobian, NlpProblem};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Relative noise of f, g, h at x, from the 6th differences of 7 evaluations
+/// along a fixed pseudo-random direction; floored at 1e-15.
+pub fn estimate_noise<P: NlpProblem + ?Sized>(
+    p: &P,
+    x: &[f64],
+    base: &Evaluation,
+    counter: &AtomicUsize,
+) -> f64 {
+    let n = x.len();
+    let (lo, hi) = p.bounds();
+    let delta = 1e-4;
+    // One-sided points x + kδ·dir, k = 0..6, with dir pointing into the box
+    // on every coordinate (a clamped point would put a kink in the table).
+    let dir: Vec<f64> = (0..n)
+        .map(|i| {
+            let s = 6.0 * delta * x[i].abs().max(1.0);
+            let sign = if (i * 7919 + 13) % 3 == 0 { -1.0 } else { 1.0 };
+            let ok = |sg: f64| x[i] + sg * s <= hi[i] && x[i] + sg * s >= lo[i];
+            let sg = if ok(sign) {
+                sign
+            } else if ok(-sign) {
+                -sign
+            } else {
+                0.0
+            };
+            sg / (n as f64).sqrt()
+        })
+        .collect();
+    let pts: Vec<Vec<f64>> = (0..7)
+        .map(|k| {
+            (0..n)
+                .map(|i| x[i] + k as f64 * delta * x[i].abs().max(1.0) * dir[i])
+                .collect()
+        })
+        .collect();
+    let evals: Vec<Result<Evaluation, EvalError>> = pts.par_iter().map(|x| p.evaluate(x)).collect();
+    counter.fetch_add(7, Ordering::Relaxed);
+    let Ok(evals) = evals.into_iter().collect::<Result<Vec<_>, _>>() else {
+        return 1e-8;
+    };
+    let comps = 1 + base.g.len() + base.h.len();
+    let value = |e: &Evaluation, c: usize| {
+        if c == 0 {
+            e.f
+        } else if c <= e.g.len() {
+            e.g[c - 1]
+        } else {
+            e.h[c - 1 - e.g.len()]
+        }
+    };
+    // γ₆ = (6!)²/12! scales the 6th difference to the noise's standard deviation.
+    let gamma = (720.0f64 * 720.0) / 479_001_600.0;
+    let mut worst: f64 = 1e-15;
+    for c in 0..comps {
+        let mut t: Vec<f64> = evals.iter().map(|e| value(e, c)).collect();
+        for _ in 0..6 {
+            t = t.windows(2).map(|w| w[1] - w[0]).collect();
+        }
+        let scale = value(base, c).abs().max(1e-300);
+        let sigma = (gamma * t[0] * t[0]).sqrt();
+        if scale > 1e-12 {
+            worst = worst.max(sigma / scale);
+        }
+    }
+    worst.min(1e-4)
+}
+
+/// Jacobians at x by finite differences around `base` (the evaluation at x).
+pub fn jacobian<P: NlpProblem + ?Sized>(
+    p: &P,
+    x: &[f64],
+    base: &Evaluation,
+    noise: f64,
+    fd: &FdSettings,
+    counter: &AtomicUsize,
+) -> Result<Jacobian, EvalError> {
+    let n = x.len();
+    let (lo, hi) = p.bounds();
+    let rel = fd.relative_step.unwrap_or(if fd.central {
+        noise.max(1e-16).cbrt()
+    } else {
+        noise.max(1e-16).sqrt()
+    });
+    let ctx: Option<DerivativeContext> = p.derivative_context(x);
+    let eval = |y: &[f64]| match &ctx {
+        Some(c) => p.evaluate_near(c, y),
+        None => p.evaluate(y),
+    };
+    // Each column: the difference quotients of (f, g, h).
+    type Column = (Vec<f64>, Vec<f64>, Vec<f64>);
+    let cols: Vec<Result<Column, EvalError>> = (0..n)
+        .into_par_iter()
+        .map(|j| {
+            let h = rel * x[j].abs().max(1.0);
+            let mut plus = x.to_vec();
+            let mut minus = x.to_vec();
+            let (fwd_ok, bwd_ok) = (x[j] + h <= hi[j], x[j] - h >= lo[j]);
+            let diff =
+                |a: &Evaluation, b: &Evaluation, step: f64| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+                    (
+                        vec![(a.f - b.f) / step],
+                        a.g.iter().zip(&b.g).map(|(u, v)| (u - v) / step).collect(),
+                        a.h.iter().zip(&b.h).map(|(u, v)| (u - v) / step).collect(),
+                    )
+                };
+            if fd.central && fwd_ok && bwd_ok {
+                plus[j] += h;
+                minus[j] -= h;
+                let (a, b) = (eval(&plus)?, eval(&minus)?);
+                Ok(diff(&a, &b, plus[j] - minus[j]))
+            } else if fwd_ok {
+                plus[j] += h;
+                match eval(&plus) {
+                    Ok(a) if a.is_finite() => Ok(diff(&a, base, plus[j] - x[j])),
+                    _ if bwd_ok => {
+                        minus[j] -= h;
+                        let b = eval(&minus)?;
+                        Ok(diff(base, &b, x[j] - minus[j]))
+                    }
+                    Ok(_) => Err(EvalError("non-finite value in a difference".into())),
+                    Err(e) => Err(e),
+                }
+            } else {
+                minus[j] -= h;
+                let b = eval(&minus)?;
+                Ok(diff(base, &b, x[j] - minus[j]))
+            }
+        })
+        .collect();
+    let per = if fd.central { 2 } else { 1 };
+    counter.fetch_add(per * n, Ordering::Relaxed);
+    let mut jac = Jacobian {
+        df: vec![0.0; n],
+        dg: vec![vec![0.0; n]; base.g.len()],
+        dh: vec![vec![0.0; n]; base.h.len()],
+    };
+    for (j, c) in cols.into_iter().enumerate() {
+        let (df, dg, dh) = c?;
+        if !(df[0].is_finite() && dg.iter().chain(&dh).all(|v| v.is_finite())) {
+            return Err(EvalError(format!("non-finite derivative in column {j}")));
+        }
+        jac.df[j] = df[0];
+        for (i, v) in dg.into_iter().enumerate() {
+            jac.dg[i][j] = v;
+        }
+        for (i, v) in dh.into_iter().enumerate() {
+            jac.dh[i][j] = v;
+        }
+    }
+    Ok(jac)
+}

@@ -1,0 +1,984 @@
+//! The GRG method (after Lasdon's GRG2, see ENGINEERING.md).
+//!
+//! * Inequalities get slacks, gᵢ(x) + sᵢ − tᵢ = 0, and equalities elastic
+//!   pairs, hⱼ(x) − pⱼ + qⱼ = 0; all of z = (x, s, t, p, q) are bounded.
+//!   Phase 1 minimises Σt + Σp + Σq from any start (the elastic start is
+//!   feasible by construction); phase 2 fixes t = p = q = 0 and minimises f.
+//! * One basic variable per constraint row: a slack (or elastic) strictly
+//!   inside its bounds where there is one, else an x chosen by Gaussian
+//!   elimination with pivots weighted by distance to the bounds (tiny
+//!   pivots rejected). The rest are nonbasic (at a bound) or superbasic.
+//! * Reduced gradient r = ∇_N F − Nᵀu with Bᵀu = ∇_B F.
+//! * Direction: the QP min ½dᵀ(ZᵀWZ)d + rᵀd over the nonbasic moves, subject
+//!   to their bounds, a trust box, and the basic variables' bounds
+//!   linearised through the tangent d_B = −B⁻¹N d (Clarabel); W is a
+//!   damped-BFGS approximation of the Lagrangian's Hessian in x.
+//! * Line search with the basics restored by simplified Newton on c(z) = 0;
+//!   a step that drives a basic variable through a bound is cut to land on
+//!   it, and the next basis makes that variable nonbasic (basis change).
+//!   Failed evaluations shorten the step and never enter the Hessian.
+//! * Stop on the KKT test (projected reduced gradient within tolerance at a
+//!   feasible point); multipliers are reported.
+
+use super::fd::{estimate_noise, jacobian};
+use super::qp::solve_qp;
+use super::{
+    max_violation, EvalError, Evaluation, GrgSettings, IterRecord, Jacobian, NlpProblem, Observer,
+    OptResult, Status,
+};
+use nalgebra::{DMatrix, DVector};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// The solver.
+#[derive(Clone, Debug, Default)]
+pub struct Grg {
+    pub settings: GrgSettings,
+}
+
+/// Index layout of z = [x | s | t | p | q].
+#[derive(Clone, Copy, Debug)]
+struct Layout {
+    n: usize,
+    mg: usize,
+    mh: usize,
+}
+
+impl Layout {
+    fn nz(&self) -> usize {
+        self.n + 2 * self.mg + 2 * self.mh
+    }
+    fn m(&self) -> usize {
+        self.mg + self.mh
+    }
+    fn s(&self, i: usize) -> usize {
+        self.n + i
+    }
+    fn t(&self, i: usize) -> usize {
+        self.n + self.mg + i
+    }
+    fn p(&self, j: usize) -> usize {
+        self.n + 2 * self.mg + j
+    }
+    fn q(&self, j: usize) -> usize {
+        self.n + 2 * self.mg + self.mh + j
+    }
+    /// The row's own (slack or elastic) columns.
+    fn own(&self, row: usize) -> [usize; 2] {
+        if row < self.mg {
+            [self.s(row), self.t(row)]
+        } else {
+            let j = row - self.mg;
+            [self.p(j), self.q(j)]
+        }
+    }
+    fn residual(&self, z: &[f64], e: &Evaluation) -> Vec<f64> {
+        let mut c = Vec::with_capacity(self.m());
+        for i in 0..self.mg {
+            c.push(e.g[i] + z[self.s(i)] - z[self.t(i)]);
+        }
+        for j in 0..self.mh {
+            c.push(e.h[j] - z[self.p(j)] + z[self.q(j)]);
+        }
+        c
+    }
+    fn elastic_sum(&self, z: &[f64]) -> f64 {
+        z[self.n + self.mg..].iter().sum::<f64>()
+    }
+    fn objective(&self, z: &[f64], e: &Evaluation, phase: u8) -> f64 {
+        if phase == 1 {
+            self.elastic_sum(z)
+        } else {
+            e.f
+        }
+    }
+    /// ∂c/∂z, dense m × nz.
+    fn jacobian_z(&self, jac: &Jacobian) -> Vec<Vec<f64>> {
+        let nz = self.nz();
+        let mut rows = Vec::with_capacity(self.m());
+        for i in 0..self.mg {
+            let mut r = vec![0.0; nz];
+            r[..self.n].copy_from_slice(&jac.dg[i]);
+            r[self.s(i)] = 1.0;
+            r[self.t(i)] = -1.0;
+            rows.push(r);
+        }
+        for j in 0..self.mh {
+            let mut r = vec![0.0; nz];
+            r[..self.n].copy_from_slice(&jac.dh[j]);
+            r[self.p(j)] = -1.0;
+            r[self.q(j)] = 1.0;
+            rows.push(r);
+        }
+        rows
+    }
+    /// ∇_z F.
+    fn objective_gradient(&self, jac: &Jacobian, phase: u8) -> Vec<f64> {
+        let mut g = vec![0.0; self.nz()];
+        if phase == 1 {
+            for v in &mut g[self.n + self.mg..] {
+                *v = 1.0;
+            }
+        } else {
+            g[..self.n].copy_from_slice(&jac.df);
+        }
+        g
+    }
+}
+
+/// Counted evaluations.
+struct Counted<'a, P: NlpProblem + ?Sized> {
+    p: &'a P,
+    count: AtomicUsize,
+    noise: f64,
+    settings: &'a GrgSettings,
+    /// Central differences in use (from the start, or after a stall).
+    central: bool,
+}
+
+impl<P: NlpProblem + ?Sized> Counted<'_, P> {
+    fn eval(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        self.count.fetch_add(1, Ordering::Relaxed);
+        let e = self.p.evaluate(x)?;
+        if e.is_finite() {
+            Ok(e)
+        } else {
+            Err(EvalError("non-finite value".into()))
+        }
+    }
+    fn derivatives(&self, x: &[f64], e: &Evaluation) -> Result<Jacobian, EvalError> {
+        if let Some(j) = self.p.jacobian(x) {
+            return j;
+        }
+        let mut fd = self.settings.fd.clone();
+        fd.central |= self.central;
+        jacobian(self.p, x, e, self.noise, &fd, &self.count)
+    }
+    fn evaluations(&self) -> usize {
+        self.count.load(Ordering::Relaxed)
+    }
+}
+
+/// Phase 1 ends when the elastic variables sum below this (constraint
+/// units); the residual this leaves is removed by the restoration that
+/// opens phase 2, which enforces the feasibility tolerance.
+const PHASE1_DONE: f64 = 1e-6;
+
+/// Distance tolerance below which a variable counts as at its bound.
+fn at_bound_tol(v: f64) -> f64 {
+    1e-7 * v.abs().max(1.0)
+}
+
+fn at_lower(z: f64, lo: f64) -> bool {
+    lo.is_finite() && z - lo <= at_bound_tol(lo)
+}
+
+fn at_upper(z: f64, hi: f64) -> bool {
+    hi.is_finite() && hi - z <= at_bound_tol(hi)
+}
+
+/// One basic column per row (see the module doc).
+fn select_basis(
+    lay: &Layout,
+    z: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    jz: &[Vec<f64>],
+    piv_tol: f64,
+) -> Vec<usize> {
+    let m = lay.m();
+    let free = |j: usize| lo[j] < hi[j] && !at_lower(z[j], lo[j]) && !at_upper(z[j], hi[j]);
+    let mut basis = vec![usize::MAX; m];
+    let mut pending = Vec::new();
+    for (row, b) in basis.iter_mut().enumerate() {
+        let own = lay.own(row);
+        let best = own
+            .iter()
+            .copied()
+            .filter(|&j| free(j))
+            .max_by(|&a, &b| z[a].total_cmp(&z[b]));
+        match best {
+            Some(j) => *b = j,
+            None => pending.push(row),
+        }
+    }
+    // Gaussian elimination on the x-columns of the pending rows.
+    let n = lay.n;
+    let weight = |j: usize| {
+        if !free(j) {
+            return 0.0;
+        }
+        let d = (z[j] - lo[j]).min(hi[j] - z[j]);
+        d.clamp(1e-6, 1.0)
+    };
+    let mut mrows: Vec<Vec<f64>> = pending.iter().map(|&r| jz[r][..n].to_vec()).collect();
+    let mut used = vec![false; n];
+    for k in 0..pending.len() {
+        let row = pending[k];
+        let rowmax = mrows[k].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let mut best: Option<(usize, f64)> = None;
+        for c in 0..n {
+            if used[c] {
+                continue;
+            }
+            let score = mrows[k][c].abs() * weight(c);
+            if score > 0.0 && best.is_none_or(|(_, s)| score > s) {
+                best = Some((c, score));
+            }
+        }
+        let pick = best.filter(|&(c, _)| {
+            mrows[k][c].abs() > piv_tol * rowmax.max(1e-300) && mrows[k][c].abs() > 1e-14
+        });
+        match pick {
+            Some((c, _)) => {
+                basis[row] = c;
+                used[c] = true;
+                let pivot_row = mrows[k].clone();
+                for other in mrows.iter_mut().skip(k + 1) {
+                    let f = other[c] / pivot_row[c];
+                    if f != 0.0 {
+                        for (o, p) in other.iter_mut().zip(&pivot_row) {
+                            *o -= f * p;
+                        }
+                    }
+                }
+            }
+            None => {
+                // Degenerate row: keep a slack basic at its bound (an
+                // inequality), else the best x column regardless of weight.
+                let own = lay.own(row)[0];
+                basis[row] = if lo[own] < hi[own] {
+                    own
+                } else {
+                    (0..n)
+                        .filter(|&c| !used[c] && lo[c] < hi[c])
+                        .max_by(|&a, &b| mrows[k][a].abs().total_cmp(&mrows[k][b].abs()))
+                        .unwrap_or(own)
+                };
+                if basis[row] < n {
+                    used[basis[row]] = true;
+                }
+            }
+        }
+    }
+    basis
+}
+
+/// Damped BFGS update of W (Powell's damping keeps W positive definite).
+fn bfgs_update(w: &mut DMatrix<f64>, s: &DVector<f64>, y: &DVector<f64>) {
+    let ws = &*w * s;
+    let sws = s.dot(&ws);
+    if !(sws > 1e-300) || !y.iter().all(|v| v.is_finite()) {
+        return;
+    }
+    let sy = s.dot(y);
+    let y = if sy < 0.2 * sws {
+        let th = 0.8 * sws / (sws - sy);
+        y * th + &ws * (1.0 - th)
+    } else {
+        y.clone()
+    };
+    let sy = s.dot(&y);
+    if !(sy > 1e-300) {
+        return;
+    }
+    *w += &y * y.transpose() / sy - &ws * ws.transpose() / sws;
+}
+
+struct Trial {
+    z: Vec<f64>,
+    e: Evaluation,
+    alpha: f64,
+}
+
+impl Grg {
+    pub fn new(settings: GrgSettings) -> Self {
+        Grg { settings }
+    }
+
+    /// Minimises from x0 (projected into the bounds).
+    pub fn minimize<P: NlpProblem + ?Sized>(
+        &self,
+        p: &P,
+        x0: &[f64],
+        observers: &mut [&mut dyn Observer],
+    ) -> OptResult {
+        let start = Instant::now();
+        let set = &self.settings;
+        let lay = Layout {
+            n: p.num_vars(),
+            mg: p.num_ineq(),
+            mh: p.num_eq(),
+        };
+        let (lx, hx) = p.bounds();
+        let x0: Vec<f64> = x0
+            .iter()
+            .zip(lx.iter().zip(&hx))
+            .map(|(v, (l, h))| v.clamp(*l, *h))
+            .collect();
+        let mut ctx = Counted {
+            p,
+            count: AtomicUsize::new(0),
+            noise: p.noise().unwrap_or(1e-15),
+            settings: set,
+            central: set.fd.central,
+        };
+        let fail = |x: Vec<f64>, evals: usize| OptResult {
+            status: Status::EvaluationFailed,
+            x,
+            f: f64::NAN,
+            g: vec![],
+            h: vec![],
+            lambda_g: vec![],
+            lambda_h: vec![],
+            bound_multipliers: vec![],
+            kkt_residual: f64::NAN,
+            max_violation: f64::NAN,
+            iterations: 0,
+            phase1_iterations: 0,
+            evaluations: evals,
+            seconds: start.elapsed().as_secs_f64(),
+            history: vec![],
+        };
+        let Ok(mut e) = ctx.eval(&x0) else {
+            return fail(x0, ctx.evaluations());
+        };
+        if p.noise().is_none() && p.jacobian(&x0).is_none() {
+            ctx.noise = estimate_noise(p, &x0, &e, &ctx.count);
+        }
+        let nz = lay.nz();
+        let mut z = vec![0.0; nz];
+        z[..lay.n].copy_from_slice(&x0);
+        for i in 0..lay.mg {
+            z[lay.s(i)] = (-e.g[i]).max(0.0);
+            z[lay.t(i)] = e.g[i].max(0.0);
+        }
+        for j in 0..lay.mh {
+            z[lay.p(j)] = e.h[j].max(0.0);
+            z[lay.q(j)] = (-e.h[j]).max(0.0);
+        }
+        let mut lo = vec![0.0; nz];
+        let mut hi = vec![f64::INFINITY; nz];
+        lo[..lay.n].copy_from_slice(&lx);
+        hi[..lay.n].copy_from_slice(&hx);
+        let mut phase: u8 = 1;
+        let to_phase2 = |z: &mut Vec<f64>, hi: &mut Vec<f64>| {
+            for v in &mut z[lay.n + lay.mg..] {
+                *v = 0.0;
+            }
+            for v in &mut hi[lay.n + lay.mg..] {
+                *v = 0.0;
+            }
+        };
+        if max_violation(&e) <= set.feasibility_tolerance {
+            phase = 2;
+            to_phase2(&mut z, &mut hi);
+        }
+        let Ok(mut jac) = ctx.derivatives(&x0, &e) else {
+            return fail(x0, ctx.evaluations());
+        };
+        let mut w = DMatrix::<f64>::identity(lay.n, lay.n);
+        let mut w_fresh = true;
+        let mut trust = set.initial_trust;
+        let mut history = Vec::new();
+        let mut status = Status::MaxIterations;
+        let mut phase1_iters = 0;
+        let mut last_u = vec![0.0; lay.m()];
+        let mut last_r: Vec<(usize, f64)> = Vec::new();
+        let mut kkt = f64::INFINITY;
+        let mut iter = 0;
+        let mut restored_here = false;
+        while iter < set.max_iterations {
+            iter += 1;
+            if phase == 1 {
+                phase1_iters += 1;
+            }
+            let fval = lay.objective(&z, &e, phase);
+            let jz = lay.jacobian_z(&jac);
+            let basis = select_basis(&lay, &z, &lo, &hi, &jz, set.pivot_tolerance);
+            let m = lay.m();
+            let bmat = DMatrix::from_fn(m, m, |i, k| jz[i][basis[k]]);
+            let lu = bmat.clone().lu();
+            let is_basic = {
+                let mut v = vec![false; nz];
+                for &b in &basis {
+                    v[b] = true;
+                }
+                v
+            };
+            // Restore feasibility first where the last step (a clipped
+            // overshoot, a phase switch) left a residual.
+            let c0 = lay.residual(&z, &e);
+            if c0.iter().any(|v| v.abs() > set.feasibility_tolerance) && m > 0 && !restored_here {
+                restored_here = true;
+                let mut zt = z.clone();
+                match self.restore(&ctx, &lay, &mut zt, &basis, &lu) {
+                    Some(ev)
+                        if basis.iter().all(|&b| {
+                            zt[b] >= lo[b] - 1e-7 * lo[b].abs().max(1.0)
+                                && zt[b] <= hi[b] + 1e-7 * hi[b].abs().max(1.0)
+                        }) =>
+                    {
+                        for &b in &basis {
+                            zt[b] = zt[b].clamp(lo[b], hi[b]);
+                        }
+                        z = zt;
+                        e = ev;
+                        match ctx.derivatives(&z[..lay.n], &e) {
+                            Ok(j) => jac = j,
+                            Err(_) => {
+                                status = Status::Stalled;
+                                break;
+                            }
+                        }
+                        iter -= 1;
+                        if phase == 1 {
+                            phase1_iters -= 1;
+                        }
+                        continue;
+                    }
+                    _ => {}
+                }
+            }
+            restored_here = false;
+            let nonbasic: Vec<usize> = (0..nz).filter(|&j| !is_basic[j] && lo[j] < hi[j]).collect();
+            let nn = nonbasic.len();
+            let nmat = DMatrix::from_fn(m, nn, |i, k| jz[i][nonbasic[k]]);
+            let dmat = if m > 0 {
+                match lu.solve(&nmat) {
+                    Some(x) => -x,
+                    None => {
+                        status = Status::Stalled;
+                        break;
+                    }
+                }
+            } else {
+                DMatrix::zeros(0, nn)
+            };
+            let gz = lay.objective_gradient(&jac, phase);
+            let gb = DVector::from_fn(m, |k, _| gz[basis[k]]);
+            let u = if m > 0 {
+                bmat.transpose()
+                    .lu()
+                    .solve(&gb)
+                    .unwrap_or_else(|| DVector::zeros(m))
+            } else {
+                DVector::zeros(0)
+            };
+            let r: Vec<f64> = nonbasic
+                .iter()
+                .map(|&j| gz[j] - (0..m).map(|i| jz[i][j] * u[i]).sum::<f64>())
+                .collect();
+            // Projected reduced gradient (the KKT residual).
+            kkt = nonbasic
+                .iter()
+                .zip(&r)
+                .map(|(&j, &rj)| {
+                    if at_lower(z[j], lo[j]) {
+                        (-rj).max(0.0)
+                    } else if at_upper(z[j], hi[j]) {
+                        rj.max(0.0)
+                    } else {
+                        rj.abs()
+                    }
+                })
+                .fold(0.0, f64::max);
+            last_u = u.iter().copied().collect();
+            last_r = nonbasic.iter().copied().zip(r.iter().copied()).collect();
+            let kkt_scale = fval.abs().max(1.0);
+            let converged = kkt <= set.kkt_tolerance * kkt_scale;
+            if converged {
+                if phase == 1 {
+                    if lay.elastic_sum(&z) <= PHASE1_DONE {
+                        phase = 2;
+                        to_phase2(&mut z, &mut hi);
+                        w = DMatrix::identity(lay.n, lay.n);
+                        w_fresh = true;
+                        self.record(
+                            &mut history,
+                            observers,
+                            iter,
+                            1,
+                            &z,
+                            &e,
+                            &lay,
+                            kkt,
+                            0.0,
+                            0.0,
+                            ctx.evaluations(),
+                        );
+                        continue;
+                    }
+                    status = Status::Infeasible;
+                } else {
+                    status = Status::Converged;
+                }
+                self.record(
+                    &mut history,
+                    observers,
+                    iter,
+                    phase,
+                    &z,
+                    &e,
+                    &lay,
+                    kkt,
+                    0.0,
+                    0.0,
+                    ctx.evaluations(),
+                );
+                break;
+            }
+            // Z_x: how x moves per unit nonbasic move.
+            let mut zx = DMatrix::<f64>::zeros(lay.n, nn);
+            for (k, &j) in nonbasic.iter().enumerate() {
+                if j < lay.n {
+                    zx[(j, k)] = 1.0;
+                }
+            }
+            for (row, &b) in basis.iter().enumerate() {
+                if b < lay.n {
+                    for k in 0..nn {
+                        zx[(b, k)] += dmat[(row, k)];
+                    }
+                }
+            }
+            // A fresh W = I is scaled so that the unconstrained step −r/σ
+            // has the trust region's length.
+            let sigma = if w_fresh {
+                let rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                (rmax / trust).max(1e-12)
+            } else {
+                1.0
+            };
+            let hred = zx.transpose() * &w * &zx * sigma;
+            let mut hq: Vec<Vec<f64>> = (0..nn)
+                .map(|i| (0..nn).map(|k| hred[(i, k)]).collect())
+                .collect();
+            let reg = 1e-10 * (0..nn).map(|i| hq[i][i].abs()).fold(1e-12, f64::max);
+            for (i, row) in hq.iter_mut().enumerate() {
+                row[i] += reg;
+            }
+            // Constraint rows A d ≤ b.
+            let mut arows: Vec<Vec<f64>> = Vec::new();
+            let mut bvec: Vec<f64> = Vec::new();
+            let mut push = |row: Vec<f64>, b: f64| {
+                if b.is_finite() {
+                    arows.push(row);
+                    bvec.push(b.max(0.0));
+                }
+            };
+            for (k, &j) in nonbasic.iter().enumerate() {
+                let box_size = if j < lay.n {
+                    trust * z[j].abs().max(1.0)
+                } else {
+                    let row = if j < lay.n + lay.mg { j - lay.n } else { 0 };
+                    let rs = if row < lay.mg {
+                        jz[row][..lay.n].iter().map(|v| v.abs()).sum::<f64>()
+                    } else {
+                        1.0
+                    };
+                    trust * rs.max(1.0) * z[j].abs().max(1.0)
+                };
+                let mut e1 = vec![0.0; nn];
+                e1[k] = 1.0;
+                push(e1.clone(), (hi[j] - z[j]).min(box_size));
+                let neg: Vec<f64> = e1.iter().map(|v| -v).collect();
+                push(neg, (z[j] - lo[j]).min(box_size));
+            }
+            for (row, &b) in basis.iter().enumerate() {
+                let drow: Vec<f64> = (0..nn).map(|k| dmat[(row, k)]).collect();
+                if hi[b].is_finite() {
+                    push(drow.clone(), hi[b] - z[b]);
+                }
+                if lo[b].is_finite() {
+                    push(drow.iter().map(|v| -v).collect(), z[b] - lo[b]);
+                }
+            }
+            let qp = solve_qp(&hq, &r, &arows, &bvec);
+            let mut d = qp.d;
+            let mut slope: f64 = r.iter().zip(&d).map(|(a, b)| a * b).sum();
+            if !qp.solved || !(slope < 0.0) {
+                // Projected steepest descent inside the box.
+                d = nonbasic
+                    .iter()
+                    .zip(&r)
+                    .map(|(&j, &rj)| {
+                        let step = -rj;
+                        let cap = trust * z[j].abs().max(1.0);
+                        step.clamp((lo[j] - z[j]).max(-cap), (hi[j] - z[j]).min(cap))
+                    })
+                    .collect();
+                slope = r.iter().zip(&d).map(|(a, b)| a * b).sum();
+            }
+            if !(slope < 0.0) {
+                status = if phase == 2 {
+                    Status::Stalled
+                } else {
+                    Status::Infeasible
+                };
+                self.record(
+                    &mut history,
+                    observers,
+                    iter,
+                    phase,
+                    &z,
+                    &e,
+                    &lay,
+                    kkt,
+                    0.0,
+                    0.0,
+                    ctx.evaluations(),
+                );
+                break;
+            }
+            let trial = self.line_search(
+                &ctx, &lay, &z, &e, fval, phase, &basis, &nonbasic, &d, &dmat, &lu, &lo, &hi, slope,
+            );
+            let Some(trial) = trial else {
+                if !ctx.central && p.jacobian(&z[..lay.n]).is_none() {
+                    // Forward differences are the likely culprit near a
+                    // solution (their error is O(√ε·|f″|)): switch to central.
+                    ctx.central = true;
+                    match ctx.derivatives(&z[..lay.n], &e) {
+                        Ok(j) => jac = j,
+                        Err(_) => {
+                            status = Status::Stalled;
+                            break;
+                        }
+                    }
+                    self.record(
+                        &mut history,
+                        observers,
+                        iter,
+                        phase,
+                        &z,
+                        &e,
+                        &lay,
+                        kkt,
+                        0.0,
+                        0.0,
+                        ctx.evaluations(),
+                    );
+                    continue;
+                }
+                if !w_fresh {
+                    w = DMatrix::identity(lay.n, lay.n);
+                    w_fresh = true;
+                    trust *= 0.5;
+                    self.record(
+                        &mut history,
+                        observers,
+                        iter,
+                        phase,
+                        &z,
+                        &e,
+                        &lay,
+                        kkt,
+                        0.0,
+                        0.0,
+                        ctx.evaluations(),
+                    );
+                    continue;
+                }
+                status = if phase == 2 {
+                    Status::Stalled
+                } else {
+                    Status::Infeasible
+                };
+                self.record(
+                    &mut history,
+                    observers,
+                    iter,
+                    phase,
+                    &z,
+                    &e,
+                    &lay,
+                    kkt,
+                    0.0,
+                    0.0,
+                    ctx.evaluations(),
+                );
+                break;
+            };
+            let step: f64 = (0..lay.n)
+                .map(|i| (trial.z[i] - z[i]).abs())
+                .fold(0.0, f64::max);
+            let jac_new = match ctx.derivatives(&trial.z[..lay.n], &trial.e) {
+                Ok(j) => j,
+                Err(_) => {
+                    z = trial.z;
+                    e = trial.e;
+                    status = Status::Stalled;
+                    self.record(
+                        &mut history,
+                        observers,
+                        iter,
+                        phase,
+                        &z,
+                        &e,
+                        &lay,
+                        kkt,
+                        step,
+                        trial.alpha,
+                        ctx.evaluations(),
+                    );
+                    break;
+                }
+            };
+            // BFGS on the Lagrangian gradient ∇_x F − J_xᵀu (same u at both ends).
+            let grad_l = |j: &Jacobian| {
+                let gz = lay.objective_gradient(j, phase);
+                let jz = lay.jacobian_z(j);
+                DVector::from_fn(lay.n, |i, _| {
+                    gz[i] - (0..m).map(|k| jz[k][i] * u[k]).sum::<f64>()
+                })
+            };
+            let sx = DVector::from_fn(lay.n, |i, _| trial.z[i] - z[i]);
+            let yx = grad_l(&jac_new) - grad_l(&jac);
+            if w_fresh {
+                // Shanno–Phua scaling of the first approximation.
+                let sy = sx.dot(&yx);
+                let yy = yx.dot(&yx);
+                if sy > 0.0 && yy > 0.0 {
+                    w = DMatrix::identity(lay.n, lay.n) * (yy / sy);
+                }
+            }
+            bfgs_update(&mut w, &sx, &yx);
+            w_fresh = false;
+            let dmax = d
+                .iter()
+                .zip(&nonbasic)
+                .map(|(v, &j)| v.abs() / z[j].abs().max(1.0))
+                .fold(0.0, f64::max);
+            if trial.alpha >= 1.0 && dmax >= 0.9 * trust {
+                trust = (2.0 * trust).min(1e3);
+            } else if trial.alpha < 1.0 {
+                // Next time ask the QP for a step about the size accepted.
+                trust = (trial.alpha * dmax).clamp(0.1 * trust, trust).max(1e-8);
+            }
+            z = trial.z;
+            e = trial.e;
+            jac = jac_new;
+            self.record(
+                &mut history,
+                observers,
+                iter,
+                phase,
+                &z,
+                &e,
+                &lay,
+                kkt,
+                step,
+                trial.alpha,
+                ctx.evaluations(),
+            );
+            if phase == 1 && lay.elastic_sum(&z) <= PHASE1_DONE {
+                phase = 2;
+                to_phase2(&mut z, &mut hi);
+                w = DMatrix::identity(lay.n, lay.n);
+                w_fresh = true;
+            }
+        }
+        let x = z[..lay.n].to_vec();
+        let mut bound_mult = vec![0.0; lay.n];
+        for &(j, rj) in &last_r {
+            if j < lay.n && (at_lower(z[j], lo[j]) || at_upper(z[j], hi[j])) {
+                bound_mult[j] = rj;
+            }
+        }
+        OptResult {
+            status,
+            f: e.f,
+            lambda_g: last_u[..lay.mg].iter().map(|v| -v).collect(),
+            lambda_h: last_u[lay.mg..].iter().map(|v| -v).collect(),
+            bound_multipliers: bound_mult,
+            kkt_residual: kkt,
+            max_violation: max_violation(&e),
+            g: e.g,
+            h: e.h,
+            x,
+            iterations: iter,
+            phase1_iterations: phase1_iters,
+            evaluations: ctx.evaluations(),
+            seconds: start.elapsed().as_secs_f64(),
+            history,
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)] // internal: the iteration's state
+    fn record(
+        &self,
+        history: &mut Vec<IterRecord>,
+        observers: &mut [&mut dyn Observer],
+        iteration: usize,
+        phase: u8,
+        z: &[f64],
+        e: &Evaluation,
+        lay: &Layout,
+        kkt: f64,
+        step: f64,
+        alpha: f64,
+        evaluations: usize,
+    ) {
+        let rec = IterRecord {
+            iteration,
+            phase,
+            f: e.f,
+            infeasibility: lay.elastic_sum(z),
+            max_violation: max_violation(e),
+            kkt,
+            step,
+            line_search_alpha: alpha,
+            evaluations,
+        };
+        for o in observers.iter_mut() {
+            o.observe(&rec);
+        }
+        history.push(rec);
+    }
+
+    /// Simplified Newton on c(z) = 0 for the basic variables (B fixed).
+    fn restore<P: NlpProblem + ?Sized>(
+        &self,
+        ctx: &Counted<'_, P>,
+        lay: &Layout,
+        zt: &mut [f64],
+        basis: &[usize],
+        lu: &nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+    ) -> Option<Evaluation> {
+        let set = &self.settings;
+        let mut prev = f64::INFINITY;
+        for it in 0..set.newton_iterations {
+            let ev = ctx.eval(&zt[..lay.n]).ok()?;
+            let c = lay.residual(zt, &ev);
+            let nc = c.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            if nc <= set.feasibility_tolerance {
+                return Some(ev);
+            }
+            // Simplified Newton converges linearly; slower than halving the
+            // residual means the step is too long for the curvature.
+            if lay.m() == 0 || (it >= 1 && nc > 0.5 * prev) {
+                return None;
+            }
+            prev = nc;
+            let delta = lu.solve(&DVector::from_column_slice(&c))?;
+            for (row, &b) in basis.iter().enumerate() {
+                zt[b] -= delta[row];
+            }
+        }
+        None
+    }
+
+    /// Backtracking along d with Newton restoration of the basic variables.
+    #[allow(clippy::too_many_arguments)] // internal: the iteration's state
+    fn line_search<P: NlpProblem + ?Sized>(
+        &self,
+        ctx: &Counted<'_, P>,
+        lay: &Layout,
+        z: &[f64],
+        e0: &Evaluation,
+        f0: f64,
+        phase: u8,
+        basis: &[usize],
+        nonbasic: &[usize],
+        d: &[f64],
+        dmat: &DMatrix<f64>,
+        lu: &nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+        lo: &[f64],
+        hi: &[f64],
+        slope: f64,
+    ) -> Option<Trial> {
+        let set = &self.settings;
+        let mut alpha = 1.0;
+        let _ = e0;
+        for _ in 0..set.max_line_search {
+            if alpha < 1e-10 {
+                return None;
+            }
+            let mut zt = z.to_vec();
+            for (k, &j) in nonbasic.iter().enumerate() {
+                zt[j] = (z[j] + alpha * d[k]).clamp(lo[j], hi[j]);
+            }
+            for (row, &b) in basis.iter().enumerate() {
+                let db: f64 = (0..nonbasic.len()).map(|k| dmat[(row, k)] * d[k]).sum();
+                zt[b] = z[b] + alpha * db;
+            }
+            let restored = self.restore(ctx, lay, &mut zt, basis, lu);
+            let Some(ev) = restored else {
+                alpha *= 0.5;
+                continue;
+            };
+            if phase == 1 {
+                // In phase 1 a slack pushed below zero is absorbed by its
+                // elastic partner (c unchanged): the row's violation grows
+                // instead, and Armijo judges the step.
+                for row in 0..lay.m() {
+                    let [a, b] = lay.own(row);
+                    let sign = if row < lay.mg { 1.0 } else { -1.0 };
+                    let _ = sign;
+                    if zt[a] < 0.0 {
+                        zt[b] -= zt[a];
+                        zt[a] = 0.0;
+                    }
+                    if zt[b] < 0.0 {
+                        zt[a] -= zt[b];
+                        zt[b] = 0.0;
+                    }
+                }
+            }
+            // A basic variable through its bound: cut the step to land on it.
+            // Overshoots below OVERSHOOT are clipped (the next iteration's
+            // restoration removes the small residual this leaves).
+            const OVERSHOOT: f64 = 1e-7;
+            let mut cut: f64 = 1.0;
+            for &b in basis {
+                let (z0, z1) = (z[b], zt[b]);
+                for bound in [lo[b], hi[b]] {
+                    let excess = if bound == lo[b] {
+                        bound - z1
+                    } else {
+                        z1 - bound
+                    };
+                    if bound.is_finite()
+                        && excess > OVERSHOOT * bound.abs().max(1.0)
+                        && (z0 - z1).abs() > 0.0
+                    {
+                        cut = cut.min(((z0 - bound) / (z0 - z1)).clamp(0.0, 1.0));
+                    }
+                }
+            }
+            if cut < 1.0 {
+                let next = alpha * cut;
+                if next < 1e-12 {
+                    return None;
+                }
+                alpha = if next > 0.999 * alpha {
+                    0.5 * alpha
+                } else {
+                    next
+                };
+                continue;
+            }
+            for &b in basis {
+                zt[b] = zt[b].clamp(lo[b], hi[b]);
+            }
+            let ft = lay.objective(&zt, &ev, phase);
+            if ft <= f0 + set.armijo * alpha * slope {
+                return Some(Trial {
+                    z: zt,
+                    e: ev,
+                    alpha,
+                });
+            }
+            // Quadratic interpolation of the backtrack, safeguarded.
+            let denom = 2.0 * (ft - f0 - slope * alpha);
+            let a_new = if denom > 0.0 {
+                -slope * alpha * alpha / denom
+            } else {
+                0.5 * alpha
+            };
+            alpha = a_new.clamp(0.1 * alpha, 0.5 * alpha);
+        }
+        None
+    }
+}

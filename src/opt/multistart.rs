@@ -1,0 +1,66 @@
+//! Deterministic multistart: starting points from a Halton sequence in the
+//! bounds (plus the user's start first), runs in parallel, best kept by
+//! (status converged/feasible, f, index) — the same for any thread count.
+
+use super::{Grg, NlpProblem, OptResult, Status};
+use rayon::prelude::*;
+
+/// `count` starting points: x0 first, then Halton points in the box (on
+/// unbounded coordinates, x0 ± 1 × the Halton offset).
+pub fn starting_points(x0: &[f64], lo: &[f64], hi: &[f64], count: usize) -> Vec<Vec<f64>> {
+    const PRIMES: [u64; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
+    let halton = |mut i: u64, b: u64| {
+        let (mut f, mut r) = (1.0, 0.0);
+        while i > 0 {
+            f /= b as f64;
+            r += f * (i % b) as f64;
+            i /= b;
+        }
+        r
+    };
+    let mut pts = vec![x0.to_vec()];
+    for k in 1..count {
+        pts.push(
+            (0..x0.len())
+                .map(|j| {
+                    let u = halton(k as u64, PRIMES[j % PRIMES.len()]);
+                    if lo[j].is_finite() && hi[j].is_finite() {
+                        lo[j] + u * (hi[j] - lo[j])
+                    } else {
+                        x0[j] + 2.0 * u - 1.0
+                    }
+                })
+                .collect(),
+        );
+    }
+    pts
+}
+
+fn rank(r: &OptResult) -> (u8, f64) {
+    let class = match r.status {
+        Status::Converged => 0,
+        Status::Stalled | Status::MaxIterations if r.max_violation <= 1e-6 => 1,
+        _ => 2,
+    };
+    (class, if r.f.is_finite() { r.f } else { f64::INFINITY })
+}
+
+/// Runs GRG from each start in parallel; returns all results and the index
+/// of the best.
+pub fn multistart<P: NlpProblem + ?Sized>(
+    solver: &Grg,
+    p: &P,
+    starts: &[Vec<f64>],
+) -> (Vec<OptResult>, usize) {
+    let results: Vec<OptResult> = starts
+        .par_iter()
+        .map(|x0| solver.minimize(p, x0, &mut []))
+        .collect();
+    let best = (0..results.len())
+        .min_by(|&a, &b| {
+            let (ra, rb) = (rank(&results[a]), rank(&results[b]));
+            ra.0.cmp(&rb.0).then(ra.1.total_cmp(&rb.1)).then(a.cmp(&b))
+        })
+        .unwrap_or(0);
+    (results, best)
+}
