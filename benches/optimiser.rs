@@ -32,7 +32,11 @@ impl NlpProblem for Chained {
         let ball = x.iter().map(|v| v * v).sum::<f64>() - 0.5 * N as f64;
         let lin1 = x.iter().sum::<f64>() - 0.6 * N as f64;
         let lin2 = x[0] - x[N - 1] - 0.5;
-        Ok(Evaluation { f, g: vec![ball, lin1, lin2], h: vec![] })
+        Ok(Evaluation {
+            f,
+            g: vec![ball, lin1, lin2],
+            h: vec![],
+        })
     }
 }
 
@@ -40,7 +44,10 @@ fn bench(c: &mut Criterion) {
     let x0 = vec![-0.5; N];
     let solver = Grg::new(GrgSettings::default().max_iterations(10));
     let r = solver.minimize(&Chained, &x0, &mut []);
-    println!("10 iterations: {} evaluations, status {:?}", r.evaluations, r.status);
+    println!(
+        "10 iterations: {} evaluations, status {:?}",
+        r.evaluations, r.status
+    );
     c.bench_function("grg_10_iterations_25_vars", |b| {
         b.iter(|| black_box(solver.minimize(&Chained, &x0, &mut [])))
     });
