@@ -444,13 +444,30 @@ fn results_are_bit_identical_across_thread_counts() {
 }
 
 #[test]
-#[ignore]
-fn debug_one() {
-    let name = std::env::var("HS").unwrap();
-    let p = problems().into_iter().find(|p| p.name == name).unwrap();
-    let r = solve(&p);
-    for h in r.history.iter().take(60) {
-        println!("{h:?}");
-    }
-    println!("{:?} {:?} f={}", r.status, r.x, r.f);
+fn interrupted_run_resumes_bit_for_bit_through_json() {
+    let p = problems().into_iter().find(|p| p.name == "HS071").unwrap();
+    let grg = Grg::new(GrgSettings::default());
+    let full = grg.minimize(&p, &p.x0, &mut []);
+    let mut saved = None;
+    let state = grg.start(&p, &p.x0).unwrap();
+    let part = grg.run(&p, state, &mut [], &mut |s| {
+        if s.iteration == 6 {
+            saved = Some(serde_json::to_string(s).unwrap());
+            false
+        } else {
+            true
+        }
+    });
+    assert_eq!(part.status, Status::Interrupted);
+    let state: slewgear::opt::GrgState = serde_json::from_str(&saved.unwrap()).unwrap();
+    let resumed = grg.run(&p, state, &mut [], &mut |_| true);
+    assert_eq!(resumed.status, full.status);
+    assert_eq!(resumed.iterations, full.iterations);
+    assert_eq!(resumed.evaluations, full.evaluations);
+    assert_eq!(resumed.f.to_bits(), full.f.to_bits());
+    assert!(resumed
+        .x
+        .iter()
+        .zip(&full.x)
+        .all(|(a, b)| a.to_bits() == b.to_bits()));
 }

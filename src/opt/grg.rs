@@ -27,6 +27,7 @@ use super::{
     OptResult, Status,
 };
 use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -285,6 +286,29 @@ fn bfgs_update(w: &mut DMatrix<f64>, s: &DVector<f64>, y: &DVector<f64>) {
     *w += &y * y.transpose() / sy - &ws * ws.transpose() / sws;
 }
 
+/// The optimiser's whole state between iterations (what a checkpoint
+/// holds). Bounds are not stored: they follow from the problem and phase.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct GrgState {
+    pub z: Vec<f64>,
+    pub e: Evaluation,
+    pub jac: Jacobian,
+    pub w: DMatrix<f64>,
+    pub w_fresh: bool,
+    pub trust: f64,
+    pub phase: u8,
+    pub iteration: usize,
+    pub phase1_iterations: usize,
+    pub last_u: Vec<f64>,
+    pub last_r: Vec<(usize, f64)>,
+    pub kkt: f64,
+    pub central: bool,
+    pub noise: f64,
+    pub evaluations: usize,
+    pub seconds: f64,
+    pub history: Vec<IterRecord>,
+}
+
 struct Trial {
     z: Vec<f64>,
     e: Evaluation,
@@ -303,6 +327,15 @@ impl Grg {
         x0: &[f64],
         observers: &mut [&mut dyn Observer],
     ) -> OptResult {
+        match self.start(p, x0) {
+            Ok(state) => self.run(p, state, observers, &mut |_| true),
+            Err(r) => r,
+        }
+    }
+
+    /// The state before the first iteration: the start evaluated, slacks and
+    /// elastics set, noise estimated, derivatives taken.
+    pub fn start<P: NlpProblem + ?Sized>(&self, p: &P, x0: &[f64]) -> Result<GrgState, OptResult> {
         let start = Instant::now();
         let set = &self.settings;
         let lay = Layout {
@@ -340,8 +373,8 @@ impl Grg {
             seconds: start.elapsed().as_secs_f64(),
             history: vec![],
         };
-        let Ok(mut e) = ctx.eval(&x0) else {
-            return fail(x0, ctx.evaluations());
+        let Ok(e) = ctx.eval(&x0) else {
+            return Err(fail(x0, ctx.evaluations()));
         };
         if p.noise().is_none() && p.jacobian(&x0).is_none() {
             ctx.noise = estimate_noise(p, &x0, &e, &ctx.count);
@@ -357,11 +390,88 @@ impl Grg {
             z[lay.p(j)] = e.h[j].max(0.0);
             z[lay.q(j)] = (-e.h[j]).max(0.0);
         }
+        let phase = if max_violation(&e) <= set.feasibility_tolerance {
+            for v in &mut z[lay.n + lay.mg..] {
+                *v = 0.0;
+            }
+            2
+        } else {
+            1
+        };
+        let Ok(jac) = ctx.derivatives(&x0, &e) else {
+            return Err(fail(x0, ctx.evaluations()));
+        };
+        Ok(GrgState {
+            z,
+            e,
+            jac,
+            w: DMatrix::identity(lay.n, lay.n),
+            w_fresh: true,
+            trust: set.initial_trust,
+            phase,
+            iteration: 0,
+            phase1_iterations: 0,
+            last_u: vec![0.0; lay.m()],
+            last_r: Vec::new(),
+            kkt: f64::MAX,
+            central: ctx.central,
+            noise: ctx.noise,
+            evaluations: ctx.evaluations(),
+            seconds: start.elapsed().as_secs_f64(),
+            history: Vec::new(),
+        })
+    }
+
+    /// Iterates from `state` until a stop; `checkpoint` sees the state
+    /// before every iteration after the first and may interrupt the run by
+    /// returning false (status [`Status::Interrupted`]). Running on from a
+    /// saved state gives bit for bit the run that was not interrupted.
+    pub fn run<P: NlpProblem + ?Sized>(
+        &self,
+        p: &P,
+        state: GrgState,
+        observers: &mut [&mut dyn Observer],
+        checkpoint: &mut dyn FnMut(&GrgState) -> bool,
+    ) -> OptResult {
+        let start = Instant::now();
+        let set = &self.settings;
+        let lay = Layout {
+            n: p.num_vars(),
+            mg: p.num_ineq(),
+            mh: p.num_eq(),
+        };
+        let (lx, hx) = p.bounds();
+        let nz = lay.nz();
+        let GrgState {
+            mut z,
+            mut e,
+            mut jac,
+            mut w,
+            mut w_fresh,
+            mut trust,
+            mut phase,
+            iteration: mut iter,
+            phase1_iterations: mut phase1_iters,
+            mut last_u,
+            mut last_r,
+            mut kkt,
+            central,
+            noise,
+            evaluations,
+            seconds: seconds_before,
+            mut history,
+        } = state;
+        let mut ctx = Counted {
+            p,
+            count: AtomicUsize::new(evaluations),
+            noise,
+            settings: set,
+            central,
+        };
         let mut lo = vec![0.0; nz];
         let mut hi = vec![f64::INFINITY; nz];
         lo[..lay.n].copy_from_slice(&lx);
         hi[..lay.n].copy_from_slice(&hx);
-        let mut phase: u8 = 1;
         let to_phase2 = |z: &mut Vec<f64>, hi: &mut Vec<f64>| {
             for v in &mut z[lay.n + lay.mg..] {
                 *v = 0.0;
@@ -370,25 +480,38 @@ impl Grg {
                 *v = 0.0;
             }
         };
-        if max_violation(&e) <= set.feasibility_tolerance {
-            phase = 2;
+        if phase == 2 {
             to_phase2(&mut z, &mut hi);
         }
-        let Ok(mut jac) = ctx.derivatives(&x0, &e) else {
-            return fail(x0, ctx.evaluations());
-        };
-        let mut w = DMatrix::<f64>::identity(lay.n, lay.n);
-        let mut w_fresh = true;
-        let mut trust = set.initial_trust;
-        let mut history = Vec::new();
         let mut status = Status::MaxIterations;
-        let mut phase1_iters = 0;
-        let mut last_u = vec![0.0; lay.m()];
-        let mut last_r: Vec<(usize, f64)> = Vec::new();
-        let mut kkt = f64::INFINITY;
-        let mut iter = 0;
         let mut restored_here = false;
+        let first = iter;
         while iter < set.max_iterations {
+            if iter > first && !restored_here {
+                let snapshot = GrgState {
+                    z: z.clone(),
+                    e: e.clone(),
+                    jac: jac.clone(),
+                    w: w.clone(),
+                    w_fresh,
+                    trust,
+                    phase,
+                    iteration: iter,
+                    phase1_iterations: phase1_iters,
+                    last_u: last_u.clone(),
+                    last_r: last_r.clone(),
+                    kkt,
+                    central: ctx.central,
+                    noise: ctx.noise,
+                    evaluations: ctx.evaluations(),
+                    seconds: seconds_before + start.elapsed().as_secs_f64(),
+                    history: history.clone(),
+                };
+                if !checkpoint(&snapshot) {
+                    status = Status::Interrupted;
+                    break;
+                }
+            }
             iter += 1;
             if phase == 1 {
                 phase1_iters += 1;
@@ -800,7 +923,7 @@ impl Grg {
             iterations: iter,
             phase1_iterations: phase1_iters,
             evaluations: ctx.evaluations(),
-            seconds: start.elapsed().as_secs_f64(),
+            seconds: seconds_before + start.elapsed().as_secs_f64(),
             history,
         }
     }

@@ -13,13 +13,13 @@ pub mod grg;
 pub mod multistart;
 pub mod qp;
 
-pub use grg::Grg;
+pub use grg::{Grg, GrgState};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::any::Any;
 
 /// f, g (≤ 0) and h (= 0) at one point.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Evaluation {
     pub f: f64,
     pub g: Vec<f64>,
@@ -41,7 +41,7 @@ impl Evaluation {
 pub struct EvalError(pub String);
 
 /// Jacobians at a point: ∇f (n), ∂g/∂x (m_g × n, row-major), ∂h/∂x.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Jacobian {
     pub df: Vec<f64>,
     pub dg: Vec<Vec<f64>>,
@@ -83,7 +83,7 @@ pub trait NlpProblem: Sync {
 }
 
 /// How a run ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Status {
     /// KKT conditions met within tolerance at a feasible point.
@@ -97,6 +97,8 @@ pub enum Status {
     Stalled,
     /// The starting point (or its derivatives) could not be evaluated.
     EvaluationFailed,
+    /// Stopped by the caller (a checkpoint callback); resumable.
+    Interrupted,
 }
 
 /// Finite-difference settings (default: forward, step from the noise).
@@ -194,7 +196,7 @@ impl GrgSettings {
 }
 
 /// One iteration, as observers see it.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct IterRecord {
     pub iteration: usize,
     /// 1 (minimising infeasibility) or 2 (minimising f).
@@ -217,7 +219,7 @@ pub trait Observer {
 }
 
 /// The outcome of a run.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct OptResult {
     pub status: Status,
     pub x: Vec<f64>,
