@@ -329,13 +329,17 @@ impl Grg {
     ) -> OptResult {
         match self.start(p, x0) {
             Ok(state) => self.run(p, state, observers, &mut |_| true),
-            Err(r) => r,
+            Err(r) => *r,
         }
     }
 
     /// The state before the first iteration: the start evaluated, slacks and
     /// elastics set, noise estimated, derivatives taken.
-    pub fn start<P: NlpProblem + ?Sized>(&self, p: &P, x0: &[f64]) -> Result<GrgState, OptResult> {
+    pub fn start<P: NlpProblem + ?Sized>(
+        &self,
+        p: &P,
+        x0: &[f64],
+    ) -> Result<GrgState, Box<OptResult>> {
         let start = Instant::now();
         let set = &self.settings;
         let lay = Layout {
@@ -374,7 +378,7 @@ impl Grg {
             history: vec![],
         };
         let Ok(e) = ctx.eval(&x0) else {
-            return Err(fail(x0, ctx.evaluations()));
+            return Err(Box::new(fail(x0, ctx.evaluations())));
         };
         if p.noise().is_none() && p.jacobian(&x0).is_none() {
             ctx.noise = estimate_noise(p, &x0, &e, &ctx.count);
@@ -399,7 +403,7 @@ impl Grg {
             1
         };
         let Ok(jac) = ctx.derivatives(&x0, &e) else {
-            return Err(fail(x0, ctx.evaluations()));
+            return Err(Box::new(fail(x0, ctx.evaluations())));
         };
         Ok(GrgState {
             z,
