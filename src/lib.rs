@@ -9,6 +9,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod control;
+pub mod design;
 pub mod fsutil;
 pub mod gear;
 pub mod model;

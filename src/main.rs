@@ -37,6 +37,25 @@ enum Cmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Design the gear pair and gains (MODEL.md §7) and write the report.
+    Design {
+        problem: PathBuf,
+        /// Output directory (default: results/<problem name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue an interrupted run from its checkpoint.
+        #[arg(long)]
+        resume: bool,
+        /// Worker threads for the parallel finite differences (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Stop after this many optimiser iterations, as if killed (testing).
+        #[arg(long, hide = true)]
+        stop_after: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Simulate the reference slew (MODEL.md §6).
     Simulate {
         problem: PathBuf,
@@ -58,6 +77,7 @@ enum Cmd {
     },
 }
 
+mod design_cmd;
 mod simulate_cmd;
 
 /// A failure with its exit code.
@@ -98,6 +118,14 @@ fn main() -> ExitCode {
     let r = match cli.cmd {
         Cmd::Check { files } => cmd_check(&files),
         Cmd::Gear { problem, json, out } => cmd_gear(&problem, json, out.as_deref()),
+        Cmd::Design {
+            problem,
+            out,
+            resume,
+            threads,
+            stop_after,
+            quiet,
+        } => design_cmd::run(&problem, out, resume, threads, stop_after, quiet),
         Cmd::Simulate {
             problem,
             design,

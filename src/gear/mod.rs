@@ -11,7 +11,7 @@ pub mod pair;
 pub use law::{DrivingCurve, Law, Param, Poly, RatioPoint, Transmission};
 pub use pair::{polar_curvature, Both, CheckRange, GearLimits, GearPair, GearReport, PairPoint};
 
-use crate::num::{find_root, Pchip};
+use crate::num::{find_root, minimise_scan, Pchip};
 use crate::problem::{JointSlewSpec, LawSpec, PairSpec};
 
 /// A slewing gear pair: the law is written in the slew's progress angle
@@ -128,6 +128,36 @@ impl SlewGear {
         )
     }
 
+    /// The buildability numbers a design constrains, cheaply (MODEL.md §7):
+    /// convexity margins, cam extent and minimum radii as fractions of C,
+    /// from `samples` points refined by golden section. The full
+    /// [`SlewGear::check`] adds the numerical checks and the verdict.
+    pub fn design_checks(&self, samples: usize) -> DesignChecks {
+        let (lo, hi) = (-self.margin, self.span() + self.margin);
+        let p = &self.pair;
+        let k1 = |s: f64| {
+            let q = p.point(s);
+            polar_curvature(q.r1, q.dr1, q.d2r1)
+        };
+        let k2 = |s: f64| {
+            let q = p.point(s);
+            polar_curvature(q.r2, q.dr2, q.d2r2)
+        };
+        let (_, k1) = minimise_scan(k1, lo, hi, samples);
+        let (_, k2) = minimise_scan(k2, lo, hi, samples);
+        let (_, r1) = minimise_scan(|s| p.point(s).r1, lo, hi, samples);
+        let (_, r2) = minimise_scan(|s| p.point(s).r2, lo, hi, samples);
+        let (_, m1) = minimise_scan(|s| -p.point(s).r1, lo, hi, samples);
+        let (_, m2) = minimise_scan(|s| -p.point(s).r2, lo, hi, samples);
+        DesignChecks {
+            convexity_driving: -k1 * m1,
+            convexity_driven: -k2 * m2,
+            cam_extent: (p.point(hi).theta1 - p.point(lo).theta1).abs(),
+            min_radius_driving: r1 / p.c,
+            min_radius_driven: r2 / p.c,
+        }
+    }
+
     /// Noncircular pair ratio n_g and dn_g/dθs at joint angle θs.
     #[inline]
     pub fn ratio(&self, theta_s: f64) -> (f64, f64) {
@@ -161,6 +191,16 @@ impl SlewGear {
         let p = self.direction() * (theta_s - self.start);
         self.direction() * self.pair.point(p).theta1
     }
+}
+
+/// See [`SlewGear::design_checks`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DesignChecks {
+    pub convexity_driving: f64,
+    pub convexity_driven: f64,
+    pub cam_extent: f64,
+    pub min_radius_driving: f64,
+    pub min_radius_driven: f64,
 }
 
 /// The law a problem file's `law` block describes.

@@ -82,6 +82,7 @@ pub fn jacobian<P: NlpProblem + ?Sized>(
     noise: f64,
     fd: &FdSettings,
     counter: &AtomicUsize,
+    ctx: Option<&DerivativeContext>,
 ) -> Result<Jacobian, EvalError> {
     let n = x.len();
     let (lo, hi) = p.bounds();
@@ -90,8 +91,7 @@ pub fn jacobian<P: NlpProblem + ?Sized>(
     } else {
         noise.max(1e-16).sqrt()
     });
-    let ctx: Option<DerivativeContext> = p.derivative_context(x);
-    let eval = |y: &[f64]| match &ctx {
+    let eval = |y: &[f64]| match ctx {
         Some(c) => p.evaluate_near(c, y),
         None => p.evaluate(y),
     };

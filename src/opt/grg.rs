@@ -23,8 +23,8 @@
 use super::fd::{estimate_noise, jacobian};
 use super::qp::solve_qp;
 use super::{
-    max_violation, EvalError, Evaluation, GrgSettings, IterRecord, Jacobian, NlpProblem, Observer,
-    OptResult, Status,
+    max_violation, DerivativeContext, EvalError, Evaluation, GrgSettings, IterRecord, Jacobian,
+    NlpProblem, Observer, OptResult, Status,
 };
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -135,6 +135,10 @@ struct Counted<'a, P: NlpProblem + ?Sized> {
     settings: &'a GrgSettings,
     /// Central differences in use (from the start, or after a stall).
     central: bool,
+    /// The problem's derivative context at the current point: finite
+    /// differences and the line search's trial points both evaluate through
+    /// it, so within an iteration the function is the same smooth one.
+    base: Option<DerivativeContext>,
 }
 
 impl<P: NlpProblem + ?Sized> Counted<'_, P> {
@@ -147,13 +151,46 @@ impl<P: NlpProblem + ?Sized> Counted<'_, P> {
             Err(EvalError("non-finite value".into()))
         }
     }
+    /// A trial point near the current one (through the base context).
+    fn eval_trial(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        match &self.base {
+            None => self.eval(x),
+            Some(c) => {
+                self.count.fetch_add(1, Ordering::Relaxed);
+                let e = self.p.evaluate_near(c, x)?;
+                if e.is_finite() {
+                    Ok(e)
+                } else {
+                    Err(EvalError("non-finite value".into()))
+                }
+            }
+        }
+    }
+    /// Moves the base to an accepted point whose trial evaluation is `e`:
+    /// with a context the point is evaluated afresh (its own discretisation).
+    fn rebase(&mut self, x: &[f64], e: Evaluation) -> Result<Evaluation, EvalError> {
+        if self.base.is_none() {
+            return Ok(e);
+        }
+        let fresh = self.eval(x)?;
+        self.base = self.p.derivative_context(x);
+        Ok(fresh)
+    }
     fn derivatives(&self, x: &[f64], e: &Evaluation) -> Result<Jacobian, EvalError> {
         if let Some(j) = self.p.jacobian(x) {
             return j;
         }
         let mut fd = self.settings.fd.clone();
         fd.central |= self.central;
-        jacobian(self.p, x, e, self.noise, &fd, &self.count)
+        jacobian(
+            self.p,
+            x,
+            e,
+            self.noise,
+            &fd,
+            &self.count,
+            self.base.as_ref(),
+        )
     }
     fn evaluations(&self) -> usize {
         self.count.load(Ordering::Relaxed)
@@ -178,6 +215,17 @@ fn at_upper(z: f64, hi: f64) -> bool {
     hi.is_finite() && hi - z <= at_bound_tol(hi)
 }
 
+/// Whether variable j of z is at its lower bound; slacks and elastics
+/// (j ≥ n) use the activity tolerance, so a constraint within it of its
+/// limit is treated as active (no zigzag on a noisy boundary).
+fn at_lower_j(j: usize, n: usize, act: f64, z: f64, lo: f64) -> bool {
+    if j < n {
+        at_lower(z, lo)
+    } else {
+        lo.is_finite() && z - lo <= act.max(at_bound_tol(lo))
+    }
+}
+
 /// One basic column per row (see the module doc).
 fn select_basis(
     lay: &Layout,
@@ -186,9 +234,12 @@ fn select_basis(
     hi: &[f64],
     jz: &[Vec<f64>],
     piv_tol: f64,
+    act: f64,
 ) -> Vec<usize> {
     let m = lay.m();
-    let free = |j: usize| lo[j] < hi[j] && !at_lower(z[j], lo[j]) && !at_upper(z[j], hi[j]);
+    let free = |j: usize| {
+        lo[j] < hi[j] && !at_lower_j(j, lay.n, act, z[j], lo[j]) && !at_upper(z[j], hi[j])
+    };
     let mut basis = vec![usize::MAX; m];
     let mut pending = Vec::new();
     for (row, b) in basis.iter_mut().enumerate() {
@@ -263,6 +314,23 @@ fn select_basis(
         }
     }
     basis
+}
+
+/// After a fresh evaluation, puts the (noise-sized) change of each row's
+/// residual into its slack or elastic where that one is free, so that only
+/// active rows keep a residual.
+fn absorb_residual(lay: &Layout, z: &mut [f64], e: &Evaluation, lo: &[f64], hi: &[f64]) {
+    let c = lay.residual(z, e);
+    for (row, cr) in c.iter().enumerate() {
+        let [a, _] = lay.own(row);
+        // c = g + s − t (or h − p + q): the first own column enters with
+        // sign +1 for g rows and −1 for h rows.
+        let sign = if row < lay.mg { 1.0 } else { -1.0 };
+        let new = z[a] - sign * cr;
+        if lo[a] < hi[a] && z[a] > lo[a] && new > lo[a] && new < hi[a] {
+            z[a] = new;
+        }
+    }
 }
 
 /// Damped BFGS update of W (Powell's damping keeps W positive definite).
@@ -359,6 +427,7 @@ impl Grg {
             noise: p.noise().unwrap_or(1e-15),
             settings: set,
             central: set.fd.central,
+            base: None,
         };
         let fail = |x: Vec<f64>, evals: usize| OptResult {
             status: Status::EvaluationFailed,
@@ -402,6 +471,7 @@ impl Grg {
         } else {
             1
         };
+        ctx.base = p.derivative_context(&x0);
         let Ok(jac) = ctx.derivatives(&x0, &e) else {
             return Err(Box::new(fail(x0, ctx.evaluations())));
         };
@@ -471,6 +541,7 @@ impl Grg {
             noise,
             settings: set,
             central,
+            base: p.derivative_context(&z[..lay.n]),
         };
         let mut lo = vec![0.0; nz];
         let mut hi = vec![f64::INFINITY; nz];
@@ -522,7 +593,15 @@ impl Grg {
             }
             let fval = lay.objective(&z, &e, phase);
             let jz = lay.jacobian_z(&jac);
-            let basis = select_basis(&lay, &z, &lo, &hi, &jz, set.pivot_tolerance);
+            let basis = select_basis(
+                &lay,
+                &z,
+                &lo,
+                &hi,
+                &jz,
+                set.pivot_tolerance,
+                set.activity_tolerance,
+            );
             let m = lay.m();
             let bmat = DMatrix::from_fn(m, m, |i, k| jz[i][basis[k]]);
             let lu = bmat.clone().lu();
@@ -550,7 +629,14 @@ impl Grg {
                             zt[b] = zt[b].clamp(lo[b], hi[b]);
                         }
                         z = zt;
-                        e = ev;
+                        e = match ctx.rebase(&z[..lay.n], ev) {
+                            Ok(ev) => ev,
+                            Err(_) => {
+                                status = Status::Stalled;
+                                break;
+                            }
+                        };
+                        absorb_residual(&lay, &mut z, &e, &lo, &hi);
                         match ctx.derivatives(&z[..lay.n], &e) {
                             Ok(j) => jac = j,
                             Err(_) => {
@@ -601,7 +687,7 @@ impl Grg {
                 .iter()
                 .zip(&r)
                 .map(|(&j, &rj)| {
-                    if at_lower(z[j], lo[j]) {
+                    if at_lower_j(j, lay.n, set.activity_tolerance, z[j], lo[j]) {
                         (-rj).max(0.0)
                     } else if at_upper(z[j], hi[j]) {
                         rj.max(0.0)
@@ -830,7 +916,13 @@ impl Grg {
             let step: f64 = (0..lay.n)
                 .map(|i| (trial.z[i] - z[i]).abs())
                 .fold(0.0, f64::max);
-            let jac_new = match ctx.derivatives(&trial.z[..lay.n], &trial.e) {
+            let mut trial = trial;
+            let fresh = ctx.rebase(&trial.z[..lay.n], trial.e.clone());
+            let jac_new = match fresh.and_then(|ev| {
+                trial.e = ev;
+                absorb_residual(&lay, &mut trial.z, &trial.e, &lo, &hi);
+                ctx.derivatives(&trial.z[..lay.n], &trial.e)
+            }) {
                 Ok(j) => j,
                 Err(_) => {
                     z = trial.z;
@@ -976,7 +1068,7 @@ impl Grg {
         let set = &self.settings;
         let mut prev = f64::INFINITY;
         for it in 0..set.newton_iterations {
-            let ev = ctx.eval(&zt[..lay.n]).ok()?;
+            let ev = ctx.eval_trial(&zt[..lay.n]).ok()?;
             let c = lay.residual(zt, &ev);
             let nc = c.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             if nc <= set.feasibility_tolerance {

@@ -131,6 +131,9 @@ pub struct GrgSettings {
     pub armijo: f64,
     /// Pivots below this (relative to the row) are rejected (1e-9).
     pub pivot_tolerance: f64,
+    /// A slack within this of zero makes its constraint active (1e-9;
+    /// raise it to the constraints' noise level for simulation problems).
+    pub activity_tolerance: f64,
     pub fd: FdSettings,
 }
 
@@ -145,6 +148,7 @@ impl Default for GrgSettings {
             max_line_search: 25,
             armijo: 1e-4,
             pivot_tolerance: 1e-9,
+            activity_tolerance: 1e-9,
             fd: FdSettings::default(),
         }
     }
@@ -167,6 +171,10 @@ impl GrgSettings {
         self.initial_trust = v;
         self
     }
+    pub fn activity_tolerance(mut self, v: f64) -> Self {
+        self.activity_tolerance = v;
+        self
+    }
     pub fn central_differences(mut self, v: bool) -> Self {
         self.fd.central = v;
         self
@@ -185,6 +193,7 @@ impl GrgSettings {
         pos("initial_trust", self.initial_trust)?;
         pos("armijo", self.armijo)?;
         pos("pivot_tolerance", self.pivot_tolerance)?;
+        pos("activity_tolerance", self.activity_tolerance)?;
         if self.max_iterations == 0 || self.newton_iterations == 0 || self.max_line_search == 0 {
             return Err("iteration limits must be at least 1".into());
         }

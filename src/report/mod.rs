@@ -2,6 +2,8 @@
 //! noncircular solid), and (for design runs) `report.md`. Reports read
 //! results; they never run simulations.
 
+pub mod design;
+
 use crate::fsutil::write_atomic;
 use crate::plot::{line_chart_svg, Series};
 use crate::sim::slew::HistoryRow;

@@ -1,0 +1,522 @@
+//! The design run: cases 4 and 3 optimised (checkpointed per iteration,
+//! resumable), cases 1 and 2 simulated, all four verified at tight
+//! tolerance, and the result written atomically.
+
+use super::problem::{
+    evaluate_point, weighted_objective, ConstraintValue, PointEvaluation, SlewDesign,
+};
+use crate::fsutil::write_atomic;
+use crate::gear::{GearReport, Law};
+use crate::model::OneBeam;
+use crate::opt::multistart::{multistart, starting_points};
+use crate::opt::{Grg, GrgSettings, GrgState, IterRecord, NlpProblem, OptResult, Status};
+use crate::problem::{Angle, DesignFileSpec, LawSpec, ProblemSpec};
+use crate::sim::slew::HistoryRow;
+use crate::sim::{SimSettings, SlewResult};
+use crate::study::{matrix_to_rows, OneBeamStudy, StudyError};
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Options of a design run.
+#[derive(Clone, Debug)]
+pub struct DesignOptions {
+    pub out_dir: PathBuf,
+    /// Continue from `checkpoint.json` in `out_dir` if it matches the problem.
+    pub resume: bool,
+    /// Interrupt after this many optimiser iterations in total (for tests
+    /// of resumption: behaves as a kill between two iterations).
+    pub stop_after: Option<usize>,
+    pub grg: GrgSettings,
+    /// Integrator settings of the verification runs.
+    pub verify: SimSettings,
+}
+
+impl DesignOptions {
+    pub fn new(out_dir: PathBuf) -> Self {
+        DesignOptions {
+            out_dir,
+            resume: false,
+            stop_after: None,
+            // Constraints are scaled to O(1); a slew's maxima carry ~1e-6 of
+            // integration error between step sequences, so feasibility and
+            // activity are judged at that level.
+            grg: GrgSettings::default()
+                .max_iterations(150)
+                .kkt_tolerance(1e-5)
+                .feasibility_tolerance(1e-6)
+                .activity_tolerance(1e-5),
+            verify: SimSettings {
+                rtol: 1e-9,
+                atol: 1e-11,
+                ..SimSettings::default()
+            },
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DesignError {
+    #[error(transparent)]
+    Study(#[from] StudyError),
+    #[error("the problem has no design section")]
+    NoDesign,
+    #[error("interrupted after {iterations} iterations; checkpoint at {checkpoint} (continue with --resume)")]
+    Interrupted {
+        iterations: usize,
+        checkpoint: String,
+    },
+    #[error("{0}")]
+    Failed(String),
+    #[error("writing results: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// The optimiser's account of a case.
+#[derive(Clone, Debug, Serialize)]
+pub struct OptSummary {
+    pub status: Status,
+    /// Normalised objective (1 = case 1).
+    pub objective: f64,
+    pub kkt_residual: f64,
+    pub max_violation: f64,
+    pub iterations: usize,
+    pub phase1_iterations: usize,
+    pub evaluations: usize,
+    pub starts: usize,
+    pub x: Vec<f64>,
+    pub lambda_g: Vec<f64>,
+    pub bound_multipliers: Vec<f64>,
+    pub history: Vec<IterRecord>,
+}
+
+/// One case, as verified.
+#[derive(Clone, Debug, Serialize)]
+pub struct CaseResult {
+    pub id: u8,
+    pub name: String,
+    pub description: String,
+    pub circular: bool,
+    pub law: LawSpec,
+    pub gains: Vec<Vec<f64>>,
+    /// The weighted objective (unnormalised, units of the metrics).
+    pub objective: f64,
+    pub metrics: SlewResult,
+    pub constraints: Vec<ConstraintValue>,
+    pub feasible: bool,
+    pub max_real_eigenvalue: f64,
+    pub gear: GearReport,
+    pub optimiser: Option<OptSummary>,
+}
+
+/// What the gears and the gains buy, as ratios of the objective.
+#[derive(Clone, Debug, Serialize)]
+pub struct Comparison {
+    /// Objective of case 4 over case 3: < 1 means the noncircular design
+    /// beats the best circular design.
+    pub design_over_circular_optimised: f64,
+    /// Case 2 over case 1 (gears alone, LQR gains).
+    pub gears_with_lqr_gains: f64,
+    /// Case 3 over case 1 (gains alone, circular gears).
+    pub gains_with_circular_gears: f64,
+    /// Case 4 over case 2 (gains on top of the noncircular pair).
+    pub gains_with_noncircular_gears: f64,
+    pub noncircular_beats_circular_optimised: bool,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Settings {
+    pub optimiser: GrgSettings,
+    pub simulation: SimSettings,
+    pub verification: SimSettings,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Timing {
+    pub wall_seconds: f64,
+    pub optimisation_seconds: f64,
+    pub threads: usize,
+}
+
+/// `result.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct DesignResult {
+    pub format: String,
+    pub crate_version: String,
+    pub problem: String,
+    /// FNV-1a (64-bit) of the problem's canonical JSON, hex.
+    pub problem_hash: String,
+    /// The design (case 4) in the format `simulate --design` reads.
+    pub design: DesignFileSpec,
+    pub cases: Vec<CaseResult>,
+    pub comparison: Comparison,
+    /// Every constraint of case 4 holds in the verification run.
+    pub verified: bool,
+    pub settings: Settings,
+    /// Timings (excluded from reproducibility comparisons).
+    pub timing: Timing,
+    /// Time histories of the verification runs (for the report; not written
+    /// into result.json).
+    #[serde(skip)]
+    pub histories: Vec<Vec<HistoryRow>>,
+    #[serde(skip)]
+    pub gears: Vec<crate::gear::SlewGear>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Checkpoint {
+    problem_hash: String,
+    completed: BTreeMap<String, OptResult>,
+    in_progress: Option<(String, GrgState)>,
+    iterations: usize,
+}
+
+/// FNV-1a 64-bit hash (stable across platforms and versions).
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in bytes {
+        h ^= *b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    h
+}
+
+pub fn problem_hash(p: &ProblemSpec) -> String {
+    format!(
+        "{:016x}",
+        fnv1a(serde_json::to_string(p).unwrap_or_default().as_bytes())
+    )
+}
+
+fn law_spec(law: &Law) -> LawSpec {
+    match law {
+        Law::Hyperbolic { c1, c2 } => LawSpec::Hyperbolic {
+            c1: Angle(*c1),
+            c2: Angle(*c2),
+        },
+        Law::Constant { n0 } => LawSpec::Constant { ratio: *n0 },
+        _ => LawSpec::Constant { ratio: f64::NAN },
+    }
+}
+
+/// Runs one optimisation case with checkpointing.
+#[allow(clippy::too_many_arguments)] // the run's context
+fn optimise_case(
+    key: &str,
+    dp: &SlewDesign<'_>,
+    grg: &Grg,
+    ck: &mut Checkpoint,
+    ck_path: &Path,
+    stop_after: Option<usize>,
+    multistarts: usize,
+    observer: &mut dyn FnMut(&str, &IterRecord),
+) -> Result<OptResult, DesignError> {
+    if let Some(done) = ck.completed.get(key) {
+        return Ok(done.clone());
+    }
+    let state = match ck.in_progress.take() {
+        Some((k, s)) if k == key => s,
+        other => {
+            ck.in_progress = other;
+            grg.start(dp, &dp.start_point()).map_err(|r| {
+                DesignError::Failed(format!(
+                    "{key}: the starting point cannot be evaluated ({:?})",
+                    r.status
+                ))
+            })?
+        }
+    };
+    struct Obs<'a>(&'a str, &'a mut dyn FnMut(&str, &IterRecord));
+    impl crate::opt::Observer for Obs<'_> {
+        fn observe(&mut self, r: &IterRecord) {
+            (self.1)(self.0, r)
+        }
+    }
+    let mut obs = Obs(key, observer);
+    let base_iters = ck.iterations;
+    let mut write_err = None;
+    let mut stopped_at = None;
+    let result = {
+        let mut checkpoint = |s: &GrgState| {
+            let total = base_iters + s.iteration;
+            let snapshot = Checkpoint {
+                problem_hash: ck.problem_hash.clone(),
+                completed: ck.completed.clone(),
+                in_progress: Some((key.to_string(), s.clone())),
+                iterations: base_iters,
+            };
+            if let Err(e) = serde_json::to_vec(&snapshot)
+                .map_err(std::io::Error::other)
+                .and_then(|b| write_atomic(ck_path, &b))
+            {
+                write_err = Some(e);
+            }
+            if stop_after.is_some_and(|n| total >= n) {
+                stopped_at = Some(total);
+                return false;
+            }
+            true
+        };
+        grg.run(dp, state, &mut [&mut obs], &mut checkpoint)
+    };
+    if let Some(e) = write_err {
+        return Err(e.into());
+    }
+    if result.status == Status::Interrupted {
+        return Err(DesignError::Interrupted {
+            iterations: stopped_at.unwrap_or(0),
+            checkpoint: ck_path.display().to_string(),
+        });
+    }
+    let mut best = result;
+    if multistarts > 1 {
+        let (lo, hi) = dp.bounds();
+        let starts = starting_points(&dp.start_point(), &lo, &hi, multistarts);
+        let (others, k) = multistart(grg, dp, &starts[1..]);
+        let cand = &others[k];
+        let better = |a: &OptResult, b: &OptResult| {
+            let ok =
+                |r: &OptResult| r.max_violation <= 1e-6 && r.status != Status::EvaluationFailed;
+            (ok(a) && !ok(b)) || (ok(a) == ok(b) && a.f < b.f)
+        };
+        if better(cand, &best) {
+            best = cand.clone();
+        }
+    }
+    ck.iterations = base_iters + best.iterations;
+    ck.completed.insert(key.to_string(), best.clone());
+    ck.in_progress = None;
+    let bytes = serde_json::to_vec(&*ck).map_err(std::io::Error::other)?;
+    write_atomic(ck_path, &bytes)?;
+    Ok(best)
+}
+
+fn summary(r: &OptResult, starts: usize) -> OptSummary {
+    OptSummary {
+        status: r.status,
+        objective: r.f,
+        kkt_residual: r.kkt_residual,
+        max_violation: r.max_violation,
+        iterations: r.iterations,
+        phase1_iterations: r.phase1_iterations,
+        evaluations: r.evaluations,
+        starts,
+        x: r.x.clone(),
+        lambda_g: r.lambda_g.clone(),
+        bound_multipliers: r.bound_multipliers.clone(),
+        history: r.history.clone(),
+    }
+}
+
+/// Verifies one case by a fresh simulation at the verification settings.
+#[allow(clippy::too_many_arguments)] // a case and what it is judged by
+fn verify_case(
+    study: &OneBeamStudy,
+    dp: &SlewDesign<'_>,
+    id: u8,
+    name: &str,
+    description: &str,
+    plant: &OneBeam,
+    g: &DMatrix<f64>,
+    opt: Option<OptSummary>,
+    verify: &SimSettings,
+) -> Result<(CaseResult, Vec<HistoryRow>), DesignError> {
+    let pe: PointEvaluation = evaluate_point(
+        study,
+        plant,
+        g,
+        &dp.weights,
+        &dp.limits,
+        1.0,
+        None,
+        Some(verify),
+        true,
+    )
+    .map_err(|e| DesignError::Failed(format!("case {id} verification: {e}")))?;
+    let feasible = pe.constraints.iter().all(|c| c.satisfied);
+    Ok((
+        CaseResult {
+            id,
+            name: name.to_string(),
+            description: description.to_string(),
+            circular: matches!(plant.drive.gear.pair.law, Law::Constant { .. }),
+            law: law_spec(&plant.drive.gear.pair.law),
+            gains: matrix_to_rows(g),
+            objective: weighted_objective(&dp.weights, &pe.slew),
+            metrics: pe.slew,
+            constraints: pe.constraints,
+            feasible,
+            max_real_eigenvalue: pe.max_real_eig,
+            gear: plant.drive.gear.check(),
+            optimiser: opt,
+        },
+        pe.history,
+    ))
+}
+
+/// Runs the design of a one-beam problem; `observer` sees every iteration
+/// of the optimised cases ("case4", "case3").
+pub fn run_design(
+    problem: &ProblemSpec,
+    opts: &DesignOptions,
+    observer: &mut dyn FnMut(&str, &IterRecord),
+) -> Result<DesignResult, DesignError> {
+    let wall = Instant::now();
+    let design = problem.design.as_ref().ok_or(DesignError::NoDesign)?;
+    let study = OneBeamStudy::new(problem)?;
+    let hash = problem_hash(problem);
+    std::fs::create_dir_all(&opts.out_dir)?;
+    let ck_path = opts.out_dir.join("checkpoint.json");
+    let mut ck = Checkpoint {
+        problem_hash: hash.clone(),
+        completed: BTreeMap::new(),
+        in_progress: None,
+        iterations: 0,
+    };
+    if opts.resume {
+        if let Ok(text) = std::fs::read_to_string(&ck_path) {
+            match serde_json::from_str::<Checkpoint>(&text) {
+                Ok(c) if c.problem_hash == hash => ck = c,
+                Ok(_) => {
+                    return Err(DesignError::Failed(format!(
+                    "{} is for another problem (hash differs); remove it or run without --resume",
+                    ck_path.display()
+                )))
+                }
+                Err(e) => {
+                    return Err(DesignError::Failed(format!(
+                        "{}: unreadable checkpoint: {e}",
+                        ck_path.display()
+                    )))
+                }
+            }
+        }
+    }
+    // Case 1 fixes the objective's normalisation.
+    let g0 = study.lqr.g0.clone();
+    let probe = SlewDesign::new(&study, false, 1.0);
+    let case1 = probe
+        .evaluate_design(&study.circular, &g0, None)
+        .map_err(|e| DesignError::Failed(format!("case 1: {e}")))?;
+    let f_ref = weighted_objective(&probe.weights, &case1.slew);
+    let grg = Grg::new(opts.grg.clone());
+    let opt_start = Instant::now();
+    let dp4 = SlewDesign::new(&study, true, f_ref);
+    let r4 = optimise_case(
+        "case4",
+        &dp4,
+        &grg,
+        &mut ck,
+        &ck_path,
+        opts.stop_after,
+        design.multistart,
+        observer,
+    )?;
+    let dp3 = SlewDesign::new(&study, false, f_ref);
+    let r3 = optimise_case(
+        "case3",
+        &dp3,
+        &grg,
+        &mut ck,
+        &ck_path,
+        opts.stop_after,
+        design.multistart,
+        observer,
+    )?;
+    let optimisation_seconds = opt_start.elapsed().as_secs_f64();
+
+    let (law4, g4) = dp4.decode(&r4.x);
+    let (_, g3) = dp3.decode(&r3.x);
+    let plant4 = dp4.plant(law4);
+    let v = &opts.verify;
+    let cases = [
+        (
+            1u8,
+            "circular_lqr",
+            "circular gears, LQR output feedback G₀",
+            &study.circular,
+            &g0,
+            None,
+        ),
+        (
+            2,
+            "noncircular_lqr",
+            "the optimal noncircular pair (case 4) with G₀",
+            &plant4,
+            &g0,
+            None,
+        ),
+        (
+            3,
+            "circular_optimised",
+            "circular gears, gains optimised",
+            &study.circular,
+            &g3,
+            Some(summary(&r3, design.multistart)),
+        ),
+        (
+            4,
+            "design",
+            "noncircular pair and gains optimised together",
+            &plant4,
+            &g4,
+            Some(summary(&r4, design.multistart)),
+        ),
+    ];
+    let mut results = Vec::new();
+    let mut histories = Vec::new();
+    for (id, name, desc, plant, g, opt) in cases {
+        let (c, h) = verify_case(&study, &dp4, id, name, desc, plant, g, opt, v)?;
+        results.push(c);
+        histories.push(h);
+    }
+    let obj: Vec<f64> = results.iter().map(|c| c.objective).collect();
+    let comparison = Comparison {
+        design_over_circular_optimised: obj[3] / obj[2],
+        gears_with_lqr_gains: obj[1] / obj[0],
+        gains_with_circular_gears: obj[2] / obj[0],
+        gains_with_noncircular_gears: obj[3] / obj[1],
+        noncircular_beats_circular_optimised: obj[3] < obj[2] && results[3].feasible,
+    };
+    let verified = results[3].feasible;
+    let result = DesignResult {
+        format: "slewgear-result-1".into(),
+        crate_version: env!("CARGO_PKG_VERSION").into(),
+        problem: problem.name.clone(),
+        problem_hash: hash,
+        design: DesignFileSpec {
+            problem: problem.name.clone(),
+            laws: vec![results[3].law.clone()],
+            gains: results[3].gains.clone(),
+        },
+        cases: results,
+        comparison,
+        verified,
+        settings: Settings {
+            optimiser: opts.grg.clone(),
+            simulation: study.settings.clone(),
+            verification: v.clone(),
+        },
+        timing: Timing {
+            wall_seconds: wall.elapsed().as_secs_f64(),
+            optimisation_seconds,
+            threads: rayon::current_num_threads(),
+        },
+        histories,
+        gears: vec![study.circular.drive.gear.clone(), plant4.drive.gear.clone()],
+    };
+    Ok(result)
+}
+
+/// Writes `result.json` (atomically) and removes the checkpoint.
+pub fn write_result(result: &DesignResult, dir: &Path) -> Result<(), DesignError> {
+    let text = serde_json::to_string_pretty(result).map_err(std::io::Error::other)?;
+    write_atomic(&dir.join("result.json"), text.as_bytes())?;
+    let ck = dir.join("checkpoint.json");
+    if ck.exists() {
+        std::fs::remove_file(ck)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,97 @@
+//! `slewgear design`: the design run with a progress bar and a summary.
+
+use crate::Failure;
+use indicatif::{ProgressBar, ProgressStyle};
+use slewgear::design::run::write_result;
+use slewgear::design::{run_design, DesignError, DesignOptions};
+use slewgear::problem;
+use slewgear::report::design::write_design_report;
+use std::path::{Path, PathBuf};
+
+pub fn run(
+    path: &Path,
+    out: Option<PathBuf>,
+    resume: bool,
+    threads: Option<usize>,
+    stop_after: Option<usize>,
+    quiet: bool,
+) -> Result<(), Failure> {
+    let p = problem::load(path)?;
+    if let Some(n) = threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build_global()
+            .map_err(|e| Failure {
+                code: 1,
+                msg: format!("threads: {e}"),
+            })?;
+    }
+    let dir = out.unwrap_or_else(|| PathBuf::from("results").join(&p.name));
+    let mut opts = DesignOptions::new(dir.clone());
+    opts.resume = resume;
+    opts.stop_after = stop_after;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new_spinner()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
+    let mut observer = |case: &str, r: &slewgear::opt::IterRecord| {
+        bar.set_message(format!(
+            "{case}: iteration {:>3} (phase {}), objective {:.5}, worst constraint {:.2e}, KKT {:.1e}, {} evaluations",
+            r.iteration, r.phase, r.f, r.max_violation, r.kkt, r.evaluations
+        ));
+        bar.tick();
+    };
+    let result = run_design(&p, &opts, &mut observer).map_err(|e| {
+        bar.finish_and_clear();
+        let code = match e {
+            DesignError::Study(_) | DesignError::NoDesign => 2,
+            DesignError::Interrupted { .. } => 3,
+            _ => 1,
+        };
+        Failure {
+            code,
+            msg: e.to_string(),
+        }
+    })?;
+    bar.finish_and_clear();
+    write_result(&result, &dir).map_err(|e| Failure {
+        code: 1,
+        msg: e.to_string(),
+    })?;
+    write_design_report(&result, &dir).map_err(|e| Failure {
+        code: 1,
+        msg: format!("report: {e}"),
+    })?;
+    println!("{}: design written to {}", p.name, dir.display());
+    println!(
+        "  {:<22} {:>12} {:>12} {:>10} {:>9}",
+        "case", "tip_ise", "residual_tip", "settling", "feasible"
+    );
+    for c in &result.cases {
+        let m = &c.metrics.joint;
+        println!(
+            "  {:<22} {:>12.4e} {:>12.3e} {:>10} {:>9}",
+            format!("{} {}", c.id, c.name),
+            m.tip_ise,
+            m.residual_tip,
+            m.settling_time
+                .map_or("never".into(), |t| format!("{t:.2} s")),
+            if c.feasible { "yes" } else { "no" }
+        );
+    }
+    let cmp = &result.comparison;
+    println!(
+        "  design / circular-optimised objective: {:.4} ({}); verified: {}; wall time {:.2} s on {} thread(s)",
+        cmp.design_over_circular_optimised,
+        if cmp.noncircular_beats_circular_optimised { "the noncircular design wins" } else { "the noncircular design does not win" },
+        if result.verified { "yes" } else { "NO" },
+        result.timing.wall_seconds,
+        result.timing.threads
+    );
+    Ok(())
+}

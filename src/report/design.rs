@@ -1,0 +1,286 @@
+//! The design report: `report.md` with the four cases' tables and what the
+//! gears and the gains buy, and the SVG figures of a design run.
+
+use super::{write_slew_figures, Trace};
+use crate::design::{CaseResult, DesignResult};
+use crate::fsutil::write_atomic;
+use crate::gear::export::mesh_svg;
+use crate::plot::{line_chart_svg, Series};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Case styles: circular dashed, noncircular solid.
+fn style(c: &CaseResult) -> (bool, usize) {
+    match c.id {
+        1 => (true, 5),
+        2 => (false, 2),
+        3 => (true, 1),
+        _ => (false, 0),
+    }
+}
+
+fn fmt_opt(v: Option<f64>, unit: &str) -> String {
+    v.map_or("never".into(), |t| format!("{t:.3} {unit}"))
+}
+
+/// report.md text.
+pub fn report_markdown(r: &DesignResult) -> String {
+    let mut s = String::new();
+    let c = &r.cases;
+    let _ = writeln!(s, "# slewgear design report — {}\n", r.problem);
+    let _ = writeln!(
+        s,
+        "Problem hash `{}`, slewgear {}. Every number below is from the verification run \
+         (rtol {:.0e}) of each case, not from the optimiser's evaluations.\n",
+        r.problem_hash, r.crate_version, r.settings.verification.rtol
+    );
+    let _ = writeln!(s, "## The design\n");
+    if let Some(crate::problem::LawSpec::Hyperbolic { c1, c2 }) = r.design.laws.first() {
+        let _ = writeln!(
+            s,
+            "Hyperbolic pair n(θ) = c2/(c1 + θ) with **c1 = {:.5} rad ({:.2}°)**, **c2 = {:.5} rad ({:.2}°)**.",
+            c1.rad(),
+            c1.rad().to_degrees(),
+            c2.rad(),
+            c2.rad().to_degrees()
+        );
+    }
+    let g: Vec<String> = r.design.gains[0]
+        .iter()
+        .map(|v| format!("{v:.5}"))
+        .collect();
+    let _ = writeln!(s, "Output-feedback gains G = [{}].\n", g.join(", "));
+    let gr = &c[3].gear;
+    let _ = writeln!(
+        s,
+        "Gear checks: driver travel {:.1}°, cam extent {:.1}° (band limit {:.0}°), convexity margins {:.4} / {:.4}, \
+         minimum radii {:.1} % / {:.1} % of C, max transmission angle {:.1}° / {:.1}°, arc-length mismatch {:.1e}: {}.\n",
+        gr.driver_travel.to_degrees(),
+        gr.cam_extent.to_degrees(),
+        c[3].constraints.iter().find(|k| k.name == "cam_extent").map_or(f64::NAN, |k| k.limit.to_degrees()),
+        gr.convexity_margin.driving,
+        gr.convexity_margin.driven,
+        100.0 * gr.min_radius_fraction.driving,
+        100.0 * gr.min_radius_fraction.driven,
+        gr.max_transmission_angle.driving.to_degrees(),
+        gr.max_transmission_angle.driven.to_degrees(),
+        gr.arc_length_mismatch,
+        if gr.feasible { "buildable".to_string() } else { format!("NOT buildable: {}", gr.violations.join("; ")) }
+    );
+    let _ = writeln!(
+        s,
+        "Verified: **{}** (every constraint of case 4 holds in the verification run).\n",
+        if r.verified { "yes" } else { "no" }
+    );
+    let _ = writeln!(s, "## The four cases\n");
+    let _ = writeln!(
+        s,
+        "| case | gears | gains | tip_ise (m²·s) | residual_tip (m) | tip_peak (m) | settling_time | undershoot | overshoot | peak_voltage (V) | peak_torque (N·m) | electrical_energy (J) | feasible |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for k in c {
+        let m = &k.metrics.joint;
+        let _ = writeln!(
+            s,
+            "| {} {} | {} | {} | {:.4e} | {:.3e} | {:.3e} | {} | {:.4} | {:.4} | {:.2} | {:.3} | {:.3} | {} |",
+            k.id,
+            k.name,
+            if k.circular { "circular" } else { "noncircular" },
+            if k.optimiser.is_some() { "optimised" } else { "G₀" },
+            m.tip_ise,
+            m.residual_tip,
+            m.tip_peak,
+            fmt_opt(m.settling_time, "s"),
+            m.undershoot,
+            m.overshoot,
+            m.peak_voltage,
+            m.peak_torque,
+            m.electrical_energy,
+            if k.feasible { "yes" } else { "**no**" }
+        );
+    }
+    let _ = writeln!(s, "\n### Constraints (g ≤ 0 scaled; value against limit)\n");
+    let mut head = String::from("| constraint | limit |");
+    let mut rule = String::from("|---|---|");
+    for k in c {
+        let _ = write!(head, " case {} |", k.id);
+        rule.push_str("---|");
+    }
+    let _ = writeln!(s, "{head}\n{rule}");
+    for (i, con) in c[0].constraints.iter().enumerate() {
+        let _ = write!(
+            s,
+            "| {} | {} {:.4e} |",
+            con.name,
+            if con.kind == "max" { "≤" } else { "≥" },
+            con.limit
+        );
+        for k in c {
+            let v = &k.constraints[i];
+            let _ = write!(
+                s,
+                " {:.4e}{} |",
+                v.value,
+                if v.satisfied { "" } else { " ✗" }
+            );
+        }
+        let _ = writeln!(s);
+    }
+    let cmp = &r.comparison;
+    let _ = writeln!(s, "\n## What the gears buy, what the gains buy\n");
+    let pct = |x: f64| 100.0 * (1.0 - x);
+    let _ = writeln!(
+        s,
+        "* **Gears alone** (case 2 vs 1, both with G₀): tip_ise {:.4e} → {:.4e}, {:+.1} % change.",
+        c[0].objective,
+        c[1].objective,
+        -pct(cmp.gears_with_lqr_gains)
+    );
+    let _ = writeln!(
+        s,
+        "* **Gains alone** (case 3 vs 1, circular gears): {:.4e} → {:.4e}, {:+.1} % change.",
+        c[0].objective,
+        c[2].objective,
+        -pct(cmp.gains_with_circular_gears)
+    );
+    let _ = writeln!(
+        s,
+        "* **Gains on top of the noncircular pair** (case 4 vs 2): {:.4e} → {:.4e}, {:+.1} % change.",
+        c[1].objective,
+        c[3].objective,
+        -pct(cmp.gains_with_noncircular_gears)
+    );
+    let verdict = if cmp.noncircular_beats_circular_optimised {
+        "beats"
+    } else {
+        "does not beat"
+    };
+    let _ = writeln!(
+        s,
+        "* **The design against the best circular design** (case 4 vs 3): {:.4e} vs {:.4e} — the noncircular design \
+         {verdict} the circular-optimised case on the objective ({:+.1} %).",
+        c[3].objective,
+        c[2].objective,
+        -pct(cmp.design_over_circular_optimised)
+    );
+    let _ = writeln!(s, "\n## Optimiser\n");
+    let _ = writeln!(s, "| case | status | iterations (phase 1) | evaluations | KKT residual | max violation (scaled) |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for k in c.iter().filter(|k| k.optimiser.is_some()) {
+        if let Some(o) = &k.optimiser {
+            let _ = writeln!(
+                s,
+                "| {} {} | {:?} | {} ({}) | {} | {:.2e} | {:.2e} |",
+                k.id,
+                k.name,
+                o.status,
+                o.iterations,
+                o.phase1_iterations,
+                o.evaluations,
+                o.kkt_residual,
+                o.max_violation
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\nFigures: `ratio.svg`, `pitch_mesh.svg`, `angle.svg`, `rate.svg`, `tip.svg`, `voltage.svg`, `torque.svg` \
+         (circular dashed, noncircular solid), `convergence_objective.svg`, `convergence_violation.svg`."
+    );
+    s
+}
+
+/// Writes report.md and every figure of a design run into `dir`.
+pub fn write_design_report(r: &DesignResult, dir: &Path) -> std::io::Result<()> {
+    write_atomic(&dir.join("report.md"), report_markdown(r).as_bytes())?;
+    let io = std::io::Error::other;
+    let traces: Vec<Trace> = r
+        .cases
+        .iter()
+        .zip(&r.histories)
+        .map(|(c, h)| {
+            let (dashed, color) = style(c);
+            Trace {
+                label: format!("{} {}", c.id, c.name),
+                dashed,
+                color,
+                rows: h,
+            }
+        })
+        .collect();
+    write_slew_figures(&traces, dir, "", &r.problem)?;
+    if let [circ, nonc] = &r.gears[..] {
+        let samples = |g: &crate::gear::SlewGear| {
+            let (lo, hi) = (-g.margin, g.span() + g.margin);
+            (0..=400)
+                .map(|i| {
+                    let s = lo + (hi - lo) * i as f64 / 400.0;
+                    (s.to_degrees(), g.pair.point(s).n)
+                })
+                .collect::<Vec<_>>()
+        };
+        let svg = line_chart_svg(
+            &format!("{} — speed ratio of the pair", r.problem),
+            "driven angle θ (deg)",
+            "n_g = dθ2/dθ1",
+            &[
+                Series {
+                    label: "circular".into(),
+                    points: samples(circ),
+                    color: 5,
+                    dashed: true,
+                },
+                Series {
+                    label: "design (noncircular)".into(),
+                    points: samples(nonc),
+                    color: 0,
+                    dashed: false,
+                },
+            ],
+        )
+        .map_err(io)?;
+        write_atomic(&dir.join("ratio.svg"), svg.as_bytes())?;
+        let mesh = mesh_svg(
+            nonc,
+            &format!("{} design pair", r.problem),
+            &[0.0, 0.5, 1.0],
+        )
+        .map_err(io)?;
+        write_atomic(&dir.join("pitch_mesh.svg"), mesh.as_bytes())?;
+    }
+    let conv = |f: fn(&crate::opt::IterRecord) -> f64| -> Vec<Series> {
+        r.cases
+            .iter()
+            .filter_map(|c| c.optimiser.as_ref().map(|o| (c, o)))
+            .map(|(c, o)| {
+                let (dashed, color) = style(c);
+                Series {
+                    label: format!("{} {}", c.id, c.name),
+                    points: o
+                        .history
+                        .iter()
+                        .map(|h| (h.iteration as f64, f(h)))
+                        .collect(),
+                    color,
+                    dashed,
+                }
+            })
+            .collect()
+    };
+    let svg = line_chart_svg(
+        &format!("{} — objective per iteration (1 = case 1)", r.problem),
+        "iteration",
+        "normalised objective",
+        &conv(|h| if h.phase == 2 { h.f } else { f64::NAN }),
+    )
+    .map_err(io)?;
+    write_atomic(&dir.join("convergence_objective.svg"), svg.as_bytes())?;
+    let svg = line_chart_svg(
+        &format!("{} — worst constraint violation per iteration", r.problem),
+        "iteration",
+        "log10 max(g⁺) (scaled)",
+        &conv(|h| h.max_violation.max(1e-16).log10()),
+    )
+    .map_err(io)?;
+    write_atomic(&dir.join("convergence_violation.svg"), svg.as_bytes())
+}

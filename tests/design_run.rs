@@ -1,0 +1,87 @@
+//! The one-beam design run end to end: verified constraints, reproducibility
+//! across thread counts, and an interrupted run resumed to the same result.
+
+mod common;
+
+use slewgear::design::{run_design, DesignError, DesignOptions};
+
+fn json_without_timing(r: &slewgear::design::DesignResult) -> String {
+    let mut v = serde_json::to_value(r).unwrap();
+    v.as_object_mut().unwrap().remove("timing");
+    serde_json::to_string(&v).unwrap()
+}
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}
+
+#[test]
+fn design_is_verified_reproducible_and_resumable() {
+    let p = common::one_beam_problem();
+    let base = std::env::temp_dir().join(format!("slewgear_design_{}", std::process::id()));
+    // A: uninterrupted, two threads.
+    let opts_a = DesignOptions::new(base.join("a"));
+    let a = pool(2)
+        .install(|| run_design(&p, &opts_a, &mut |_, _| {}))
+        .unwrap();
+    assert!(
+        a.verified,
+        "case 4 must satisfy every constraint in the verification run"
+    );
+    let design = &a.cases[3];
+    for c in &design.constraints {
+        assert!(
+            c.satisfied,
+            "{} = {} against {} ({})",
+            c.name, c.value, c.limit, c.kind
+        );
+    }
+    assert!(design.gear.feasible, "{:?}", design.gear.violations);
+    assert!(design.metrics.joint.gear_range_exit.is_none());
+    let opt = design.optimiser.as_ref().unwrap();
+    assert_eq!(opt.status, slewgear::opt::Status::Converged);
+    // Case 1 violates residual_tip (MODEL.md §7: about 1.5e-4 m).
+    assert!(!a.cases[0].feasible);
+
+    // B: interrupted after 25 iterations on one thread, then resumed.
+    let mut opts_b = DesignOptions::new(base.join("b"));
+    opts_b.stop_after = Some(25);
+    let err = pool(1)
+        .install(|| run_design(&p, &opts_b, &mut |_, _| {}))
+        .unwrap_err();
+    assert!(
+        matches!(err, DesignError::Interrupted { iterations: 25, .. }),
+        "{err}"
+    );
+    assert!(base.join("b/checkpoint.json").exists());
+    opts_b.stop_after = None;
+    opts_b.resume = true;
+    let b = pool(1)
+        .install(|| run_design(&p, &opts_b, &mut |_, _| {}))
+        .unwrap();
+    assert_eq!(
+        json_without_timing(&a),
+        json_without_timing(&b),
+        "resumed (1 thread) ≠ uninterrupted (2 threads)"
+    );
+}
+
+#[test]
+fn a_checkpoint_of_another_problem_is_refused() {
+    let mut p = common::one_beam_problem();
+    let dir = std::env::temp_dir().join(format!("slewgear_design_ck_{}", std::process::id()));
+    let mut opts = DesignOptions::new(dir.clone());
+    opts.stop_after = Some(1);
+    assert!(matches!(
+        run_design(&p, &opts, &mut |_, _| {}),
+        Err(DesignError::Interrupted { .. })
+    ));
+    p.slew.required_time_s = Some(5.5);
+    opts.stop_after = None;
+    opts.resume = true;
+    let err = run_design(&p, &opts, &mut |_, _| {}).unwrap_err();
+    assert!(err.to_string().contains("another problem"), "{err}");
+}
