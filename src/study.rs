@@ -164,3 +164,79 @@ pub fn matrix_to_rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
         .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
         .collect()
 }
+
+/// The two-beam study of a problem: plants with the problem's laws and with
+/// circular baselines, the two-input LQR of the circular plant and G₀.
+#[derive(Clone, Debug)]
+pub struct TwoBeamStudy {
+    pub problem: ProblemSpec,
+    pub circular: crate::model::TwoBeam,
+    pub noncircular: crate::model::TwoBeam,
+    pub lqr: LqrGains,
+    pub q_diag: Vec<f64>,
+    pub r: [f64; 2],
+    pub settings: SimSettings,
+}
+
+impl TwoBeamStudy {
+    pub fn new(problem: &ProblemSpec) -> Result<Self, StudyError> {
+        let spec = match &problem.plant {
+            Some(PlantSpec::TwoBeam(t)) => t,
+            _ => {
+                return Err(StudyError::NoPlant(format!(
+                    "{} is not a two-beam problem",
+                    problem.name
+                )))
+            }
+        };
+        let ctrl = problem
+            .control
+            .as_ref()
+            .ok_or_else(|| StudyError::NoPlant("no control section".into()))?;
+        let gears = |circular: bool| {
+            [0, 1]
+                .map(|k| SlewGear::from_spec(&problem.pairs[k], &problem.slew.joints[k], circular))
+        };
+        let circular = crate::model::TwoBeam::new(spec, &problem.slew, gears(true));
+        let noncircular = crate::model::TwoBeam::new(spec, &problem.slew, gears(false));
+        let (a, b) = circular.linearise();
+        let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)?;
+        let s = &problem.simulation;
+        Ok(TwoBeamStudy {
+            problem: problem.clone(),
+            circular,
+            noncircular,
+            lqr,
+            q_diag: ctrl.lqr.q_diag.clone(),
+            r: [ctrl.lqr.r_diag[0], ctrl.lqr.r_diag[1]],
+            settings: SimSettings {
+                rtol: s.rtol,
+                atol: s.atol,
+                max_steps: s.max_steps,
+                ..SimSettings::default()
+            },
+        })
+    }
+
+    /// The problem's `control.gains` if given, else G₀.
+    pub fn default_gains(&self) -> DMatrix<f64> {
+        match self.problem.control.as_ref().and_then(|c| c.gains.as_ref()) {
+            Some(g) => rows_to_matrix(g),
+            None => self.lqr.g0.clone(),
+        }
+    }
+
+    pub fn simulate(
+        &self,
+        plant: &crate::model::TwoBeam,
+        g: &DMatrix<f64>,
+    ) -> Result<crate::sim::two_beam::TwoBeamResult, SimError> {
+        crate::sim::two_beam::simulate_two_beam(plant, g, &self.q_diag, self.r, &self.settings)
+    }
+
+    /// Closed-loop eigenvalues at the target with output feedback G.
+    pub fn closed_loop_eigs(&self, plant: &crate::model::TwoBeam, g: &DMatrix<f64>) -> Vec<Eig> {
+        let (a, b) = plant.linearise();
+        eigenvalues(&(a - b * g * &plant.cf))
+    }
+}

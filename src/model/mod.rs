@@ -10,6 +10,8 @@ pub const MAX_MODES: usize = 12;
 pub mod actuator;
 pub mod modes;
 pub mod one_beam;
+pub mod two_beam;
 
 pub use actuator::{Drive, Motor};
 pub use one_beam::{Beam, OneBeam, Sensors};
+pub use two_beam::TwoBeam;

@@ -407,6 +407,15 @@ fn check_plant(c: &mut Checker, plant: &PlantSpec, pairs: usize) -> (usize, usiz
                 };
                 outputs += 2 + check_sensors(c, &format!("{p}.sensors[{k}]"), s, len);
             }
+            if t.link1.modes + t.link2.modes > crate::model::two_beam::MAX_TOTAL_MODES {
+                c.fail(
+                    format!("{p}.link2.modes"),
+                    format!(
+                        "at most {} modes in both links together are supported",
+                        crate::model::two_beam::MAX_TOTAL_MODES
+                    ),
+                );
+            }
             if pairs != 2 {
                 c.fail(
                     "pairs",

@@ -5,6 +5,7 @@
 pub mod integrator;
 pub mod metrics;
 pub mod slew;
+pub mod two_beam;
 
 pub use metrics::JointMetrics;
 pub use slew::{

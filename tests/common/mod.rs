@@ -12,3 +12,7 @@ pub fn one_beam_problem() -> ProblemSpec {
 pub fn one_beam_study() -> OneBeamStudy {
     OneBeamStudy::new(&one_beam_problem()).unwrap()
 }
+
+pub fn two_beam_problem() -> ProblemSpec {
+    problem::load(Path::new("problems/two_beam.json")).unwrap()
+}
