@@ -73,16 +73,23 @@ pub fn run(
         "case", "tip_ise", "residual_tip", "settling", "feasible"
     );
     for c in &result.cases {
-        let m = &c.metrics.joint;
-        println!(
-            "  {:<22} {:>12.4e} {:>12.3e} {:>10} {:>9}",
-            format!("{} {}", c.id, c.name),
-            m.tip_ise,
-            m.residual_tip,
-            m.settling_time
-                .map_or("never".into(), |t| format!("{t:.2} s")),
-            if c.feasible { "yes" } else { "no" }
-        );
+        let nj = c.metrics.joints.len();
+        for (j, m) in c.metrics.joints.iter().enumerate() {
+            let label = if nj > 1 {
+                format!("{} {} j{}", c.id, c.name, j + 1)
+            } else {
+                format!("{} {}", c.id, c.name)
+            };
+            println!(
+                "  {:<22} {:>12.4e} {:>12.3e} {:>10} {:>9}",
+                label,
+                m.tip_ise,
+                m.residual_tip,
+                m.settling_time
+                    .map_or("never".into(), |t| format!("{t:.2} s")),
+                if c.feasible { "yes" } else { "no" }
+            );
+        }
     }
     let cmp = &result.comparison;
     println!(

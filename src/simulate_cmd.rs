@@ -1,16 +1,16 @@
-//! `slewgear simulate`: one reference slew (or the noncircular pair and the
-//! circular baseline side by side), as a summary, JSON, CSV and SVG.
+//! `slewgear simulate`: one reference slew (or the noncircular pairs and the
+//! circular baseline side by side), as a summary, JSON, CSV and SVG, for
+//! either structure.
 
 use crate::{io_fail, Failure};
 use nalgebra::DMatrix;
 use serde_json::json;
 use slewgear::control::Eig;
 use slewgear::fsutil::write_atomic;
-use slewgear::model::OneBeam;
 use slewgear::problem::{self, DesignFileSpec};
 use slewgear::report::{history_csv, write_slew_figures, Trace};
-use slewgear::sim::{RunOptions, SlewResult};
-use slewgear::study::{matrix_to_rows, OneBeamStudy, StudyError};
+use slewgear::sim::RunOptions;
+use slewgear::study::{matrix_to_rows, Outcome, Plant, Study, StudyError};
 use std::path::Path;
 
 fn study_fail(e: StudyError) -> Failure {
@@ -26,11 +26,10 @@ fn study_fail(e: StudyError) -> Failure {
 
 struct Run {
     case: &'static str,
-    plant: OneBeam,
+    plant: Plant,
     gains: DMatrix<f64>,
     source: &'static str,
-    result: SlewResult,
-    history: Vec<slewgear::sim::slew::HistoryRow>,
+    outcome: Outcome,
     eigs: Vec<Eig>,
 }
 
@@ -55,7 +54,7 @@ pub fn run(
     out: Option<&Path>,
 ) -> Result<(), Failure> {
     let p = problem::load(path)?;
-    let study = OneBeamStudy::new(&p).map_err(study_fail)?;
+    let study = Study::new(&p).map_err(study_fail)?;
     let (nc_plant, nc_gains, source) = match design {
         Some(d) => {
             let spec = read_design(d)?;
@@ -71,15 +70,15 @@ pub fn run(
             } else {
                 "lqr_g0"
             };
-            (study.noncircular.clone(), study.default_gains(), src)
+            (study.noncircular(), study.default_gains(), src)
         }
     };
-    let mut cases: Vec<(&'static str, OneBeam, DMatrix<f64>, &'static str)> = Vec::new();
+    let mut cases: Vec<(&'static str, Plant, DMatrix<f64>, &'static str)> = Vec::new();
     if !circular {
         cases.push(("noncircular", nc_plant, nc_gains.clone(), source));
     }
     if circular || both {
-        cases.push(("circular", study.circular.clone(), nc_gains, source));
+        cases.push(("circular", study.circular(), nc_gains, source));
     }
     let mut runs = Vec::new();
     for (case, plant, gains, source) in cases {
@@ -87,7 +86,7 @@ pub fn run(
             history: out.is_some(),
             ..RunOptions::default()
         };
-        let (result, trace) = study.simulate(&plant, &gains, opts).map_err(|e| Failure {
+        let outcome = study.run(&plant, &gains, opts, None).map_err(|e| Failure {
             code: 1,
             msg: format!("{case} slew failed: {e}"),
         })?;
@@ -97,27 +96,43 @@ pub fn run(
             plant,
             gains,
             source,
-            result,
-            history: trace.history,
+            outcome,
             eigs,
         });
     }
+    let joints = runs[0].plant.joints();
     if let Some(dir) = out {
-        for r in &runs {
-            let csv = history_csv(&r.history, study.settings.samples_per_step);
-            write_atomic(&dir.join(format!("history_{}.csv", r.case)), csv.as_bytes())
+        let stride = study.settings().samples_per_step;
+        for j in 0..joints {
+            let prefix = if joints > 1 {
+                format!("joint{}_", j + 1)
+            } else {
+                String::new()
+            };
+            for r in &runs {
+                let csv = history_csv(&r.outcome.histories[j], stride);
+                write_atomic(
+                    &dir.join(format!("{prefix}history_{}.csv", r.case)),
+                    csv.as_bytes(),
+                )
                 .map_err(io_fail)?;
+            }
+            let traces: Vec<Trace> = runs
+                .iter()
+                .map(|r| Trace {
+                    label: r.case.to_string(),
+                    dashed: r.case == "circular",
+                    color: if r.case == "circular" { 5 } else { 0 },
+                    rows: &r.outcome.histories[j],
+                })
+                .collect();
+            let title = if joints > 1 {
+                format!("{} joint {}", p.name, j + 1)
+            } else {
+                p.name.clone()
+            };
+            write_slew_figures(&traces, dir, &prefix, &title).map_err(io_fail)?;
         }
-        let traces: Vec<Trace> = runs
-            .iter()
-            .map(|r| Trace {
-                label: r.case.to_string(),
-                dashed: r.case == "circular",
-                color: if r.case == "circular" { 5 } else { 0 },
-                rows: &r.history,
-            })
-            .collect();
-        write_slew_figures(&traces, dir, "", &p.name).map_err(io_fail)?;
     }
     let as_json = |r: &Run| {
         let max_re = r
@@ -125,28 +140,48 @@ pub fn run(
             .iter()
             .map(|e| e.re)
             .fold(f64::NEG_INFINITY, f64::max);
+        let m = &r.outcome.metrics;
+        // One joint: the §6 names at the top of `metrics`; two: per joint.
+        let metrics = if joints == 1 {
+            let mut v = serde_json::to_value(&m.joints[0]).unwrap_or_default();
+            v["quadratic_index"] = json!(m.quadratic_index);
+            v["steps"] = json!(m.steps);
+            v["rejected_steps"] = json!(m.rejected_steps);
+            v["evaluations"] = json!(m.evaluations);
+            v
+        } else {
+            serde_json::to_value(m).unwrap_or_default()
+        };
+        let gears: Vec<_> = r.plant.gears().iter().map(|g| g.check()).collect();
+        let laws: Vec<_> = r
+            .plant
+            .gears()
+            .iter()
+            .map(|g| law_json(&g.pair.law))
+            .collect();
         json!({
             "case": r.case,
-            "law": law_json(&r.plant),
-            "metrics": r.result,
+            "law": if joints == 1 { laws[0].clone() } else { json!(laws) },
+            "metrics": metrics,
             "gains": matrix_to_rows(&r.gains),
             "gain_source": r.source,
             "eigenvalues": r.eigs,
             "max_real_eigenvalue": max_re,
-            "gear": r.plant.drive.gear.check(),
+            "gear": if joints == 1 { json!(gears[0]) } else { json!(gears) },
         })
     };
     if json_out {
+        let lqr = study.lqr();
         let mut top = as_json(&runs[0]);
         top["problem"] = json!(p.name);
         top["lqr"] = json!({
-            "k": matrix_to_rows(&study.lqr.k),
-            "g0": matrix_to_rows(&study.lqr.g0),
-            "care_relative_residual": study.lqr.care.relative_residual,
-            "eigenvalues_state_feedback": study.lqr.eig_state,
-            "eigenvalues_output_feedback": study.lqr.eig_output,
+            "k": matrix_to_rows(&lqr.k),
+            "g0": matrix_to_rows(&lqr.g0),
+            "care_relative_residual": lqr.care.relative_residual,
+            "eigenvalues_state_feedback": lqr.eig_state,
+            "eigenvalues_output_feedback": lqr.eig_output,
         });
-        top["settings"] = json!(study.settings);
+        top["settings"] = json!(study.settings());
         if runs.len() > 1 {
             top["circular"] = as_json(&runs[1]);
         }
@@ -159,8 +194,8 @@ pub fn run(
     Ok(())
 }
 
-fn law_json(plant: &OneBeam) -> serde_json::Value {
-    match &plant.drive.gear.pair.law {
+fn law_json(law: &slewgear::gear::Law) -> serde_json::Value {
+    match law {
         slewgear::gear::Law::Hyperbolic { c1, c2 } => {
             json!({"hyperbolic": {"c1": {"rad": c1}, "c2": {"rad": c2}}})
         }
@@ -170,36 +205,39 @@ fn law_json(plant: &OneBeam) -> serde_json::Value {
 }
 
 fn print_summary(r: &Run) {
-    let m = &r.result.joint;
-    let opt = |v: Option<f64>| v.map_or("never".to_string(), |t| format!("{t:.3} s"));
+    let mm = &r.outcome.metrics;
     println!(
         "{} slew ({} gains): {} steps, {} rejected",
-        r.case, r.source, r.result.steps, r.result.rejected_steps
+        r.case, r.source, mm.steps, mm.rejected_steps
     );
-    println!("  settling_time      {}", opt(m.settling_time));
-    println!("  final_error        {:.3e} rad", m.final_error);
-    println!(
-        "  undershoot         {:.4}   overshoot {:.4}",
-        m.undershoot, m.overshoot
-    );
-    println!("  tip_ise            {:.4e} m²·s", m.tip_ise);
-    println!(
-        "  tip_peak           {:.4e} m   residual_tip {:.4e} m",
-        m.tip_peak, m.residual_tip
-    );
-    println!(
-        "  peak_voltage       {:.3} V   peak_current {:.3} A   peak_torque {:.4} N·m",
-        m.peak_voltage, m.peak_current, m.peak_torque
-    );
-    println!(
-        "  electrical_energy  {:.4} J   quadratic_index {:.4}",
-        m.electrical_energy, r.result.quadratic_index
-    );
-    println!(
-        "  gear_range_exit    {}",
-        m.gear_range_exit
-            .map_or("none".into(), |t| format!("{t:.3} s"))
-    );
+    let opt = |v: Option<f64>| v.map_or("never".to_string(), |t| format!("{t:.3} s"));
+    for (j, m) in mm.joints.iter().enumerate() {
+        if mm.joints.len() > 1 {
+            println!(" joint {}:", j + 1);
+        }
+        println!("  settling_time      {}", opt(m.settling_time));
+        println!("  final_error        {:.3e} rad", m.final_error);
+        println!(
+            "  undershoot         {:.4}   overshoot {:.4}",
+            m.undershoot, m.overshoot
+        );
+        println!("  tip_ise            {:.4e} m²·s", m.tip_ise);
+        println!(
+            "  tip_peak           {:.4e} m   residual_tip {:.4e} m",
+            m.tip_peak, m.residual_tip
+        );
+        println!(
+            "  peak_voltage       {:.3} V   peak_current {:.3} A   peak_torque {:.4} N·m",
+            m.peak_voltage, m.peak_current, m.peak_torque
+        );
+        println!("  electrical_energy  {:.4} J", m.electrical_energy);
+        println!(
+            "  gear_range_exit    {}",
+            m.gear_range_exit
+                .map_or("none".into(), |t| format!("{t:.3} s"))
+        );
+    }
+    println!("  quadratic_index    {:.4}", mm.quadratic_index);
     let max_re = r
         .eigs
         .iter()

@@ -4,7 +4,7 @@
 //! of the circular plant, used for cases 1 and 2).
 
 use crate::control::{eigenvalues, lqr_gains, CareError, Eig, LqrGains};
-use crate::gear::{law_from_spec, GearReport, Law, SlewGear};
+use crate::gear::{law_from_spec, Law, SlewGear};
 use crate::model::OneBeam;
 use crate::problem::{DesignFileSpec, FieldError, LawSpec, PlantSpec, ProblemSpec};
 use crate::sim::{simulate_one_beam, RunOptions, RunTrace, SimError, SimSettings, SlewResult};
@@ -72,62 +72,6 @@ impl OneBeamStudy {
         })
     }
 
-    /// The plant with another law on its pair (same C, range and limits).
-    pub fn plant_with_law(&self, law: Law) -> OneBeam {
-        let mut p = self.noncircular.clone();
-        p.drive.gear = self.noncircular.drive.gear.with_law(law);
-        p
-    }
-
-    /// The gains a simulation uses by default: the problem's `control.gains`
-    /// if given, else G₀.
-    pub fn default_gains(&self) -> DMatrix<f64> {
-        match self.problem.control.as_ref().and_then(|c| c.gains.as_ref()) {
-            Some(g) => rows_to_matrix(g),
-            None => self.lqr.g0.clone(),
-        }
-    }
-
-    /// Applies a design file: the plant with its law and its gains.
-    pub fn apply_design(&self, d: &DesignFileSpec) -> Result<(OneBeam, DMatrix<f64>), StudyError> {
-        let mut errs = Vec::new();
-        if d.problem != self.problem.name {
-            errs.push(FieldError {
-                path: "problem".into(),
-                reason: format!("design is for `{}`, not `{}`", d.problem, self.problem.name),
-            });
-        }
-        if d.laws.len() != 1 {
-            errs.push(FieldError {
-                path: "laws".into(),
-                reason: format!("{} laws for 1 gear pair", d.laws.len()),
-            });
-        }
-        let outs = self.noncircular.cf.nrows();
-        if d.gains.len() != 1 || d.gains.iter().any(|r| r.len() != outs) {
-            errs.push(FieldError {
-                path: "gains".into(),
-                reason: format!("G must be 1 × {outs}"),
-            });
-        }
-        if let Some(LawSpec::Hyperbolic { c1, c2 }) = d.laws.first() {
-            let m = self.problem.pairs[0].design_margin.rad();
-            if !(c1.rad() > m && c2.rad() > 0.0) {
-                errs.push(FieldError {
-                    path: "laws[0].hyperbolic".into(),
-                    reason: format!("need c1 > m = {m} rad and c2 > 0"),
-                });
-            }
-        }
-        if !errs.is_empty() {
-            return Err(StudyError::Invalid(errs));
-        }
-        Ok((
-            self.plant_with_law(law_from_spec(&d.laws[0])),
-            rows_to_matrix(&d.gains),
-        ))
-    }
-
     /// Simulates a plant with gains G.
     pub fn simulate(
         &self,
@@ -136,18 +80,6 @@ impl OneBeamStudy {
         opts: RunOptions<'_>,
     ) -> Result<(SlewResult, RunTrace), SimError> {
         simulate_one_beam(plant, g, &self.q_diag, self.r, &self.settings, opts)
-    }
-
-    /// Closed-loop eigenvalues of a plant linearised at its target with
-    /// output feedback G.
-    pub fn closed_loop_eigs(&self, plant: &OneBeam, g: &DMatrix<f64>) -> Vec<Eig> {
-        let (a, b) = plant.linearise();
-        eigenvalues(&(a - b * g * &plant.cf))
-    }
-
-    /// Gear checks of a plant's pair.
-    pub fn gear_report(&self, plant: &OneBeam) -> GearReport {
-        plant.drive.gear.check()
     }
 }
 
@@ -218,14 +150,6 @@ impl TwoBeamStudy {
         })
     }
 
-    /// The problem's `control.gains` if given, else G₀.
-    pub fn default_gains(&self) -> DMatrix<f64> {
-        match self.problem.control.as_ref().and_then(|c| c.gains.as_ref()) {
-            Some(g) => rows_to_matrix(g),
-            None => self.lqr.g0.clone(),
-        }
-    }
-
     pub fn simulate(
         &self,
         plant: &crate::model::TwoBeam,
@@ -233,10 +157,229 @@ impl TwoBeamStudy {
     ) -> Result<crate::sim::two_beam::TwoBeamResult, SimError> {
         crate::sim::two_beam::simulate_two_beam(plant, g, &self.q_diag, self.r, &self.settings)
     }
+}
 
+/// A plant of either structure (both variants are large and live a whole
+/// run; boxing would only add an indirection).
+#[derive(Clone, Debug)]
+#[allow(clippy::large_enum_variant)]
+pub enum Plant {
+    One(OneBeam),
+    Two(crate::model::TwoBeam),
+}
+
+impl Plant {
+    /// The gear pairs, joint order.
+    pub fn gears(&self) -> Vec<&SlewGear> {
+        match self {
+            Plant::One(p) => vec![&p.drive.gear],
+            Plant::Two(p) => vec![&p.drives[0].gear, &p.drives[1].gear],
+        }
+    }
+    pub fn joints(&self) -> usize {
+        match self {
+            Plant::One(_) => 1,
+            Plant::Two(_) => 2,
+        }
+    }
+    pub fn linearise(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        match self {
+            Plant::One(p) => p.linearise(),
+            Plant::Two(p) => p.linearise(),
+        }
+    }
+    pub fn cf(&self) -> &DMatrix<f64> {
+        match self {
+            Plant::One(p) => &p.cf,
+            Plant::Two(p) => &p.cf,
+        }
+    }
+    /// The same plant with other laws on its pairs (same C, range, limits).
+    pub fn with_laws(&self, laws: &[Law]) -> Plant {
+        match self {
+            Plant::One(p) => {
+                let mut q = p.clone();
+                q.drive.gear = p.drive.gear.with_law(laws[0].clone());
+                Plant::One(q)
+            }
+            Plant::Two(p) => {
+                let mut q = p.clone();
+                for (j, law) in laws.iter().enumerate().take(2) {
+                    q.drives[j].gear = p.drives[j].gear.with_law(law.clone());
+                }
+                Plant::Two(q)
+            }
+        }
+    }
+}
+
+/// Metrics of a slew of either structure (MODEL.md §6, per joint).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Metrics {
+    pub joints: Vec<crate::sim::JointMetrics>,
+    pub quadratic_index: f64,
+    pub steps: usize,
+    pub rejected_steps: usize,
+    pub evaluations: usize,
+}
+
+/// A slew's metrics with its step plan and (if asked) histories per joint.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    pub metrics: Metrics,
+    pub plan: crate::sim::StepPlan,
+    pub histories: Vec<Vec<crate::sim::slew::HistoryRow>>,
+}
+
+/// The study of a problem of either structure.
+#[derive(Clone, Debug)]
+#[allow(clippy::large_enum_variant)]
+pub enum Study {
+    One(OneBeamStudy),
+    Two(TwoBeamStudy),
+}
+
+impl Study {
+    pub fn new(problem: &ProblemSpec) -> Result<Self, StudyError> {
+        match &problem.plant {
+            Some(PlantSpec::TwoBeam(_)) => Ok(Study::Two(TwoBeamStudy::new(problem)?)),
+            _ => Ok(Study::One(OneBeamStudy::new(problem)?)),
+        }
+    }
+    pub fn problem(&self) -> &ProblemSpec {
+        match self {
+            Study::One(s) => &s.problem,
+            Study::Two(s) => &s.problem,
+        }
+    }
+    pub fn lqr(&self) -> &LqrGains {
+        match self {
+            Study::One(s) => &s.lqr,
+            Study::Two(s) => &s.lqr,
+        }
+    }
+    pub fn settings(&self) -> &SimSettings {
+        match self {
+            Study::One(s) => &s.settings,
+            Study::Two(s) => &s.settings,
+        }
+    }
+    pub fn circular(&self) -> Plant {
+        match self {
+            Study::One(s) => Plant::One(s.circular.clone()),
+            Study::Two(s) => Plant::Two(s.circular.clone()),
+        }
+    }
+    pub fn noncircular(&self) -> Plant {
+        match self {
+            Study::One(s) => Plant::One(s.noncircular.clone()),
+            Study::Two(s) => Plant::Two(s.noncircular.clone()),
+        }
+    }
+    /// One slew of `plant` with gains G; `settings` overrides the study's.
+    pub fn run(
+        &self,
+        plant: &Plant,
+        g: &DMatrix<f64>,
+        opts: RunOptions<'_>,
+        settings: Option<&SimSettings>,
+    ) -> Result<Outcome, SimError> {
+        let set = settings.unwrap_or(self.settings());
+        match (self, plant) {
+            (Study::One(s), Plant::One(p)) => {
+                let (r, t) = simulate_one_beam(p, g, &s.q_diag, s.r, set, opts)?;
+                Ok(Outcome {
+                    metrics: Metrics {
+                        joints: vec![r.joint],
+                        quadratic_index: r.quadratic_index,
+                        steps: r.steps,
+                        rejected_steps: r.rejected_steps,
+                        evaluations: r.evaluations,
+                    },
+                    plan: t.steps,
+                    histories: vec![t.history],
+                })
+            }
+            (Study::Two(s), Plant::Two(p)) => {
+                let (r, t) =
+                    crate::sim::two_beam::simulate_two_beam_with(p, g, &s.q_diag, s.r, set, opts)?;
+                let [h1, h2] = t.histories;
+                Ok(Outcome {
+                    metrics: Metrics {
+                        joints: r.joints,
+                        quadratic_index: r.quadratic_index,
+                        steps: r.steps,
+                        rejected_steps: r.rejected_steps,
+                        evaluations: r.evaluations,
+                    },
+                    plan: t.steps,
+                    histories: vec![h1, h2],
+                })
+            }
+            _ => Err(SimError::GainShape(0, 0, 0)),
+        }
+    }
     /// Closed-loop eigenvalues at the target with output feedback G.
-    pub fn closed_loop_eigs(&self, plant: &crate::model::TwoBeam, g: &DMatrix<f64>) -> Vec<Eig> {
+    pub fn closed_loop_eigs(&self, plant: &Plant, g: &DMatrix<f64>) -> Vec<Eig> {
         let (a, b) = plant.linearise();
-        eigenvalues(&(a - b * g * &plant.cf))
+        eigenvalues(&(a - b * g * plant.cf()))
+    }
+}
+
+impl Study {
+    /// The gains a simulation uses by default: `control.gains` or G₀.
+    pub fn default_gains(&self) -> DMatrix<f64> {
+        match self
+            .problem()
+            .control
+            .as_ref()
+            .and_then(|c| c.gains.as_ref())
+        {
+            Some(g) => rows_to_matrix(g),
+            None => self.lqr().g0.clone(),
+        }
+    }
+
+    /// Applies a design file: the plant with its laws and its gains.
+    pub fn apply_design(&self, d: &DesignFileSpec) -> Result<(Plant, DMatrix<f64>), StudyError> {
+        let p = self.problem();
+        let base = self.noncircular();
+        let joints = base.joints();
+        let mut errs = Vec::new();
+        if d.problem != p.name {
+            errs.push(FieldError {
+                path: "problem".into(),
+                reason: format!("design is for `{}`, not `{}`", d.problem, p.name),
+            });
+        }
+        if d.laws.len() != joints {
+            errs.push(FieldError {
+                path: "laws".into(),
+                reason: format!("{} laws for {joints} gear pair(s)", d.laws.len()),
+            });
+        }
+        let (rows, cols) = self.lqr().g0.shape();
+        if d.gains.len() != rows || d.gains.iter().any(|r| r.len() != cols) {
+            errs.push(FieldError {
+                path: "gains".into(),
+                reason: format!("G must be {rows} × {cols}"),
+            });
+        }
+        for (k, law) in d.laws.iter().enumerate() {
+            if let LawSpec::Hyperbolic { c1, c2 } = law {
+                let m = p.pairs[k.min(p.pairs.len() - 1)].design_margin.rad();
+                if !(c1.rad() > m && c2.rad() > 0.0) {
+                    errs.push(FieldError {
+                        path: format!("laws[{k}].hyperbolic"),
+                        reason: format!("need c1 > m = {m} rad and c2 > 0"),
+                    });
+                }
+            }
+        }
+        if !errs.is_empty() {
+            return Err(StudyError::Invalid(errs));
+        }
+        let laws: Vec<Law> = d.laws.iter().map(law_from_spec).collect();
+        Ok((base.with_laws(&laws), rows_to_matrix(&d.gains)))
     }
 }

@@ -39,8 +39,10 @@ fn design_is_verified_reproducible_and_resumable() {
             c.name, c.value, c.limit, c.kind
         );
     }
-    assert!(design.gear.feasible, "{:?}", design.gear.violations);
-    assert!(design.metrics.joint.gear_range_exit.is_none());
+    for g in &design.gears {
+        assert!(g.feasible, "{:?}", g.violations);
+    }
+    assert!(design.metrics.joints[0].gear_range_exit.is_none());
     let opt = design.optimiser.as_ref().unwrap();
     assert_eq!(opt.status, slewgear::opt::Status::Converged);
     // Case 1 violates residual_tip (MODEL.md §7: about 1.5e-4 m).

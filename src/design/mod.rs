@@ -7,5 +7,5 @@
 pub mod problem;
 pub mod run;
 
-pub use problem::{ConstraintValue, SlewDesign, CONSTRAINT_NAMES};
+pub use problem::{constraint_names, ConstraintValue, SlewDesign};
 pub use run::{run_design, CaseResult, DesignError, DesignOptions, DesignResult};

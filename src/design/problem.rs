@@ -5,31 +5,52 @@
 //! natural scale. Finite differences replay the base point's step sequence
 //! (a frozen discretisation), so they see a smooth function.
 
-use crate::gear::{Law, SlewGear};
-use crate::model::OneBeam;
+use crate::gear::Law;
 use crate::opt::{DerivativeContext, EvalError, Evaluation, NlpProblem};
 use crate::problem::ConstraintSpec;
-use crate::sim::{RunOptions, SlewResult, StepPlan};
-use crate::study::OneBeamStudy;
+use crate::sim::{RunOptions, SimSettings, StepPlan};
+use crate::study::{Metrics, Outcome, Plant, Study};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::Mutex;
 
-/// Names of the constraints, in the order of g.
-pub const CONSTRAINT_NAMES: [&str; 11] = [
+/// Per-pair constraint names, then per-joint, then the global one; for
+/// two joints each per-pair/per-joint name gets a `_1`/`_2` suffix.
+pub const PAIR_CONSTRAINTS: [&str; 5] = [
     "convexity_driving",
     "convexity_driven",
     "cam_extent",
     "min_radius_driving",
     "min_radius_driven",
+];
+pub const JOINT_CONSTRAINTS: [&str; 5] = [
     "undershoot",
     "overshoot",
     "residual_tip",
     "gear_range_max",
     "gear_range_min",
-    "stability",
 ];
+
+/// Names of the constraints of a plant with `joints` joints, in the order of g.
+pub fn constraint_names(joints: usize) -> Vec<String> {
+    let sfx = |k: usize| {
+        if joints > 1 {
+            format!("_{}", k + 1)
+        } else {
+            String::new()
+        }
+    };
+    let mut v = Vec::new();
+    for k in 0..joints {
+        v.extend(PAIR_CONSTRAINTS.iter().map(|n| format!("{n}{}", sfx(k))));
+    }
+    for k in 0..joints {
+        v.extend(JOINT_CONSTRAINTS.iter().map(|n| format!("{n}{}", sfx(k))));
+    }
+    v.push("stability".into());
+    v
+}
 
 /// One constraint's value against its limit.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -49,49 +70,50 @@ pub struct ConstraintValue {
 /// Everything one design point evaluates to.
 #[derive(Clone, Debug)]
 pub struct PointEvaluation {
-    pub slew: SlewResult,
+    pub outcome: Outcome,
     pub constraints: Vec<ConstraintValue>,
     pub objective: f64,
     pub max_real_eig: f64,
-    pub plan: StepPlan,
-    /// The time history, when asked for.
-    pub history: Vec<crate::sim::slew::HistoryRow>,
 }
 
-/// The design problem of one case (circular: gains only; noncircular:
-/// c1, c2 and gains).
+/// The design problem of one case (circular: gains only; noncircular: the
+/// pairs' c1, c2 and the gains).
 pub struct SlewDesign<'a> {
-    pub study: &'a OneBeamStudy,
+    pub study: &'a Study,
     pub noncircular: bool,
-    /// Gain scales |G₀ᵢ| (a zero G₀ᵢ fixes that gain at zero).
+    /// Gain scales |G₀ᵢ| (row-major; a zero G₀ᵢ fixes that gain at zero).
     pub gain_scale: Vec<f64>,
+    pub gain_shape: (usize, usize),
     pub c_bounds: [(f64, f64); 2],
     pub gain_factor: f64,
     pub weights: BTreeMap<String, f64>,
     pub limits: ConstraintSpec,
     /// The objective's normalisation (its value for case 1).
     pub f_ref: f64,
+    base: Plant,
     cache: Mutex<Option<(Vec<u64>, StepPlan)>>,
 }
 
-/// The weighted objective of a slew's metrics (unnormalised).
-pub fn weighted_objective(weights: &BTreeMap<String, f64>, r: &SlewResult) -> f64 {
-    let j = &r.joint;
+/// The weighted objective of a slew's metrics (unnormalised): per-joint
+/// metrics are summed over the joints (links), MODEL.md §7.
+pub fn weighted_objective(weights: &BTreeMap<String, f64>, m: &Metrics) -> f64 {
     weights
         .iter()
         .map(|(k, w)| {
+            let per_joint =
+                |f: fn(&crate::sim::JointMetrics) -> f64| m.joints.iter().map(f).sum::<f64>();
             w * match k.as_str() {
-                "tip_ise" => j.tip_ise,
-                "tip_rms" => j.tip_rms,
-                "tip_peak" => j.tip_peak,
-                "residual_tip" => j.residual_tip,
-                "final_error" => j.final_error,
-                "settle_band_error" => j.settle_band_error,
-                "electrical_energy" => j.electrical_energy,
-                "peak_voltage" => j.peak_voltage,
-                "peak_current" => j.peak_current,
-                "peak_torque" => j.peak_torque,
-                "quadratic_index" => r.quadratic_index,
+                "tip_ise" => per_joint(|j| j.tip_ise),
+                "tip_rms" => per_joint(|j| j.tip_rms),
+                "tip_peak" => per_joint(|j| j.tip_peak),
+                "residual_tip" => per_joint(|j| j.residual_tip),
+                "final_error" => per_joint(|j| j.final_error),
+                "settle_band_error" => per_joint(|j| j.settle_band_error),
+                "electrical_energy" => per_joint(|j| j.electrical_energy),
+                "peak_voltage" => per_joint(|j| j.peak_voltage),
+                "peak_current" => per_joint(|j| j.peak_current),
+                "peak_torque" => per_joint(|j| j.peak_torque),
+                "quadratic_index" => m.quadratic_index,
                 _ => f64::NAN,
             }
         })
@@ -99,17 +121,19 @@ pub fn weighted_objective(weights: &BTreeMap<String, f64>, r: &SlewResult) -> f6
 }
 
 impl<'a> SlewDesign<'a> {
-    pub fn new(study: &'a OneBeamStudy, noncircular: bool, f_ref: f64) -> Self {
-        let d = study
-            .problem
-            .design
-            .clone()
-            .expect("validated: a design run needs a design section");
-        let gain_scale = study.lqr.g0.iter().map(|v| v.abs()).collect();
-        SlewDesign {
+    /// `None` when the problem has no design section.
+    pub fn new(study: &'a Study, noncircular: bool, f_ref: f64) -> Option<Self> {
+        let d = study.problem().design.clone()?;
+        let g0 = &study.lqr().g0;
+        let gain_scale = (0..g0.nrows())
+            .flat_map(|i| (0..g0.ncols()).map(move |j| (i, j)))
+            .map(|(i, j)| g0[(i, j)].abs())
+            .collect();
+        Some(SlewDesign {
             study,
             noncircular,
             gain_scale,
+            gain_shape: g0.shape(),
             c_bounds: [
                 (d.c1_bounds.lo, d.c1_bounds.hi),
                 (d.c2_bounds.lo, d.c2_bounds.hi),
@@ -122,66 +146,84 @@ impl<'a> SlewDesign<'a> {
             } else {
                 1.0
             },
+            base: if noncircular {
+                study.noncircular()
+            } else {
+                study.circular()
+            },
             cache: Mutex::new(None),
-        }
+        })
+    }
+
+    fn joints(&self) -> usize {
+        self.base.joints()
     }
 
     fn n_c(&self) -> usize {
         if self.noncircular {
-            2
+            2 * self.joints()
         } else {
             0
         }
     }
 
-    /// The starting point: the problem's law (noncircular) and G₀.
+    /// The starting point: the problem's laws (noncircular) and G₀.
     pub fn start_point(&self) -> Vec<f64> {
         let mut x = Vec::new();
         if self.noncircular {
-            if let Law::Hyperbolic { c1, c2 } = self.study.noncircular.drive.gear.pair.law {
-                x.push(c1);
-                x.push(c2);
-            } else {
-                x.push(1.0);
-                x.push(1.0);
+            for g in self.base.gears() {
+                match g.pair.law {
+                    Law::Hyperbolic { c1, c2 } => x.extend([c1, c2]),
+                    _ => x.extend([1.0, 1.0]),
+                }
             }
         }
-        for (g, s) in self.study.lqr.g0.iter().zip(&self.gain_scale) {
+        let g0 = &self.study.lqr().g0;
+        let (r, c) = self.gain_shape;
+        for (k, s) in self.gain_scale.iter().enumerate() {
+            let g = g0[(k / c, k % c)];
+            let _ = r;
             x.push(if *s > 0.0 { g / s } else { 0.0 });
         }
         x
     }
 
-    /// Law and gains of a point.
-    pub fn decode(&self, x: &[f64]) -> (Law, DMatrix<f64>) {
-        let law = if self.noncircular {
-            Law::Hyperbolic { c1: x[0], c2: x[1] }
+    /// Laws and gains of a point.
+    pub fn decode(&self, x: &[f64]) -> (Vec<Law>, DMatrix<f64>) {
+        let laws = if self.noncircular {
+            (0..self.joints())
+                .map(|k| Law::Hyperbolic {
+                    c1: x[2 * k],
+                    c2: x[2 * k + 1],
+                })
+                .collect()
         } else {
-            Law::Constant {
-                n0: self.study.problem.pairs[0].baseline_ratio,
-            }
+            self.base
+                .gears()
+                .iter()
+                .map(|g| g.pair.law.clone())
+                .collect()
         };
-        let k = self.n_c();
-        let g = DMatrix::from_fn(1, self.gain_scale.len(), |_, j| {
-            x[k + j] * self.gain_scale[j]
-        });
-        (law, g)
+        let k0 = self.n_c();
+        let (r, c) = self.gain_shape;
+        let g = DMatrix::from_fn(r, c, |i, j| x[k0 + i * c + j] * self.gain_scale[i * c + j]);
+        (laws, g)
     }
 
-    /// The plant of a law (circular plants keep the baseline gear).
-    pub fn plant(&self, law: Law) -> OneBeam {
+    /// The plant of a set of laws (circular plants keep their baseline).
+    pub fn plant(&self, laws: &[Law]) -> Plant {
         if self.noncircular {
-            self.study.plant_with_law(law)
+            self.base.with_laws(laws)
         } else {
-            self.study.circular.clone()
+            self.base.clone()
         }
     }
 
-    /// Full evaluation of a design point (law, gains) with the study's
-    /// settings; `replay` freezes the step sequence.
+    /// Full evaluation of a design point with the study's settings;
+    /// `replay` freezes the step sequence.
     pub fn evaluate_design(
         &self,
-        plant: &OneBeam,
+        plant: &Plant,
         g: &DMatrix<f64>,
         replay: Option<&StepPlan>,
     ) -> Result<PointEvaluation, EvalError> {
@@ -203,24 +245,25 @@ impl<'a> SlewDesign<'a> {
 /// `settings` overrides the study's integrator settings (verification).
 #[allow(clippy::too_many_arguments)] // the point and everything it is judged by
 pub fn evaluate_point(
-    study: &OneBeamStudy,
-    plant: &OneBeam,
+    study: &Study,
+    plant: &Plant,
     g: &DMatrix<f64>,
     weights: &BTreeMap<String, f64>,
     limits: &ConstraintSpec,
     f_ref: f64,
     replay: Option<&StepPlan>,
-    settings: Option<&crate::sim::SimSettings>,
+    settings: Option<&SimSettings>,
     history: bool,
 ) -> Result<PointEvaluation, EvalError> {
-    let gear: &SlewGear = &plant.drive.gear;
-    let (nmin, _) = plant.drive.ratio(gear.joint_range().0);
-    if !(nmin.is_finite() && nmin > 0.0) {
-        return Err(EvalError(
-            "gear ratio not positive over the design range".into(),
-        ));
+    let gears = plant.gears();
+    for gear in &gears {
+        let (n, _) = gear.ratio(gear.joint_range().0);
+        if !(n.is_finite() && n > 0.0) {
+            return Err(EvalError(
+                "gear ratio not positive over the design range".into(),
+            ));
+        }
     }
-    let checks = gear.design_checks(201);
     let eig = study
         .closed_loop_eigs(plant, g)
         .iter()
@@ -231,94 +274,59 @@ pub fn evaluate_point(
         record_steps: replay.is_none(),
         history,
     };
-    let (slew, trace) = match settings {
-        Some(s) => crate::sim::simulate_one_beam(plant, g, &study.q_diag, study.r, s, opts),
-        None => study.simulate(plant, g, opts),
+    let outcome = study
+        .run(plant, g, opts, settings)
+        .map_err(|e| EvalError(e.to_string()))?;
+    let names = constraint_names(gears.len());
+    // (value, limit, kind, scale) per constraint, in the order of `names`.
+    let mut rows: Vec<(f64, f64, &str, f64)> = Vec::new();
+    for gear in &gears {
+        let ch = gear.design_checks(201);
+        let lim = &gear.limits;
+        let rf = lim.min_radius_fraction.max(1e-3);
+        rows.push((ch.convexity_driving, lim.min_convexity_margin, "min", 1.0));
+        rows.push((ch.convexity_driven, lim.min_convexity_margin, "min", 1.0));
+        rows.push((ch.cam_extent, lim.band_limit, "max", lim.band_limit));
+        rows.push((ch.min_radius_driving, lim.min_radius_fraction, "min", rf));
+        rows.push((ch.min_radius_driven, lim.min_radius_fraction, "min", rf));
     }
-    .map_err(|e| EvalError(e.to_string()))?;
-    let j = &slew.joint;
-    let lim = &gear.limits;
-    let span = gear.span();
-    let (lo, hi) = gear.joint_range();
-    let m = gear.margin.max(1e-3 * span);
-    // (name, value, limit, kind, scale)
-    let rows: [(&str, f64, f64, &str, f64); 11] = [
-        (
-            "convexity_driving",
-            checks.convexity_driving,
-            lim.min_convexity_margin,
-            "min",
-            1.0,
-        ),
-        (
-            "convexity_driven",
-            checks.convexity_driven,
-            lim.min_convexity_margin,
-            "min",
-            1.0,
-        ),
-        (
-            "cam_extent",
-            checks.cam_extent,
-            lim.band_limit,
-            "max",
-            lim.band_limit,
-        ),
-        (
-            "min_radius_driving",
-            checks.min_radius_driving,
-            lim.min_radius_fraction,
-            "min",
-            lim.min_radius_fraction.max(1e-3),
-        ),
-        (
-            "min_radius_driven",
-            checks.min_radius_driven,
-            lim.min_radius_fraction,
-            "min",
-            lim.min_radius_fraction.max(1e-3),
-        ),
-        (
-            "undershoot",
+    for (gear, j) in gears.iter().zip(&outcome.metrics.joints) {
+        let (lo, hi) = gear.joint_range();
+        let m = gear.margin.max(1e-3 * gear.span());
+        rows.push((
             j.undershoot,
             limits.max_undershoot,
             "max",
             limits.max_undershoot,
-        ),
-        (
-            "overshoot",
+        ));
+        rows.push((
             j.overshoot,
             limits.max_overshoot,
             "max",
             limits.max_overshoot.max(1e-3),
-        ),
-        (
-            "residual_tip",
+        ));
+        rows.push((
             j.residual_tip,
             limits.max_residual_tip_m,
             "max",
             limits.max_residual_tip_m,
-        ),
-        ("gear_range_max", j.theta_max, hi, "max", m),
-        ("gear_range_min", j.theta_min, lo, "min", m),
-        (
-            "stability",
-            eig,
-            -limits.min_stability_margin_per_s,
-            "max",
-            limits.min_stability_margin_per_s.max(1e-2),
-        ),
-    ];
-    let constraints = rows
-        .iter()
-        .map(|&(name, value, limit, kind, scale)| {
+        ));
+        rows.push((j.theta_max, hi, "max", m));
+        rows.push((j.theta_min, lo, "min", m));
+    }
+    let sigma = limits.min_stability_margin_per_s;
+    rows.push((eig, -sigma, "max", sigma.max(1e-2)));
+    let constraints = names
+        .into_iter()
+        .zip(rows)
+        .map(|(name, (value, limit, kind, scale))| {
             let g = if kind == "max" {
                 (value - limit) / scale
             } else {
                 (limit - value) / scale
             };
             ConstraintValue {
-                name: name.to_string(),
+                name,
                 value,
                 limit,
                 kind: kind.to_string(),
@@ -327,14 +335,12 @@ pub fn evaluate_point(
             }
         })
         .collect();
-    let objective = weighted_objective(weights, &slew) / f_ref;
+    let objective = weighted_objective(weights, &outcome.metrics) / f_ref;
     Ok(PointEvaluation {
-        slew,
+        outcome,
         constraints,
         objective,
         max_real_eig: eig,
-        plan: trace.steps,
-        history: trace.history,
     })
 }
 
@@ -372,15 +378,17 @@ impl NlpProblem for SlewDesign<'_> {
         self.n_c() + self.gain_scale.len()
     }
     fn num_ineq(&self) -> usize {
-        CONSTRAINT_NAMES.len()
+        constraint_names(self.joints()).len()
     }
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let mut lo = Vec::new();
         let mut hi = Vec::new();
         if self.noncircular {
-            for (l, h) in self.c_bounds {
-                lo.push(l);
-                hi.push(h);
+            for _ in 0..self.joints() {
+                for (l, h) in self.c_bounds {
+                    lo.push(l);
+                    hi.push(h);
+                }
             }
         }
         for s in &self.gain_scale {
@@ -396,11 +404,11 @@ impl NlpProblem for SlewDesign<'_> {
         Some(1e-10)
     }
     fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
-        let (law, g) = self.decode(x);
-        let plant = self.plant(law);
+        let (laws, g) = self.decode(x);
+        let plant = self.plant(&laws);
         let pe = self.evaluate_design(&plant, &g, None)?;
         if let Ok(mut c) = self.cache.lock() {
-            *c = Some((bits(x), pe.plan.clone()));
+            *c = Some((bits(x), pe.outcome.plan.clone()));
         }
         Ok(Evaluation {
             f: pe.objective,
@@ -417,16 +425,19 @@ impl NlpProblem for SlewDesign<'_> {
         let plan = match cached {
             Some(p) => p,
             None => {
-                let (law, g) = self.decode(x);
-                self.evaluate_design(&self.plant(law), &g, None).ok()?.plan
+                let (laws, g) = self.decode(x);
+                self.evaluate_design(&self.plant(&laws), &g, None)
+                    .ok()?
+                    .outcome
+                    .plan
             }
         };
         Some(Box::new(plan))
     }
     fn evaluate_near(&self, ctx: &DerivativeContext, x: &[f64]) -> Result<Evaluation, EvalError> {
         let plan = ctx.downcast_ref::<StepPlan>();
-        let (law, g) = self.decode(x);
-        let pe = self.evaluate_design(&self.plant(law), &g, plan)?;
+        let (laws, g) = self.decode(x);
+        let pe = self.evaluate_design(&self.plant(&laws), &g, plan)?;
         Ok(Evaluation {
             f: pe.objective,
             g: optimiser_g(&pe.constraints),

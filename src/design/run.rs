@@ -7,13 +7,12 @@ use super::problem::{
 };
 use crate::fsutil::write_atomic;
 use crate::gear::{GearReport, Law};
-use crate::model::OneBeam;
 use crate::opt::multistart::{multistart, starting_points};
 use crate::opt::{Grg, GrgSettings, GrgState, IterRecord, NlpProblem, OptResult, Status};
 use crate::problem::{Angle, DesignFileSpec, LawSpec, ProblemSpec};
 use crate::sim::slew::HistoryRow;
-use crate::sim::{SimSettings, SlewResult};
-use crate::study::{matrix_to_rows, OneBeamStudy, StudyError};
+use crate::sim::SimSettings;
+use crate::study::{matrix_to_rows, Metrics, Plant, Study, StudyError};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -99,15 +98,18 @@ pub struct CaseResult {
     pub name: String,
     pub description: String,
     pub circular: bool,
-    pub law: LawSpec,
+    /// One law per pair.
+    pub laws: Vec<LawSpec>,
     pub gains: Vec<Vec<f64>>,
     /// The weighted objective (unnormalised, units of the metrics).
     pub objective: f64,
-    pub metrics: SlewResult,
+    /// Per-joint metrics (MODEL.md §6 names) and the quadratic index.
+    pub metrics: Metrics,
     pub constraints: Vec<ConstraintValue>,
     pub feasible: bool,
     pub max_real_eigenvalue: f64,
-    pub gear: GearReport,
+    /// The gear checks of each pair.
+    pub gears: Vec<GearReport>,
     pub optimiser: Option<OptSummary>,
 }
 
@@ -157,12 +159,15 @@ pub struct DesignResult {
     pub settings: Settings,
     /// Timings (excluded from reproducibility comparisons).
     pub timing: Timing,
-    /// Time histories of the verification runs (for the report; not written
-    /// into result.json).
+    /// Time histories of the verification runs, per case and joint (for the
+    /// report; not written into result.json).
     #[serde(skip)]
-    pub histories: Vec<Vec<HistoryRow>>,
+    pub histories: Vec<Vec<Vec<HistoryRow>>>,
+    /// The pairs of the circular baseline and of the design (report).
     #[serde(skip)]
-    pub gears: Vec<crate::gear::SlewGear>,
+    pub circular_gears: Vec<crate::gear::SlewGear>,
+    #[serde(skip)]
+    pub design_gears: Vec<crate::gear::SlewGear>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -313,16 +318,16 @@ fn summary(r: &OptResult, starts: usize) -> OptSummary {
 /// Verifies one case by a fresh simulation at the verification settings.
 #[allow(clippy::too_many_arguments)] // a case and what it is judged by
 fn verify_case(
-    study: &OneBeamStudy,
+    study: &Study,
     dp: &SlewDesign<'_>,
     id: u8,
     name: &str,
     description: &str,
-    plant: &OneBeam,
+    plant: &Plant,
     g: &DMatrix<f64>,
     opt: Option<OptSummary>,
     verify: &SimSettings,
-) -> Result<(CaseResult, Vec<HistoryRow>), DesignError> {
+) -> Result<(CaseResult, Vec<Vec<HistoryRow>>), DesignError> {
     let pe: PointEvaluation = evaluate_point(
         study,
         plant,
@@ -336,28 +341,31 @@ fn verify_case(
     )
     .map_err(|e| DesignError::Failed(format!("case {id} verification: {e}")))?;
     let feasible = pe.constraints.iter().all(|c| c.satisfied);
+    let gears = plant.gears();
     Ok((
         CaseResult {
             id,
             name: name.to_string(),
             description: description.to_string(),
-            circular: matches!(plant.drive.gear.pair.law, Law::Constant { .. }),
-            law: law_spec(&plant.drive.gear.pair.law),
+            circular: gears
+                .iter()
+                .all(|g| matches!(g.pair.law, Law::Constant { .. })),
+            laws: gears.iter().map(|g| law_spec(&g.pair.law)).collect(),
             gains: matrix_to_rows(g),
-            objective: weighted_objective(&dp.weights, &pe.slew),
-            metrics: pe.slew,
+            objective: weighted_objective(&dp.weights, &pe.outcome.metrics),
+            metrics: pe.outcome.metrics,
             constraints: pe.constraints,
             feasible,
             max_real_eigenvalue: pe.max_real_eig,
-            gear: plant.drive.gear.check(),
+            gears: gears.iter().map(|g| g.check()).collect(),
             optimiser: opt,
         },
-        pe.history,
+        pe.outcome.histories,
     ))
 }
 
-/// Runs the design of a one-beam problem; `observer` sees every iteration
-/// of the optimised cases ("case4", "case3").
+/// Runs the design of a problem; `observer` sees every iteration of the
+/// optimised cases ("case4", "case3").
 pub fn run_design(
     problem: &ProblemSpec,
     opts: &DesignOptions,
@@ -365,7 +373,7 @@ pub fn run_design(
 ) -> Result<DesignResult, DesignError> {
     let wall = Instant::now();
     let design = problem.design.as_ref().ok_or(DesignError::NoDesign)?;
-    let study = OneBeamStudy::new(problem)?;
+    let study = Study::new(problem)?;
     let hash = problem_hash(problem);
     std::fs::create_dir_all(&opts.out_dir)?;
     let ck_path = opts.out_dir.join("checkpoint.json");
@@ -395,15 +403,16 @@ pub fn run_design(
         }
     }
     // Case 1 fixes the objective's normalisation.
-    let g0 = study.lqr.g0.clone();
-    let probe = SlewDesign::new(&study, false, 1.0);
+    let g0 = study.lqr().g0.clone();
+    let circular = study.circular();
+    let probe = SlewDesign::new(&study, false, 1.0).ok_or(DesignError::NoDesign)?;
     let case1 = probe
-        .evaluate_design(&study.circular, &g0, None)
+        .evaluate_design(&circular, &g0, None)
         .map_err(|e| DesignError::Failed(format!("case 1: {e}")))?;
-    let f_ref = weighted_objective(&probe.weights, &case1.slew);
+    let f_ref = weighted_objective(&probe.weights, &case1.outcome.metrics);
     let grg = Grg::new(opts.grg.clone());
     let opt_start = Instant::now();
-    let dp4 = SlewDesign::new(&study, true, f_ref);
+    let dp4 = SlewDesign::new(&study, true, f_ref).ok_or(DesignError::NoDesign)?;
     let r4 = optimise_case(
         "case4",
         &dp4,
@@ -414,7 +423,7 @@ pub fn run_design(
         design.multistart,
         observer,
     )?;
-    let dp3 = SlewDesign::new(&study, false, f_ref);
+    let dp3 = SlewDesign::new(&study, false, f_ref).ok_or(DesignError::NoDesign)?;
     let r3 = optimise_case(
         "case3",
         &dp3,
@@ -427,23 +436,23 @@ pub fn run_design(
     )?;
     let optimisation_seconds = opt_start.elapsed().as_secs_f64();
 
-    let (law4, g4) = dp4.decode(&r4.x);
+    let (laws4, g4) = dp4.decode(&r4.x);
     let (_, g3) = dp3.decode(&r3.x);
-    let plant4 = dp4.plant(law4);
+    let plant4 = dp4.plant(&laws4);
     let v = &opts.verify;
     let cases = [
         (
             1u8,
             "circular_lqr",
             "circular gears, LQR output feedback G₀",
-            &study.circular,
+            &circular,
             &g0,
             None,
         ),
         (
             2,
             "noncircular_lqr",
-            "the optimal noncircular pair (case 4) with G₀",
+            "the optimal noncircular pairs (case 4) with G₀",
             &plant4,
             &g0,
             None,
@@ -452,14 +461,14 @@ pub fn run_design(
             3,
             "circular_optimised",
             "circular gears, gains optimised",
-            &study.circular,
+            &circular,
             &g3,
             Some(summary(&r3, design.multistart)),
         ),
         (
             4,
             "design",
-            "noncircular pair and gains optimised together",
+            "noncircular pairs and gains optimised together",
             &plant4,
             &g4,
             Some(summary(&r4, design.multistart)),
@@ -488,7 +497,7 @@ pub fn run_design(
         problem_hash: hash,
         design: DesignFileSpec {
             problem: problem.name.clone(),
-            laws: vec![results[3].law.clone()],
+            laws: results[3].laws.clone(),
             gains: results[3].gains.clone(),
         },
         cases: results,
@@ -496,7 +505,7 @@ pub fn run_design(
         verified,
         settings: Settings {
             optimiser: opts.grg.clone(),
-            simulation: study.settings.clone(),
+            simulation: study.settings().clone(),
             verification: v.clone(),
         },
         timing: Timing {
@@ -505,7 +514,8 @@ pub fn run_design(
             threads: rayon::current_num_threads(),
         },
         histories,
-        gears: vec![study.circular.drive.gear.clone(), plant4.drive.gear.clone()],
+        circular_gears: circular.gears().into_iter().cloned().collect(),
+        design_gears: plant4.gears().into_iter().cloned().collect(),
     };
     Ok(result)
 }

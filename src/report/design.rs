@@ -35,29 +35,44 @@ pub fn report_markdown(r: &DesignResult) -> String {
         r.problem_hash, r.crate_version, r.settings.verification.rtol
     );
     let _ = writeln!(s, "## The design\n");
-    if let Some(crate::problem::LawSpec::Hyperbolic { c1, c2 }) = r.design.laws.first() {
+    for (k, law) in r.design.laws.iter().enumerate() {
+        if let crate::problem::LawSpec::Hyperbolic { c1, c2 } = law {
+            let _ = writeln!(
+                s,
+                "Pair {}: hyperbolic n(θ) = c2/(c1 + θ) with **c1 = {:.5} rad ({:.2}°)**, **c2 = {:.5} rad ({:.2}°)**.",
+                k + 1,
+                c1.rad(),
+                c1.rad().to_degrees(),
+                c2.rad(),
+                c2.rad().to_degrees()
+            );
+        }
+    }
+    for (i, row) in r.design.gains.iter().enumerate() {
+        let g: Vec<String> = row.iter().map(|v| format!("{v:.5}")).collect();
         let _ = writeln!(
             s,
-            "Hyperbolic pair n(θ) = c2/(c1 + θ) with **c1 = {:.5} rad ({:.2}°)**, **c2 = {:.5} rad ({:.2}°)**.",
-            c1.rad(),
-            c1.rad().to_degrees(),
-            c2.rad(),
-            c2.rad().to_degrees()
+            "\nOutput-feedback gains, motor {}: G = [{}].",
+            i + 1,
+            g.join(", ")
         );
     }
-    let g: Vec<String> = r.design.gains[0]
-        .iter()
-        .map(|v| format!("{v:.5}"))
-        .collect();
-    let _ = writeln!(s, "Output-feedback gains G = [{}].\n", g.join(", "));
-    let gr = &c[3].gear;
-    let _ = writeln!(
+    let _ = writeln!(s);
+    for (k, gr) in c[3].gears.iter().enumerate() {
+        let band = c[3]
+            .constraints
+            .iter()
+            .filter(|q| q.name.starts_with("cam_extent"))
+            .nth(k)
+            .map_or(f64::NAN, |q| q.limit.to_degrees());
+        let _ = write!(s, "Pair {}: ", k + 1);
+        let _ = writeln!(
         s,
         "Gear checks: driver travel {:.1}°, cam extent {:.1}° (band limit {:.0}°), convexity margins {:.4} / {:.4}, \
          minimum radii {:.1} % / {:.1} % of C, max transmission angle {:.1}° / {:.1}°, arc-length mismatch {:.1e}: {}.\n",
         gr.driver_travel.to_degrees(),
         gr.cam_extent.to_degrees(),
-        c[3].constraints.iter().find(|k| k.name == "cam_extent").map_or(f64::NAN, |k| k.limit.to_degrees()),
+        band,
         gr.convexity_margin.driving,
         gr.convexity_margin.driven,
         100.0 * gr.min_radius_fraction.driving,
@@ -67,6 +82,7 @@ pub fn report_markdown(r: &DesignResult) -> String {
         gr.arc_length_mismatch,
         if gr.feasible { "buildable".to_string() } else { format!("NOT buildable: {}", gr.violations.join("; ")) }
     );
+    }
     let _ = writeln!(
         s,
         "Verified: **{}** (every constraint of case 4 holds in the verification run).\n",
@@ -78,13 +94,18 @@ pub fn report_markdown(r: &DesignResult) -> String {
         "| case | gears | gains | tip_ise (m²·s) | residual_tip (m) | tip_peak (m) | settling_time | undershoot | overshoot | peak_voltage (V) | peak_torque (N·m) | electrical_energy (J) | feasible |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let nj = c[0].metrics.joints.len();
     for k in c {
-        let m = &k.metrics.joint;
-        let _ = writeln!(
+        for (jn, m) in k.metrics.joints.iter().enumerate() {
+            let label = if nj > 1 {
+                format!("{} {} (joint {})", k.id, k.name, jn + 1)
+            } else {
+                format!("{} {}", k.id, k.name)
+            };
+            let _ = writeln!(
             s,
-            "| {} {} | {} | {} | {:.4e} | {:.3e} | {:.3e} | {} | {:.4} | {:.4} | {:.2} | {:.3} | {:.3} | {} |",
-            k.id,
-            k.name,
+            "| {} | {} | {} | {:.4e} | {:.3e} | {:.3e} | {} | {:.4} | {:.4} | {:.2} | {:.3} | {:.3} | {} |",
+            label,
             if k.circular { "circular" } else { "noncircular" },
             if k.optimiser.is_some() { "optimised" } else { "G₀" },
             m.tip_ise,
@@ -98,6 +119,10 @@ pub fn report_markdown(r: &DesignResult) -> String {
             m.electrical_energy,
             if k.feasible { "yes" } else { "**no**" }
         );
+        }
+    }
+    if nj > 1 {
+        let _ = writeln!(s, "\n(feasible refers to the whole case; tip_ise is summed over the links in the objective.)");
     }
     let _ = writeln!(s, "\n### Constraints (g ≤ 0 scaled; value against limit)\n");
     let mut head = String::from("| constraint | limit |");
@@ -194,22 +219,39 @@ pub fn report_markdown(r: &DesignResult) -> String {
 pub fn write_design_report(r: &DesignResult, dir: &Path) -> std::io::Result<()> {
     write_atomic(&dir.join("report.md"), report_markdown(r).as_bytes())?;
     let io = std::io::Error::other;
-    let traces: Vec<Trace> = r
-        .cases
-        .iter()
-        .zip(&r.histories)
-        .map(|(c, h)| {
-            let (dashed, color) = style(c);
-            Trace {
-                label: format!("{} {}", c.id, c.name),
-                dashed,
-                color,
-                rows: h,
-            }
-        })
-        .collect();
-    write_slew_figures(&traces, dir, "", &r.problem)?;
-    if let [circ, nonc] = &r.gears[..] {
+    let joints = r.histories.first().map_or(0, |h| h.len());
+    for j in 0..joints {
+        let traces: Vec<Trace> = r
+            .cases
+            .iter()
+            .zip(&r.histories)
+            .map(|(c, h)| {
+                let (dashed, color) = style(c);
+                Trace {
+                    label: format!("{} {}", c.id, c.name),
+                    dashed,
+                    color,
+                    rows: &h[j],
+                }
+            })
+            .collect();
+        let (prefix, title) = if joints > 1 {
+            (
+                format!("joint{}_", j + 1),
+                format!("{} joint {}", r.problem, j + 1),
+            )
+        } else {
+            (String::new(), r.problem.clone())
+        };
+        write_slew_figures(&traces, dir, &prefix, &title)?;
+    }
+    let pairs = r.design_gears.len();
+    for (k, (circ, nonc)) in r.circular_gears.iter().zip(&r.design_gears).enumerate() {
+        let prefix = if pairs > 1 {
+            format!("pair{}_", k + 1)
+        } else {
+            String::new()
+        };
         let samples = |g: &crate::gear::SlewGear| {
             let (lo, hi) = (-g.margin, g.span() + g.margin);
             (0..=400)
@@ -220,7 +262,7 @@ pub fn write_design_report(r: &DesignResult, dir: &Path) -> std::io::Result<()> 
                 .collect::<Vec<_>>()
         };
         let svg = line_chart_svg(
-            &format!("{} — speed ratio of the pair", r.problem),
+            &format!("{} — speed ratio of pair {}", r.problem, k + 1),
             "driven angle θ (deg)",
             "n_g = dθ2/dθ1",
             &[
@@ -239,14 +281,17 @@ pub fn write_design_report(r: &DesignResult, dir: &Path) -> std::io::Result<()> 
             ],
         )
         .map_err(io)?;
-        write_atomic(&dir.join("ratio.svg"), svg.as_bytes())?;
+        write_atomic(&dir.join(format!("{prefix}ratio.svg")), svg.as_bytes())?;
         let mesh = mesh_svg(
             nonc,
-            &format!("{} design pair", r.problem),
+            &format!("{} design pair {}", r.problem, k + 1),
             &[0.0, 0.5, 1.0],
         )
         .map_err(io)?;
-        write_atomic(&dir.join("pitch_mesh.svg"), mesh.as_bytes())?;
+        write_atomic(
+            &dir.join(format!("{prefix}pitch_mesh.svg")),
+            mesh.as_bytes(),
+        )?;
     }
     let conv = |f: fn(&crate::opt::IterRecord) -> f64| -> Vec<Series> {
         r.cases

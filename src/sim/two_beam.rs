@@ -5,7 +5,7 @@
 
 use super::integrator::{dopri5, Dopri5, IntegrateStats, OdeSystem, Step, StepMode};
 use super::metrics::{JointAccumulator, JointMetrics, JointSample};
-use super::slew::{SimError, SimSettings, StepPlan};
+use super::slew::{HistoryRow, RunOptions, SimError, SimSettings, StepPlan};
 use crate::gear::SlewGear;
 use crate::model::{Motor, TwoBeam};
 use nalgebra::{DMatrix, SMatrix, SVector};
@@ -207,16 +207,29 @@ impl<const D: usize, const N: usize> OdeSystem<N> for Aug2<'_, D> {
     }
 }
 
-/// Initial state [ξ; ξ̇] for tests (zero integrals appended).
+/// What a run returns besides the metrics.
+#[derive(Clone, Debug, Default)]
+pub struct TwoBeamTrace {
+    pub steps: StepPlan,
+    /// Per joint: the joint's signals with its link's tip and modal
+    /// coordinates (the one-beam row format).
+    pub histories: [Vec<HistoryRow>; 2],
+    pub final_state: Vec<f64>,
+}
+
+/// One run from the rest start (or `init`, a given [ξ; ξ̇]) over the
+/// horizon (or `horizon`).
+#[allow(clippy::too_many_arguments)] // the run's inputs
 fn run_fixed<const D: usize, const N: usize>(
     p: &TwoBeam,
     g: &DMatrix<f64>,
     q_diag: &[f64],
     r: [f64; 2],
     settings: &SimSettings,
+    opts: RunOptions<'_>,
     init: Option<&[f64]>,
     horizon: Option<f64>,
-) -> Result<(TwoBeamResult, Vec<f64>), SimError> {
+) -> Result<(TwoBeamResult, TwoBeamTrace), SimError> {
     debug_assert_eq!(N, 2 * D + AUG2);
     let ode = TwoBeamOde::<D>::new(p, g, q_diag, r);
     let sys = Aug2(&ode);
@@ -257,6 +270,23 @@ fn run_fixed<const D: usize, const N: usize>(
         }
     }
     let ns = settings.samples_per_step.max(1);
+    let mut trace = TwoBeamTrace::default();
+    let (n1, n2) = (p.n1(), p.n2());
+    let record =
+        |t: f64, xi: &SVector<f64, D>, s: &[JointSample; 2], hist: &mut [Vec<HistoryRow>; 2]| {
+            for (j, (off, n)) in [(2, n1), (2 + n1, n2)].into_iter().enumerate() {
+                hist[j].push(HistoryRow {
+                    t,
+                    theta: s[j].theta,
+                    rate: s[j].rate,
+                    q: (0..n).map(|i| xi[off + i]).collect(),
+                    tip: s[j].tip,
+                    ea: s[j].ea,
+                    current: s[j].current,
+                    torque: s[j].torque,
+                });
+            }
+        };
     {
         let xi: SVector<f64, D> = y0.fixed_rows::<D>(0).into_owned();
         let v: SVector<f64, D> = y0.fixed_rows::<D>(D).into_owned();
@@ -264,7 +294,11 @@ fn run_fixed<const D: usize, const N: usize>(
         let s = ode.samples(&xi, &v, [a0[0], a0[1]]);
         accs[0].push(0.0, &s[0]);
         accs[1].push(0.0, &s[1]);
+        if opts.history {
+            record(0.0, &xi, &s, &mut trace.histories);
+        }
     }
+    let mut histories = std::mem::take(&mut trace.histories);
     let mut observe = |st: &Step<'_, N>| {
         for k in 1..=ns {
             let th = k as f64 / ns as f64;
@@ -278,18 +312,25 @@ fn run_fixed<const D: usize, const N: usize>(
             let t = st.t0 + th * st.h;
             accs[0].push(t, &s[0]);
             accs[1].push(t, &s[1]);
+            if opts.history {
+                record(t, &xi, &s, &mut histories);
+            }
         }
     };
     let mut plan = StepPlan::default();
+    let modes = match opts.replay {
+        Some(pl) => [StepMode::Replay(&pl.legs[0]), StepMode::Replay(&pl.legs[1])],
+        None => [StepMode::Adaptive, StepMode::Adaptive],
+    };
     let [l1, l2] = &mut plan.legs;
     let (y1, s1) = dopri5(
         &sys,
         &dp,
-        StepMode::Adaptive,
+        modes[0],
         0.0,
         t_req,
         y0,
-        Some(l1),
+        opts.record_steps.then_some(l1),
         &mut observe,
     )?;
     if s1.h_next > 0.0 {
@@ -299,16 +340,22 @@ fn run_fixed<const D: usize, const N: usize>(
         dopri5(
             &sys,
             &dp,
-            StepMode::Adaptive,
+            modes[1],
             t_req,
             horizon,
             y1,
-            Some(l2),
+            opts.record_steps.then_some(l2),
             &mut observe,
         )?
     } else {
         (y1, IntegrateStats::default())
     };
+    if yt.iter().any(|v| !v.is_finite()) {
+        return Err(super::integrator::IntegrateError::NonFinite(horizon).into());
+    }
+    trace.histories = histories;
+    trace.steps = plan;
+    trace.final_state = yt.iter().take(2 * D).copied().collect();
     let joints = (0..2)
         .map(|j| {
             let settled = accs[j].in_band();
@@ -330,7 +377,7 @@ fn run_fixed<const D: usize, const N: usize>(
             rejected_steps: s1.rejected + s2.rejected,
             evaluations: s1.evaluations + s2.evaluations,
         },
-        yt.iter().take(2 * D).copied().collect(),
+        trace,
     ))
 }
 
@@ -361,10 +408,42 @@ pub fn simulate_two_beam(
     r: [f64; 2],
     settings: &SimSettings,
 ) -> Result<TwoBeamResult, SimError> {
+    simulate_two_beam_with(p, g, q_diag, r, settings, RunOptions::default()).map(|(r, _)| r)
+}
+
+/// As [`simulate_two_beam`], with replay, step recording and histories.
+pub fn simulate_two_beam_with(
+    p: &TwoBeam,
+    g: &DMatrix<f64>,
+    q_diag: &[f64],
+    r: [f64; 2],
+    settings: &SimSettings,
+    opts: RunOptions<'_>,
+) -> Result<(TwoBeamResult, TwoBeamTrace), SimError> {
     if g.nrows() != 2 || g.ncols() != p.cf.nrows() {
         return Err(SimError::GainShape(g.nrows(), g.ncols(), p.cf.nrows()));
     }
-    dispatch_dof!(p.dof(), run_fixed, p, g, q_diag, r, settings, None, None).map(|(r, _)| r)
+    for j in 0..2 {
+        let (lo, hi) = p.drives[j].gear.joint_range();
+        for th in [lo, p.start[j], p.target[j], hi] {
+            let (n, _) = p.drives[j].ratio(th);
+            if !(n.is_finite() && n > 0.0) {
+                return Err(SimError::BadRatio(th));
+            }
+        }
+    }
+    dispatch_dof!(
+        p.dof(),
+        run_fixed,
+        p,
+        g,
+        q_diag,
+        r,
+        settings,
+        opts,
+        None,
+        None
+    )
 }
 
 /// Integrates from a given [ξ; ξ̇] over `horizon` (for energy tests);
@@ -385,8 +464,9 @@ pub fn integrate_two_beam_from(
         &q,
         [0.0, 0.0],
         settings,
+        RunOptions::default(),
         Some(init),
         Some(horizon)
     )
-    .map(|(_, y)| y)
+    .map(|(_, t)| t.final_state)
 }
