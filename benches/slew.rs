@@ -1,6 +1,6 @@
 //! One reference slew (T = 10 s, optimisation accuracy rtol 1e-7) of the
 //! one-beam problem: noncircular pair c1 = 1.2, c2 = 1.2 + π/4 with G₀, and
-//! the scaling with 3, 6 and 12 modes.
+//! the scaling with 3, 6 and 12 modes; one two-beam reference slew.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use slewgear::problem::{self, PlantSpec};
@@ -69,6 +69,14 @@ fn bench_slew(c: &mut Criterion) {
         })
     });
     group.finish();
+    let p2 = problem::load(Path::new("problems/two_beam.json")).unwrap();
+    let s2 = slewgear::study::TwoBeamStudy::new(&p2).unwrap();
+    let mut g2 = c.benchmark_group("two_beam_slew");
+    g2.sample_size(20);
+    g2.bench_function("noncircular_3_plus_3_modes", |b| {
+        b.iter(|| black_box(s2.simulate(&s2.noncircular, &s2.lqr.g0).unwrap()))
+    });
+    g2.finish();
 }
 
 criterion_group!(benches, bench_slew);

@@ -14,8 +14,6 @@ use nalgebra::DMatrix;
 pub enum StudyError {
     #[error("this problem has no plant: {0}")]
     NoPlant(String),
-    #[error("the two-beam structure is not supported by this command yet")]
-    TwoBeamUnsupported,
     #[error("LQR of the circular plant failed: {0}")]
     Lqr(#[from] CareError),
     #[error("{}", .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))]
@@ -41,7 +39,12 @@ impl OneBeamStudy {
     pub fn new(problem: &ProblemSpec) -> Result<Self, StudyError> {
         let spec = match &problem.plant {
             Some(PlantSpec::OneBeam(o)) => o,
-            Some(PlantSpec::TwoBeam(_)) => return Err(StudyError::TwoBeamUnsupported),
+            Some(PlantSpec::TwoBeam(_)) => {
+                return Err(StudyError::NoPlant(format!(
+                    "{} is a two-beam problem",
+                    problem.name
+                )))
+            }
             None => return Err(StudyError::NoPlant(problem.name.clone())),
         };
         let ctrl = problem

@@ -92,6 +92,9 @@ pub struct SlewDesign<'a> {
     pub f_ref: f64,
     base: Plant,
     cache: Mutex<Option<(Vec<u64>, StepPlan)>>,
+    /// Extra back-off per constraint (scaled units), added after a
+    /// verification run found the scoring slews optimistic there.
+    pub extra_backoff: Vec<f64>,
 }
 
 /// The weighted objective of a slew's metrics (unnormalised): per-joint
@@ -152,6 +155,7 @@ impl<'a> SlewDesign<'a> {
                 study.circular()
             },
             cache: Mutex::new(None),
+            extra_backoff: vec![0.0; constraint_names(study.noncircular().joints()).len()],
         })
     }
 
@@ -358,13 +362,17 @@ pub const EXACT_BACKOFF: f64 = 2e-6;
 
 /// The optimiser's g: every constraint backed off by [`EXACT_BACKOFF`] or,
 /// for the simulated ones, [`SIMULATION_BACKOFF`].
-fn optimiser_g(c: &[ConstraintValue]) -> Vec<f64> {
+fn optimiser_g(c: &[ConstraintValue], extra: &[f64]) -> Vec<f64> {
     c.iter()
-        .map(|c| match c.name.as_str() {
-            "undershoot" | "overshoot" | "residual_tip" | "gear_range_max" | "gear_range_min" => {
-                c.g + SIMULATION_BACKOFF
-            }
-            _ => c.g + EXACT_BACKOFF,
+        .zip(extra)
+        .map(|(c, e)| {
+            let simulated = JOINT_CONSTRAINTS.iter().any(|n| c.name.starts_with(n));
+            c.g + e
+                + if simulated {
+                    SIMULATION_BACKOFF
+                } else {
+                    EXACT_BACKOFF
+                }
         })
         .collect()
 }
@@ -412,7 +420,7 @@ impl NlpProblem for SlewDesign<'_> {
         }
         Ok(Evaluation {
             f: pe.objective,
-            g: optimiser_g(&pe.constraints),
+            g: optimiser_g(&pe.constraints, &self.extra_backoff),
             h: vec![],
         })
     }
@@ -440,7 +448,7 @@ impl NlpProblem for SlewDesign<'_> {
         let pe = self.evaluate_design(&self.plant(&laws), &g, plan)?;
         Ok(Evaluation {
             f: pe.objective,
-            g: optimiser_g(&pe.constraints),
+            g: optimiser_g(&pe.constraints, &self.extra_backoff),
             h: vec![],
         })
     }

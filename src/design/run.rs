@@ -85,6 +85,10 @@ pub struct OptSummary {
     pub phase1_iterations: usize,
     pub evaluations: usize,
     pub starts: usize,
+    /// Verification-driven refinement rounds (0: the first optimum verified).
+    pub refinements: usize,
+    /// The extra back-off each constraint got from those rounds (scaled).
+    pub extra_backoff: Vec<f64>,
     pub x: Vec<f64>,
     pub lambda_g: Vec<f64>,
     pub bound_multipliers: Vec<f64>,
@@ -211,6 +215,7 @@ fn law_spec(law: &Law) -> LawSpec {
 fn optimise_case(
     key: &str,
     dp: &SlewDesign<'_>,
+    x0: &[f64],
     grg: &Grg,
     ck: &mut Checkpoint,
     ck_path: &Path,
@@ -225,7 +230,7 @@ fn optimise_case(
         Some((k, s)) if k == key => s,
         other => {
             ck.in_progress = other;
-            grg.start(dp, &dp.start_point()).map_err(|r| {
+            grg.start(dp, x0).map_err(|r| {
                 DesignError::Failed(format!(
                     "{key}: the starting point cannot be evaluated ({:?})",
                     r.status
@@ -278,7 +283,7 @@ fn optimise_case(
     let mut best = result;
     if multistarts > 1 {
         let (lo, hi) = dp.bounds();
-        let starts = starting_points(&dp.start_point(), &lo, &hi, multistarts);
+        let starts = starting_points(x0, &lo, &hi, multistarts);
         let (others, k) = multistart(grg, dp, &starts[1..]);
         let cand = &others[k];
         let better = |a: &OptResult, b: &OptResult| {
@@ -298,8 +303,82 @@ fn optimise_case(
     Ok(best)
 }
 
-fn summary(r: &OptResult, starts: usize) -> OptSummary {
+/// Rounds of verification-driven refinement at most.
+const REFINEMENTS: usize = 2;
+
+/// Optimises a case, then verifies its optimum at the verification
+/// settings; where a constraint fails there (the scoring slews were
+/// optimistic by more than the back-off), that constraint's back-off grows
+/// by the measured excess plus the standard margin and the optimisation
+/// continues from the optimum. Returns the result and the rounds used.
+#[allow(clippy::too_many_arguments)] // the run's context
+fn optimise_verified(
+    key: &str,
+    dp: &mut SlewDesign<'_>,
+    grg: &Grg,
+    ck: &mut Checkpoint,
+    ck_path: &Path,
+    opts: &DesignOptions,
+    multistarts: usize,
+    observer: &mut dyn FnMut(&str, &IterRecord),
+) -> Result<(OptResult, usize), DesignError> {
+    let x0 = dp.start_point();
+    let mut r = optimise_case(
+        key,
+        dp,
+        &x0,
+        grg,
+        ck,
+        ck_path,
+        opts.stop_after,
+        multistarts,
+        observer,
+    )?;
+    for round in 1..=REFINEMENTS {
+        let (laws, g) = dp.decode(&r.x);
+        let plant = dp.plant(&laws);
+        let pe = evaluate_point(
+            dp.study,
+            &plant,
+            &g,
+            &dp.weights,
+            &dp.limits,
+            1.0,
+            None,
+            Some(&opts.verify),
+            false,
+        )
+        .map_err(|e| DesignError::Failed(format!("{key} verification: {e}")))?;
+        let mut violated = false;
+        for (i, c) in pe.constraints.iter().enumerate() {
+            if c.g > 0.0 {
+                dp.extra_backoff[i] += c.g + super::problem::SIMULATION_BACKOFF;
+                violated = true;
+            }
+        }
+        if !violated {
+            return Ok((r, round - 1));
+        }
+        let x = r.x.clone();
+        r = optimise_case(
+            &format!("{key}_refine{round}"),
+            dp,
+            &x,
+            grg,
+            ck,
+            ck_path,
+            opts.stop_after,
+            1,
+            observer,
+        )?;
+    }
+    Ok((r, REFINEMENTS))
+}
+
+fn summary(r: &OptResult, starts: usize, refinements: usize, backoff: &[f64]) -> OptSummary {
     OptSummary {
+        refinements,
+        extra_backoff: backoff.to_vec(),
         status: r.status,
         objective: r.f,
         kkt_residual: r.kkt_residual,
@@ -412,25 +491,25 @@ pub fn run_design(
     let f_ref = weighted_objective(&probe.weights, &case1.outcome.metrics);
     let grg = Grg::new(opts.grg.clone());
     let opt_start = Instant::now();
-    let dp4 = SlewDesign::new(&study, true, f_ref).ok_or(DesignError::NoDesign)?;
-    let r4 = optimise_case(
+    let mut dp4 = SlewDesign::new(&study, true, f_ref).ok_or(DesignError::NoDesign)?;
+    let (r4, refine4) = optimise_verified(
         "case4",
-        &dp4,
+        &mut dp4,
         &grg,
         &mut ck,
         &ck_path,
-        opts.stop_after,
+        opts,
         design.multistart,
         observer,
     )?;
-    let dp3 = SlewDesign::new(&study, false, f_ref).ok_or(DesignError::NoDesign)?;
-    let r3 = optimise_case(
+    let mut dp3 = SlewDesign::new(&study, false, f_ref).ok_or(DesignError::NoDesign)?;
+    let (r3, refine3) = optimise_verified(
         "case3",
-        &dp3,
+        &mut dp3,
         &grg,
         &mut ck,
         &ck_path,
-        opts.stop_after,
+        opts,
         design.multistart,
         observer,
     )?;
@@ -463,7 +542,7 @@ pub fn run_design(
             "circular gears, gains optimised",
             &circular,
             &g3,
-            Some(summary(&r3, design.multistart)),
+            Some(summary(&r3, design.multistart, refine3, &dp3.extra_backoff)),
         ),
         (
             4,
@@ -471,7 +550,7 @@ pub fn run_design(
             "noncircular pairs and gains optimised together",
             &plant4,
             &g4,
-            Some(summary(&r4, design.multistart)),
+            Some(summary(&r4, design.multistart, refine4, &dp4.extra_backoff)),
         ),
     ];
     let mut results = Vec::new();
