@@ -58,7 +58,6 @@ impl OneBeamStudy {
             OneBeam::new(spec, &problem.slew, SlewGear::from_spec(pair, joint, false));
         let (a, b) = circular.linearise();
         let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)?;
-        let s = &problem.simulation;
         Ok(OneBeamStudy {
             problem: problem.clone(),
             circular,
@@ -66,12 +65,7 @@ impl OneBeamStudy {
             lqr,
             q_diag: ctrl.lqr.q_diag.clone(),
             r: ctrl.lqr.r_diag[0],
-            settings: SimSettings {
-                rtol: s.rtol,
-                atol: s.atol,
-                max_steps: s.max_steps,
-                ..SimSettings::default()
-            },
+            settings: SimSettings::from_spec(&problem.simulation),
         })
     }
 
@@ -136,7 +130,6 @@ impl TwoBeamStudy {
         let noncircular = crate::model::TwoBeam::new(spec, &problem.slew, gears(false));
         let (a, b) = circular.linearise();
         let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)?;
-        let s = &problem.simulation;
         Ok(TwoBeamStudy {
             problem: problem.clone(),
             circular,
@@ -144,12 +137,7 @@ impl TwoBeamStudy {
             lqr,
             q_diag: ctrl.lqr.q_diag.clone(),
             r: [ctrl.lqr.r_diag[0], ctrl.lqr.r_diag[1]],
-            settings: SimSettings {
-                rtol: s.rtol,
-                atol: s.atol,
-                max_steps: s.max_steps,
-                ..SimSettings::default()
-            },
+            settings: SimSettings::from_spec(&problem.simulation),
         })
     }
 

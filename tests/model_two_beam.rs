@@ -87,6 +87,7 @@ fn energy_is_conserved_without_input_or_damping() {
     };
     let (e0, e1) = (e(&init), e(&fin));
     let drift = ((e1 - e0) / e0).abs();
+    println!("relative energy drift over 5 s: {drift:e} (E = {e0:e} J)");
     // Tolerance 1e-9 (the issue's): the integrator's error at rtol 1e-12
     // over ~70 000 steps stays well below it.
     assert!(

@@ -29,6 +29,18 @@ pub struct SimSettings {
     pub samples_per_step: usize,
 }
 
+impl SimSettings {
+    /// The settings a problem file's `simulation` section gives.
+    pub fn from_spec(s: &crate::problem::SimulationSpec) -> Self {
+        SimSettings {
+            rtol: s.rtol,
+            atol: s.atol,
+            max_steps: s.max_steps,
+            ..SimSettings::default()
+        }
+    }
+}
+
 impl Default for SimSettings {
     fn default() -> Self {
         SimSettings {
@@ -252,17 +264,7 @@ fn run_fixed<const D: usize, const N: usize>(
     debug_assert_eq!(N, 2 * D + AUG);
     let ode = OneBeamOde::<D>::new(plant, g, q_diag, r);
     let sys = Augmented(&ode);
-    // Per-component absolute tolerances: angle atol on θ; modal coordinates
-    // scaled by the 1 m/φ(L) ≈ 0.5 size of a tip deflection (so atol on q is
-    // a tip tolerance); rates by the first frequency; integrals loosely.
-    let a = settings.atol;
-    let atol = SVector::<f64, N>::from_fn(|i, _| match i {
-        i if i < D => a,
-        i if i < 2 * D => a * 10.0,
-        _ => a * 1e-2,
-    });
-    let mut dp = Dopri5::new(settings.rtol, atol);
-    dp.max_steps = settings.max_steps;
+    let mut dp = integrator_settings::<D, N>(settings);
     let (t_req, horizon) = (plant.required_time, plant.horizon);
     let mut acc = JointAccumulator::new(
         plant.start,
@@ -345,6 +347,24 @@ fn run_fixed<const D: usize, const N: usize>(
         },
         trace,
     ))
+}
+
+/// Dormand–Prince settings of a slew with D degrees of freedom (N ≥ 2D
+/// state components). Absolute tolerances per component: the angle
+/// tolerance on ξ (angles, and modal coordinates, whose size is a tip
+/// deflection over φ(L) = 2); ×10 on the rates; ×0.01 on the integrals.
+pub(crate) fn integrator_settings<const D: usize, const N: usize>(
+    settings: &SimSettings,
+) -> Dopri5<N> {
+    let a = settings.atol;
+    let atol = SVector::<f64, N>::from_fn(|i, _| match i {
+        i if i < D => a,
+        i if i < 2 * D => a * 10.0,
+        _ => a * 1e-2,
+    });
+    let mut dp = Dopri5::new(settings.rtol, atol);
+    dp.max_steps = settings.max_steps;
+    dp
 }
 
 fn row<const D: usize>(

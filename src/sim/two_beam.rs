@@ -3,7 +3,7 @@
 //! coefficient matrices, Cholesky per evaluation, no allocation), with
 //! saturated two-input output feedback and per-joint metrics.
 
-use super::integrator::{dopri5, Dopri5, IntegrateStats, OdeSystem, Step, StepMode};
+use super::integrator::{dopri5, IntegrateStats, OdeSystem, Step, StepMode};
 use super::metrics::{JointAccumulator, JointMetrics, JointSample};
 use super::slew::{HistoryRow, RunOptions, SimError, SimSettings, StepPlan};
 use crate::gear::SlewGear;
@@ -233,14 +233,7 @@ fn run_fixed<const D: usize, const N: usize>(
     debug_assert_eq!(N, 2 * D + AUG2);
     let ode = TwoBeamOde::<D>::new(p, g, q_diag, r);
     let sys = Aug2(&ode);
-    let a = settings.atol;
-    let atol = SVector::<f64, N>::from_fn(|i, _| match i {
-        i if i < D => a,
-        i if i < 2 * D => a * 10.0,
-        _ => a * 1e-2,
-    });
-    let mut dp = Dopri5::new(settings.rtol, atol);
-    dp.max_steps = settings.max_steps;
+    let mut dp = super::slew::integrator_settings::<D, N>(settings);
     let horizon = horizon.unwrap_or(p.horizon);
     let t_req = p.required_time.min(horizon);
     let mut accs = [
