@@ -471,3 +471,45 @@ fn interrupted_run_resumes_bit_for_bit_through_json() {
         .zip(&full.x)
         .all(|(a, b)| a.to_bits() == b.to_bits()));
 }
+
+#[test]
+fn multistart_is_deterministic_and_keeps_the_best() {
+    use slewgear::opt::multistart::{multistart, starting_points};
+    // A two-minimum problem: f = (x² − 1)² + 0.1x on [−2, 2]; the global
+    // minimum is near x = −1.02, a local one near x = 0.97.
+    let p = Hs {
+        name: "double_well",
+        n: 1,
+        f: |x| (x[0] * x[0] - 1.0).powi(2) + 0.1 * x[0],
+        g: none,
+        mg: 0,
+        h: none,
+        mh: 0,
+        lo: vec![-2.0],
+        hi: vec![2.0],
+        x0: vec![1.5],
+        fstar: 0.0,
+    };
+    let starts = starting_points(&p.x0, &p.lo, &p.hi, 6);
+    assert_eq!(starts.len(), 6);
+    assert_eq!(starts[0], p.x0);
+    let grg = Grg::new(GrgSettings::default());
+    let single = grg.minimize(&p, &p.x0, &mut []);
+    assert!(single.x[0] > 0.0, "from 1.5 GRG finds the local minimum");
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| multistart(&grg, &p, &starts))
+    };
+    let (r1, b1) = run(1);
+    let (r2, b2) = run(2);
+    assert_eq!(b1, b2);
+    assert_eq!(r1[b1].x[0].to_bits(), r2[b2].x[0].to_bits());
+    assert!(
+        r1[b1].x[0] < -1.0 && r1[b1].f < single.f,
+        "best {:?}",
+        r1[b1].x
+    );
+}
