@@ -321,8 +321,9 @@ fn optimise_verified(
     opts: &DesignOptions,
     multistarts: usize,
     observer: &mut dyn FnMut(&str, &IterRecord),
+    x0: &[f64],
 ) -> Result<(OptResult, usize), DesignError> {
-    let x0 = dp.start_point();
+    let x0 = x0.to_vec();
     let mut r = optimise_case(
         key,
         dp,
@@ -491,18 +492,9 @@ pub fn run_design(
     let f_ref = weighted_objective(&probe.weights, &case1.outcome.metrics);
     let grg = Grg::new(opts.grg.clone());
     let opt_start = Instant::now();
-    let mut dp4 = SlewDesign::new(&study, true, f_ref).ok_or(DesignError::NoDesign)?;
-    let (r4, refine4) = optimise_verified(
-        "case4",
-        &mut dp4,
-        &grg,
-        &mut ck,
-        &ck_path,
-        opts,
-        design.multistart,
-        observer,
-    )?;
+    // Case 3 first: its gains seed the second start of case 4.
     let mut dp3 = SlewDesign::new(&study, false, f_ref).ok_or(DesignError::NoDesign)?;
+    let x3 = dp3.start_point();
     let (r3, refine3) = optimise_verified(
         "case3",
         &mut dp3,
@@ -512,7 +504,54 @@ pub fn run_design(
         opts,
         design.multistart,
         observer,
+        &x3,
     )?;
+    // Case 4 from the problem's laws with G₀; if that optimum is worse than
+    // case 3's, again from the nearly circular hyperbolic pair (c1 = c2 at
+    // the upper c1 bound: n_g = 1 at the slew start, falling as
+    // 1/(1 + θ/c1)) with case 3's gains, and the better one is kept — a
+    // local optimiser should not report gears that lose to gains alone when
+    // a start near the circular design is at hand.
+    let mut dp4 = SlewDesign::new(&study, true, f_ref).ok_or(DesignError::NoDesign)?;
+    let x4a = dp4.start_point();
+    let (r4a, refine4a) = optimise_verified(
+        "case4",
+        &mut dp4,
+        &grg,
+        &mut ck,
+        &ck_path,
+        opts,
+        design.multistart,
+        observer,
+        &x4a,
+    )?;
+    let ok = |r: &OptResult| r.max_violation <= 1e-6 && r.status != Status::EvaluationFailed;
+    let (r4, refine4) = if ok(&r4a) && r4a.f <= r3.f {
+        (r4a, refine4a)
+    } else {
+        let mut dp4b = SlewDesign::new(&study, true, f_ref).ok_or(DesignError::NoDesign)?;
+        let joints = dp4b.start_point().len() - r3.x.len();
+        let c_hi = dp4b.c_bounds[0].1.min(dp4b.c_bounds[1].1);
+        let mut x4b: Vec<f64> = (0..joints).map(|_| c_hi).collect();
+        x4b.extend_from_slice(&r3.x);
+        let (r4b, refine4b) = optimise_verified(
+            "case4_warm",
+            &mut dp4b,
+            &grg,
+            &mut ck,
+            &ck_path,
+            opts,
+            1,
+            observer,
+            &x4b,
+        )?;
+        if ok(&r4b) && (!ok(&r4a) || r4b.f < r4a.f) {
+            dp4.extra_backoff = dp4b.extra_backoff.clone();
+            (r4b, refine4b)
+        } else {
+            (r4a, refine4a)
+        }
+    };
     let optimisation_seconds = opt_start.elapsed().as_secs_f64();
 
     let (laws4, g4) = dp4.decode(&r4.x);
