@@ -561,6 +561,10 @@ impl Grg {
         let mut status = Status::MaxIterations;
         let mut restored_here = false;
         let first = iter;
+        // Elastics within the activity tolerance count as at zero in the KKT
+        // test, so phase 1 must also end there (else a feasible-to-tolerance
+        // point would be called infeasible).
+        let phase1_done = PHASE1_DONE.max(set.activity_tolerance * lay.m().max(1) as f64);
         while iter < set.max_iterations {
             if iter > first && !restored_here {
                 let snapshot = GrgState {
@@ -702,7 +706,7 @@ impl Grg {
             let converged = kkt <= set.kkt_tolerance * kkt_scale;
             if converged {
                 if phase == 1 {
-                    if lay.elastic_sum(&z) <= PHASE1_DONE {
+                    if lay.elastic_sum(&z) <= phase1_done {
                         phase = 2;
                         to_phase2(&mut z, &mut hi);
                         w = DMatrix::identity(lay.n, lay.n);
@@ -991,7 +995,7 @@ impl Grg {
                 trial.alpha,
                 ctx.evaluations(),
             );
-            if phase == 1 && lay.elastic_sum(&z) <= PHASE1_DONE {
+            if phase == 1 && lay.elastic_sum(&z) <= phase1_done {
                 phase = 2;
                 to_phase2(&mut z, &mut hi);
                 w = DMatrix::identity(lay.n, lay.n);
