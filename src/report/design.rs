@@ -207,10 +207,17 @@ pub fn report_markdown(r: &DesignResult) -> String {
             );
         }
     }
+    let joints = r.cases[0].metrics.joints.len();
+    let (jp, pp) = if joints > 1 {
+        ("joint<j>_", "pair<k>_")
+    } else {
+        ("", "")
+    };
     let _ = writeln!(
         s,
-        "\nFigures: `ratio.svg`, `pitch_mesh.svg`, `angle.svg`, `rate.svg`, `tip.svg`, `voltage.svg`, `torque.svg` \
-         (circular dashed, noncircular solid), `convergence_objective.svg`, `convergence_violation.svg`."
+        "\nFigures: `{pp}ratio.svg`, `{pp}pitch_mesh.svg`, `{jp}angle.svg`, `{jp}rate.svg`, `{jp}tip.svg`, \
+         `{jp}voltage.svg`, `{jp}torque.svg` (circular dashed, noncircular solid), `convergence_objective.svg`, \
+         `convergence_violation.svg`."
     );
     s
 }
