@@ -565,6 +565,25 @@ impl Grg {
         // test, so phase 1 must also end there (else a feasible-to-tolerance
         // point would be called infeasible).
         let phase1_done = PHASE1_DONE.max(set.activity_tolerance * lay.m().max(1) as f64);
+        // Records the iteration (step length, line-search α) for history and
+        // observers.
+        macro_rules! record {
+            ($step:expr, $alpha:expr) => {
+                self.record(
+                    &mut history,
+                    observers,
+                    iter,
+                    phase,
+                    &z,
+                    &e,
+                    &lay,
+                    kkt,
+                    $step,
+                    $alpha,
+                    ctx.evaluations(),
+                )
+            };
+        }
         while iter < set.max_iterations {
             if iter > first && !restored_here {
                 let snapshot = GrgState {
@@ -730,19 +749,7 @@ impl Grg {
                 } else {
                     status = Status::Converged;
                 }
-                self.record(
-                    &mut history,
-                    observers,
-                    iter,
-                    phase,
-                    &z,
-                    &e,
-                    &lay,
-                    kkt,
-                    0.0,
-                    0.0,
-                    ctx.evaluations(),
-                );
+                record!(0.0, 0.0);
                 break;
             }
             // Z_x: how x moves per unit nonbasic move.
@@ -833,19 +840,7 @@ impl Grg {
                 } else {
                     Status::Infeasible
                 };
-                self.record(
-                    &mut history,
-                    observers,
-                    iter,
-                    phase,
-                    &z,
-                    &e,
-                    &lay,
-                    kkt,
-                    0.0,
-                    0.0,
-                    ctx.evaluations(),
-                );
+                record!(0.0, 0.0);
                 break;
             }
             let trial = self.line_search(
@@ -863,38 +858,14 @@ impl Grg {
                             break;
                         }
                     }
-                    self.record(
-                        &mut history,
-                        observers,
-                        iter,
-                        phase,
-                        &z,
-                        &e,
-                        &lay,
-                        kkt,
-                        0.0,
-                        0.0,
-                        ctx.evaluations(),
-                    );
+                    record!(0.0, 0.0);
                     continue;
                 }
                 if !w_fresh {
                     w = DMatrix::identity(lay.n, lay.n);
                     w_fresh = true;
                     trust *= 0.5;
-                    self.record(
-                        &mut history,
-                        observers,
-                        iter,
-                        phase,
-                        &z,
-                        &e,
-                        &lay,
-                        kkt,
-                        0.0,
-                        0.0,
-                        ctx.evaluations(),
-                    );
+                    record!(0.0, 0.0);
                     continue;
                 }
                 status = if phase == 2 {
@@ -902,19 +873,7 @@ impl Grg {
                 } else {
                     Status::Infeasible
                 };
-                self.record(
-                    &mut history,
-                    observers,
-                    iter,
-                    phase,
-                    &z,
-                    &e,
-                    &lay,
-                    kkt,
-                    0.0,
-                    0.0,
-                    ctx.evaluations(),
-                );
+                record!(0.0, 0.0);
                 break;
             };
             let step: f64 = (0..lay.n)
@@ -932,19 +891,7 @@ impl Grg {
                     z = trial.z;
                     e = trial.e;
                     status = Status::Stalled;
-                    self.record(
-                        &mut history,
-                        observers,
-                        iter,
-                        phase,
-                        &z,
-                        &e,
-                        &lay,
-                        kkt,
-                        step,
-                        trial.alpha,
-                        ctx.evaluations(),
-                    );
+                    record!(step, trial.alpha);
                     break;
                 }
             };
@@ -982,19 +929,7 @@ impl Grg {
             z = trial.z;
             e = trial.e;
             jac = jac_new;
-            self.record(
-                &mut history,
-                observers,
-                iter,
-                phase,
-                &z,
-                &e,
-                &lay,
-                kkt,
-                step,
-                trial.alpha,
-                ctx.evaluations(),
-            );
+            record!(step, trial.alpha);
             if phase == 1 && lay.elastic_sum(&z) <= phase1_done {
                 phase = 2;
                 to_phase2(&mut z, &mut hi);
