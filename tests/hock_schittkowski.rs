@@ -513,3 +513,41 @@ fn multistart_is_deterministic_and_keeps_the_best() {
         r1[b1].x
     );
 }
+
+/// Failed evaluations shorten the step; they never abort the run. Here the
+/// "simulation" fails for x > 1.5 (as a slew that blows up would), the
+/// unconstrained optimum x = 2 lies beyond, and the best reachable point is
+/// the edge of the region that evaluates.
+struct FailsBeyond;
+
+impl NlpProblem for FailsBeyond {
+    fn num_vars(&self) -> usize {
+        1
+    }
+    fn num_ineq(&self) -> usize {
+        0
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (vec![-5.0], vec![5.0])
+    }
+    fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        if x[0] > 1.5 {
+            Err(EvalError("diverged".into()))
+        } else {
+            Ok(Evaluation {
+                f: (x[0] - 2.0).powi(2),
+                g: vec![],
+                h: vec![],
+            })
+        }
+    }
+}
+
+#[test]
+fn failed_evaluations_shorten_the_step_and_never_abort() {
+    let r = Grg::new(GrgSettings::default()).minimize(&FailsBeyond, &[0.0], &mut []);
+    assert_ne!(r.status, Status::EvaluationFailed);
+    assert!(r.f.is_finite());
+    assert!(r.x[0] <= 1.5 && r.x[0] > 1.4, "x = {}", r.x[0]);
+    assert!(r.history.iter().all(|h| h.f.is_finite()));
+}
