@@ -11,7 +11,7 @@ pub mod pair;
 pub use law::{DrivingCurve, Law, Param, Poly, RatioPoint, Transmission};
 pub use pair::{polar_curvature, Both, CheckRange, GearLimits, GearPair, GearReport, PairPoint};
 
-use crate::num::{find_root, minimise_scan, Pchip};
+use crate::num::{find_root, Pchip};
 use crate::problem::{JointSlewSpec, LawSpec, PairSpec};
 
 /// A slewing gear pair: the law is written in the slew's progress angle
@@ -135,26 +135,13 @@ impl SlewGear {
     pub fn design_checks(&self, samples: usize) -> DesignChecks {
         let (lo, hi) = (-self.margin, self.span() + self.margin);
         let p = &self.pair;
-        let k1 = |s: f64| {
-            let q = p.point(s);
-            polar_curvature(q.r1, q.dr1, q.d2r1)
-        };
-        let k2 = |s: f64| {
-            let q = p.point(s);
-            polar_curvature(q.r2, q.dr2, q.d2r2)
-        };
-        let (_, k1) = minimise_scan(k1, lo, hi, samples);
-        let (_, k2) = minimise_scan(k2, lo, hi, samples);
-        let (_, r1) = minimise_scan(|s| p.point(s).r1, lo, hi, samples);
-        let (_, r2) = minimise_scan(|s| p.point(s).r2, lo, hi, samples);
-        let (_, m1) = minimise_scan(|s| -p.point(s).r1, lo, hi, samples);
-        let (_, m2) = minimise_scan(|s| -p.point(s).r2, lo, hi, samples);
+        let e = p.extremes(lo, hi, samples);
         DesignChecks {
-            convexity_driving: -k1 * m1,
-            convexity_driven: -k2 * m2,
+            convexity_driving: e.kappa_min[0] * e.r_max[0],
+            convexity_driven: e.kappa_min[1] * e.r_max[1],
             cam_extent: (p.point(hi).theta1 - p.point(lo).theta1).abs(),
-            min_radius_driving: r1 / p.c,
-            min_radius_driven: r2 / p.c,
+            min_radius_driving: e.r_min[0] / p.c,
+            min_radius_driven: e.r_min[1] / p.c,
         }
     }
 

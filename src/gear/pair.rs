@@ -238,7 +238,41 @@ const ARC_PANELS: usize = 400;
 /// it is reported like any other check).
 const ARC_TOL: f64 = 1e-7;
 
+/// Minimum curvature and radius range of both curves over a parameter range.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CurveExtremes {
+    /// [driving, driven].
+    pub kappa_min: [f64; 2],
+    pub r_min: [f64; 2],
+    pub r_max: [f64; 2],
+}
+
 impl GearPair {
+    /// min κ, min r and max r of both curves over [lo, hi], from `samples`
+    /// points refined by golden section (curvature from the analytic
+    /// derivatives, MODEL.md §1).
+    pub fn extremes(&self, lo: f64, hi: f64, samples: usize) -> CurveExtremes {
+        let kappa1 = |s: f64| {
+            let p = self.point(s);
+            polar_curvature(p.r1, p.dr1, p.d2r1)
+        };
+        let kappa2 = |s: f64| {
+            let p = self.point(s);
+            polar_curvature(p.r2, p.dr2, p.d2r2)
+        };
+        let (_, k1) = minimise_scan(kappa1, lo, hi, samples);
+        let (_, k2) = minimise_scan(kappa2, lo, hi, samples);
+        let (_, rmin1) = minimise_scan(|s| self.point(s).r1, lo, hi, samples);
+        let (_, rmin2) = minimise_scan(|s| self.point(s).r2, lo, hi, samples);
+        let (_, rmax1) = minimise_scan(|s| -self.point(s).r1, lo, hi, samples);
+        let (_, rmax2) = minimise_scan(|s| -self.point(s).r2, lo, hi, samples);
+        CurveExtremes {
+            kappa_min: [k1, k2],
+            r_min: [rmin1, rmin2],
+            r_max: [-rmax1, -rmax2],
+        }
+    }
+
     /// Runs every check over `range` against `limits`.
     pub fn check(&self, range: &CheckRange, limits: &GearLimits) -> GearReport {
         let (lo, hi) = (range.lo, range.hi);
@@ -249,21 +283,11 @@ impl GearPair {
         let cam_extent = (p1.theta1 - p0.theta1).abs();
         let driven_extent = (p1.theta2 - p0.theta2).abs();
 
-        let kappa1 = |s: f64| {
-            let p = self.point(s);
-            polar_curvature(p.r1, p.dr1, p.d2r1)
-        };
-        let kappa2 = |s: f64| {
-            let p = self.point(s);
-            polar_curvature(p.r2, p.dr2, p.d2r2)
-        };
-        let (_, k1) = minimise_scan(kappa1, lo, hi, SCAN);
-        let (_, k2) = minimise_scan(kappa2, lo, hi, SCAN);
-        let (_, rmin1) = minimise_scan(|s| self.point(s).r1, lo, hi, SCAN);
-        let (_, rmin2) = minimise_scan(|s| self.point(s).r2, lo, hi, SCAN);
-        let (_, rmax1) = minimise_scan(|s| -self.point(s).r1, lo, hi, SCAN);
-        let (_, rmax2) = minimise_scan(|s| -self.point(s).r2, lo, hi, SCAN);
-        let (rmax1, rmax2) = (-rmax1, -rmax2);
+        let CurveExtremes {
+            kappa_min: [k1, k2],
+            r_min: [rmin1, rmin2],
+            r_max: [rmax1, rmax2],
+        } = self.extremes(lo, hi, SCAN);
         let (_, psi1) = minimise_scan(
             |s| {
                 let p = self.point(s);
