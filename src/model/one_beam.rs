@@ -269,19 +269,9 @@ impl OneBeam {
         mt[(0, 0)] += mot.im / (n * n);
         let mut ct = self.d.clone();
         ct[(0, 0)] += mot.damping() / (n * n);
-        let mut b = DVector::zeros(dof);
-        b[0] = mot.kt / (mot.ra * n);
-        let minv = mt.try_inverse().unwrap_or_else(|| DMatrix::zeros(dof, dof));
-        let mut a = DMatrix::zeros(2 * dof, 2 * dof);
-        a.view_mut((0, dof), (dof, dof))
-            .copy_from(&DMatrix::identity(dof, dof));
-        a.view_mut((dof, 0), (dof, dof))
-            .copy_from(&(-&minv * &self.k));
-        a.view_mut((dof, dof), (dof, dof))
-            .copy_from(&(-&minv * &ct));
-        let mut bb = DMatrix::zeros(2 * dof, 1);
-        bb.view_mut((dof, 0), (dof, 1)).copy_from(&(&minv * b));
-        (a, bb)
+        let mut b = DMatrix::zeros(dof, 1);
+        b[(0, 0)] = mot.kt / (mot.ra * n);
+        super::state_space(mt, &ct, &self.k, &b)
     }
 
     /// The tip deflection row w(L) = Σ φᵢ(L) qᵢ over ξ.

@@ -345,22 +345,11 @@ impl TwoBeam {
         xi[0] = self.target[0];
         xi[1] = self.target[1];
         let m = self.mass(&xi);
-        let minv = m.try_inverse().unwrap_or_else(|| DMatrix::zeros(dof, dof));
         let mut damp = self.d.clone();
         for j in 0..2 {
             let (n, _) = self.drives[j].ratio(self.target[j]);
             damp[(j, j)] += self.drives[j].motor.damping() / (n * n);
         }
-        let bu = self.input_matrix(&xi);
-        let mut a = DMatrix::zeros(2 * dof, 2 * dof);
-        a.view_mut((0, dof), (dof, dof))
-            .copy_from(&DMatrix::identity(dof, dof));
-        a.view_mut((dof, 0), (dof, dof))
-            .copy_from(&(-&minv * &self.k));
-        a.view_mut((dof, dof), (dof, dof))
-            .copy_from(&(-&minv * &damp));
-        let mut b = DMatrix::zeros(2 * dof, 2);
-        b.view_mut((dof, 0), (dof, 2)).copy_from(&(&minv * bu));
-        (a, b)
+        super::state_space(m, &damp, &self.k, &self.input_matrix(&xi))
     }
 }
