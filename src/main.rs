@@ -114,6 +114,13 @@ pub(crate) fn io_fail(e: std::io::Error) -> Failure {
 }
 
 fn main() -> ExitCode {
+    #[cfg(unix)]
+    // SAFETY: called first thing, before any thread exists; SIG_DFL is the
+    // default disposition (Rust sets SIGPIPE to ignore, turning a closed
+    // pipe into a panicking println!).
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let r = match cli.cmd {
         Cmd::Check { files } => cmd_check(&files),
