@@ -2,7 +2,6 @@
 
 mod common;
 
-use slewgear::sim::slew::simulate_one_beam_states;
 use slewgear::sim::{RunOptions, SimSettings};
 
 /// Circular gears, no saturation: the closed loop is LTI, so the state at
@@ -21,7 +20,12 @@ fn circular_slew_matches_the_matrix_exponential() {
         atol: 1e-14,
         ..SimSettings::default()
     };
-    let (res, trace) = simulate_one_beam_states(plant, &g, &s.q_diag, s.r, &settings).unwrap();
+    let opts = RunOptions {
+        step_states: true,
+        ..RunOptions::default()
+    };
+    let (res, trace) =
+        slewgear::sim::simulate_one_beam(plant, &g, &s.q_diag, s.r, &settings, opts).unwrap();
     assert!(
         res.joint.peak_voltage < 24.0,
         "the test needs an unsaturated slew"

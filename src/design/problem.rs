@@ -277,6 +277,7 @@ pub fn evaluate_point(
         replay,
         record_steps: replay.is_none(),
         history,
+        step_states: false,
     };
     let outcome = study
         .run(plant, g, opts, settings)

@@ -46,6 +46,13 @@ struct Layout {
 }
 
 impl Layout {
+    fn of<P: NlpProblem + ?Sized>(p: &P) -> Self {
+        Layout {
+            n: p.num_vars(),
+            mg: p.num_ineq(),
+            mh: p.num_eq(),
+        }
+    }
     fn nz(&self) -> usize {
         self.n + 2 * self.mg + 2 * self.mh
     }
@@ -410,11 +417,7 @@ impl Grg {
     ) -> Result<GrgState, Box<OptResult>> {
         let start = Instant::now();
         let set = &self.settings;
-        let lay = Layout {
-            n: p.num_vars(),
-            mg: p.num_ineq(),
-            mh: p.num_eq(),
-        };
+        let lay = Layout::of(p);
         let (lx, hx) = p.bounds();
         let x0: Vec<f64> = x0
             .iter()
@@ -509,11 +512,7 @@ impl Grg {
     ) -> OptResult {
         let start = Instant::now();
         let set = &self.settings;
-        let lay = Layout {
-            n: p.num_vars(),
-            mg: p.num_ineq(),
-            mh: p.num_eq(),
-        };
+        let lay = Layout::of(p);
         let (lx, hx) = p.bounds();
         let nz = lay.nz();
         let GrgState {

@@ -239,6 +239,8 @@ pub struct RunOptions<'a> {
     pub record_steps: bool,
     /// Keep a time history (dense samples).
     pub history: bool,
+    /// Keep [ξ; ξ̇] at every step end (tests against exact solutions).
+    pub step_states: bool,
 }
 
 /// What a run returns besides the metrics.
@@ -259,7 +261,6 @@ fn run_fixed<const D: usize, const N: usize>(
     r: f64,
     settings: &SimSettings,
     opts: RunOptions<'_>,
-    keep_states: bool,
 ) -> Result<(SlewResult, RunTrace), SimError> {
     debug_assert_eq!(N, 2 * D + AUG);
     let ode = OneBeamOde::<D>::new(plant, g, q_diag, r);
@@ -298,7 +299,7 @@ fn run_fixed<const D: usize, const N: usize>(
                 trace.history.push(row(t, &xi, &v, &s));
             }
         }
-        if keep_states {
+        if opts.step_states {
             trace
                 .step_states
                 .push((st.t0 + st.h, st.y1.iter().take(2 * D).copied().collect()));
@@ -424,31 +425,7 @@ pub fn simulate_one_beam(
         q_diag,
         r,
         settings,
-        opts,
-        false
-    )
-}
-
-/// As [`simulate_one_beam`], also keeping the state at every step end.
-pub fn simulate_one_beam_states(
-    plant: &OneBeam,
-    g: &DMatrix<f64>,
-    q_diag: &[f64],
-    r: f64,
-    settings: &SimSettings,
-) -> Result<(SlewResult, RunTrace), SimError> {
-    check_inputs(plant, g)?;
-    let opts = RunOptions::default();
-    dispatch_modes!(
-        plant.beam.n_modes(),
-        run_fixed,
-        plant,
-        g,
-        q_diag,
-        r,
-        settings,
-        opts,
-        true
+        opts
     )
 }
 
@@ -456,9 +433,19 @@ fn check_inputs(plant: &OneBeam, g: &DMatrix<f64>) -> Result<(), SimError> {
     if g.nrows() != 1 || g.ncols() != plant.cf.nrows() {
         return Err(SimError::GainShape(g.nrows(), g.ncols(), plant.cf.nrows()));
     }
-    let (lo, hi) = plant.drive.gear.joint_range();
-    for th in [lo, plant.start, plant.target, hi] {
-        let (n, _) = plant.drive.ratio(th);
+    check_ratio(&plant.drive, plant.start, plant.target)
+}
+
+/// The drive's total ratio must be positive and finite over the designed
+/// range, the start and the target (else the slew is not evaluated).
+pub(crate) fn check_ratio(
+    drive: &crate::model::Drive,
+    start: f64,
+    target: f64,
+) -> Result<(), SimError> {
+    let (lo, hi) = drive.gear.joint_range();
+    for th in [lo, start, target, hi] {
+        let (n, _) = drive.ratio(th);
         if !(n.is_finite() && n > 0.0) {
             return Err(SimError::BadRatio(th));
         }

@@ -417,13 +417,7 @@ pub fn simulate_two_beam_with(
         return Err(SimError::GainShape(g.nrows(), g.ncols(), p.cf.nrows()));
     }
     for j in 0..2 {
-        let (lo, hi) = p.drives[j].gear.joint_range();
-        for th in [lo, p.start[j], p.target[j], hi] {
-            let (n, _) = p.drives[j].ratio(th);
-            if !(n.is_finite() && n > 0.0) {
-                return Err(SimError::BadRatio(th));
-            }
-        }
+        super::slew::check_ratio(&p.drives[j], p.start[j], p.target[j])?;
     }
     dispatch_dof!(
         p.dof(),
