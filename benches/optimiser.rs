@@ -42,7 +42,7 @@ impl NlpProblem for Chained {
 
 fn bench(c: &mut Criterion) {
     let x0 = vec![-0.5; N];
-    let solver = Grg::new(GrgSettings::default().max_iterations(10));
+    let solver = Grg::new(GrgSettings::builder().max_iterations(10).build().unwrap()).unwrap();
     let r = solver.minimize(&Chained, &x0, &mut []);
     println!(
         "10 iterations: {} evaluations, status {:?}",

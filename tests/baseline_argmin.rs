@@ -87,7 +87,9 @@ fn grg_beats_nelder_mead_on_evaluations() {
     ];
     for (name, p, x0) in cases {
         let (nm_evals, nm_f) = nelder_mead_evaluations(&p, &x0, 1e-4);
-        let r = Grg::new(GrgSettings::default()).minimize(&p, &x0, &mut []);
+        let r = Grg::new(GrgSettings::default())
+            .unwrap()
+            .minimize(&p, &x0, &mut []);
         println!(
             "{name}: GRG {} evaluations (f = {:.2e}); Nelder–Mead {nm_evals} to f = {nm_f:.2e}",
             r.evaluations, r.f

@@ -3,7 +3,9 @@
 //! Tolerance: f to 1e-6 relative (absolute where f* = 0) and violation
 //! ≤ 1e-6 on every regular problem.
 
-use slewgear::opt::{EvalError, Evaluation, Grg, GrgSettings, NlpProblem, OptResult, Status};
+use slewgear::opt::{
+    EvalError, Evaluation, Grg, GrgSettings, NlpProblem, OptResult, Sqp, SqpSettings, Status,
+};
 
 type F = fn(&[f64]) -> f64;
 type V = fn(&[f64]) -> Vec<f64>;
@@ -310,8 +312,23 @@ pub fn problems() -> Vec<Hs> {
     ]
 }
 
+/// A solver run from a start.
+type Solve = Box<dyn Fn(&dyn NlpProblem, &[f64]) -> OptResult>;
+
+/// The two solvers, with default settings.
+fn solvers() -> Vec<(&'static str, Solve)> {
+    let sqp = Sqp::new(SqpSettings::default()).unwrap();
+    let grg = Grg::new(GrgSettings::default()).unwrap();
+    vec![
+        ("sqp", Box::new(move |p, x0| sqp.minimize(p, x0, &mut []))),
+        ("grg", Box::new(move |p, x0| grg.minimize(p, x0, &mut []))),
+    ]
+}
+
 fn solve(p: &Hs) -> OptResult {
-    Grg::new(GrgSettings::default().validate().unwrap()).minimize(p, &p.x0, &mut [])
+    Sqp::new(SqpSettings::default())
+        .unwrap()
+        .minimize(p, &p.x0, &mut [])
 }
 
 /// Published optima are given to 9–10 digits; compare to 1e-6 relative.
@@ -323,27 +340,285 @@ fn f_ok(p: &Hs, f: f64) -> bool {
     }
 }
 
+/// scipy 1.x SLSQP's `nfev` with its default finite differences on the same
+/// problems and starts (tools/slsqp_counts.py).
+const SLSQP_NFEV: [(&str, usize); 15] = [
+    ("HS001", 63),
+    ("HS006", 29),
+    ("HS007", 46),
+    ("HS010", 37),
+    ("HS011", 28),
+    ("HS012", 32),
+    ("HS021", 7),
+    ("HS028", 17),
+    ("HS035", 25),
+    ("HS038", 458),
+    ("HS043", 57),
+    ("HS044", 35),
+    ("HS048", 27),
+    ("HS071", 30),
+    ("HS076", 35),
+];
+
 #[test]
 fn regular_problems_reach_their_published_optima() {
-    let mut failures = Vec::new();
-    println!(
-        "{:<7} {:>12} {:>14} {:>10} {:>6} {:>6}",
-        "problem", "status", "f", "viol", "iters", "evals"
-    );
-    for p in problems() {
-        let r = solve(&p);
+    for (name, solve) in solvers() {
+        let mut failures = Vec::new();
+        let (mut total, mut slsqp) = (0, 0);
         println!(
-            "{:<7} {:>12?} {:>14.9} {:>10.2e} {:>6} {:>6}",
-            p.name, r.status, r.f, r.max_violation, r.iterations, r.evaluations
+            "{name}: {:<7} {:>12} {:>14} {:>10} {:>6} {:>6} {:>6}",
+            "problem", "status", "f", "viol", "iters", "evals", "slsqp"
         );
-        if !(f_ok(&p, r.f) && r.max_violation <= 1e-6) {
-            failures.push(format!(
-                "{}: f = {} (f* = {}), violation {:e}, {:?}",
-                p.name, r.f, p.fstar, r.max_violation, r.status
-            ));
+        for p in problems() {
+            let r = solve(&p, &p.x0);
+            let reference = SLSQP_NFEV.iter().find(|(n, _)| *n == p.name).unwrap().1;
+            total += r.evaluations;
+            slsqp += reference;
+            println!(
+                "{name}: {:<7} {:>12?} {:>14.9} {:>10.2e} {:>6} {:>6} {:>6}",
+                p.name, r.status, r.f, r.max_violation, r.iterations, r.evaluations, reference
+            );
+            if !(f_ok(&p, r.f) && r.max_violation <= 1e-6 && r.status == Status::Converged) {
+                failures.push(format!(
+                    "{}: f = {} (f* = {}), violation {:e}, {:?}",
+                    p.name, r.f, p.fstar, r.max_violation, r.status
+                ));
+            }
+        }
+        println!("{name}: evaluations {total}, SLSQP {slsqp}");
+        assert!(failures.is_empty(), "{name}: {failures:#?}");
+        if name == "sqp" {
+            // The goal of the evaluation budget: at most 1.5× SLSQP's count.
+            assert!(
+                total as f64 <= 1.5 * slsqp as f64,
+                "{total} evaluations against SLSQP's {slsqp}"
+            );
         }
     }
-    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// `P` with its objective multiplied by `k` (and, optionally, not finite in
+/// a ball — an objective that cannot be evaluated there).
+struct Modified<'a> {
+    p: &'a Hs,
+    k: f64,
+    nan_ball: Option<(Vec<f64>, f64)>,
+}
+
+impl NlpProblem for Modified<'_> {
+    fn num_vars(&self) -> usize {
+        self.p.n
+    }
+    fn num_ineq(&self) -> usize {
+        self.p.mg
+    }
+    fn num_eq(&self) -> usize {
+        self.p.mh
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.p.bounds()
+    }
+    fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        let mut e = self.p.evaluate(x)?;
+        e.f *= self.k;
+        if let Some((c, r)) = &self.nan_ball {
+            let d2: f64 = x.iter().zip(c).map(|(a, b)| (a - b) * (a - b)).sum();
+            if d2.sqrt() < *r {
+                e.f = f64::NAN;
+            }
+        }
+        Ok(e)
+    }
+}
+
+/// An independent KKT check of a result: stationarity of the Lagrangian
+/// with the reported multipliers, by central differences of the problem's
+/// own functions, relative to the solver's objective scale (the units its
+/// tolerance is in); dual feasibility and complementarity likewise.
+fn is_kkt_point(p: &dyn NlpProblem, r: &OptResult) -> Result<(), String> {
+    let n = p.num_vars();
+    let (lo, hi) = p.bounds();
+    let e0 = p.evaluate(&r.x).map_err(|e| e.to_string())?;
+    if max_violation_of(&e0) > 1e-6 {
+        return Err(format!("violation {:e}", max_violation_of(&e0)));
+    }
+    let s = r.objective_scale;
+    let tol = 1e-4 * s;
+    for i in 0..n {
+        let h = 1e-6 * r.x[i].abs().max(1.0);
+        let mut xp = r.x.clone();
+        let mut xm = r.x.clone();
+        xp[i] = (xp[i] + h).min(hi[i]);
+        xm[i] = (xm[i] - h).max(lo[i]);
+        let (a, b) = (p.evaluate(&xp).unwrap(), p.evaluate(&xm).unwrap());
+        let dx = xp[i] - xm[i];
+        let mut st = (a.f - b.f) / dx;
+        for (k, l) in r.lambda_g.iter().enumerate() {
+            st += l * (a.g[k] - b.g[k]) / dx;
+        }
+        for (k, l) in r.lambda_h.iter().enumerate() {
+            st += l * (a.h[k] - b.h[k]) / dx;
+        }
+        st -= r.bound_multipliers[i];
+        if st.abs() > tol {
+            return Err(format!("stationarity {st:e} in x{i} (tolerance {tol:e})"));
+        }
+    }
+    for (k, l) in r.lambda_g.iter().enumerate() {
+        if *l < -tol || (l * e0.g[k]).abs() > tol {
+            return Err(format!("multiplier {l} of g{k} = {}", e0.g[k]));
+        }
+    }
+    Ok(())
+}
+
+fn max_violation_of(e: &Evaluation) -> f64 {
+    e.g.iter()
+        .map(|v| v.max(0.0))
+        .chain(e.h.iter().map(|v| v.abs()))
+        .fold(0.0, f64::max)
+}
+
+/// Whether a non-converged status tells the truth about the point.
+fn is_honest(p: &dyn NlpProblem, r: &OptResult) -> Result<(), String> {
+    let viol = match p.evaluate(&r.x) {
+        Ok(e) => max_violation_of(&e),
+        Err(_) => f64::INFINITY,
+    };
+    match r.status {
+        Status::Converged => is_kkt_point(p, r),
+        Status::Stalled if viol > 1e-6 => Err(format!("stalled, but violation {viol:e}")),
+        Status::StalledInfeasible if viol <= 1e-8 => {
+            Err("stalled_infeasible at a feasible point".into())
+        }
+        _ => Ok(()),
+    }
+}
+
+#[test]
+fn scaled_objectives_give_the_same_answer_and_honest_statuses() {
+    // The objective times 1e-6 or 1e+6: the KKT test is relative to the
+    // start's scale, so status and x match the unscaled run. The runs differ
+    // by round-off only, but round-off moves the last iterates along a flat
+    // valley (HS001): x agrees to 1e-4 relative, the accuracy a KKT
+    // tolerance of 1e-7 gives on these problems' conditioning.
+    for (name, solve) in solvers() {
+        for p in problems() {
+            let base = solve(&p, &p.x0);
+            for k in [1e-6, 1e6] {
+                let m = Modified {
+                    p: &p,
+                    k,
+                    nan_ball: None,
+                };
+                let r = solve(&m, &p.x0);
+                assert_eq!(r.status, base.status, "{name} {} ×{k}", p.name);
+                for (a, b) in r.x.iter().zip(&base.x) {
+                    assert!(
+                        (a - b).abs() <= 1e-4 * b.abs().max(1.0),
+                        "{name} {} ×{k}: {:?} vs {:?}",
+                        p.name,
+                        r.x,
+                        base.x
+                    );
+                }
+                is_honest(&m, &r).unwrap_or_else(|e| panic!("{name} {} ×{k}: {e}", p.name));
+            }
+        }
+    }
+}
+
+#[test]
+fn perturbed_starts_end_at_kkt_points_or_say_why_not() {
+    // Starts moved by ±30 % of max(1, |x0|) in a fixed pseudo-random pattern.
+    for (name, solve) in solvers() {
+        for p in problems() {
+            for seed in 0..3u64 {
+                let x0: Vec<f64> = p
+                    .x0
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| {
+                        let u = ((i as u64 * 2654435761 + seed * 40503 + 7) % 1000) as f64 / 1000.0;
+                        (v + 0.6 * (u - 0.5) * v.abs().max(1.0)).clamp(p.lo[i], p.hi[i])
+                    })
+                    .collect();
+                for k in [1e-6, 1.0, 1e6] {
+                    let m = Modified {
+                        p: &p,
+                        k,
+                        nan_ball: None,
+                    };
+                    let r = solve(&m, &x0);
+                    is_honest(&m, &r).unwrap_or_else(|e| {
+                        panic!("{name} {} seed {seed} ×{k}: {e} ({:?})", p.name, r.status)
+                    });
+                }
+            }
+        }
+    }
+}
+
+/// Records every point evaluated.
+struct Logged<'a>(&'a Hs, std::sync::Mutex<Vec<Vec<f64>>>);
+
+impl NlpProblem for Logged<'_> {
+    fn num_vars(&self) -> usize {
+        self.0.n
+    }
+    fn num_ineq(&self) -> usize {
+        self.0.mg
+    }
+    fn num_eq(&self) -> usize {
+        self.0.mh
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.0.bounds()
+    }
+    fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        self.1.lock().unwrap().push(x.to_vec());
+        self.0.evaluate(x)
+    }
+}
+
+#[test]
+fn a_nan_region_at_the_first_trial_point_is_survived_honestly() {
+    // The first trial point is the first evaluated point farther than 1e-3
+    // from the start (the others are differences and the noise estimate);
+    // f is NaN within a quarter of the first step around it, a region that
+    // does not contain the optimum.
+    for (name, solve) in solvers() {
+        for p in problems() {
+            let log = Logged(&p, Default::default());
+            solve(&log, &p.x0);
+            let pts = log.1.into_inner().unwrap();
+            let dist = |a: &[f64], b: &[f64]| {
+                a.iter()
+                    .zip(b)
+                    .map(|(u, v)| (u - v) * (u - v))
+                    .sum::<f64>()
+                    .sqrt()
+            };
+            // The start as the solvers see it: projected into the bounds.
+            let x0: Vec<f64> = (0..p.n).map(|i| p.x0[i].clamp(p.lo[i], p.hi[i])).collect();
+            let Some(trial) = pts.iter().find(|x| dist(x, &x0) > 1e-3) else {
+                continue;
+            };
+            let r0 = solve(&p, &p.x0);
+            let radius = 0.25 * dist(trial, &x0);
+            if dist(&r0.x, trial) <= radius {
+                continue;
+            }
+            let m = Modified {
+                p: &p,
+                k: 1.0,
+                nan_ball: Some((trial.clone(), radius)),
+            };
+            let r = solve(&m, &p.x0);
+            assert_ne!(r.status, Status::EvaluationFailed, "{name} {}", p.name);
+            is_honest(&m, &r).unwrap_or_else(|e| panic!("{name} {}: {e} ({:?})", p.name, r.status));
+        }
+    }
 }
 
 #[test]
@@ -446,7 +721,7 @@ fn results_are_bit_identical_across_thread_counts() {
 #[test]
 fn interrupted_run_resumes_bit_for_bit_through_json() {
     let p = problems().into_iter().find(|p| p.name == "HS071").unwrap();
-    let grg = Grg::new(GrgSettings::default());
+    let grg = Grg::new(GrgSettings::default()).unwrap();
     let full = grg.minimize(&p, &p.x0, &mut []);
     let mut saved = None;
     let state = grg.start(&p, &p.x0).unwrap();
@@ -493,7 +768,7 @@ fn multistart_is_deterministic_and_keeps_the_best() {
     let starts = starting_points(&p.x0, &p.lo, &p.hi, 6);
     assert_eq!(starts.len(), 6);
     assert_eq!(starts[0], p.x0);
-    let grg = Grg::new(GrgSettings::default());
+    let grg = Grg::new(GrgSettings::default()).unwrap();
     let single = grg.minimize(&p, &p.x0, &mut []);
     assert!(single.x[0] > 0.0, "from 1.5 GRG finds the local minimum");
     let run = |threads: usize| {
@@ -545,7 +820,9 @@ impl NlpProblem for FailsBeyond {
 
 #[test]
 fn failed_evaluations_shorten_the_step_and_never_abort() {
-    let r = Grg::new(GrgSettings::default()).minimize(&FailsBeyond, &[0.0], &mut []);
+    let r = Grg::new(GrgSettings::default())
+        .unwrap()
+        .minimize(&FailsBeyond, &[0.0], &mut []);
     assert_ne!(r.status, Status::EvaluationFailed);
     assert!(r.f.is_finite());
     assert!(r.x[0] <= 1.5 && r.x[0] > 1.4, "x = {}", r.x[0]);

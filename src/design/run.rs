@@ -8,7 +8,7 @@ use super::problem::{
 use crate::fsutil::write_atomic;
 use crate::gear::{GearReport, Law};
 use crate::opt::multistart::{multistart, starting_points};
-use crate::opt::{Grg, GrgSettings, GrgState, IterRecord, NlpProblem, OptResult, Status};
+use crate::opt::{IterRecord, NlpProblem, OptResult, Sqp, SqpSettings, SqpState, Status};
 use crate::problem::{Angle, DesignFileSpec, LawSpec, ProblemSpec};
 use crate::sim::slew::HistoryRow;
 use crate::sim::SimSettings;
@@ -28,7 +28,7 @@ pub struct DesignOptions {
     /// Interrupt after this many optimiser iterations in total (for tests
     /// of resumption: behaves as a kill between two iterations).
     pub stop_after: Option<usize>,
-    pub grg: GrgSettings,
+    pub optimiser: SqpSettings,
     /// Integrator settings of the verification runs.
     pub verify: SimSettings,
 }
@@ -42,11 +42,12 @@ impl DesignOptions {
             // Constraints are scaled to O(1); a slew's maxima carry ~1e-6 of
             // integration error between step sequences, so feasibility and
             // activity are judged at that level.
-            grg: GrgSettings::default()
-                .max_iterations(150)
-                .kkt_tolerance(1e-5)
-                .feasibility_tolerance(1e-6)
-                .activity_tolerance(1e-5),
+            optimiser: SqpSettings {
+                max_iterations: 150,
+                kkt_tolerance: 1e-5,
+                feasibility_tolerance: 1e-6,
+                ..SqpSettings::default()
+            },
             verify: SimSettings {
                 rtol: 1e-9,
                 atol: 1e-11,
@@ -134,7 +135,7 @@ pub struct Comparison {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct Settings {
-    pub optimiser: GrgSettings,
+    pub optimiser: SqpSettings,
     pub simulation: SimSettings,
     pub verification: SimSettings,
 }
@@ -178,7 +179,7 @@ pub struct DesignResult {
 struct Checkpoint {
     problem_hash: String,
     completed: BTreeMap<String, OptResult>,
-    in_progress: Option<(String, GrgState)>,
+    in_progress: Option<(String, SqpState)>,
     iterations: usize,
 }
 
@@ -216,7 +217,7 @@ fn optimise_case(
     key: &str,
     dp: &SlewDesign<'_>,
     x0: &[f64],
-    grg: &Grg,
+    grg: &Sqp,
     ck: &mut Checkpoint,
     ck_path: &Path,
     stop_after: Option<usize>,
@@ -249,7 +250,7 @@ fn optimise_case(
     let mut write_err = None;
     let mut stopped_at = None;
     let result = {
-        let mut checkpoint = |s: &GrgState| {
+        let mut checkpoint = |s: &SqpState| {
             let total = base_iters + s.iteration;
             let snapshot = Checkpoint {
                 problem_hash: ck.problem_hash.clone(),
@@ -315,7 +316,7 @@ const REFINEMENTS: usize = 2;
 fn optimise_verified(
     key: &str,
     dp: &mut SlewDesign<'_>,
-    grg: &Grg,
+    grg: &Sqp,
     ck: &mut Checkpoint,
     ck_path: &Path,
     opts: &DesignOptions,
@@ -490,7 +491,8 @@ pub fn run_design(
         .evaluate_design(&circular, &g0, None)
         .map_err(|e| DesignError::Failed(format!("case 1: {e}")))?;
     let f_ref = weighted_objective(&probe.weights, &case1.outcome.metrics);
-    let grg = Grg::new(opts.grg.clone());
+    let grg = Sqp::new(opts.optimiser.clone())
+        .map_err(|e| DesignError::Failed(format!("optimiser settings: {e}")))?;
     let opt_start = Instant::now();
     // Case 3 first: its gains seed the second start of case 4.
     let mut dp3 = SlewDesign::new(&study, false, f_ref).ok_or(DesignError::NoDesign)?;
@@ -622,7 +624,7 @@ pub fn run_design(
         comparison,
         verified,
         settings: Settings {
-            optimiser: opts.grg.clone(),
+            optimiser: opts.optimiser.clone(),
             simulation: study.settings().clone(),
             verification: v.clone(),
         },

@@ -75,6 +75,10 @@ pub fn estimate_noise<P: NlpProblem + ?Sized>(
 }
 
 /// Jacobians at x by finite differences around `base` (the evaluation at x).
+/// A difference whose one side fails (an error or a non-finite value) falls
+/// back to the other side, one-sided; `need_f`: false lets f be non-finite
+/// (its column entries are then 0, for a phase that does not use f).
+#[allow(clippy::too_many_arguments)] // the difference's full context
 pub fn jacobian<P: NlpProblem + ?Sized>(
     p: &P,
     x: &[f64],
@@ -83,6 +87,7 @@ pub fn jacobian<P: NlpProblem + ?Sized>(
     fd: &FdSettings,
     counter: &AtomicUsize,
     ctx: Option<&DerivativeContext>,
+    need_f: bool,
 ) -> Result<Jacobian, EvalError> {
     let n = x.len();
     let (lo, hi) = p.bounds();
@@ -91,64 +96,84 @@ pub fn jacobian<P: NlpProblem + ?Sized>(
     } else {
         noise.max(1e-16).sqrt()
     });
-    let eval = |y: &[f64]| match ctx {
-        Some(c) => p.evaluate_near(c, y),
-        None => p.evaluate(y),
+    let usable = |e: &Evaluation| {
+        (!need_f || e.f.is_finite())
+            && e.g.iter().all(|v| v.is_finite())
+            && e.h.iter().all(|v| v.is_finite())
+    };
+    let eval = |y: &[f64]| -> Option<Evaluation> {
+        counter.fetch_add(1, Ordering::Relaxed);
+        let r = match ctx {
+            Some(c) => p.evaluate_near(c, y),
+            None => p.evaluate(y),
+        };
+        r.ok().filter(usable)
     };
     // Each column: the difference quotients of (f, g, h).
-    type Column = (Vec<f64>, Vec<f64>, Vec<f64>);
-    let cols: Vec<Result<Column, EvalError>> = (0..n)
+    type Column = (f64, Vec<f64>, Vec<f64>);
+    let diff = |a: &Evaluation, b: &Evaluation, step: f64| -> Column {
+        let df = (a.f - b.f) / step;
+        (
+            if df.is_finite() { df } else { 0.0 },
+            a.g.iter().zip(&b.g).map(|(u, v)| (u - v) / step).collect(),
+            a.h.iter().zip(&b.h).map(|(u, v)| (u - v) / step).collect(),
+        )
+    };
+    let cols: Vec<Option<Column>> = (0..n)
         .into_par_iter()
         .map(|j| {
             let h = rel * x[j].abs().max(1.0);
-            let mut plus = x.to_vec();
-            let mut minus = x.to_vec();
             let (fwd_ok, bwd_ok) = (x[j] + h <= hi[j], x[j] - h >= lo[j]);
-            let diff =
-                |a: &Evaluation, b: &Evaluation, step: f64| -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-                    (
-                        vec![(a.f - b.f) / step],
-                        a.g.iter().zip(&b.g).map(|(u, v)| (u - v) / step).collect(),
-                        a.h.iter().zip(&b.h).map(|(u, v)| (u - v) / step).collect(),
-                    )
-                };
+            let mut plus = x.to_vec();
+            plus[j] += h;
+            let mut minus = x.to_vec();
+            minus[j] -= h;
+            let (hp, hm) = (plus[j] - x[j], x[j] - minus[j]);
+            let forward = || eval(&plus).map(|a| diff(&a, base, hp));
+            let backward = || eval(&minus).map(|b| diff(base, &b, hm));
             if fd.central && fwd_ok && bwd_ok {
-                plus[j] += h;
-                minus[j] -= h;
-                let (a, b) = (eval(&plus)?, eval(&minus)?);
-                Ok(diff(&a, &b, plus[j] - minus[j]))
-            } else if fwd_ok {
-                plus[j] += h;
-                match eval(&plus) {
-                    Ok(a) if a.is_finite() => Ok(diff(&a, base, plus[j] - x[j])),
-                    _ if bwd_ok => {
-                        minus[j] -= h;
-                        let b = eval(&minus)?;
-                        Ok(diff(base, &b, x[j] - minus[j]))
-                    }
-                    Ok(_) => Err(EvalError("non-finite value in a difference".into())),
-                    Err(e) => Err(e),
+                match (eval(&plus), eval(&minus)) {
+                    (Some(a), Some(b)) => Some(diff(&a, &b, plus[j] - minus[j])),
+                    (Some(a), None) => Some(diff(&a, base, hp)),
+                    (None, Some(b)) => Some(diff(base, &b, hm)),
+                    (None, None) => None,
                 }
+            } else if fwd_ok {
+                forward().or_else(|| if bwd_ok { backward() } else { None })
+            } else if bwd_ok {
+                backward()
+            } else if hi[j] > lo[j] {
+                // The box is narrower than the step: difference to the
+                // farther bound.
+                let mut y = x.to_vec();
+                y[j] = if hi[j] - x[j] >= x[j] - lo[j] {
+                    hi[j]
+                } else {
+                    lo[j]
+                };
+                let step = y[j] - x[j];
+                eval(&y).map(|a| diff(&a, base, step))
             } else {
-                minus[j] -= h;
-                let b = eval(&minus)?;
-                Ok(diff(base, &b, x[j] - minus[j]))
+                // A fixed variable: no derivative is needed.
+                Some((0.0, vec![0.0; base.g.len()], vec![0.0; base.h.len()]))
             }
         })
         .collect();
-    let per = if fd.central { 2 } else { 1 };
-    counter.fetch_add(per * n, Ordering::Relaxed);
     let mut jac = Jacobian {
         df: vec![0.0; n],
         dg: vec![vec![0.0; n]; base.g.len()],
         dh: vec![vec![0.0; n]; base.h.len()],
     };
     for (j, c) in cols.into_iter().enumerate() {
-        let (df, dg, dh) = c?;
-        if !(df[0].is_finite() && dg.iter().chain(&dh).all(|v| v.is_finite())) {
+        let Some((df, dg, dh)) = c else {
+            return Err(EvalError(format!(
+                "no side of the difference in variable {j} evaluates"
+            )));
+        };
+        if !dg.iter().chain(&dh).all(|v| v.is_finite()) {
             return Err(EvalError(format!("non-finite derivative in column {j}")));
         }
-        jac.df[j] = df[0];
+        jac.df[j] = df;
         for (i, v) in dg.into_iter().enumerate() {
             jac.dg[i][j] = v;
         }

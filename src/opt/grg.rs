@@ -20,21 +20,23 @@
 //! * Stop on the KKT test (projected reduced gradient within tolerance at a
 //!   feasible point); multipliers are reported.
 
-use super::fd::{estimate_noise, jacobian};
+use super::eval::Counted;
+use super::fd::estimate_noise;
 use super::qp::solve_qp;
+use super::scaled::{start_scale, Scaled};
+use super::sqp::bfgs_update;
 use super::{
-    max_violation, DerivativeContext, EvalError, Evaluation, GrgSettings, IterRecord, Jacobian,
-    NlpProblem, Observer, OptResult, Status,
+    max_violation, Evaluation, GrgSettings, IterRecord, Jacobian, NlpProblem, Observer, OptResult,
+    SettingsError, Status,
 };
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// The solver.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct Grg {
-    pub settings: GrgSettings,
+    settings: GrgSettings,
 }
 
 /// Index layout of z = [x | s | t | p | q].
@@ -134,76 +136,6 @@ impl Layout {
     }
 }
 
-/// Counted evaluations.
-struct Counted<'a, P: NlpProblem + ?Sized> {
-    p: &'a P,
-    count: AtomicUsize,
-    noise: f64,
-    settings: &'a GrgSettings,
-    /// Central differences in use (from the start, or after a stall).
-    central: bool,
-    /// The problem's derivative context at the current point: finite
-    /// differences and the line search's trial points both evaluate through
-    /// it, so within an iteration the function is the same smooth one.
-    base: Option<DerivativeContext>,
-}
-
-impl<P: NlpProblem + ?Sized> Counted<'_, P> {
-    fn eval(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
-        self.count.fetch_add(1, Ordering::Relaxed);
-        let e = self.p.evaluate(x)?;
-        if e.is_finite() {
-            Ok(e)
-        } else {
-            Err(EvalError("non-finite value".into()))
-        }
-    }
-    /// A trial point near the current one (through the base context).
-    fn eval_trial(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
-        match &self.base {
-            None => self.eval(x),
-            Some(c) => {
-                self.count.fetch_add(1, Ordering::Relaxed);
-                let e = self.p.evaluate_near(c, x)?;
-                if e.is_finite() {
-                    Ok(e)
-                } else {
-                    Err(EvalError("non-finite value".into()))
-                }
-            }
-        }
-    }
-    /// Moves the base to an accepted point whose trial evaluation is `e`:
-    /// with a context the point is evaluated afresh (its own discretisation).
-    fn rebase(&mut self, x: &[f64], e: Evaluation) -> Result<Evaluation, EvalError> {
-        if self.base.is_none() {
-            return Ok(e);
-        }
-        let fresh = self.eval(x)?;
-        self.base = self.p.derivative_context(x);
-        Ok(fresh)
-    }
-    fn derivatives(&self, x: &[f64], e: &Evaluation) -> Result<Jacobian, EvalError> {
-        if let Some(j) = self.p.jacobian(x) {
-            return j;
-        }
-        let mut fd = self.settings.fd.clone();
-        fd.central |= self.central;
-        jacobian(
-            self.p,
-            x,
-            e,
-            self.noise,
-            &fd,
-            &self.count,
-            self.base.as_ref(),
-        )
-    }
-    fn evaluations(&self) -> usize {
-        self.count.load(Ordering::Relaxed)
-    }
-}
-
 /// Phase 1 ends when the elastic variables sum below this (constraint
 /// units); the residual this leaves is removed by the restoration that
 /// opens phase 2, which enforces the feasibility tolerance.
@@ -229,7 +161,9 @@ fn at_lower_j(j: usize, n: usize, act: f64, z: f64, lo: f64) -> bool {
     if j < n {
         at_lower(z, lo)
     } else {
-        lo.is_finite() && z - lo <= act.max(at_bound_tol(lo))
+        // The activity tolerance alone: a floor here would override the
+        // settings (a 1e-9 tolerance acting as 1e-7).
+        lo.is_finite() && z - lo <= act
     }
 }
 
@@ -340,27 +274,6 @@ fn absorb_residual(lay: &Layout, z: &mut [f64], e: &Evaluation, lo: &[f64], hi: 
     }
 }
 
-/// Damped BFGS update of W (Powell's damping keeps W positive definite).
-fn bfgs_update(w: &mut DMatrix<f64>, s: &DVector<f64>, y: &DVector<f64>) {
-    let ws = &*w * s;
-    let sws = s.dot(&ws);
-    if !(sws > 1e-300) || !y.iter().all(|v| v.is_finite()) {
-        return;
-    }
-    let sy = s.dot(y);
-    let y = if sy < 0.2 * sws {
-        let th = 0.8 * sws / (sws - sy);
-        y * th + &ws * (1.0 - th)
-    } else {
-        y.clone()
-    };
-    let sy = s.dot(&y);
-    if !(sy > 1e-300) {
-        return;
-    }
-    *w += &y * y.transpose() / sy - &ws * ws.transpose() / sws;
-}
-
 /// The optimiser's whole state between iterations (what a checkpoint
 /// holds). Bounds are not stored: they follow from the problem and phase.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -379,6 +292,8 @@ pub struct GrgState {
     pub kkt: f64,
     pub central: bool,
     pub noise: f64,
+    /// The objective scale s (the solver minimises f/s).
+    pub scale: f64,
     pub evaluations: usize,
     pub seconds: f64,
     pub history: Vec<IterRecord>,
@@ -391,8 +306,15 @@ struct Trial {
 }
 
 impl Grg {
-    pub fn new(settings: GrgSettings) -> Self {
-        Grg { settings }
+    /// A solver with validated settings.
+    pub fn new(settings: GrgSettings) -> Result<Self, SettingsError> {
+        Ok(Grg {
+            settings: settings.validated()?,
+        })
+    }
+
+    pub fn settings(&self) -> &GrgSettings {
+        &self.settings
     }
 
     /// Minimises from x0 (projected into the bounds).
@@ -424,33 +346,15 @@ impl Grg {
             .zip(lx.iter().zip(&hx))
             .map(|(v, (l, h))| v.clamp(*l, *h))
             .collect();
-        let mut ctx = Counted {
-            p,
-            count: AtomicUsize::new(0),
-            noise: p.noise().unwrap_or(1e-15),
-            settings: set,
-            central: set.fd.central,
-            base: None,
+        let mut ctx = Counted::new(p, 0, p.noise().unwrap_or(1e-15), &set.fd, set.fd.central);
+        // Phase 1 does not use f: a start with a non-finite objective but
+        // finite constraints is a valid phase-1 start.
+        ctx.need_f = false;
+        let fail = |x: Vec<f64>, evals: usize| {
+            Box::new(OptResult::failed(x, evals, start.elapsed().as_secs_f64()))
         };
-        let fail = |x: Vec<f64>, evals: usize| OptResult {
-            status: Status::EvaluationFailed,
-            x,
-            f: f64::NAN,
-            g: vec![],
-            h: vec![],
-            lambda_g: vec![],
-            lambda_h: vec![],
-            bound_multipliers: vec![],
-            kkt_residual: f64::NAN,
-            max_violation: f64::NAN,
-            iterations: 0,
-            phase1_iterations: 0,
-            evaluations: evals,
-            seconds: start.elapsed().as_secs_f64(),
-            history: vec![],
-        };
-        let Ok(e) = ctx.eval(&x0) else {
-            return Err(Box::new(fail(x0, ctx.evaluations())));
+        let Ok(mut e) = ctx.eval(&x0) else {
+            return Err(fail(x0, ctx.evaluations()));
         };
         if p.noise().is_none() && p.jacobian(&x0).is_none() {
             ctx.noise = estimate_noise(p, &x0, &e, &ctx.count);
@@ -474,10 +378,21 @@ impl Grg {
         } else {
             1
         };
+        if phase == 2 && !e.f.is_finite() {
+            return Err(fail(x0, ctx.evaluations()));
+        }
         ctx.base = p.derivative_context(&x0);
-        let Ok(jac) = ctx.derivatives(&x0, &e) else {
-            return Err(Box::new(fail(x0, ctx.evaluations())));
+        let Ok(mut jac) = ctx.derivatives(&x0, &e) else {
+            return Err(fail(x0, ctx.evaluations()));
         };
+        let scale = p
+            .objective_scale()
+            .filter(|s| *s > 0.0 && s.is_finite())
+            .unwrap_or_else(|| start_scale(e.f, &jac.df));
+        e.f /= scale;
+        for v in &mut jac.df {
+            *v /= scale;
+        }
         Ok(GrgState {
             z,
             e,
@@ -493,6 +408,7 @@ impl Grg {
             kkt: f64::MAX,
             central: ctx.central,
             noise: ctx.noise,
+            scale,
             evaluations: ctx.evaluations(),
             seconds: start.elapsed().as_secs_f64(),
             history: Vec::new(),
@@ -512,6 +428,10 @@ impl Grg {
     ) -> OptResult {
         let start = Instant::now();
         let set = &self.settings;
+        let sp = Scaled {
+            inner: p,
+            scale: state.scale,
+        };
         let lay = Layout::of(p);
         let (lx, hx) = p.bounds();
         let nz = lay.nz();
@@ -530,18 +450,14 @@ impl Grg {
             mut kkt,
             central,
             noise,
+            scale,
             evaluations,
             seconds: seconds_before,
             mut history,
         } = state;
-        let mut ctx = Counted {
-            p,
-            count: AtomicUsize::new(evaluations),
-            noise,
-            settings: set,
-            central,
-            base: p.derivative_context(&z[..lay.n]),
-        };
+        let mut ctx = Counted::new(&sp, evaluations, noise, &set.fd, central);
+        ctx.base = sp.derivative_context(&z[..lay.n]);
+        ctx.need_f = phase == 2;
         let mut lo = vec![0.0; nz];
         let mut hi = vec![f64::INFINITY; nz];
         lo[..lay.n].copy_from_slice(&lx);
@@ -580,6 +496,7 @@ impl Grg {
                     $step,
                     $alpha,
                     ctx.evaluations(),
+                    scale,
                 )
             };
         }
@@ -600,6 +517,7 @@ impl Grg {
                     kkt,
                     central: ctx.central,
                     noise: ctx.noise,
+                    scale,
                     evaluations: ctx.evaluations(),
                     seconds: seconds_before + start.elapsed().as_secs_f64(),
                     history: history.clone(),
@@ -720,12 +638,14 @@ impl Grg {
                 .fold(0.0, f64::max);
             last_u = u.iter().copied().collect();
             last_r = nonbasic.iter().copied().zip(r.iter().copied()).collect();
-            let kkt_scale = fval.abs().max(1.0);
-            let converged = kkt <= set.kkt_tolerance * kkt_scale;
+            // Absolute in the scaled problem's units (f/s, s fixed at the
+            // start): the same test whatever the units of f.
+            let converged = kkt <= set.kkt_tolerance;
             if converged {
                 if phase == 1 {
                     if lay.elastic_sum(&z) <= phase1_done {
                         phase = 2;
+                        ctx.need_f = true;
                         to_phase2(&mut z, &mut hi);
                         w = DMatrix::identity(lay.n, lay.n);
                         w_fresh = true;
@@ -741,6 +661,7 @@ impl Grg {
                             0.0,
                             0.0,
                             ctx.evaluations(),
+                            scale,
                         );
                         continue;
                     }
@@ -931,6 +852,7 @@ impl Grg {
             record!(step, trial.alpha);
             if phase == 1 && lay.elastic_sum(&z) <= phase1_done {
                 phase = 2;
+                ctx.need_f = true;
                 to_phase2(&mut z, &mut hi);
                 w = DMatrix::identity(lay.n, lay.n);
                 w_fresh = true;
@@ -943,14 +865,19 @@ impl Grg {
                 bound_mult[j] = rj;
             }
         }
+        let violation = max_violation(&e);
+        if status == Status::Stalled && violation > set.feasibility_tolerance {
+            // Stalled means a feasible point; say so when it is not.
+            status = Status::StalledInfeasible;
+        }
         OptResult {
             status,
-            f: e.f,
-            lambda_g: last_u[..lay.mg].iter().map(|v| -v).collect(),
-            lambda_h: last_u[lay.mg..].iter().map(|v| -v).collect(),
-            bound_multipliers: bound_mult,
+            f: e.f * scale,
+            lambda_g: last_u[..lay.mg].iter().map(|v| -v * scale).collect(),
+            lambda_h: last_u[lay.mg..].iter().map(|v| -v * scale).collect(),
+            bound_multipliers: bound_mult.iter().map(|v| v * scale).collect(),
             kkt_residual: kkt,
-            max_violation: max_violation(&e),
+            max_violation: violation,
             g: e.g,
             h: e.h,
             x,
@@ -958,6 +885,7 @@ impl Grg {
             phase1_iterations: phase1_iters,
             evaluations: ctx.evaluations(),
             seconds: seconds_before + start.elapsed().as_secs_f64(),
+            objective_scale: scale,
             history,
         }
     }
@@ -976,11 +904,12 @@ impl Grg {
         step: f64,
         alpha: f64,
         evaluations: usize,
+        scale: f64,
     ) {
         let rec = IterRecord {
             iteration,
             phase,
-            f: e.f,
+            f: e.f * scale,
             infeasibility: lay.elastic_sum(z),
             max_violation: max_violation(e),
             kkt,

@@ -8,12 +8,16 @@
 //! Derivatives are analytic when the problem supplies them, otherwise finite
 //! differences ([`fd`]) evaluated in parallel with a fixed reduction order.
 
+mod eval;
 pub mod fd;
 pub mod grg;
 pub mod multistart;
 pub mod qp;
+pub mod scaled;
+pub mod sqp;
 
 pub use grg::{Grg, GrgState};
+pub use sqp::{Sqp, SqpState};
 
 use serde::{Deserialize, Serialize};
 use std::any::Any;
@@ -72,6 +76,12 @@ pub trait NlpProblem: Sync {
     fn noise(&self) -> Option<f64> {
         None
     }
+    /// The objective's natural scale, if the problem knows it (a design
+    /// run's objective is normalised already: 1). Default: from the start,
+    /// max(|f(x₀)|, ‖∇f(x₀)‖∞) — see [`scaled`].
+    fn objective_scale(&self) -> Option<f64> {
+        None
+    }
     /// Context for finite differences around `x` (default: none).
     fn derivative_context(&self, _x: &[f64]) -> Option<DerivativeContext> {
         None
@@ -95,14 +105,172 @@ pub enum Status {
     /// No acceptable step along the search direction (a kink or noise);
     /// the point is feasible and the best found.
     Stalled,
+    /// No acceptable step, and the point violates the constraints.
+    StalledInfeasible,
     /// The starting point (or its derivatives) could not be evaluated.
     EvaluationFailed,
     /// Stopped by the caller (a checkpoint callback); resumable.
     Interrupted,
 }
 
+impl Status {
+    /// The KKT test passed at a feasible point.
+    pub fn is_converged(self) -> bool {
+        self == Status::Converged
+    }
+    /// The run ended for good (not interrupted).
+    pub fn is_final(self) -> bool {
+        self != Status::Interrupted
+    }
+    /// A short phrase for people ("stalled at an infeasible point").
+    pub fn describe(self) -> &'static str {
+        match self {
+            Status::Converged => "converged",
+            Status::Infeasible => "infeasible (a local minimum of the violation)",
+            Status::MaxIterations => "ran out of iterations",
+            Status::Stalled => "stalled (no acceptable step, feasible)",
+            Status::StalledInfeasible => "stalled at an infeasible point",
+            Status::EvaluationFailed => "the start could not be evaluated",
+            Status::Interrupted => "interrupted",
+        }
+    }
+}
+
+/// A setting out of its range, named by field (from a settings `build()`).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SettingsError {
+    #[error("{field} must be positive and finite, got {value}")]
+    NotPositive { field: &'static str, value: f64 },
+    #[error("{field} must be at least 1")]
+    ZeroLimit { field: &'static str },
+    #[error("{field} must be below 1, got {value}")]
+    NotBelowOne { field: &'static str, value: f64 },
+}
+
+fn positive(field: &'static str, value: f64) -> Result<(), SettingsError> {
+    if value > 0.0 && value.is_finite() {
+        Ok(())
+    } else {
+        Err(SettingsError::NotPositive { field, value })
+    }
+}
+
+fn at_least_one(field: &'static str, value: usize) -> Result<(), SettingsError> {
+    if value >= 1 {
+        Ok(())
+    } else {
+        Err(SettingsError::ZeroLimit { field })
+    }
+}
+
+fn below_one(field: &'static str, value: f64) -> Result<(), SettingsError> {
+    positive(field, value)?;
+    if value < 1.0 {
+        Ok(())
+    } else {
+        Err(SettingsError::NotBelowOne { field, value })
+    }
+}
+
+/// SQP settings, with documented defaults. Build with
+/// [`SqpSettings::builder`]; `build()` validates every field.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SqpSettings {
+    /// Iteration limit (200).
+    pub max_iterations: usize,
+    /// KKT tolerance on stationarity and complementarity of the scaled
+    /// problem f/s (see [`scaled`]) (1e-7: ten times above the floor that
+    /// forward differences and round-off in f leave, ~1e-8).
+    pub kkt_tolerance: f64,
+    /// Constraint violation tolerance, absolute in the constraints' units (1e-8).
+    pub feasibility_tolerance: f64,
+    /// Step cap, relative to max(1, |xⱼ|) per variable: the first
+    /// line-search trial is shortened to it (10).
+    pub initial_trust: f64,
+    /// Line-search trials per iteration (20).
+    pub max_line_search: usize,
+    /// Armijo constant (1e-4).
+    pub armijo: f64,
+    pub fd: FdSettings,
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        SqpSettings {
+            max_iterations: 200,
+            kkt_tolerance: 1e-7,
+            feasibility_tolerance: 1e-8,
+            initial_trust: 10.0,
+            max_line_search: 20,
+            armijo: 1e-4,
+            fd: FdSettings::default(),
+        }
+    }
+}
+
+/// Builder of [`SqpSettings`].
+#[derive(Clone, Debug, Default)]
+pub struct SqpSettingsBuilder(SqpSettings);
+
+impl SqpSettings {
+    pub fn builder() -> SqpSettingsBuilder {
+        SqpSettingsBuilder::default()
+    }
+    /// Checks every field.
+    pub fn validated(self) -> Result<Self, SettingsError> {
+        at_least_one("max_iterations", self.max_iterations)?;
+        at_least_one("max_line_search", self.max_line_search)?;
+        positive("kkt_tolerance", self.kkt_tolerance)?;
+        positive("feasibility_tolerance", self.feasibility_tolerance)?;
+        positive("initial_trust", self.initial_trust)?;
+        below_one("armijo", self.armijo)?;
+        if let Some(r) = self.fd.relative_step {
+            below_one("fd.relative_step", r)?;
+        }
+        Ok(self)
+    }
+}
+
+impl SqpSettingsBuilder {
+    pub fn max_iterations(mut self, v: usize) -> Self {
+        self.0.max_iterations = v;
+        self
+    }
+    pub fn kkt_tolerance(mut self, v: f64) -> Self {
+        self.0.kkt_tolerance = v;
+        self
+    }
+    pub fn feasibility_tolerance(mut self, v: f64) -> Self {
+        self.0.feasibility_tolerance = v;
+        self
+    }
+    pub fn initial_trust(mut self, v: f64) -> Self {
+        self.0.initial_trust = v;
+        self
+    }
+    pub fn max_line_search(mut self, v: usize) -> Self {
+        self.0.max_line_search = v;
+        self
+    }
+    pub fn armijo(mut self, v: f64) -> Self {
+        self.0.armijo = v;
+        self
+    }
+    pub fn central_differences(mut self, v: bool) -> Self {
+        self.0.fd.central = v;
+        self
+    }
+    pub fn relative_step(mut self, v: Option<f64>) -> Self {
+        self.0.fd.relative_step = v;
+        self
+    }
+    pub fn build(self) -> Result<SqpSettings, SettingsError> {
+        self.0.validated()
+    }
+}
+
 /// Finite-difference settings (default: forward, step from the noise).
-#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct FdSettings {
     /// Central differences (2n evaluations) instead of forward (n).
     pub central: bool,
@@ -110,14 +278,14 @@ pub struct FdSettings {
     pub relative_step: Option<f64>,
 }
 
-/// GRG settings, with documented defaults. Build with [`GrgSettings::default`]
-/// and the chained setters, then [`GrgSettings::validate`].
-#[derive(Clone, Debug, Serialize, PartialEq)]
+/// GRG settings, with documented defaults. Build with
+/// [`GrgSettings::builder`]; `build()` validates every field.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct GrgSettings {
     /// Iteration limit (200).
     pub max_iterations: usize,
-    /// KKT tolerance on the projected reduced gradient, relative to
-    /// max(1, |f|) (1e-6).
+    /// KKT tolerance on the projected reduced gradient of the scaled
+    /// problem f/s (see [`scaled`]) (1e-7).
     pub kkt_tolerance: f64,
     /// Constraint violation tolerance, absolute (1e-8).
     pub feasibility_tolerance: f64,
@@ -131,7 +299,7 @@ pub struct GrgSettings {
     pub armijo: f64,
     /// Pivots below this (relative to the row) are rejected (1e-9).
     pub pivot_tolerance: f64,
-    /// A slack within this of zero makes its constraint active (1e-9;
+    /// A slack within this of zero makes its constraint active (1e-7;
     /// raise it to the constraints' noise level for simulation problems).
     pub activity_tolerance: f64,
     pub fd: FdSettings,
@@ -141,66 +309,76 @@ impl Default for GrgSettings {
     fn default() -> Self {
         GrgSettings {
             max_iterations: 200,
-            kkt_tolerance: 1e-6,
+            kkt_tolerance: 1e-7,
             feasibility_tolerance: 1e-8,
             newton_iterations: 10,
             initial_trust: 1.0,
             max_line_search: 25,
             armijo: 1e-4,
             pivot_tolerance: 1e-9,
-            activity_tolerance: 1e-9,
+            activity_tolerance: 1e-7,
             fd: FdSettings::default(),
         }
     }
 }
 
+/// Builder of [`GrgSettings`].
+#[derive(Clone, Debug, Default)]
+pub struct GrgSettingsBuilder(GrgSettings);
+
 impl GrgSettings {
+    pub fn builder() -> GrgSettingsBuilder {
+        GrgSettingsBuilder::default()
+    }
+    /// Checks every field.
+    pub fn validated(self) -> Result<Self, SettingsError> {
+        at_least_one("max_iterations", self.max_iterations)?;
+        at_least_one("newton_iterations", self.newton_iterations)?;
+        at_least_one("max_line_search", self.max_line_search)?;
+        positive("kkt_tolerance", self.kkt_tolerance)?;
+        positive("feasibility_tolerance", self.feasibility_tolerance)?;
+        positive("initial_trust", self.initial_trust)?;
+        below_one("armijo", self.armijo)?;
+        below_one("pivot_tolerance", self.pivot_tolerance)?;
+        positive("activity_tolerance", self.activity_tolerance)?;
+        if let Some(r) = self.fd.relative_step {
+            below_one("fd.relative_step", r)?;
+        }
+        Ok(self)
+    }
+}
+
+impl GrgSettingsBuilder {
     pub fn max_iterations(mut self, v: usize) -> Self {
-        self.max_iterations = v;
+        self.0.max_iterations = v;
         self
     }
     pub fn kkt_tolerance(mut self, v: f64) -> Self {
-        self.kkt_tolerance = v;
+        self.0.kkt_tolerance = v;
         self
     }
     pub fn feasibility_tolerance(mut self, v: f64) -> Self {
-        self.feasibility_tolerance = v;
+        self.0.feasibility_tolerance = v;
         self
     }
     pub fn initial_trust(mut self, v: f64) -> Self {
-        self.initial_trust = v;
+        self.0.initial_trust = v;
         self
     }
     pub fn activity_tolerance(mut self, v: f64) -> Self {
-        self.activity_tolerance = v;
+        self.0.activity_tolerance = v;
+        self
+    }
+    pub fn newton_iterations(mut self, v: usize) -> Self {
+        self.0.newton_iterations = v;
         self
     }
     pub fn central_differences(mut self, v: bool) -> Self {
-        self.fd.central = v;
+        self.0.fd.central = v;
         self
     }
-    /// Checks every setting; an error names the field.
-    pub fn validate(self) -> Result<Self, String> {
-        let pos = |name: &str, v: f64| {
-            if v > 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                Err(format!("{name} must be positive, got {v}"))
-            }
-        };
-        pos("kkt_tolerance", self.kkt_tolerance)?;
-        pos("feasibility_tolerance", self.feasibility_tolerance)?;
-        pos("initial_trust", self.initial_trust)?;
-        pos("armijo", self.armijo)?;
-        pos("pivot_tolerance", self.pivot_tolerance)?;
-        pos("activity_tolerance", self.activity_tolerance)?;
-        if self.max_iterations == 0 || self.newton_iterations == 0 || self.max_line_search == 0 {
-            return Err("iteration limits must be at least 1".into());
-        }
-        if let Some(r) = self.fd.relative_step {
-            pos("fd.relative_step", r)?;
-        }
-        Ok(self)
+    pub fn build(self) -> Result<GrgSettings, SettingsError> {
+        self.0.validated()
     }
 }
 
@@ -220,6 +398,24 @@ pub struct IterRecord {
     pub step: f64,
     pub line_search_alpha: f64,
     pub evaluations: usize,
+}
+
+/// A solver that can be run from a start to an outcome (what multistart
+/// and the comparisons need of GRG and SQP alike).
+pub trait Minimizer {
+    fn minimize_from<P: NlpProblem + ?Sized>(&self, p: &P, x0: &[f64]) -> OptResult;
+}
+
+impl Minimizer for Grg {
+    fn minimize_from<P: NlpProblem + ?Sized>(&self, p: &P, x0: &[f64]) -> OptResult {
+        self.minimize(p, x0, &mut [])
+    }
+}
+
+impl Minimizer for Sqp {
+    fn minimize_from<P: NlpProblem + ?Sized>(&self, p: &P, x0: &[f64]) -> OptResult {
+        self.minimize(p, x0, &mut [])
+    }
 }
 
 /// Progress observer.
@@ -247,7 +443,38 @@ pub struct OptResult {
     pub phase1_iterations: usize,
     pub evaluations: usize,
     pub seconds: f64,
+    /// The objective scale s the solver worked with (it minimised f/s; the
+    /// KKT residual is in those units).
+    pub objective_scale: f64,
     pub history: Vec<IterRecord>,
+}
+
+impl OptResult {
+    /// The result of a start that could not be evaluated.
+    pub fn failed(x: Vec<f64>, evaluations: usize, seconds: f64) -> Self {
+        OptResult {
+            status: Status::EvaluationFailed,
+            x,
+            f: f64::NAN,
+            g: vec![],
+            h: vec![],
+            lambda_g: vec![],
+            lambda_h: vec![],
+            bound_multipliers: vec![],
+            kkt_residual: f64::NAN,
+            max_violation: f64::NAN,
+            iterations: 0,
+            phase1_iterations: 0,
+            evaluations,
+            seconds,
+            objective_scale: 1.0,
+            history: vec![],
+        }
+    }
+    /// Every constraint holds within `tol`.
+    pub fn is_feasible(&self, tol: f64) -> bool {
+        self.max_violation <= tol
+    }
 }
 
 /// max(gᵢ⁺, |hⱼ|).

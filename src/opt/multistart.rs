@@ -2,7 +2,7 @@
 //! bounds (plus the user's start first), runs in parallel, best kept by
 //! (status converged/feasible, f, index) — the same for any thread count.
 
-use super::{Grg, NlpProblem, OptResult, Status};
+use super::{Minimizer, NlpProblem, OptResult, Status};
 use rayon::prelude::*;
 
 /// `count` starting points: x0 first, then Halton points in the box (on
@@ -39,22 +39,22 @@ pub fn starting_points(x0: &[f64], lo: &[f64], hi: &[f64], count: usize) -> Vec<
 fn rank(r: &OptResult) -> (u8, f64) {
     let class = match r.status {
         Status::Converged => 0,
-        Status::Stalled | Status::MaxIterations if r.max_violation <= 1e-6 => 1,
+        _ if r.max_violation <= 1e-6 && r.status != Status::EvaluationFailed => 1,
         _ => 2,
     };
     (class, if r.f.is_finite() { r.f } else { f64::INFINITY })
 }
 
-/// Runs GRG from each start in parallel; returns all results and the index
-/// of the best.
-pub fn multistart<P: NlpProblem + ?Sized>(
-    solver: &Grg,
+/// Runs the solver from each start in parallel; returns all results and
+/// the index of the best.
+pub fn multistart<S: Minimizer + Sync, P: NlpProblem + ?Sized>(
+    solver: &S,
     p: &P,
     starts: &[Vec<f64>],
 ) -> (Vec<OptResult>, usize) {
     let results: Vec<OptResult> = starts
         .par_iter()
-        .map(|x0| solver.minimize(p, x0, &mut []))
+        .map(|x0| solver.minimize_from(p, x0))
         .collect();
     let best = (0..results.len())
         .min_by(|&a, &b| {

@@ -1,0 +1,102 @@
+//! Counted evaluations shared by the solvers: every call of the problem goes
+//! through here, so evaluation counts include differences and noise
+//! estimates, non-finite values become failed evaluations, and trial points
+//! near the current one use the problem's derivative context.
+
+use super::fd::jacobian;
+use super::{DerivativeContext, EvalError, Evaluation, FdSettings, Jacobian, NlpProblem};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+pub(crate) struct Counted<'a, P: NlpProblem + ?Sized> {
+    pub p: &'a P,
+    pub count: AtomicUsize,
+    /// Relative noise of an evaluation (sizes the difference steps).
+    pub noise: f64,
+    pub fd: FdSettings,
+    /// Central differences in use (from the start, or after a stall).
+    pub central: bool,
+    /// Whether f must be finite: phase 1 of GRG minimises infeasibility
+    /// only, so a NaN objective there is no failure.
+    pub need_f: bool,
+    /// The problem's derivative context at the current point: finite
+    /// differences and line-search trials both evaluate through it, so
+    /// within an iteration the function is the same smooth one.
+    pub base: Option<DerivativeContext>,
+}
+
+impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
+    pub fn new(p: &'a P, count: usize, noise: f64, fd: &FdSettings, central: bool) -> Self {
+        Counted {
+            p,
+            count: AtomicUsize::new(count),
+            noise,
+            fd: fd.clone(),
+            central,
+            need_f: true,
+            base: None,
+        }
+    }
+
+    fn check(&self, e: Evaluation) -> Result<Evaluation, EvalError> {
+        let ok = (!self.need_f || e.f.is_finite())
+            && e.g.iter().all(|v| v.is_finite())
+            && e.h.iter().all(|v| v.is_finite());
+        if ok {
+            Ok(e)
+        } else {
+            Err(EvalError("non-finite value".into()))
+        }
+    }
+
+    /// A fresh evaluation (the point's own discretisation).
+    pub fn eval(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        self.count.fetch_add(1, Ordering::Relaxed);
+        self.check(self.p.evaluate(x)?)
+    }
+
+    /// A trial point near the current one (through the base context).
+    pub fn eval_trial(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        match &self.base {
+            None => self.eval(x),
+            Some(c) => {
+                self.count.fetch_add(1, Ordering::Relaxed);
+                self.check(self.p.evaluate_near(c, x)?)
+            }
+        }
+    }
+
+    /// Moves the base to an accepted point whose trial evaluation is `e`:
+    /// with a context the point is evaluated afresh (its own
+    /// discretisation); without one, `e` already is that evaluation.
+    pub fn rebase(&mut self, x: &[f64], e: Evaluation) -> Result<Evaluation, EvalError> {
+        if self.base.is_none() {
+            return Ok(e);
+        }
+        let fresh = self.eval(x)?;
+        self.base = self.p.derivative_context(x);
+        Ok(fresh)
+    }
+
+    /// Jacobians at x (analytic where the problem has them).
+    pub fn derivatives(&self, x: &[f64], e: &Evaluation) -> Result<Jacobian, EvalError> {
+        if let Some(j) = self.p.jacobian(x) {
+            return j;
+        }
+        let mut fd = self.fd.clone();
+        fd.central |= self.central;
+        jacobian(
+            self.p,
+            x,
+            e,
+            self.noise,
+            &fd,
+            &self.count,
+            self.base.as_ref(),
+            self.need_f,
+        )
+    }
+
+    pub fn evaluations(&self) -> usize {
+        self.count.load(Ordering::Relaxed)
+    }
+}

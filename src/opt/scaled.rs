@@ -1,0 +1,76 @@
+//! Objective scaling, so that stopping tests do not depend on the units of f.
+//!
+//! A solver runs on f/s instead of f, with s fixed at the start: the
+//! problem's own [`NlpProblem::objective_scale`] when it declares one (a
+//! design run's objective is already normalised by case 1), else
+//! s = max(|f(x₀)|, ‖∇f(x₀)‖∞). Multiplying f by any constant multiplies s by
+//! the same constant, so the iterates, the KKT test and the status are the
+//! same (to round-off) — the KKT tolerance is then relative to the start's
+//! scale, never absolute in the user's units.
+
+use super::{DerivativeContext, EvalError, Evaluation, Jacobian, NlpProblem};
+
+/// The start-based scale: max(|f₀|, ‖∇f₀‖∞), or 1 where that is 0 or not
+/// finite.
+pub fn start_scale(f0: f64, df0: &[f64]) -> f64 {
+    let g = df0.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let s = f0.abs().max(g);
+    if s.is_finite() && s > 1e-300 {
+        s
+    } else {
+        1.0
+    }
+}
+
+/// `P` with its objective divided by `scale` (constraints untouched).
+pub struct Scaled<'a, P: NlpProblem + ?Sized> {
+    pub inner: &'a P,
+    pub scale: f64,
+}
+
+impl<P: NlpProblem + ?Sized> Scaled<'_, P> {
+    fn map(&self, mut e: Evaluation) -> Evaluation {
+        e.f /= self.scale;
+        e
+    }
+}
+
+impl<P: NlpProblem + ?Sized> NlpProblem for Scaled<'_, P> {
+    fn num_vars(&self) -> usize {
+        self.inner.num_vars()
+    }
+    fn num_ineq(&self) -> usize {
+        self.inner.num_ineq()
+    }
+    fn num_eq(&self) -> usize {
+        self.inner.num_eq()
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.inner.bounds()
+    }
+    fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        self.inner.evaluate(x).map(|e| self.map(e))
+    }
+    fn jacobian(&self, x: &[f64]) -> Option<Result<Jacobian, EvalError>> {
+        self.inner.jacobian(x).map(|r| {
+            r.map(|mut j| {
+                for v in &mut j.df {
+                    *v /= self.scale;
+                }
+                j
+            })
+        })
+    }
+    fn noise(&self) -> Option<f64> {
+        self.inner.noise()
+    }
+    fn objective_scale(&self) -> Option<f64> {
+        Some(1.0)
+    }
+    fn derivative_context(&self, x: &[f64]) -> Option<DerivativeContext> {
+        self.inner.derivative_context(x)
+    }
+    fn evaluate_near(&self, ctx: &DerivativeContext, x: &[f64]) -> Result<Evaluation, EvalError> {
+        self.inner.evaluate_near(ctx, x).map(|e| self.map(e))
+    }
+}

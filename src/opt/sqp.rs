@@ -1,0 +1,730 @@
+//! Sequential quadratic programming with an ℓ1 merit function, in the
+//! manner of Powell's VF02AD and Kraft's SLSQP (the method of scipy's
+//! `minimize(method="SLSQP")`), with an elastic QP.
+//!
+//! Each iteration, at x with f, g, h and their Jacobians:
+//!
+//! * **Direction.** The QP
+//!   min ½dᵀBd + ∇fᵀd + ρ Σ(v + w)
+//!   s.t. g + J_g d ≤ v, |h + J_h d| ≤ w, v, w ≥ 0, lo ≤ x + d ≤ hi
+//!   (Clarabel). With the objective scaled to |∇f(x₀)| ≤ 1 the first step
+//!   is of order one; a step cap only shortens the first line-search trial. The elastic v, w keep it feasible when the linearisation is
+//!   not; ρ exceeds every multiplier, so they are zero whenever the
+//!   linearised constraints can be met. Its duals are the multipliers.
+//! * **KKT test** at x with those multipliers: stationarity
+//!   ‖∇f + J_gᵀλ + J_hᵀν − μ‖∞ and complementarity |λᵢgᵢ|, |μⱼ·(distance to
+//!   the bound)|, with the violation within the feasibility tolerance.
+//! * **Step.** Backtracking on the ℓ1 merit φ = f + Σπᵢgᵢ⁺ + Σπⱼ|hⱼ| with
+//!   Powell's penalty update πᵢ = max(|λᵢ|, ½(πᵢ + |λᵢ|)) and Armijo's test
+//!   on its directional derivative; a failed evaluation halves the step.
+//! * **Hessian.** Damped BFGS (Powell) on the Lagrangian's gradient, the
+//!   first matrix scaled by yᵀy/sᵀy (Shanno–Phua).
+//!
+//! When no step is accepted: forward differences become central (their
+//! error is the likely cause near a solution), then B is reset; after that
+//! the run ends `stalled` at a feasible point or `stalled_infeasible`.
+//! A run whose QP keeps its elastic variables positive while the step
+//! vanishes has found a local minimum of infeasibility: `infeasible`.
+
+use super::eval::Counted;
+use super::fd::estimate_noise;
+use super::qp::solve_qp;
+use super::scaled::{start_scale, Scaled};
+use super::{
+    max_violation, Evaluation, IterRecord, Jacobian, NlpProblem, Observer, OptResult,
+    SettingsError, SqpSettings, Status,
+};
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// The solver.
+#[derive(Clone, Debug)]
+pub struct Sqp {
+    settings: SqpSettings,
+}
+
+/// The solver's whole state between iterations (what a checkpoint holds).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SqpState {
+    pub x: Vec<f64>,
+    /// The evaluation at x (objective already divided by `scale`).
+    pub e: Evaluation,
+    pub jac: Jacobian,
+    pub b: DMatrix<f64>,
+    pub b_fresh: bool,
+    /// Step cap: the line search starts at a step of at most this,
+    /// relative to max(1, |xⱼ|), per variable.
+    pub trust: f64,
+    /// ℓ1 penalty weights, per constraint (g then h).
+    pub penalty: Vec<f64>,
+    /// Weight ρ of the QP's elastic variables.
+    pub rho: f64,
+    pub lambda_g: Vec<f64>,
+    pub lambda_h: Vec<f64>,
+    pub bound_multipliers: Vec<f64>,
+    pub iteration: usize,
+    pub kkt: f64,
+    pub central: bool,
+    pub noise: f64,
+    /// The objective scale s (the solver minimises f/s).
+    pub scale: f64,
+    pub evaluations: usize,
+    pub seconds: f64,
+    pub history: Vec<IterRecord>,
+}
+
+impl SqpState {
+    /// Checks a state read from outside (a checkpoint) against the problem's
+    /// sizes and the solver's invariants; the error names the field.
+    pub fn validate<P: NlpProblem + ?Sized>(&self, p: &P) -> Result<(), String> {
+        let (n, mg, mh) = (p.num_vars(), p.num_ineq(), p.num_eq());
+        let len = |name: &str, got: usize, want: usize| {
+            if got == want {
+                Ok(())
+            } else {
+                Err(format!("{name}: length {got}, expected {want}"))
+            }
+        };
+        len("x", self.x.len(), n)?;
+        len("e.g", self.e.g.len(), mg)?;
+        len("e.h", self.e.h.len(), mh)?;
+        len("jac.df", self.jac.df.len(), n)?;
+        len("jac.dg", self.jac.dg.len(), mg)?;
+        len("jac.dh", self.jac.dh.len(), mh)?;
+        for (i, r) in self.jac.dg.iter().chain(&self.jac.dh).enumerate() {
+            len(&format!("jac row {i}"), r.len(), n)?;
+        }
+        len("penalty", self.penalty.len(), mg + mh)?;
+        len("lambda_g", self.lambda_g.len(), mg)?;
+        len("lambda_h", self.lambda_h.len(), mh)?;
+        len("bound_multipliers", self.bound_multipliers.len(), n)?;
+        if self.b.nrows() != n || self.b.ncols() != n {
+            return Err(format!(
+                "b: {}×{}, expected {n}×{n}",
+                self.b.nrows(),
+                self.b.ncols()
+            ));
+        }
+        let (lo, hi) = p.bounds();
+        for (j, v) in self.x.iter().enumerate() {
+            if !v.is_finite() || *v < lo[j] || *v > hi[j] {
+                return Err(format!("x[{j}] = {v} is outside its bounds"));
+            }
+        }
+        let finite = |name: &str, v: &[f64]| match v.iter().position(|a| !a.is_finite()) {
+            Some(i) => Err(format!("{name}[{i}] is not finite")),
+            None => Ok(()),
+        };
+        finite("e.g", &self.e.g)?;
+        finite("e.h", &self.e.h)?;
+        finite("penalty", &self.penalty)?;
+        finite("b", self.b.as_slice())?;
+        if !self.e.f.is_finite() {
+            return Err("e.f is not finite".into());
+        }
+        if !(self.rho >= RHO_START && self.rho <= RHO_MAX) {
+            return Err(format!(
+                "rho = {} is outside [{RHO_START}, {RHO_MAX}]",
+                self.rho
+            ));
+        }
+        if !(self.trust > 0.0 && self.trust.is_finite()) {
+            return Err(format!("trust = {} must be positive", self.trust));
+        }
+        if !(self.scale > 0.0 && self.scale.is_finite()) {
+            return Err(format!("scale = {} must be positive", self.scale));
+        }
+        if !(self.noise > 0.0 && self.noise < 1.0) {
+            return Err(format!("noise = {} must be in (0, 1)", self.noise));
+        }
+        if self.penalty.iter().any(|v| *v < 0.0) {
+            return Err("penalty weights must be non-negative".into());
+        }
+        if self.history.len() != self.iteration {
+            return Err(format!(
+                "history has {} records for iteration {}",
+                self.history.len(),
+                self.iteration
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The elastic weight ρ at the start and at most (scaled units: f/s is of
+/// order one and so are the constraints of a well-posed problem, so their
+/// multipliers rarely exceed 1e2).
+const RHO_START: f64 = 1e3;
+const RHO_MAX: f64 = 1e9;
+
+/// The QP's answer at one point.
+struct Direction {
+    d: Vec<f64>,
+    lambda_g: Vec<f64>,
+    lambda_h: Vec<f64>,
+    /// μ with ∇f + J_gᵀλ + J_hᵀν − μ ≈ 0 (positive at a lower bound).
+    mu: Vec<f64>,
+    /// Linearised violation Σv + Σw left by the QP.
+    elastic: f64,
+}
+
+impl Sqp {
+    /// A solver with validated settings.
+    pub fn new(settings: SqpSettings) -> Result<Self, SettingsError> {
+        Ok(Sqp {
+            settings: settings.validated()?,
+        })
+    }
+
+    pub fn settings(&self) -> &SqpSettings {
+        &self.settings
+    }
+
+    /// Minimises from x0 (projected into the bounds).
+    pub fn minimize<P: NlpProblem + ?Sized>(
+        &self,
+        p: &P,
+        x0: &[f64],
+        observers: &mut [&mut dyn Observer],
+    ) -> OptResult {
+        match self.start(p, x0) {
+            Ok(state) => self.run(p, state, observers, &mut |_| true),
+            Err(r) => *r,
+        }
+    }
+
+    /// The state before the first iteration: the start evaluated, noise
+    /// estimated, the objective scale fixed, derivatives taken.
+    pub fn start<P: NlpProblem + ?Sized>(
+        &self,
+        p: &P,
+        x0: &[f64],
+    ) -> Result<SqpState, Box<OptResult>> {
+        let clock = Instant::now();
+        let set = &self.settings;
+        let (lo, hi) = p.bounds();
+        let x0: Vec<f64> = x0
+            .iter()
+            .zip(lo.iter().zip(&hi))
+            .map(|(v, (l, h))| v.clamp(*l, *h))
+            .collect();
+        let mut ctx = Counted::new(p, 0, p.noise().unwrap_or(1e-15), &set.fd, set.fd.central);
+        let failed = |x: Vec<f64>, evals: usize| {
+            Box::new(OptResult::failed(x, evals, clock.elapsed().as_secs_f64()))
+        };
+        let Ok(e) = ctx.eval(&x0) else {
+            return Err(failed(x0, ctx.evaluations()));
+        };
+        if p.noise().is_none() && p.jacobian(&x0).is_none() {
+            ctx.noise = estimate_noise(p, &x0, &e, &ctx.count);
+        }
+        ctx.base = p.derivative_context(&x0);
+        let Ok(jac) = ctx.derivatives(&x0, &e) else {
+            return Err(failed(x0, ctx.evaluations()));
+        };
+        let scale = p
+            .objective_scale()
+            .filter(|s| *s > 0.0 && s.is_finite())
+            .unwrap_or_else(|| start_scale(e.f, &jac.df));
+        let mut e = e;
+        let mut jac = jac;
+        e.f /= scale;
+        for v in &mut jac.df {
+            *v /= scale;
+        }
+        let n = x0.len();
+        let m = e.g.len() + e.h.len();
+        Ok(SqpState {
+            x: x0,
+            e,
+            jac,
+            b: DMatrix::identity(n, n),
+            b_fresh: true,
+            trust: set.initial_trust,
+            penalty: vec![0.0; m],
+            rho: RHO_START,
+            lambda_g: vec![0.0; p.num_ineq()],
+            lambda_h: vec![0.0; p.num_eq()],
+            bound_multipliers: vec![0.0; n],
+            iteration: 0,
+            kkt: f64::INFINITY,
+            central: ctx.central,
+            noise: ctx.noise,
+            scale,
+            evaluations: ctx.evaluations(),
+            seconds: clock.elapsed().as_secs_f64(),
+            history: Vec::new(),
+        })
+    }
+
+    /// Iterates from `state` until a stop; `checkpoint` sees the state
+    /// before every iteration after the first and may interrupt the run by
+    /// returning false ([`Status::Interrupted`]). Running on from a saved
+    /// state gives bit for bit the run that was not interrupted.
+    pub fn run<P: NlpProblem + ?Sized>(
+        &self,
+        p: &P,
+        state: SqpState,
+        observers: &mut [&mut dyn Observer],
+        checkpoint: &mut dyn FnMut(&SqpState) -> bool,
+    ) -> OptResult {
+        let clock = Instant::now();
+        let set = &self.settings;
+        let sp = Scaled {
+            inner: p,
+            scale: state.scale,
+        };
+        let (lo, hi) = p.bounds();
+        let mut s = state;
+        let seconds_before = s.seconds;
+        let mut ctx = Counted::new(&sp, s.evaluations, s.noise, &set.fd, s.central);
+        ctx.base = sp.derivative_context(&s.x);
+        let first = s.iteration;
+        let status;
+        // A reset of B (or the switch to central differences) retries the
+        // iteration without counting it.
+        let mut retry = false;
+        loop {
+            if s.iteration > first && !retry {
+                s.evaluations = ctx.evaluations();
+                s.central = ctx.central;
+                s.seconds = seconds_before + clock.elapsed().as_secs_f64();
+                if !checkpoint(&s) {
+                    status = Status::Interrupted;
+                    break;
+                }
+            }
+            if s.iteration >= set.max_iterations {
+                status = Status::MaxIterations;
+                break;
+            }
+            if !retry {
+                s.iteration += 1;
+            }
+            retry = false;
+            let viol = max_violation(&s.e);
+            let Some(dir) = self.direction(&mut s, &lo, &hi) else {
+                if !s.b_fresh {
+                    reset_b(&mut s);
+                    retry = true;
+                    continue;
+                }
+                status = stall(viol, set.feasibility_tolerance);
+                self.record(&mut s, observers, &ctx, 0.0, 0.0);
+                break;
+            };
+            s.kkt = kkt_residual(&s, &dir, &lo, &hi);
+            s.lambda_g.clone_from(&dir.lambda_g);
+            s.lambda_h.clone_from(&dir.lambda_h);
+            s.bound_multipliers.clone_from(&dir.mu);
+            if s.kkt <= set.kkt_tolerance && viol <= set.feasibility_tolerance {
+                status = Status::Converged;
+                self.record(&mut s, observers, &ctx, 0.0, 0.0);
+                break;
+            }
+            let dnorm = dir
+                .d
+                .iter()
+                .zip(&s.x)
+                .map(|(d, x)| d.abs() / x.abs().max(1.0))
+                .fold(0.0, f64::max);
+            if dnorm <= 1e-14 && viol > set.feasibility_tolerance && dir.elastic > 0.0 {
+                // The linearised violation cannot be reduced: a local
+                // minimum of infeasibility.
+                status = Status::Infeasible;
+                self.record(&mut s, observers, &ctx, 0.0, 0.0);
+                break;
+            }
+            // Powell's penalty update.
+            let lam: Vec<f64> = dir
+                .lambda_g
+                .iter()
+                .chain(&dir.lambda_h)
+                .map(|v| v.abs())
+                .collect();
+            for (pi, l) in s.penalty.iter_mut().zip(&lam) {
+                *pi = l.max(0.5 * (*pi + l));
+            }
+            let merit0 = merit(&s.e, &s.penalty);
+            let slope = directional_derivative(&s, &dir);
+            let trial = if slope < 0.0 {
+                // The first trial is cut to the step cap (a wild first
+                // QP step would only cost failed evaluations).
+                let alpha0 = (s.trust / dnorm).min(1.0);
+                self.line_search(&ctx, &s, &dir.d, &lo, &hi, merit0, slope, alpha0)
+            } else {
+                None
+            };
+            let Some((xt, et, alpha)) = trial else {
+                if !ctx.central && p.jacobian(&s.x).is_none() {
+                    ctx.central = true;
+                    match ctx.derivatives(&s.x, &s.e) {
+                        Ok(j) => s.jac = j,
+                        Err(_) => {
+                            status = stall(viol, set.feasibility_tolerance);
+                            self.record(&mut s, observers, &ctx, 0.0, 0.0);
+                            break;
+                        }
+                    }
+                    retry = true;
+                    continue;
+                }
+                if !s.b_fresh {
+                    reset_b(&mut s);
+                    retry = true;
+                    continue;
+                }
+                status = stall(viol, set.feasibility_tolerance);
+                self.record(&mut s, observers, &ctx, 0.0, 0.0);
+                break;
+            };
+            let step = xt
+                .iter()
+                .zip(&s.x)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            let accepted = ctx
+                .rebase(&xt, et)
+                .and_then(|e| ctx.derivatives(&xt, &e).map(|j| (e, j)));
+            let (e_new, jac_new) = match accepted {
+                Ok(v) => v,
+                Err(_) => {
+                    status = stall(viol, set.feasibility_tolerance);
+                    self.record(&mut s, observers, &ctx, 0.0, 0.0);
+                    break;
+                }
+            };
+            // BFGS on ∇ₓL with the new multipliers at both ends.
+            let grad_l = |j: &Jacobian| {
+                DVector::from_fn(s.x.len(), |i, _| {
+                    j.df[i]
+                        + j.dg
+                            .iter()
+                            .zip(&dir.lambda_g)
+                            .map(|(r, l)| r[i] * l)
+                            .sum::<f64>()
+                        + j.dh
+                            .iter()
+                            .zip(&dir.lambda_h)
+                            .map(|(r, l)| r[i] * l)
+                            .sum::<f64>()
+                })
+            };
+            let sx = DVector::from_fn(s.x.len(), |i, _| xt[i] - s.x[i]);
+            let yx = grad_l(&jac_new) - grad_l(&s.jac);
+            if s.b_fresh {
+                let (sy, yy) = (sx.dot(&yx), yx.dot(&yx));
+                if sy > 0.0 && yy > 0.0 {
+                    s.b = DMatrix::identity(s.x.len(), s.x.len()) * (yy / sy);
+                }
+            }
+            bfgs_update(&mut s.b, &sx, &yx);
+            s.b_fresh = false;
+            s.x = xt;
+            s.e = e_new;
+            s.jac = jac_new;
+            self.record(&mut s, observers, &ctx, step, alpha);
+        }
+        s.evaluations = ctx.evaluations();
+        let violation = max_violation(&s.e);
+        OptResult {
+            status,
+            f: s.e.f * s.scale,
+            lambda_g: s.lambda_g.iter().map(|v| v * s.scale).collect(),
+            lambda_h: s.lambda_h.iter().map(|v| v * s.scale).collect(),
+            bound_multipliers: s.bound_multipliers.iter().map(|v| v * s.scale).collect(),
+            kkt_residual: s.kkt,
+            max_violation: violation,
+            g: s.e.g.clone(),
+            h: s.e.h.clone(),
+            x: s.x.clone(),
+            iterations: s.iteration,
+            phase1_iterations: 0,
+            evaluations: s.evaluations,
+            seconds: seconds_before + clock.elapsed().as_secs_f64(),
+            objective_scale: s.scale,
+            history: s.history,
+        }
+    }
+
+    fn record<P: NlpProblem + ?Sized>(
+        &self,
+        s: &mut SqpState,
+        observers: &mut [&mut dyn Observer],
+        ctx: &Counted<'_, P>,
+        step: f64,
+        alpha: f64,
+    ) {
+        let rec = IterRecord {
+            iteration: s.iteration,
+            phase: 2,
+            f: s.e.f * s.scale,
+            infeasibility: s.e.g.iter().map(|v| v.max(0.0)).sum::<f64>()
+                + s.e.h.iter().map(|v| v.abs()).sum::<f64>(),
+            max_violation: max_violation(&s.e),
+            kkt: s.kkt,
+            step,
+            line_search_alpha: alpha,
+            evaluations: ctx.evaluations(),
+        };
+        for o in observers.iter_mut() {
+            o.observe(&rec);
+        }
+        // One record per counted iteration (a retried one replaces its own).
+        if s.history.last().is_some_and(|r| r.iteration == s.iteration) {
+            s.history.pop();
+        }
+        s.history.push(rec);
+    }
+
+    /// Solves the direction QP at the state's point.
+    /// Solves the direction QP at the state's point; raises ρ (kept in the
+    /// state) when a larger one shows the linearisation can be met.
+    fn direction(&self, s: &mut SqpState, lo: &[f64], hi: &[f64]) -> Option<Direction> {
+        let n = s.x.len();
+        let (mg, mh) = (s.e.g.len(), s.e.h.len());
+        let nv = n + mg + mh;
+        // A regularised B (Powell's damping keeps it positive definite; the
+        // floor guards round-off).
+        let reg = 1e-12 * (0..n).map(|i| s.b[(i, i)].abs()).fold(1e-12, f64::max);
+        let mut h = vec![vec![0.0; nv]; nv];
+        for (i, row) in h.iter_mut().enumerate().take(n) {
+            for (k, v) in row.iter_mut().enumerate().take(n) {
+                *v = s.b[(i, k)];
+            }
+            row[i] += reg;
+        }
+        let mut rows: Vec<Vec<f64>> = Vec::new();
+        let mut rhs: Vec<f64> = Vec::new();
+        // Constraint rows.
+        for i in 0..mg {
+            let mut r = vec![0.0; nv];
+            r[..n].copy_from_slice(&s.jac.dg[i]);
+            r[n + i] = -1.0;
+            rows.push(r);
+            rhs.push(-s.e.g[i]);
+        }
+        for j in 0..mh {
+            let mut r = vec![0.0; nv];
+            r[..n].copy_from_slice(&s.jac.dh[j]);
+            r[n + mg + j] = -1.0;
+            rows.push(r.clone());
+            rhs.push(-s.e.h[j]);
+            for v in &mut r[..n] {
+                *v = -*v;
+            }
+            rows.push(r);
+            rhs.push(s.e.h[j]);
+        }
+        for k in n..nv {
+            let mut r = vec![0.0; nv];
+            r[k] = -1.0;
+            rows.push(r);
+            rhs.push(0.0);
+        }
+        // Finite bounds, one row per side: (variable, sign).
+        let first_box = rows.len();
+        let mut box_rows = Vec::new();
+        for j in 0..n {
+            for (sign, room) in [(1.0, hi[j] - s.x[j]), (-1.0, s.x[j] - lo[j])] {
+                if room.is_finite() {
+                    let mut r = vec![0.0; nv];
+                    r[j] = sign;
+                    rows.push(r);
+                    rhs.push(room.max(0.0));
+                    box_rows.push((j, sign));
+                }
+            }
+        }
+        let solve = |rho: f64| -> Option<Direction> {
+            let mut lin = vec![0.0; nv];
+            lin[..n].copy_from_slice(&s.jac.df);
+            for v in &mut lin[n..] {
+                *v = rho;
+            }
+            let qp = solve_qp(&h, &lin, &rows, &rhs);
+            if !qp.solved {
+                return None;
+            }
+            let elastic: f64 = qp.d[n..].iter().map(|v| v.max(0.0)).sum();
+            let lambda_g: Vec<f64> = qp.duals[..mg].to_vec();
+            let lambda_h: Vec<f64> = (0..mh)
+                .map(|j| qp.duals[mg + 2 * j] - qp.duals[mg + 2 * j + 1])
+                .collect();
+            let mut mu = vec![0.0; n];
+            for (k, &(j, sign)) in box_rows.iter().enumerate() {
+                // d_j ≤ hi − x has dual z: ∇f + … + z = 0, so μ = −z.
+                mu[j] -= sign * qp.duals[first_box + k];
+            }
+            Some(Direction {
+                d: qp.d[..n].to_vec(),
+                lambda_g,
+                lambda_h,
+                mu,
+                elastic,
+            })
+        };
+        let mut dir = solve(s.rho)?;
+        // Elastic variables in use: either the linearisation cannot be met
+        // (keep ρ) or ρ is below a multiplier (a larger ρ meets it: keep
+        // the larger one from now on).
+        while dir.elastic > 1e-9 && s.rho < RHO_MAX {
+            let bigger = (10.0 * s.rho).min(RHO_MAX);
+            let Some(d2) = solve(bigger) else { break };
+            if d2.elastic < 0.5 * dir.elastic {
+                s.rho = bigger;
+                dir = d2;
+            } else {
+                break;
+            }
+        }
+        Some(dir)
+    }
+
+    /// Backtracking on the merit function; returns the accepted point, its
+    /// (trial) evaluation and the step length.
+    #[allow(clippy::too_many_arguments)] // internal: the iteration's state
+    fn line_search<P: NlpProblem + ?Sized>(
+        &self,
+        ctx: &Counted<'_, P>,
+        s: &SqpState,
+        d: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+        merit0: f64,
+        slope: f64,
+        alpha0: f64,
+    ) -> Option<(Vec<f64>, Evaluation, f64)> {
+        let set = &self.settings;
+        let mut alpha = alpha0;
+        for _ in 0..set.max_line_search {
+            if alpha < 1e-10 {
+                return None;
+            }
+            let xt: Vec<f64> = (0..s.x.len())
+                .map(|j| (s.x[j] + alpha * d[j]).clamp(lo[j], hi[j]))
+                .collect();
+            let Ok(et) = ctx.eval_trial(&xt) else {
+                alpha *= 0.5;
+                continue;
+            };
+            let mt = merit(&et, &s.penalty);
+            if mt <= merit0 + set.armijo * alpha * slope {
+                return Some((xt, et, alpha));
+            }
+            // Quadratic interpolation of the backtrack, safeguarded.
+            let denom = 2.0 * (mt - merit0 - slope * alpha);
+            let a_new = if denom > 0.0 {
+                -slope * alpha * alpha / denom
+            } else {
+                0.5 * alpha
+            };
+            alpha = a_new.clamp(0.1 * alpha, 0.5 * alpha);
+        }
+        None
+    }
+}
+
+fn stall(viol: f64, tol: f64) -> Status {
+    if viol <= tol {
+        Status::Stalled
+    } else {
+        Status::StalledInfeasible
+    }
+}
+
+fn reset_b(s: &mut SqpState) {
+    let n = s.x.len();
+    s.b = DMatrix::identity(n, n);
+    s.b_fresh = true;
+}
+
+/// ℓ1 merit f + Σπᵢgᵢ⁺ + Σπⱼ|hⱼ|.
+fn merit(e: &Evaluation, pen: &[f64]) -> f64 {
+    let mg = e.g.len();
+    e.f + e
+        .g
+        .iter()
+        .zip(pen)
+        .map(|(g, p)| p * g.max(0.0))
+        .sum::<f64>()
+        + e.h
+            .iter()
+            .zip(&pen[mg..])
+            .map(|(h, p)| p * h.abs())
+            .sum::<f64>()
+}
+
+/// The merit's directional derivative along the QP step: ∇fᵀd plus the
+/// change of the linearised penalty terms.
+fn directional_derivative(s: &SqpState, dir: &Direction) -> f64 {
+    let mg = s.e.g.len();
+    let dot = |r: &[f64]| r.iter().zip(&dir.d).map(|(a, b)| a * b).sum::<f64>();
+    let mut v = dot(&s.jac.df);
+    for i in 0..mg {
+        let g = s.e.g[i];
+        v += s.penalty[i] * ((g + dot(&s.jac.dg[i])).max(0.0) - g.max(0.0));
+    }
+    for (j, h) in s.e.h.iter().enumerate() {
+        v += s.penalty[mg + j] * ((h + dot(&s.jac.dh[j])).abs() - h.abs());
+    }
+    v
+}
+
+/// Stationarity and complementarity at the state's point with the QP's
+/// multipliers (scaled objective units).
+fn kkt_residual(s: &SqpState, dir: &Direction, lo: &[f64], hi: &[f64]) -> f64 {
+    let n = s.x.len();
+    let mut worst = 0.0f64;
+    for i in 0..n {
+        let st = s.jac.df[i]
+            + s.jac
+                .dg
+                .iter()
+                .zip(&dir.lambda_g)
+                .map(|(r, l)| r[i] * l)
+                .sum::<f64>()
+            + s.jac
+                .dh
+                .iter()
+                .zip(&dir.lambda_h)
+                .map(|(r, l)| r[i] * l)
+                .sum::<f64>()
+            - dir.mu[i];
+        worst = worst.max(st.abs());
+        let gap = if dir.mu[i] > 0.0 {
+            s.x[i] - lo[i]
+        } else {
+            hi[i] - s.x[i]
+        };
+        if dir.mu[i] != 0.0 {
+            worst = worst.max((dir.mu[i] * gap.min(1.0)).abs());
+        }
+    }
+    for (g, l) in s.e.g.iter().zip(&dir.lambda_g) {
+        worst = worst.max((l * g.min(0.0)).abs());
+    }
+    worst
+}
+
+/// Damped BFGS update of B (Powell's damping keeps B positive definite).
+pub(crate) fn bfgs_update(b: &mut DMatrix<f64>, s: &DVector<f64>, y: &DVector<f64>) {
+    let bs = &*b * s;
+    let sbs = s.dot(&bs);
+    if !(sbs > 1e-300) || !y.iter().all(|v| v.is_finite()) {
+        return;
+    }
+    let sy = s.dot(y);
+    let y = if sy < 0.2 * sbs {
+        let th = 0.8 * sbs / (sbs - sy);
+        y * th + &bs * (1.0 - th)
+    } else {
+        y.clone()
+    };
+    let sy = s.dot(&y);
+    if !(sy > 1e-300) {
+        return;
+    }
+    *b += &y * y.transpose() / sy - &bs * bs.transpose() / sbs;
+}
