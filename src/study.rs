@@ -173,6 +173,13 @@ impl Plant {
             Plant::Two(_) => 2,
         }
     }
+    /// (T_req, T) of the slew.
+    pub fn times(&self) -> (f64, f64) {
+        match self {
+            Plant::One(p) => (p.required_time, p.horizon),
+            Plant::Two(p) => (p.required_time.min(p.horizon), p.horizon),
+        }
+    }
     pub fn linearise(&self) -> (DMatrix<f64>, DMatrix<f64>) {
         match self {
             Plant::One(p) => p.linearise(),

@@ -36,7 +36,10 @@ fn design_is_verified_reproducible_and_resumable() {
         assert!(
             c.satisfied,
             "{} = {} against {} ({})",
-            c.name, c.value, c.limit, c.kind
+            c.name,
+            c.value,
+            c.limit,
+            c.kind.symbol()
         );
     }
     for g in &design.gears {

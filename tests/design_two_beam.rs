@@ -3,6 +3,7 @@
 
 mod common;
 
+use slewgear::design::problem::GearVariables;
 use slewgear::design::{constraint_names, SlewDesign};
 use slewgear::opt::NlpProblem;
 use slewgear::study::Study;
@@ -12,11 +13,15 @@ use std::process::Command;
 fn two_beam_design_problem_has_both_pairs_and_all_gains() {
     let p = common::two_beam_problem();
     let study = Study::new(&p).unwrap();
-    let dp = SlewDesign::new(&study, true, 1.0).unwrap();
+    let dp = SlewDesign::new(&study, GearVariables::Hyperbolic, 1.0).unwrap();
     // c1, c2 of two pairs and the 2 × 10 gains.
     assert_eq!(dp.num_vars(), 4 + 20);
-    assert_eq!(dp.num_ineq(), constraint_names(2).len());
-    assert_eq!(dp.num_ineq(), 2 * 5 + 2 * 5 + 1);
+    assert_eq!(constraint_names(2).len(), 2 * 5 + 2 * 5 + 1);
+    // The optimiser's rows: exact constraints once, the maxima over time
+    // once per window (T = 10 s, T_req = 6 s: undershoot on 8 windows of
+    // 0.5 s, overshoot on 200 of 0.05 s, residual ±w on 2 × 80 of 0.05 s,
+    // the gear range on 2 × 20 of 0.5 s).
+    assert_eq!(dp.num_ineq(), 2 * 5 + 2 * (8 + 200 + 160 + 20 + 20) + 1);
     assert!(constraint_names(2).contains(&"residual_tip_2".to_string()));
     let x0 = dp.start_point();
     let e = dp.evaluate(&x0).unwrap();
@@ -25,9 +30,9 @@ fn two_beam_design_problem_has_both_pairs_and_all_gains() {
     let ctx = dp.derivative_context(&x0).unwrap();
     let again = dp.evaluate_near(&ctx, &x0).unwrap();
     assert_eq!(e, again);
-    // The circular case optimises gains only.
-    let dp3 = SlewDesign::new(&study, false, 1.0).unwrap();
-    assert_eq!(dp3.num_vars(), 20);
+    // The circular case optimises each pair's ratio n0 and the gains.
+    let dp3 = SlewDesign::new(&study, GearVariables::Ratio, 1.0).unwrap();
+    assert_eq!(dp3.num_vars(), 2 + 20);
 }
 
 #[test]

@@ -1,13 +1,18 @@
 //! The slewing design as an optimisation problem (MODEL.md §7), seen by the
-//! optimiser only through [`NlpProblem`]: variables scaled to order one
-//! (c1, c2 in rad; each gain as a multiple of |G₀ᵢ|), a normalised weighted
-//! objective, and every constraint separately as g(x) ≤ 0 divided by its
-//! natural scale. Finite differences replay the base point's step sequence
-//! (a frozen discretisation), so they see a smooth function.
+//! optimiser only through [`NlpProblem`]: variables of order one (the gear
+//! variables — c1, c2 in rad for a noncircular pair, n0 for a circular one —
+//! and each gain as a multiple of |G₀ᵢ|), a normalised weighted objective,
+//! and every constraint separately as g(x) ≤ 0 divided by its natural
+//! scale. The max-over-time constraints reach the optimiser in their smooth,
+//! windowed form (one row per fixed time window, see
+//! [`crate::sim::metrics::Windows`]); the reported values are the exact
+//! maxima. Finite differences replay the base point's step sequence (a
+//! frozen discretisation), so they see a smooth function.
 
 use crate::gear::Law;
 use crate::opt::{DerivativeContext, EvalError, Evaluation, NlpProblem};
 use crate::problem::ConstraintSpec;
+use crate::sim::metrics::{Windows, FAST_WINDOW_S, WINDOW_S};
 use crate::sim::{RunOptions, SimSettings, StepPlan};
 use crate::study::{Metrics, Outcome, Plant, Study};
 use nalgebra::DMatrix;
@@ -52,6 +57,36 @@ pub fn constraint_names(joints: usize) -> Vec<String> {
     v
 }
 
+/// Which side of its limit a constraint keeps its value.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Sense {
+    /// value ≤ limit
+    Max,
+    /// value ≥ limit
+    Min,
+}
+
+impl Sense {
+    /// The relation symbol for people.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Sense::Max => "≤",
+            Sense::Min => "≥",
+        }
+    }
+}
+
+/// What a design varies besides the gains.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GearVariables {
+    /// Circular pairs: the constant ratio n0 of each (case 3).
+    Ratio,
+    /// Hyperbolic pairs: c1, c2 of each (case 4).
+    Hyperbolic,
+}
+
 /// One constraint's value against its limit.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ConstraintValue {
@@ -60,8 +95,7 @@ pub struct ConstraintValue {
     pub value: f64,
     /// The limit it is held to.
     pub limit: f64,
-    /// "max" (value ≤ limit) or "min" (value ≥ limit).
-    pub kind: String,
+    pub kind: Sense,
     /// The scaled constraint g ≤ 0 the optimiser sees.
     pub g: f64,
     pub satisfied: bool,
@@ -72,19 +106,22 @@ pub struct ConstraintValue {
 pub struct PointEvaluation {
     pub outcome: Outcome,
     pub constraints: Vec<ConstraintValue>,
+    /// The optimiser's rows of each constraint (scaled g, no back-off): one
+    /// for an exact constraint, one per window for a max over time.
+    pub rows: Vec<Vec<f64>>,
     pub objective: f64,
     pub max_real_eig: f64,
 }
 
-/// The design problem of one case (circular: gains only; noncircular: the
-/// pairs' c1, c2 and the gains).
+/// The design problem of one case: the gains and the gear variables.
 pub struct SlewDesign<'a> {
     pub study: &'a Study,
-    pub noncircular: bool,
+    pub gears: GearVariables,
     /// Gain scales |G₀ᵢ| (row-major; a zero G₀ᵢ fixes that gain at zero).
     pub gain_scale: Vec<f64>,
     pub gain_shape: (usize, usize),
     pub c_bounds: [(f64, f64); 2],
+    pub n0_bounds: (f64, f64),
     pub gain_factor: f64,
     pub weights: BTreeMap<String, f64>,
     pub limits: ConstraintSpec,
@@ -95,6 +132,8 @@ pub struct SlewDesign<'a> {
     /// Extra back-off per constraint (scaled units), added after a
     /// verification run found the scoring slews optimistic there.
     pub extra_backoff: Vec<f64>,
+    /// Rows per constraint (windows), fixed by the problem's times.
+    row_counts: Vec<usize>,
 }
 
 /// The weighted objective of a slew's metrics (unnormalised): per-joint
@@ -125,22 +164,39 @@ pub fn weighted_objective(weights: &BTreeMap<String, f64>, m: &Metrics) -> f64 {
 
 impl<'a> SlewDesign<'a> {
     /// `None` when the problem has no design section.
-    pub fn new(study: &'a Study, noncircular: bool, f_ref: f64) -> Option<Self> {
+    pub fn new(study: &'a Study, gears: GearVariables, f_ref: f64) -> Option<Self> {
         let d = study.problem().design.clone()?;
         let g0 = &study.lqr().g0;
         let gain_scale = (0..g0.nrows())
             .flat_map(|i| (0..g0.ncols()).map(move |j| (i, j)))
             .map(|(i, j)| g0[(i, j)].abs())
             .collect();
+        let base = match gears {
+            GearVariables::Hyperbolic => study.noncircular(),
+            GearVariables::Ratio => study.circular(),
+        };
+        let joints = base.joints();
+        let (t_req, horizon) = base.times();
+        let whole = Windows::covering(0.0, horizon, WINDOW_S).count;
+        let fast = Windows::covering(0.0, horizon, FAST_WINDOW_S).count;
+        let late = Windows::covering(t_req, horizon, WINDOW_S).count;
+        let residual = Windows::covering(t_req, horizon, FAST_WINDOW_S).count;
+        let mut row_counts = vec![1; PAIR_CONSTRAINTS.len() * joints];
+        for _ in 0..joints {
+            // undershoot, overshoot, residual_tip (±w), gear_range_max, gear_range_min
+            row_counts.extend([late, fast, 2 * residual, whole, whole]);
+        }
+        row_counts.push(1);
         Some(SlewDesign {
             study,
-            noncircular,
+            gears,
             gain_scale,
             gain_shape: g0.shape(),
             c_bounds: [
                 (d.c1_bounds.lo, d.c1_bounds.hi),
                 (d.c2_bounds.lo, d.c2_bounds.hi),
             ],
+            n0_bounds: (d.n0_bounds[0], d.n0_bounds[1]),
             gain_factor: d.gain_bound_factor,
             weights: d.objective,
             limits: d.constraints,
@@ -149,13 +205,10 @@ impl<'a> SlewDesign<'a> {
             } else {
                 1.0
             },
-            base: if noncircular {
-                study.noncircular()
-            } else {
-                study.circular()
-            },
+            base,
             cache: Mutex::new(None),
-            extra_backoff: vec![0.0; constraint_names(study.noncircular().joints()).len()],
+            extra_backoff: vec![0.0; constraint_names(joints).len()],
+            row_counts,
         })
     }
 
@@ -163,64 +216,63 @@ impl<'a> SlewDesign<'a> {
         self.base.joints()
     }
 
-    fn n_c(&self) -> usize {
-        if self.noncircular {
-            2 * self.joints()
-        } else {
-            0
+    /// Number of gear variables (before the gains).
+    pub fn n_gear(&self) -> usize {
+        match self.gears {
+            GearVariables::Hyperbolic => 2 * self.joints(),
+            GearVariables::Ratio => self.joints(),
         }
     }
 
-    /// The starting point: the problem's laws (noncircular) and G₀.
+    /// The starting point: the problem's laws (c1, c2 or the baseline n0)
+    /// and G₀.
     pub fn start_point(&self) -> Vec<f64> {
         let mut x = Vec::new();
-        if self.noncircular {
-            for g in self.base.gears() {
-                match g.pair.law {
-                    Law::Hyperbolic { c1, c2 } => x.extend([c1, c2]),
-                    _ => x.extend([1.0, 1.0]),
-                }
+        for g in self.base.gears() {
+            match (self.gears, &g.pair.law) {
+                (GearVariables::Hyperbolic, Law::Hyperbolic { c1, c2 }) => x.extend([*c1, *c2]),
+                (GearVariables::Hyperbolic, _) => x.extend([1.0, 1.0]),
+                (GearVariables::Ratio, Law::Constant { n0 }) => x.push(*n0),
+                (GearVariables::Ratio, _) => x.push(1.0),
             }
         }
         let g0 = &self.study.lqr().g0;
-        let (r, c) = self.gain_shape;
+        let c = self.gain_shape.1;
         for (k, s) in self.gain_scale.iter().enumerate() {
             let g = g0[(k / c, k % c)];
-            let _ = r;
             x.push(if *s > 0.0 { g / s } else { 0.0 });
         }
         x
     }
 
+    /// A point with these gear variables and the gains of `other` (a point
+    /// of a design with other gear variables).
+    pub fn with_gains_of(&self, gear: &[f64], other: &[f64], other_gear: usize) -> Vec<f64> {
+        let mut x = gear.to_vec();
+        x.extend_from_slice(&other[other_gear..]);
+        x
+    }
+
     /// Laws and gains of a point.
     pub fn decode(&self, x: &[f64]) -> (Vec<Law>, DMatrix<f64>) {
-        let laws = if self.noncircular {
-            (0..self.joints())
-                .map(|k| Law::Hyperbolic {
+        let laws = (0..self.joints())
+            .map(|k| match self.gears {
+                GearVariables::Hyperbolic => Law::Hyperbolic {
                     c1: x[2 * k],
                     c2: x[2 * k + 1],
-                })
-                .collect()
-        } else {
-            self.base
-                .gears()
-                .iter()
-                .map(|g| g.pair.law.clone())
-                .collect()
-        };
-        let k0 = self.n_c();
+                },
+                GearVariables::Ratio => Law::Constant { n0: x[k] },
+            })
+            .collect();
+        let k0 = self.n_gear();
         let (r, c) = self.gain_shape;
         let g = DMatrix::from_fn(r, c, |i, j| x[k0 + i * c + j] * self.gain_scale[i * c + j]);
         (laws, g)
     }
 
-    /// The plant of a set of laws (circular plants keep their baseline).
+    /// The plant of a set of laws.
     pub fn plant(&self, laws: &[Law]) -> Plant {
-        if self.noncircular {
-            self.base.with_laws(laws)
-        } else {
-            self.base.clone()
-        }
+        self.base.with_laws(laws)
     }
 
     /// Full evaluation of a design point with the study's settings;
@@ -283,58 +335,78 @@ pub fn evaluate_point(
         .run(plant, g, opts, settings)
         .map_err(|e| EvalError(e.to_string()))?;
     let names = constraint_names(gears.len());
-    // (value, limit, kind, scale) per constraint, in the order of `names`.
-    let mut rows: Vec<(f64, f64, &str, f64)> = Vec::new();
+    // (value, limit, sense, scale, windowed values) per constraint, in the
+    // order of `names`; exact constraints have no windows.
+    type Row<'w> = (f64, f64, Sense, f64, Option<&'w [f64]>);
+    let mut rows: Vec<Row<'_>> = Vec::new();
     for gear in &gears {
         let ch = gear.design_checks(201);
         let lim = &gear.limits;
         let rf = lim.min_radius_fraction.max(1e-3);
-        rows.push((ch.convexity_driving, lim.min_convexity_margin, "min", 1.0));
-        rows.push((ch.convexity_driven, lim.min_convexity_margin, "min", 1.0));
-        rows.push((ch.cam_extent, lim.band_limit, "max", lim.band_limit));
-        rows.push((ch.min_radius_driving, lim.min_radius_fraction, "min", rf));
-        rows.push((ch.min_radius_driven, lim.min_radius_fraction, "min", rf));
+        let (mx, mn) = (Sense::Max, Sense::Min);
+        rows.push((
+            ch.convexity_driving,
+            lim.min_convexity_margin,
+            mn,
+            1.0,
+            None,
+        ));
+        rows.push((ch.convexity_driven, lim.min_convexity_margin, mn, 1.0, None));
+        rows.push((ch.cam_extent, lim.band_limit, mx, lim.band_limit, None));
+        rows.push((ch.min_radius_driving, lim.min_radius_fraction, mn, rf, None));
+        rows.push((ch.min_radius_driven, lim.min_radius_fraction, mn, rf, None));
     }
     for (gear, j) in gears.iter().zip(&outcome.metrics.joints) {
         let (lo, hi) = gear.joint_range();
         let m = gear.margin.max(1e-3 * gear.span());
-        rows.push((
-            j.undershoot,
+        let w = &j.windows;
+        let (u, o, r) = (
             limits.max_undershoot,
-            "max",
-            limits.max_undershoot,
-        ));
-        rows.push((
-            j.overshoot,
             limits.max_overshoot,
-            "max",
-            limits.max_overshoot.max(1e-3),
-        ));
-        rows.push((
-            j.residual_tip,
             limits.max_residual_tip_m,
-            "max",
-            limits.max_residual_tip_m,
-        ));
-        rows.push((j.theta_max, hi, "max", m));
-        rows.push((j.theta_min, lo, "min", m));
+        );
+        rows.push((j.undershoot, u, Sense::Max, u, Some(&w.undershoot)));
+        rows.push((j.overshoot, o, Sense::Max, o.max(1e-3), Some(&w.overshoot)));
+        rows.push((j.residual_tip, r, Sense::Max, r, Some(&w.residual_tip)));
+        rows.push((j.theta_max, hi, Sense::Max, m, Some(&w.theta_max)));
+        rows.push((j.theta_min, lo, Sense::Min, m, Some(&w.theta_min)));
     }
     let sigma = limits.min_stability_margin_per_s;
-    rows.push((eig, -sigma, "max", sigma.max(1e-2)));
+    rows.push((eig, -sigma, Sense::Max, sigma.max(1e-2), None));
+    let scaled = |sense: Sense, value: f64, limit: f64, scale: f64| match sense {
+        Sense::Max => (value - limit) / scale,
+        Sense::Min => (limit - value) / scale,
+    };
+    // A window no sample fell in (−∞) or far inside its limit is a row
+    // that cannot bind: floor it, so g stays finite.
+    const FLOOR: f64 = -1e3;
+    let opt_rows: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|&(value, limit, sense, scale, win)| match win {
+            None => vec![scaled(sense, value, limit, scale)],
+            Some(w) => w
+                .iter()
+                .map(|v| {
+                    let g = scaled(sense, *v, limit, scale);
+                    if g.is_nan() {
+                        g
+                    } else {
+                        g.max(FLOOR)
+                    }
+                })
+                .collect(),
+        })
+        .collect();
     let constraints = names
         .into_iter()
         .zip(rows)
-        .map(|(name, (value, limit, kind, scale))| {
-            let g = if kind == "max" {
-                (value - limit) / scale
-            } else {
-                (limit - value) / scale
-            };
+        .map(|(name, (value, limit, kind, scale, _))| {
+            let g = scaled(kind, value, limit, scale);
             ConstraintValue {
                 name,
                 value,
                 limit,
-                kind: kind.to_string(),
+                kind,
                 g,
                 satisfied: g <= 0.0,
             }
@@ -344,6 +416,7 @@ pub fn evaluate_point(
     Ok(PointEvaluation {
         outcome,
         constraints,
+        rows: opt_rows,
         objective,
         max_real_eig: eig,
     })
@@ -354,26 +427,29 @@ pub fn evaluate_point(
 /// slews (rtol 1e-7) differ from the tight verification slews by up to ~5e-4
 /// in these units (measured on the one-beam design's residual_tip), and the
 /// verification must hold.
-pub const SIMULATION_BACKOFF: f64 = 2e-3;
+pub const SIMULATION_BACKOFF: f64 = 2e-4;
 
 /// Exact (non-simulated) constraints are held this far inside, above the
 /// optimiser's feasibility tolerance (1e-6), so a design at an active gear
 /// or stability limit still satisfies it strictly.
 pub const EXACT_BACKOFF: f64 = 2e-6;
 
-/// The optimiser's g: every constraint backed off by [`EXACT_BACKOFF`] or,
-/// for the simulated ones, [`SIMULATION_BACKOFF`].
-fn optimiser_g(c: &[ConstraintValue], extra: &[f64]) -> Vec<f64> {
-    c.iter()
+/// The optimiser's g: every row of a constraint backed off by
+/// [`EXACT_BACKOFF`] or, for the simulated ones, [`SIMULATION_BACKOFF`],
+/// plus the constraint's extra back-off.
+fn optimiser_g(pe: &PointEvaluation, extra: &[f64]) -> Vec<f64> {
+    pe.constraints
+        .iter()
+        .zip(&pe.rows)
         .zip(extra)
-        .map(|(c, e)| {
+        .flat_map(|((c, rows), e)| {
             let simulated = JOINT_CONSTRAINTS.iter().any(|n| c.name.starts_with(n));
-            c.g + e
-                + if simulated {
-                    SIMULATION_BACKOFF
-                } else {
-                    EXACT_BACKOFF
-                }
+            let backoff = e + if simulated {
+                SIMULATION_BACKOFF
+            } else {
+                EXACT_BACKOFF
+            };
+            rows.iter().map(move |g| g + backoff)
         })
         .collect()
 }
@@ -384,20 +460,22 @@ fn bits(x: &[f64]) -> Vec<u64> {
 
 impl NlpProblem for SlewDesign<'_> {
     fn num_vars(&self) -> usize {
-        self.n_c() + self.gain_scale.len()
+        self.n_gear() + self.gain_scale.len()
     }
     fn num_ineq(&self) -> usize {
-        constraint_names(self.joints()).len()
+        self.row_counts.iter().sum()
     }
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let mut lo = Vec::new();
         let mut hi = Vec::new();
-        if self.noncircular {
-            for _ in 0..self.joints() {
-                for (l, h) in self.c_bounds {
-                    lo.push(l);
-                    hi.push(h);
-                }
+        for _ in 0..self.joints() {
+            let gear_bounds = match self.gears {
+                GearVariables::Hyperbolic => self.c_bounds.to_vec(),
+                GearVariables::Ratio => vec![self.n0_bounds],
+            };
+            for (l, h) in gear_bounds {
+                lo.push(l);
+                hi.push(h);
             }
         }
         for s in &self.gain_scale {
@@ -412,6 +490,10 @@ impl NlpProblem for SlewDesign<'_> {
     fn noise(&self) -> Option<f64> {
         Some(1e-10)
     }
+    /// The objective is normalised by case 1's already.
+    fn objective_scale(&self) -> Option<f64> {
+        Some(1.0)
+    }
     fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
         let (laws, g) = self.decode(x);
         let plant = self.plant(&laws);
@@ -421,7 +503,7 @@ impl NlpProblem for SlewDesign<'_> {
         }
         Ok(Evaluation {
             f: pe.objective,
-            g: optimiser_g(&pe.constraints, &self.extra_backoff),
+            g: optimiser_g(&pe, &self.extra_backoff),
             h: vec![],
         })
     }
@@ -449,7 +531,7 @@ impl NlpProblem for SlewDesign<'_> {
         let pe = self.evaluate_design(&self.plant(&laws), &g, plan)?;
         Ok(Evaluation {
             f: pe.objective,
-            g: optimiser_g(&pe.constraints, &self.extra_backoff),
+            g: optimiser_g(&pe, &self.extra_backoff),
             h: vec![],
         })
     }

@@ -3,11 +3,11 @@
 //! tolerance, and the result written atomically.
 
 use super::problem::{
-    evaluate_point, weighted_objective, ConstraintValue, PointEvaluation, SlewDesign,
+    evaluate_point, weighted_objective, ConstraintValue, GearVariables, PointEvaluation, SlewDesign,
 };
 use crate::fsutil::write_atomic;
 use crate::gear::{GearReport, Law};
-use crate::opt::multistart::{multistart, starting_points};
+use crate::opt::multistart::multistart;
 use crate::opt::{IterRecord, NlpProblem, OptResult, Sqp, SqpSettings, SqpState, Status};
 use crate::problem::{Angle, DesignFileSpec, LawSpec, ProblemSpec};
 use crate::sim::slew::HistoryRow;
@@ -42,10 +42,23 @@ impl DesignOptions {
             // Constraints are scaled to O(1); a slew's maxima carry ~1e-6 of
             // integration error between step sequences, so feasibility and
             // activity are judged at that level.
+            // Objective and constraints are scaled to O(1); a slew's maxima
+            // carry ~1e-6 of integration error between step sequences, so
+            // feasibility is judged at that level. A unit of scaled
+            // violation (a constraint exceeded by its own limit) costs at
+            // least as much as case 1's whole objective in the merit.
             optimiser: SqpSettings {
-                max_iterations: 150,
+                max_iterations: 500,
                 kkt_tolerance: 1e-5,
                 feasibility_tolerance: 1e-6,
+                initial_trust: 1.0,
+                min_penalty: 1.0,
+                // The scoring slews' step sequence is frozen within 0.1 of
+                // where it was made (scaled variables), so the last
+                // iterations see one smooth function: a fresh sequence
+                // moves the maxima by ~1e-4 of their limits, more than the
+                // KKT tolerance.
+                context_refresh: 0.1,
                 ..SqpSettings::default()
             },
             verify: SimSettings {
@@ -86,6 +99,8 @@ pub struct OptSummary {
     pub phase1_iterations: usize,
     pub evaluations: usize,
     pub starts: usize,
+    /// Starts that reached the best objective (converged, within 0.1 %).
+    pub starts_at_best: usize,
     /// Verification-driven refinement rounds (0: the first optimum verified).
     pub refinements: usize,
     /// The extra back-off each constraint got from those rounds (scaled).
@@ -179,6 +194,9 @@ pub struct DesignResult {
 struct Checkpoint {
     problem_hash: String,
     completed: BTreeMap<String, OptResult>,
+    /// Per case key: how many multistart runs reached the best objective.
+    #[serde(default)]
+    agreement: BTreeMap<String, usize>,
     in_progress: Option<(String, SqpState)>,
     iterations: usize,
 }
@@ -255,6 +273,7 @@ fn optimise_case(
             let snapshot = Checkpoint {
                 problem_hash: ck.problem_hash.clone(),
                 completed: ck.completed.clone(),
+                agreement: ck.agreement.clone(),
                 in_progress: Some((key.to_string(), s.clone())),
                 iterations: base_iters,
             };
@@ -282,26 +301,81 @@ fn optimise_case(
         });
     }
     let mut best = result;
+    let mut agree = 1;
     if multistarts > 1 {
-        let (lo, hi) = dp.bounds();
-        let starts = starting_points(x0, &lo, &hi, multistarts);
-        let (others, k) = multistart(grg, dp, &starts[1..]);
-        let cand = &others[k];
-        let better = |a: &OptResult, b: &OptResult| {
-            let ok =
-                |r: &OptResult| r.max_violation <= 1e-6 && r.status != Status::EvaluationFailed;
-            (ok(a) && !ok(b)) || (ok(a) == ok(b) && a.f < b.f)
+        let starts = design_starts(dp, x0, multistarts);
+        let (others, _) = multistart(grg, dp, &starts[1..]);
+        let mut all = vec![best.clone()];
+        all.extend(others);
+        // Fixed order: the first start wins ties, whatever ran first.
+        let tol = grg.settings().feasibility_tolerance;
+        let rank = |r: &OptResult| {
+            let class = if r.status.is_converged() && r.is_feasible(tol) {
+                0
+            } else if r.is_feasible(tol) && r.status != Status::EvaluationFailed {
+                1
+            } else {
+                2
+            };
+            (class, if r.f.is_finite() { r.f } else { f64::INFINITY })
         };
-        if better(cand, &best) {
-            best = cand.clone();
-        }
+        let k = (0..all.len())
+            .min_by(|&a, &b| {
+                let (ra, rb) = (rank(&all[a]), rank(&all[b]));
+                ra.0.cmp(&rb.0).then(ra.1.total_cmp(&rb.1)).then(a.cmp(&b))
+            })
+            .unwrap_or(0);
+        best = all[k].clone();
+        // Starts that reached the best objective (converged, within 0.1 %).
+        agree = all
+            .iter()
+            .filter(|r| rank(r).0 == 0 && (r.f - best.f).abs() <= 1e-3 * best.f.abs().max(1e-12))
+            .count();
     }
     ck.iterations = base_iters + best.iterations;
     ck.completed.insert(key.to_string(), best.clone());
     ck.in_progress = None;
+    ck.agreement.insert(key.to_string(), agree);
     let bytes = serde_json::to_vec(&*ck).map_err(std::io::Error::other)?;
     write_atomic(ck_path, &bytes)?;
     Ok(best)
+}
+
+/// Starting points of a multistart: `x0` first, then Halton points with
+/// the gear variables spread over their bounds and each gain at 0.5–1.5
+/// times its value in `x0` (a gain drawn across its whole ±20·|G₀ᵢ| box
+/// would mostly start from an unstable loop, which costs a run and finds
+/// nothing). Deterministic: the same for any thread count.
+pub fn design_starts(dp: &SlewDesign<'_>, x0: &[f64], count: usize) -> Vec<Vec<f64>> {
+    const PRIMES: [u64; 12] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37];
+    let halton = |mut i: u64, b: u64| {
+        let (mut f, mut r) = (1.0, 0.0);
+        while i > 0 {
+            f /= b as f64;
+            r += f * (i % b) as f64;
+            i /= b;
+        }
+        r
+    };
+    let (lo, hi) = dp.bounds();
+    let ng = dp.n_gear();
+    let mut pts = vec![x0.to_vec()];
+    for k in 1..count {
+        pts.push(
+            (0..x0.len())
+                .map(|j| {
+                    let u = halton(k as u64, PRIMES[j % PRIMES.len()]);
+                    if j < ng {
+                        // Log-uniform: c1, c2 and n0 are scale quantities.
+                        (lo[j].ln() + u * (hi[j].ln() - lo[j].ln())).exp()
+                    } else {
+                        (x0[j] * (0.5 + u)).clamp(lo[j], hi[j])
+                    }
+                })
+                .collect(),
+        );
+    }
+    pts
 }
 
 /// Rounds of verification-driven refinement at most.
@@ -323,7 +397,7 @@ fn optimise_verified(
     multistarts: usize,
     observer: &mut dyn FnMut(&str, &IterRecord),
     x0: &[f64],
-) -> Result<(OptResult, usize), DesignError> {
+) -> Result<(OptResult, usize, usize), DesignError> {
     let x0 = x0.to_vec();
     let mut r = optimise_case(
         key,
@@ -359,7 +433,7 @@ fn optimise_verified(
             }
         }
         if !violated {
-            return Ok((r, round - 1));
+            return Ok((r, round - 1, agreement(ck, key)));
         }
         let x = r.x.clone();
         r = optimise_case(
@@ -374,11 +448,22 @@ fn optimise_verified(
             observer,
         )?;
     }
-    Ok((r, REFINEMENTS))
+    Ok((r, REFINEMENTS, agreement(ck, key)))
 }
 
-fn summary(r: &OptResult, starts: usize, refinements: usize, backoff: &[f64]) -> OptSummary {
+fn agreement(ck: &Checkpoint, key: &str) -> usize {
+    ck.agreement.get(key).copied().unwrap_or(1)
+}
+
+fn summary(
+    r: &OptResult,
+    starts: usize,
+    starts_at_best: usize,
+    refinements: usize,
+    backoff: &[f64],
+) -> OptSummary {
     OptSummary {
+        starts_at_best,
         refinements,
         extra_backoff: backoff.to_vec(),
         status: r.status,
@@ -461,6 +546,7 @@ pub fn run_design(
     let mut ck = Checkpoint {
         problem_hash: hash.clone(),
         completed: BTreeMap::new(),
+        agreement: BTreeMap::new(),
         in_progress: None,
         iterations: 0,
     };
@@ -486,60 +572,66 @@ pub fn run_design(
     // Case 1 fixes the objective's normalisation.
     let g0 = study.lqr().g0.clone();
     let circular = study.circular();
-    let probe = SlewDesign::new(&study, false, 1.0).ok_or(DesignError::NoDesign)?;
+    let probe = SlewDesign::new(&study, GearVariables::Ratio, 1.0).ok_or(DesignError::NoDesign)?;
     let case1 = probe
         .evaluate_design(&circular, &g0, None)
         .map_err(|e| DesignError::Failed(format!("case 1: {e}")))?;
     let f_ref = weighted_objective(&probe.weights, &case1.outcome.metrics);
-    let grg = Sqp::new(opts.optimiser.clone())
+    if !(f_ref > 0.0 && f_ref.is_finite()) {
+        return Err(DesignError::Failed(format!(
+            "case 1's objective is {f_ref}: the weighted metrics are zero or not finite, so the \
+             objective cannot be normalised (give a metric that the slew makes positive)"
+        )));
+    }
+    let solver = Sqp::new(opts.optimiser.clone())
         .map_err(|e| DesignError::Failed(format!("optimiser settings: {e}")))?;
     let opt_start = Instant::now();
-    // Case 3 first: its gains seed the second start of case 4.
-    let mut dp3 = SlewDesign::new(&study, false, f_ref).ok_or(DesignError::NoDesign)?;
+    let starts = design.multistart;
+    // Case 3 first: the best circular design (n0 and the gains); its
+    // optimum seeds the near-circular start of case 4.
+    let mut dp3 =
+        SlewDesign::new(&study, GearVariables::Ratio, f_ref).ok_or(DesignError::NoDesign)?;
     let x3 = dp3.start_point();
-    let (r3, refine3) = optimise_verified(
-        "case3",
-        &mut dp3,
-        &grg,
-        &mut ck,
-        &ck_path,
-        opts,
-        design.multistart,
-        observer,
-        &x3,
+    let (r3, refine3, agree3) = optimise_verified(
+        "case3", &mut dp3, &solver, &mut ck, &ck_path, opts, starts, observer, &x3,
     )?;
-    // Case 4 from the problem's laws with G₀; if that optimum is worse than
-    // case 3's, again from the nearly circular hyperbolic pair (c1 = c2 at
-    // the upper c1 bound: n_g = 1 at the slew start, falling as
-    // 1/(1 + θ/c1)) with case 3's gains, and the better one is kept — a
-    // local optimiser should not report gears that lose to gains alone when
-    // a start near the circular design is at hand.
-    let mut dp4 = SlewDesign::new(&study, true, f_ref).ok_or(DesignError::NoDesign)?;
+    // Case 4 from the problem's laws with G₀; if that optimum loses to case
+    // 3, again from a nearly circular hyperbolic pair at case 3's ratio (c1
+    // at the upper bound, c2 = n0·c1: n_g = n0 at the slew start, falling as
+    // 1/(1 + θ/c1)) with case 3's gains; the better one is kept — a local
+    // optimiser should not report gears that lose to the circular design
+    // when a start near it is at hand.
+    let mut dp4 =
+        SlewDesign::new(&study, GearVariables::Hyperbolic, f_ref).ok_or(DesignError::NoDesign)?;
     let x4a = dp4.start_point();
-    let (r4a, refine4a) = optimise_verified(
-        "case4",
-        &mut dp4,
-        &grg,
-        &mut ck,
-        &ck_path,
-        opts,
-        design.multistart,
-        observer,
-        &x4a,
+    let (r4a, refine4a, agree4a) = optimise_verified(
+        "case4", &mut dp4, &solver, &mut ck, &ck_path, opts, starts, observer, &x4a,
     )?;
-    let ok = |r: &OptResult| r.max_violation <= 1e-6 && r.status != Status::EvaluationFailed;
-    let (r4, refine4) = if ok(&r4a) && r4a.f <= r3.f {
-        (r4a, refine4a)
+    let tol = opts.optimiser.feasibility_tolerance;
+    let usable = |r: &OptResult| r.is_feasible(tol) && r.status != Status::EvaluationFailed;
+    let better = |a: &OptResult, b: &OptResult| {
+        (usable(a) && !usable(b))
+            || (usable(a) == usable(b)
+                && (a.status.is_converged() && !b.status.is_converged()
+                    || a.status.is_converged() == b.status.is_converged() && a.f < b.f))
+    };
+    let (r4, refine4, agree4) = if usable(&r4a) && r4a.status.is_converged() && r4a.f <= r3.f {
+        (r4a, refine4a, agree4a)
     } else {
-        let mut dp4b = SlewDesign::new(&study, true, f_ref).ok_or(DesignError::NoDesign)?;
-        let joints = dp4b.start_point().len() - r3.x.len();
-        let c_hi = dp4b.c_bounds[0].1.min(dp4b.c_bounds[1].1);
-        let mut x4b: Vec<f64> = (0..joints).map(|_| c_hi).collect();
-        x4b.extend_from_slice(&r3.x);
-        let (r4b, refine4b) = optimise_verified(
+        let mut dp4b = SlewDesign::new(&study, GearVariables::Hyperbolic, f_ref)
+            .ok_or(DesignError::NoDesign)?;
+        let n3 = dp3.n_gear();
+        let (c1_hi, c2_hi) = (dp4b.c_bounds[0].1, dp4b.c_bounds[1].1);
+        let mut gear = Vec::new();
+        for &n0 in &r3.x[..n3] {
+            let c1 = c1_hi.min(c2_hi / n0.max(1e-9));
+            gear.extend([c1, n0 * c1]);
+        }
+        let x4b = dp4b.with_gains_of(&gear, &r3.x, n3);
+        let (r4b, refine4b, agree4b) = optimise_verified(
             "case4_warm",
             &mut dp4b,
-            &grg,
+            &solver,
             &mut ck,
             &ck_path,
             opts,
@@ -547,18 +639,19 @@ pub fn run_design(
             observer,
             &x4b,
         )?;
-        if ok(&r4b) && (!ok(&r4a) || r4b.f < r4a.f) {
+        if better(&r4b, &r4a) {
             dp4.extra_backoff = dp4b.extra_backoff.clone();
-            (r4b, refine4b)
+            (r4b, refine4b, agree4b)
         } else {
-            (r4a, refine4a)
+            (r4a, refine4a, agree4a)
         }
     };
     let optimisation_seconds = opt_start.elapsed().as_secs_f64();
 
     let (laws4, g4) = dp4.decode(&r4.x);
-    let (_, g3) = dp3.decode(&r3.x);
+    let (laws3, g3) = dp3.decode(&r3.x);
     let plant4 = dp4.plant(&laws4);
+    let plant3 = dp3.plant(&laws3);
     let v = &opts.verify;
     let cases = [
         (
@@ -580,10 +673,10 @@ pub fn run_design(
         (
             3,
             "circular_optimised",
-            "circular gears, gains optimised",
-            &circular,
+            "the best circular design: ratio n0 and gains optimised",
+            &plant3,
             &g3,
-            Some(summary(&r3, design.multistart, refine3, &dp3.extra_backoff)),
+            Some(summary(&r3, starts, agree3, refine3, &dp3.extra_backoff)),
         ),
         (
             4,
@@ -591,7 +684,7 @@ pub fn run_design(
             "noncircular pairs and gains optimised together",
             &plant4,
             &g4,
-            Some(summary(&r4, design.multistart, refine4, &dp4.extra_backoff)),
+            Some(summary(&r4, starts, agree4, refine4, &dp4.extra_backoff)),
         ),
     ];
     let mut results = Vec::new();

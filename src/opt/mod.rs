@@ -187,10 +187,21 @@ pub struct SqpSettings {
     /// Step cap, relative to max(1, |xⱼ|) per variable: the first
     /// line-search trial is shortened to it (10).
     pub initial_trust: f64,
-    /// Line-search trials per iteration (20).
+    /// Rejected trial steps per iteration before the remedies (central
+    /// differences, a fresh B) are tried, and after them a stop (20).
     pub max_line_search: usize,
-    /// Armijo constant (1e-4).
+    /// A trial step is accepted when the merit falls by at least this
+    /// fraction of the QP model's prediction (1e-4).
     pub armijo: f64,
+    /// Floor of the ℓ1 merit's penalty weights, in units of the scaled
+    /// objective per unit of constraint (0: Powell's rule alone). A floor
+    /// keeps a step that trades a large violation for a small decrease of
+    /// f from being accepted while the multipliers are still small.
+    pub min_penalty: f64,
+    /// A problem's derivative context is made afresh once an iterate is
+    /// farther than this (relative to max(1, |xⱼ|), any variable) from the
+    /// point it was made at (∞: never; 0: every iteration, as GRG does).
+    pub context_refresh: f64,
     pub fd: FdSettings,
 }
 
@@ -203,6 +214,8 @@ impl Default for SqpSettings {
             initial_trust: 10.0,
             max_line_search: 20,
             armijo: 1e-4,
+            min_penalty: 0.0,
+            context_refresh: 0.0,
             fd: FdSettings::default(),
         }
     }
@@ -224,6 +237,18 @@ impl SqpSettings {
         positive("feasibility_tolerance", self.feasibility_tolerance)?;
         positive("initial_trust", self.initial_trust)?;
         below_one("armijo", self.armijo)?;
+        if !(self.min_penalty >= 0.0 && self.min_penalty.is_finite()) {
+            return Err(SettingsError::NotPositive {
+                field: "min_penalty",
+                value: self.min_penalty,
+            });
+        }
+        if !(self.context_refresh >= 0.0) {
+            return Err(SettingsError::NotPositive {
+                field: "context_refresh",
+                value: self.context_refresh,
+            });
+        }
         if let Some(r) = self.fd.relative_step {
             below_one("fd.relative_step", r)?;
         }
@@ -232,6 +257,14 @@ impl SqpSettings {
 }
 
 impl SqpSettingsBuilder {
+    pub fn context_refresh(mut self, v: f64) -> Self {
+        self.0.context_refresh = v;
+        self
+    }
+    pub fn min_penalty(mut self, v: f64) -> Self {
+        self.0.min_penalty = v;
+        self
+    }
     pub fn max_iterations(mut self, v: usize) -> Self {
         self.0.max_iterations = v;
         self

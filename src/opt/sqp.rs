@@ -20,6 +20,10 @@
 //! * **Hessian.** Damped BFGS (Powell) on the Lagrangian's gradient, the
 //!   first matrix scaled by yᵀy/sᵀy (Shanno–Phua).
 //!
+//! With a problem that has a derivative context (a frozen discretisation),
+//! the context is kept while the iterates stay within
+//! `context_refresh` of where it was made, and made afresh beyond.
+//!
 //! When no step is accepted: forward differences become central (their
 //! error is the likely cause near a solution), then B is reset; after that
 //! the run ends `stalled` at a feasible point or `stalled_infeasible`.
@@ -48,6 +52,8 @@ pub struct Sqp {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SqpState {
     pub x: Vec<f64>,
+    /// Where the problem's derivative context was last made.
+    pub base_x: Vec<f64>,
     /// The evaluation at x (objective already divided by `scale`).
     pub e: Evaluation,
     pub jac: Jacobian,
@@ -56,9 +62,7 @@ pub struct SqpState {
     /// Step cap: the line search starts at a step of at most this,
     /// relative to max(1, |xⱼ|), per variable.
     pub trust: f64,
-    /// ℓ1 penalty weights, per constraint (g then h).
-    pub penalty: Vec<f64>,
-    /// Weight ρ of the QP's elastic variables.
+    /// Penalty ρ of the ℓ1 merit and weight of the QP's elastic variables.
     pub rho: f64,
     pub lambda_g: Vec<f64>,
     pub lambda_h: Vec<f64>,
@@ -87,6 +91,7 @@ impl SqpState {
             }
         };
         len("x", self.x.len(), n)?;
+        len("base_x", self.base_x.len(), n)?;
         len("e.g", self.e.g.len(), mg)?;
         len("e.h", self.e.h.len(), mh)?;
         len("jac.df", self.jac.df.len(), n)?;
@@ -95,7 +100,6 @@ impl SqpState {
         for (i, r) in self.jac.dg.iter().chain(&self.jac.dh).enumerate() {
             len(&format!("jac row {i}"), r.len(), n)?;
         }
-        len("penalty", self.penalty.len(), mg + mh)?;
         len("lambda_g", self.lambda_g.len(), mg)?;
         len("lambda_h", self.lambda_h.len(), mh)?;
         len("bound_multipliers", self.bound_multipliers.len(), n)?;
@@ -118,7 +122,6 @@ impl SqpState {
         };
         finite("e.g", &self.e.g)?;
         finite("e.h", &self.e.h)?;
-        finite("penalty", &self.penalty)?;
         finite("b", self.b.as_slice())?;
         if !self.e.f.is_finite() {
             return Err("e.f is not finite".into());
@@ -138,9 +141,6 @@ impl SqpState {
         if !(self.noise > 0.0 && self.noise < 1.0) {
             return Err(format!("noise = {} must be in (0, 1)", self.noise));
         }
-        if self.penalty.iter().any(|v| *v < 0.0) {
-            return Err("penalty weights must be non-negative".into());
-        }
         if self.history.len() != self.iteration {
             return Err(format!(
                 "history has {} records for iteration {}",
@@ -152,10 +152,9 @@ impl SqpState {
     }
 }
 
-/// The elastic weight ρ at the start and at most (scaled units: f/s is of
-/// order one and so are the constraints of a well-posed problem, so their
-/// multipliers rarely exceed 1e2).
-const RHO_START: f64 = 1e3;
+/// The penalty ρ at the start and at most (scaled units: f/s is of order
+/// one, and ρ grows whenever a multiplier reaches it).
+const RHO_START: f64 = 1.0;
 const RHO_MAX: f64 = 1e9;
 
 /// The QP's answer at one point.
@@ -167,6 +166,8 @@ struct Direction {
     mu: Vec<f64>,
     /// Linearised violation Σv + Σw left by the QP.
     elastic: f64,
+    /// A trust-box row is binding (the step is cut by the box).
+    at_trust: bool,
 }
 
 impl Sqp {
@@ -234,16 +235,15 @@ impl Sqp {
             *v /= scale;
         }
         let n = x0.len();
-        let m = e.g.len() + e.h.len();
         Ok(SqpState {
+            base_x: x0.clone(),
             x: x0,
             e,
             jac,
             b: DMatrix::identity(n, n),
             b_fresh: true,
             trust: set.initial_trust,
-            penalty: vec![0.0; m],
-            rho: RHO_START,
+            rho: RHO_START.max(set.min_penalty),
             lambda_g: vec![0.0; p.num_ineq()],
             lambda_h: vec![0.0; p.num_eq()],
             bound_multipliers: vec![0.0; n],
@@ -279,14 +279,11 @@ impl Sqp {
         let mut s = state;
         let seconds_before = s.seconds;
         let mut ctx = Counted::new(&sp, s.evaluations, s.noise, &set.fd, s.central);
-        ctx.base = sp.derivative_context(&s.x);
+        ctx.base = sp.derivative_context(&s.base_x);
         let first = s.iteration;
         let status;
-        // A reset of B (or the switch to central differences) retries the
-        // iteration without counting it.
-        let mut retry = false;
         loop {
-            if s.iteration > first && !retry {
+            if s.iteration > first {
                 s.evaluations = ctx.evaluations();
                 s.central = ctx.central;
                 s.seconds = seconds_before + clock.elapsed().as_secs_f64();
@@ -299,132 +296,15 @@ impl Sqp {
                 status = Status::MaxIterations;
                 break;
             }
-            if !retry {
-                s.iteration += 1;
-            }
-            retry = false;
-            let viol = max_violation(&s.e);
-            let Some(dir) = self.direction(&mut s, &lo, &hi) else {
-                if !s.b_fresh {
-                    reset_b(&mut s);
-                    retry = true;
-                    continue;
-                }
-                status = stall(viol, set.feasibility_tolerance);
-                self.record(&mut s, observers, &ctx, 0.0, 0.0);
-                break;
-            };
-            s.kkt = kkt_residual(&s, &dir, &lo, &hi);
-            s.lambda_g.clone_from(&dir.lambda_g);
-            s.lambda_h.clone_from(&dir.lambda_h);
-            s.bound_multipliers.clone_from(&dir.mu);
-            if s.kkt <= set.kkt_tolerance && viol <= set.feasibility_tolerance {
-                status = Status::Converged;
-                self.record(&mut s, observers, &ctx, 0.0, 0.0);
-                break;
-            }
-            let dnorm = dir
-                .d
-                .iter()
-                .zip(&s.x)
-                .map(|(d, x)| d.abs() / x.abs().max(1.0))
-                .fold(0.0, f64::max);
-            if dnorm <= 1e-14 && viol > set.feasibility_tolerance && dir.elastic > 0.0 {
-                // The linearised violation cannot be reduced: a local
-                // minimum of infeasibility.
-                status = Status::Infeasible;
-                self.record(&mut s, observers, &ctx, 0.0, 0.0);
-                break;
-            }
-            // Powell's penalty update.
-            let lam: Vec<f64> = dir
-                .lambda_g
-                .iter()
-                .chain(&dir.lambda_h)
-                .map(|v| v.abs())
-                .collect();
-            for (pi, l) in s.penalty.iter_mut().zip(&lam) {
-                *pi = l.max(0.5 * (*pi + l));
-            }
-            let merit0 = merit(&s.e, &s.penalty);
-            let slope = directional_derivative(&s, &dir);
-            let trial = if slope < 0.0 {
-                // The first trial is cut to the step cap (a wild first
-                // QP step would only cost failed evaluations).
-                let alpha0 = (s.trust / dnorm).min(1.0);
-                self.line_search(&ctx, &s, &dir.d, &lo, &hi, merit0, slope, alpha0)
-            } else {
-                None
-            };
-            let Some((xt, et, alpha)) = trial else {
-                if !ctx.central && p.jacobian(&s.x).is_none() {
-                    ctx.central = true;
-                    match ctx.derivatives(&s.x, &s.e) {
-                        Ok(j) => s.jac = j,
-                        Err(_) => {
-                            status = stall(viol, set.feasibility_tolerance);
-                            self.record(&mut s, observers, &ctx, 0.0, 0.0);
-                            break;
-                        }
-                    }
-                    retry = true;
-                    continue;
-                }
-                if !s.b_fresh {
-                    reset_b(&mut s);
-                    retry = true;
-                    continue;
-                }
-                status = stall(viol, set.feasibility_tolerance);
-                self.record(&mut s, observers, &ctx, 0.0, 0.0);
-                break;
-            };
-            let step = xt
-                .iter()
-                .zip(&s.x)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            let accepted = ctx
-                .rebase(&xt, et)
-                .and_then(|e| ctx.derivatives(&xt, &e).map(|j| (e, j)));
-            let (e_new, jac_new) = match accepted {
-                Ok(v) => v,
-                Err(_) => {
-                    status = stall(viol, set.feasibility_tolerance);
+            s.iteration += 1;
+            match self.iterate(&mut s, &mut ctx, &lo, &hi) {
+                Step::Accepted { step } => self.record(&mut s, observers, &ctx, step, 1.0),
+                Step::Stop(st) => {
+                    status = st;
                     self.record(&mut s, observers, &ctx, 0.0, 0.0);
                     break;
                 }
-            };
-            // BFGS on ∇ₓL with the new multipliers at both ends.
-            let grad_l = |j: &Jacobian| {
-                DVector::from_fn(s.x.len(), |i, _| {
-                    j.df[i]
-                        + j.dg
-                            .iter()
-                            .zip(&dir.lambda_g)
-                            .map(|(r, l)| r[i] * l)
-                            .sum::<f64>()
-                        + j.dh
-                            .iter()
-                            .zip(&dir.lambda_h)
-                            .map(|(r, l)| r[i] * l)
-                            .sum::<f64>()
-                })
-            };
-            let sx = DVector::from_fn(s.x.len(), |i, _| xt[i] - s.x[i]);
-            let yx = grad_l(&jac_new) - grad_l(&s.jac);
-            if s.b_fresh {
-                let (sy, yy) = (sx.dot(&yx), yx.dot(&yx));
-                if sy > 0.0 && yy > 0.0 {
-                    s.b = DMatrix::identity(s.x.len(), s.x.len()) * (yy / sy);
-                }
             }
-            bfgs_update(&mut s.b, &sx, &yx);
-            s.b_fresh = false;
-            s.x = xt;
-            s.e = e_new;
-            s.jac = jac_new;
-            self.record(&mut s, observers, &ctx, step, alpha);
         }
         s.evaluations = ctx.evaluations();
         let violation = max_violation(&s.e);
@@ -446,6 +326,220 @@ impl Sqp {
             objective_scale: s.scale,
             history: s.history,
         }
+    }
+
+    /// One iteration: QP steps inside a shrinking trust box until one is
+    /// accepted (or a stop).
+    fn iterate<P: NlpProblem + ?Sized>(
+        &self,
+        s: &mut SqpState,
+        ctx: &mut Counted<'_, P>,
+        lo: &[f64],
+        hi: &[f64],
+    ) -> Step {
+        let set = &self.settings;
+        let tol = set.feasibility_tolerance;
+        let mut remedies_left = true;
+        let mut rejections = 0;
+        loop {
+            let viol = max_violation(&s.e);
+            let Some(dir) = self.direction(s, lo, hi) else {
+                if !s.b_fresh {
+                    reset_b(s);
+                    continue;
+                }
+                return Step::Stop(stall(viol, tol));
+            };
+            if !dir.at_trust {
+                // The KKT test needs multipliers of the problem, not of the
+                // trust box: only a step strictly inside the box gives them.
+                s.kkt = kkt_residual(s, &dir, lo, hi);
+                s.lambda_g.clone_from(&dir.lambda_g);
+                s.lambda_h.clone_from(&dir.lambda_h);
+                s.bound_multipliers.clone_from(&dir.mu);
+                if s.kkt <= set.kkt_tolerance && viol <= tol {
+                    return Step::Stop(Status::Converged);
+                }
+            }
+            let dnorm = dir
+                .d
+                .iter()
+                .zip(&s.x)
+                .map(|(d, x)| d.abs() / x.abs().max(1.0))
+                .fold(0.0, f64::max);
+            let merit0 = merit(&s.e, s.rho);
+            let pred = predicted_reduction(s, &dir.d);
+            if dnorm <= 1e-15 || !(pred > 0.0) {
+                if viol > tol && dir.elastic > 0.0 && !dir.at_trust {
+                    // The linearised violation cannot be reduced: a local
+                    // minimum of infeasibility.
+                    return Step::Stop(Status::Infeasible);
+                }
+                if remedies_left {
+                    remedies_left = self.remedy(s, ctx);
+                    if remedies_left || !s.b_fresh {
+                        continue;
+                    }
+                }
+                return Step::Stop(stall(viol, tol));
+            }
+            let mut xt: Vec<f64> = (0..s.x.len())
+                .map(|j| (s.x[j] + dir.d[j]).clamp(lo[j], hi[j]))
+                .collect();
+            let ratio = match ctx.eval_trial(&xt) {
+                Ok(et) => Some(((merit0 - merit(&et, s.rho)) / pred, et)),
+                Err(_) => None,
+            };
+            // Second-order correction (Fletcher): a step rejected because the
+            // constraints curve away from their linearisation (the Maratos
+            // effect near a solution) is corrected by the QP with the
+            // constraints' values at the trial point, c(x + d) − J d.
+            let ratio = match ratio {
+                Some((r, et)) if r < set.armijo => {
+                    let dot = |row: &[f64]| row.iter().zip(&dir.d).map(|(a, b)| a * b).sum::<f64>();
+                    let gc: Vec<f64> =
+                        et.g.iter()
+                            .zip(&s.jac.dg)
+                            .map(|(g, row)| g - dot(row))
+                            .collect();
+                    let hc: Vec<f64> =
+                        et.h.iter()
+                            .zip(&s.jac.dh)
+                            .map(|(h, row)| h - dot(row))
+                            .collect();
+                    let rho = s.rho;
+                    let soc = self
+                        .direction_with(s, lo, hi, &gc, &hc)
+                        .map(|c| {
+                            (0..s.x.len())
+                                .map(|j| (s.x[j] + c.d[j]).clamp(lo[j], hi[j]))
+                                .collect::<Vec<f64>>()
+                        })
+                        .and_then(|xc| ctx.eval_trial(&xc).ok().map(|ec| (xc, ec)));
+                    s.rho = rho;
+                    match soc {
+                        Some((xc, ec)) if (merit0 - merit(&ec, s.rho)) / pred >= set.armijo => {
+                            xt = xc;
+                            Some(((merit0 - merit(&ec, s.rho)) / pred, ec))
+                        }
+                        _ => Some((r, et)),
+                    }
+                }
+                other => other,
+            };
+            match ratio {
+                Some((r, et)) if r >= set.armijo => {
+                    if r > 0.75 && dir.at_trust {
+                        s.trust = (2.0 * s.trust).min(set.initial_trust);
+                    } else if r < 0.25 {
+                        s.trust = (0.5 * dnorm).max(TRUST_MIN);
+                    }
+                    return match self.accept(s, ctx, xt, et, &dir) {
+                        Ok(step) => Step::Accepted { step },
+                        Err(st) => Step::Stop(st),
+                    };
+                }
+                _ => {
+                    // Rejected (or not evaluable): shrink the box and try
+                    // again from the same point.
+                    let exhausted = s.trust <= TRUST_MIN || dnorm <= 2.0 * TRUST_MIN;
+                    s.trust = (0.25 * dnorm).max(TRUST_MIN);
+                    rejections += 1;
+                    if exhausted || rejections >= set.max_line_search {
+                        if remedies_left {
+                            remedies_left = self.remedy(s, ctx);
+                            s.trust = set.initial_trust.min(1.0);
+                            rejections = 0;
+                            continue;
+                        }
+                        return Step::Stop(stall(viol, tol));
+                    }
+                }
+            }
+        }
+    }
+
+    /// After no progress: forward differences become central (their error
+    /// is the likely cause near a solution), then B is reset. Returns
+    /// whether a remedy is left for the next failure.
+    fn remedy<P: NlpProblem + ?Sized>(&self, s: &mut SqpState, ctx: &mut Counted<'_, P>) -> bool {
+        if !ctx.central && ctx.p.jacobian(&s.x).is_none() {
+            ctx.central = true;
+            if let Ok(j) = ctx.derivatives(&s.x, &s.e) {
+                s.jac = j;
+            }
+            return true;
+        }
+        if !s.b_fresh {
+            reset_b(s);
+        }
+        false
+    }
+
+    /// Moves to an accepted trial point: its evaluation (fresh where the
+    /// derivative context is made anew), derivatives, the BFGS update.
+    fn accept<P: NlpProblem + ?Sized>(
+        &self,
+        s: &mut SqpState,
+        ctx: &mut Counted<'_, P>,
+        xt: Vec<f64>,
+        et: Evaluation,
+        dir: &Direction,
+    ) -> Result<f64, Status> {
+        let set = &self.settings;
+        let stalled = || stall(max_violation(&s.e), set.feasibility_tolerance);
+        let step = xt
+            .iter()
+            .zip(&s.x)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        // Keep the context (a frozen discretisation) while the iterates stay
+        // near the point it was made at: the problem is then one smooth
+        // function, and the final iterations converge on it.
+        let far = xt
+            .iter()
+            .zip(&s.base_x)
+            .any(|(a, b)| (a - b).abs() > set.context_refresh * b.abs().max(1.0));
+        let fresh = if far { ctx.rebase(&xt, et) } else { Ok(et) };
+        let Ok(e_new) = fresh else {
+            return Err(stalled());
+        };
+        if far {
+            s.base_x.clone_from(&xt);
+        }
+        let Ok(jac_new) = ctx.derivatives(&xt, &e_new) else {
+            return Err(stalled());
+        };
+        // BFGS on ∇ₓL with the step's multipliers at both ends.
+        let grad_l = |j: &Jacobian| {
+            DVector::from_fn(s.x.len(), |i, _| {
+                j.df[i]
+                    + j.dg
+                        .iter()
+                        .zip(&dir.lambda_g)
+                        .map(|(r, l)| r[i] * l)
+                        .sum::<f64>()
+                    + j.dh
+                        .iter()
+                        .zip(&dir.lambda_h)
+                        .map(|(r, l)| r[i] * l)
+                        .sum::<f64>()
+            })
+        };
+        let sx = DVector::from_fn(s.x.len(), |i, _| xt[i] - s.x[i]);
+        let yx = grad_l(&jac_new) - grad_l(&s.jac);
+        if s.b_fresh {
+            let (sy, yy) = (sx.dot(&yx), yx.dot(&yx));
+            if sy > 0.0 && yy > 0.0 {
+                s.b = DMatrix::identity(s.x.len(), s.x.len()) * (yy / sy);
+            }
+        }
+        bfgs_update(&mut s.b, &sx, &yx);
+        s.b_fresh = false;
+        s.x = xt;
+        s.e = e_new;
+        s.jac = jac_new;
+        Ok(step)
     }
 
     fn record<P: NlpProblem + ?Sized>(
@@ -471,17 +565,27 @@ impl Sqp {
         for o in observers.iter_mut() {
             o.observe(&rec);
         }
-        // One record per counted iteration (a retried one replaces its own).
-        if s.history.last().is_some_and(|r| r.iteration == s.iteration) {
-            s.history.pop();
-        }
         s.history.push(rec);
     }
 
-    /// Solves the direction QP at the state's point.
-    /// Solves the direction QP at the state's point; raises ρ (kept in the
-    /// state) when a larger one shows the linearisation can be met.
+    /// Solves the direction QP at the state's point, inside the trust box;
+    /// raises ρ (kept in the state) when a larger one shows that the
+    /// linearised constraints can be met.
     fn direction(&self, s: &mut SqpState, lo: &[f64], hi: &[f64]) -> Option<Direction> {
+        let (g, h) = (s.e.g.clone(), s.e.h.clone());
+        self.direction_with(s, lo, hi, &g, &h)
+    }
+
+    /// The direction QP with the constraints' constant terms `gc`, `hc`
+    /// (their values at x; other values give the second-order correction).
+    fn direction_with(
+        &self,
+        s: &mut SqpState,
+        lo: &[f64],
+        hi: &[f64],
+        gc: &[f64],
+        hc: &[f64],
+    ) -> Option<Direction> {
         let n = s.x.len();
         let (mg, mh) = (s.e.g.len(), s.e.h.len());
         let nv = n + mg + mh;
@@ -497,25 +601,24 @@ impl Sqp {
         }
         let mut rows: Vec<Vec<f64>> = Vec::new();
         let mut rhs: Vec<f64> = Vec::new();
-        // Constraint rows.
         for i in 0..mg {
             let mut r = vec![0.0; nv];
             r[..n].copy_from_slice(&s.jac.dg[i]);
             r[n + i] = -1.0;
             rows.push(r);
-            rhs.push(-s.e.g[i]);
+            rhs.push(-gc[i]);
         }
         for j in 0..mh {
             let mut r = vec![0.0; nv];
             r[..n].copy_from_slice(&s.jac.dh[j]);
             r[n + mg + j] = -1.0;
             rows.push(r.clone());
-            rhs.push(-s.e.h[j]);
+            rhs.push(-hc[j]);
             for v in &mut r[..n] {
                 *v = -*v;
             }
             rows.push(r);
-            rhs.push(s.e.h[j]);
+            rhs.push(hc[j]);
         }
         for k in n..nv {
             let mut r = vec![0.0; nv];
@@ -523,18 +626,19 @@ impl Sqp {
             rows.push(r);
             rhs.push(0.0);
         }
-        // Finite bounds, one row per side: (variable, sign).
+        // Bounds and the trust box, one row per side: (variable, sign,
+        // whether the bound is the binding side of the row).
         let first_box = rows.len();
         let mut box_rows = Vec::new();
         for j in 0..n {
+            let tr = s.trust * s.x[j].abs().max(1.0);
             for (sign, room) in [(1.0, hi[j] - s.x[j]), (-1.0, s.x[j] - lo[j])] {
-                if room.is_finite() {
-                    let mut r = vec![0.0; nv];
-                    r[j] = sign;
-                    rows.push(r);
-                    rhs.push(room.max(0.0));
-                    box_rows.push((j, sign));
-                }
+                let room = room.max(0.0);
+                let mut r = vec![0.0; nv];
+                r[j] = sign;
+                rows.push(r);
+                rhs.push(room.min(tr));
+                box_rows.push((j, sign, room <= tr));
             }
         }
         let solve = |rho: f64| -> Option<Direction> {
@@ -552,10 +656,20 @@ impl Sqp {
             let lambda_h: Vec<f64> = (0..mh)
                 .map(|j| qp.duals[mg + 2 * j] - qp.duals[mg + 2 * j + 1])
                 .collect();
+            let scale = lambda_g
+                .iter()
+                .chain(&lambda_h)
+                .fold(1.0f64, |a, v| a.max(v.abs()));
             let mut mu = vec![0.0; n];
-            for (k, &(j, sign)) in box_rows.iter().enumerate() {
-                // d_j ≤ hi − x has dual z: ∇f + … + z = 0, so μ = −z.
-                mu[j] -= sign * qp.duals[first_box + k];
+            let mut at_trust = false;
+            for (k, &(j, sign, is_bound)) in box_rows.iter().enumerate() {
+                let z = qp.duals[first_box + k];
+                if is_bound {
+                    // d_j ≤ hi − x has dual z: ∇f + … + z = 0, so μ = −z.
+                    mu[j] -= sign * z;
+                } else if z > 1e-9 * scale {
+                    at_trust = true;
+                }
             }
             Some(Direction {
                 d: qp.d[..n].to_vec(),
@@ -563,13 +677,19 @@ impl Sqp {
                 lambda_h,
                 mu,
                 elastic,
+                at_trust,
             })
         };
         let mut dir = solve(s.rho)?;
         // Elastic variables in use: either the linearisation cannot be met
-        // (keep ρ) or ρ is below a multiplier (a larger ρ meets it: keep
-        // the larger one from now on).
-        while dir.elastic > 1e-9 && s.rho < RHO_MAX {
+        // in the box (keep ρ) or ρ is below a multiplier (a larger ρ meets
+        // it: keep the larger one from now on). At a feasible point d = 0
+        // meets the linearisation in any box, so there elastic use always
+        // means ρ is too small; at an infeasible one, a binding box is the
+        // likelier cause, and raising ρ for it would only amplify the
+        // constraints' noise in the merit.
+        let feasible = max_violation(&s.e) <= self.settings.feasibility_tolerance;
+        while dir.elastic > 1e-9 && s.rho < RHO_MAX && (feasible || !dir.at_trust) {
             let bigger = (10.0 * s.rho).min(RHO_MAX);
             let Some(d2) = solve(bigger) else { break };
             if d2.elastic < 0.5 * dir.elastic {
@@ -581,50 +701,16 @@ impl Sqp {
         }
         Some(dir)
     }
-
-    /// Backtracking on the merit function; returns the accepted point, its
-    /// (trial) evaluation and the step length.
-    #[allow(clippy::too_many_arguments)] // internal: the iteration's state
-    fn line_search<P: NlpProblem + ?Sized>(
-        &self,
-        ctx: &Counted<'_, P>,
-        s: &SqpState,
-        d: &[f64],
-        lo: &[f64],
-        hi: &[f64],
-        merit0: f64,
-        slope: f64,
-        alpha0: f64,
-    ) -> Option<(Vec<f64>, Evaluation, f64)> {
-        let set = &self.settings;
-        let mut alpha = alpha0;
-        for _ in 0..set.max_line_search {
-            if alpha < 1e-10 {
-                return None;
-            }
-            let xt: Vec<f64> = (0..s.x.len())
-                .map(|j| (s.x[j] + alpha * d[j]).clamp(lo[j], hi[j]))
-                .collect();
-            let Ok(et) = ctx.eval_trial(&xt) else {
-                alpha *= 0.5;
-                continue;
-            };
-            let mt = merit(&et, &s.penalty);
-            if mt <= merit0 + set.armijo * alpha * slope {
-                return Some((xt, et, alpha));
-            }
-            // Quadratic interpolation of the backtrack, safeguarded.
-            let denom = 2.0 * (mt - merit0 - slope * alpha);
-            let a_new = if denom > 0.0 {
-                -slope * alpha * alpha / denom
-            } else {
-                0.5 * alpha
-            };
-            alpha = a_new.clamp(0.1 * alpha, 0.5 * alpha);
-        }
-        None
-    }
 }
+
+/// How an iteration ended.
+enum Step {
+    Accepted { step: f64 },
+    Stop(Status),
+}
+
+/// The trust box's relative half-width below which no step is tried.
+const TRUST_MIN: f64 = 1e-12;
 
 fn stall(viol: f64, tol: f64) -> Status {
     if viol <= tol {
@@ -640,35 +726,26 @@ fn reset_b(s: &mut SqpState) {
     s.b_fresh = true;
 }
 
-/// ℓ1 merit f + Σπᵢgᵢ⁺ + Σπⱼ|hⱼ|.
-fn merit(e: &Evaluation, pen: &[f64]) -> f64 {
-    let mg = e.g.len();
-    e.f + e
-        .g
-        .iter()
-        .zip(pen)
-        .map(|(g, p)| p * g.max(0.0))
-        .sum::<f64>()
-        + e.h
-            .iter()
-            .zip(&pen[mg..])
-            .map(|(h, p)| p * h.abs())
-            .sum::<f64>()
+/// ℓ1 merit f + ρ(Σgᵢ⁺ + Σ|hⱼ|).
+fn merit(e: &Evaluation, rho: f64) -> f64 {
+    e.f + rho
+        * (e.g.iter().map(|g| g.max(0.0)).sum::<f64>() + e.h.iter().map(|h| h.abs()).sum::<f64>())
 }
 
-/// The merit's directional derivative along the QP step: ∇fᵀd plus the
-/// change of the linearised penalty terms.
-fn directional_derivative(s: &SqpState, dir: &Direction) -> f64 {
-    let mg = s.e.g.len();
-    let dot = |r: &[f64]| r.iter().zip(&dir.d).map(|(a, b)| a * b).sum::<f64>();
-    let mut v = dot(&s.jac.df);
-    for i in 0..mg {
-        let g = s.e.g[i];
-        v += s.penalty[i] * ((g + dot(&s.jac.dg[i])).max(0.0) - g.max(0.0));
+/// The merit's decrease that the QP model predicts for step d:
+/// −∇fᵀd − ½dᵀBd + ρ(linearised decrease of the violation).
+fn predicted_reduction(s: &SqpState, d: &[f64]) -> f64 {
+    let dot = |r: &[f64]| r.iter().zip(d).map(|(a, b)| a * b).sum::<f64>();
+    let dv = DVector::from_column_slice(d);
+    let mut v = -dot(&s.jac.df) - 0.5 * dv.dot(&(&s.b * &dv));
+    let mut lin = 0.0;
+    for (g, r) in s.e.g.iter().zip(&s.jac.dg) {
+        lin += g.max(0.0) - (g + dot(r)).max(0.0);
     }
-    for (j, h) in s.e.h.iter().enumerate() {
-        v += s.penalty[mg + j] * ((h + dot(&s.jac.dh[j])).abs() - h.abs());
+    for (h, r) in s.e.h.iter().zip(&s.jac.dh) {
+        lin += h.abs() - (h + dot(r)).abs();
     }
+    v += s.rho * lin;
     v
 }
 

@@ -505,9 +505,35 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
             ),
         );
     }
+    let [n_lo, n_hi] = d.n0_bounds;
+    if !(n_lo.is_finite() && n_hi.is_finite() && n_lo > 0.0) {
+        c.fail("design.n0_bounds", "bounds must be positive and finite");
+    } else if n_lo >= n_hi {
+        c.fail(
+            "design.n0_bounds",
+            format!("bounds crossed: lower {n_lo} ≥ upper {n_hi}"),
+        );
+    } else {
+        for (i, p) in pairs.iter().enumerate() {
+            if !(p.baseline_ratio >= n_lo && p.baseline_ratio <= n_hi) {
+                c.fail(
+                    format!("pairs[{i}].baseline_ratio"),
+                    format!(
+                        "{} lies outside design.n0_bounds [{n_lo}, {n_hi}]",
+                        p.baseline_ratio
+                    ),
+                );
+            }
+        }
+    }
     c.positive("design.gain_bound_factor", d.gain_bound_factor);
     if d.objective.is_empty() {
         c.fail("design.objective", "give at least one weighted metric");
+    } else if d.objective.values().all(|w| *w == 0.0) {
+        c.fail(
+            "design.objective",
+            "every weight is 0: the objective would be 0 everywhere",
+        );
     }
     for (k, &w) in &d.objective {
         if !OBJECTIVE_METRICS.contains(&k.as_str()) {

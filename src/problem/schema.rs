@@ -377,6 +377,10 @@ pub struct LqrSpec {
 pub struct DesignSpec {
     pub c1_bounds: AngleRange,
     pub c2_bounds: AngleRange,
+    /// Bounds of the constant ratio n0 of each circular pair in case 3
+    /// (the best circular design), `[lo, hi]` (default [0.25, 4]).
+    #[serde(default = "default_n0_bounds")]
+    pub n0_bounds: [f64; 2],
     /// Each gain Gᵢ is bounded by ±factor·|G₀ᵢ| (MODEL.md §7).
     #[serde(default = "default_gain_factor")]
     pub gain_bound_factor: f64,
@@ -391,6 +395,9 @@ pub struct DesignSpec {
 
 fn default_gain_factor() -> f64 {
     20.0
+}
+fn default_n0_bounds() -> [f64; 2] {
+    [0.25, 4.0]
 }
 fn one_usize() -> usize {
     1

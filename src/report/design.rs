@@ -137,7 +137,7 @@ pub fn report_markdown(r: &DesignResult) -> String {
             s,
             "| {} | {} {:.4e} |",
             con.name,
-            if con.kind == "max" { "≤" } else { "≥" },
+            con.kind.symbol(),
             con.limit
         );
         for k in c {

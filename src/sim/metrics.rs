@@ -52,6 +52,88 @@ impl PeakTracker {
     }
 }
 
+/// Fixed time windows over [start, end): window k is
+/// [start + k·width, start + (k+1)·width), the last one closed at `end`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Windows {
+    pub start: f64,
+    pub width: f64,
+    pub count: usize,
+}
+
+impl Windows {
+    /// Windows of at most `width` covering [start, end] (at least one).
+    pub fn covering(start: f64, end: f64, width: f64) -> Self {
+        let span = (end - start).max(0.0);
+        let count = ((span / width).ceil() as usize).max(1);
+        Windows {
+            start,
+            width: if span > 0.0 {
+                span / count as f64
+            } else {
+                width
+            },
+            count,
+        }
+    }
+    #[inline]
+    fn index(&self, t: f64) -> usize {
+        (((t - self.start) / self.width).floor().max(0.0) as usize).min(self.count - 1)
+    }
+}
+
+/// Width of the windows of the slowly varying maxima (undershoot after
+/// T_req, the gear range): 0.5 s, as the peer script that produced the
+/// reference optimum.
+pub const WINDOW_S: f64 = 0.5;
+/// Width of the windows of the oscillating maxima (overshoot, and the
+/// residual tip deflection as +w and −w separately): 0.05 s, half the
+/// period of the one-beam second mode (0.098 s), so a window holds at most
+/// one ripple peak and its maximum does not jump between two peaks — the
+/// kink that stalls a smooth optimiser (seen with 0.5 s windows).
+pub const FAST_WINDOW_S: f64 = 0.05;
+
+/// Maxima of one signal over fixed windows (the smooth form of a
+/// max-over-time constraint, MODEL.md §7): each window's maximum moves
+/// smoothly with the design while its peak stays inside it, so the
+/// constraint is one row per window instead of one kinked maximum.
+#[derive(Clone, Debug)]
+pub struct WindowedPeak {
+    windows: Windows,
+    trackers: Vec<PeakTracker>,
+}
+
+impl WindowedPeak {
+    pub fn new(windows: Windows) -> Self {
+        WindowedPeak {
+            windows,
+            trackers: vec![PeakTracker::default(); windows.count],
+        }
+    }
+    #[inline]
+    pub fn push(&mut self, t: f64, v: f64) {
+        let k = self.windows.index(t);
+        self.trackers[k].push(t, v);
+    }
+    /// Each window's maximum (−∞ for a window no sample fell in).
+    pub fn maxima(&self) -> Vec<f64> {
+        self.trackers.iter().map(|p| p.max).collect()
+    }
+}
+
+/// The windowed maxima of one joint's constrained signals (same sign
+/// conventions as the metrics they refine).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct JointWindows {
+    pub overshoot: Vec<f64>,
+    pub undershoot: Vec<f64>,
+    /// max of +w, then of −w, per window over [T_req, T].
+    pub residual_tip: Vec<f64>,
+    pub theta_max: Vec<f64>,
+    /// Window minima of θ.
+    pub theta_min: Vec<f64>,
+}
+
 /// The metrics of one joint and its link (MODEL.md §6 names).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct JointMetrics {
@@ -75,6 +157,9 @@ pub struct JointMetrics {
     /// max and min of θ over the horizon (for the gear-range constraints).
     pub theta_max: f64,
     pub theta_min: f64,
+    /// Windowed maxima for the optimiser (not written to result files).
+    #[serde(skip)]
+    pub windows: JointWindows,
 }
 
 /// One sample of a joint's signals.
@@ -109,6 +194,12 @@ pub struct JointAccumulator {
     torque: PeakTracker,
     theta_hi: PeakTracker,
     theta_lo: PeakTracker,
+    w_over: WindowedPeak,
+    w_under: WindowedPeak,
+    w_tip: WindowedPeak,
+    w_tip_neg: WindowedPeak,
+    w_theta_hi: WindowedPeak,
+    w_theta_lo: WindowedPeak,
     last_out_of_band: Option<f64>,
     prev: Option<(f64, f64)>,
     exit: Option<f64>,
@@ -116,9 +207,14 @@ pub struct JointAccumulator {
 }
 
 impl JointAccumulator {
-    /// `range` is the designed gear range of θ.
-    pub fn new(start: f64, target: f64, t_req: f64, range: (f64, f64)) -> Self {
+    /// `range` is the designed gear range of θ; `horizon` the end of the
+    /// slew (it sets the windows).
+    pub fn new(start: f64, target: f64, t_req: f64, horizon: f64, range: (f64, f64)) -> Self {
         let span = (target - start).abs();
+        let whole = Windows::covering(0.0, horizon, WINDOW_S);
+        let fast = Windows::covering(0.0, horizon, FAST_WINDOW_S);
+        let late = Windows::covering(t_req, horizon, WINDOW_S);
+        let residual = Windows::covering(t_req, horizon, FAST_WINDOW_S);
         JointAccumulator {
             start,
             target,
@@ -138,6 +234,12 @@ impl JointAccumulator {
             torque: PeakTracker::default(),
             theta_hi: PeakTracker::default(),
             theta_lo: PeakTracker::default(),
+            w_over: WindowedPeak::new(fast),
+            w_under: WindowedPeak::new(late),
+            w_tip: WindowedPeak::new(residual),
+            w_tip_neg: WindowedPeak::new(residual),
+            w_theta_hi: WindowedPeak::new(whole),
+            w_theta_lo: WindowedPeak::new(whole),
             last_out_of_band: None,
             prev: None,
             exit: None,
@@ -148,7 +250,11 @@ impl JointAccumulator {
     #[inline]
     pub fn push(&mut self, t: f64, s: &JointSample) {
         let err = s.theta - self.target;
-        self.over.push(t, self.dir * err / self.span);
+        let over = self.dir * err / self.span;
+        self.over.push(t, over);
+        self.w_over.push(t, over);
+        self.w_theta_hi.push(t, s.theta);
+        self.w_theta_lo.push(t, -s.theta);
         self.rate.push(t, s.rate.abs());
         self.tip.push(t, s.tip.abs());
         self.volt.push(t, s.ea.abs());
@@ -157,9 +263,12 @@ impl JointAccumulator {
         self.theta_hi.push(t, s.theta);
         self.theta_lo.push(t, -s.theta);
         if t >= self.t_req {
-            self.under_late.push(t, -self.dir * err / self.span);
+            self.under_late.push(t, -over);
             self.band_late.push(t, err.abs() / self.span);
             self.tip_late.push(t, s.tip.abs());
+            self.w_under.push(t, -over);
+            self.w_tip.push(t, s.tip);
+            self.w_tip_neg.push(t, -s.tip);
         }
         let out = err.abs() > self.band;
         if out {
@@ -230,6 +339,13 @@ impl JointAccumulator {
             gear_range_exit: self.exit,
             theta_max: self.theta_hi.max,
             theta_min: -self.theta_lo.max,
+            windows: JointWindows {
+                overshoot: self.w_over.maxima(),
+                undershoot: self.w_under.maxima(),
+                residual_tip: [self.w_tip.maxima(), self.w_tip_neg.maxima()].concat(),
+                theta_max: self.w_theta_hi.maxima(),
+                theta_min: self.w_theta_lo.maxima().iter().map(|v| -v).collect(),
+            },
         }
     }
 

@@ -271,6 +271,7 @@ fn run_fixed<const D: usize, const N: usize>(
         plant.start,
         plant.target,
         t_req,
+        horizon,
         plant.drive.gear.joint_range(),
     );
     let mut trace = RunTrace::default();

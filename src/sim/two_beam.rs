@@ -241,12 +241,14 @@ fn run_fixed<const D: usize, const N: usize>(
             p.start[0],
             p.target[0],
             t_req,
+            horizon,
             p.drives[0].gear.joint_range(),
         ),
         JointAccumulator::new(
             p.start[1],
             p.target[1],
             t_req,
+            horizon,
             p.drives[1].gear.joint_range(),
         ),
     ];
