@@ -67,6 +67,17 @@ pub fn run(
         code: 1,
         msg: format!("report: {e}"),
     })?;
+    let verdict = &result.verdict;
+    if !verdict.all_converged_and_verified {
+        println!(
+            "{}: NOT A CONVERGED DESIGN — results written to {}, but:",
+            p.name,
+            dir.display()
+        );
+        for line in &verdict.problems {
+            println!("  * {line}");
+        }
+    }
     println!("{}: design written to {}", p.name, dir.display());
     println!(
         "  {:<22} {:>12} {:>12} {:>10} {:>9}",
@@ -95,10 +106,25 @@ pub fn run(
     println!(
         "  design / circular-optimised objective: {:.4} ({}); verified: {}; wall time {:.2} s on {} thread(s)",
         cmp.design_over_circular_optimised,
-        if cmp.noncircular_beats_circular_optimised { "the noncircular design wins" } else { "the noncircular design does not win" },
+        match cmp.noncircular_beats_circular_optimised {
+            Some(true) => "the noncircular design wins",
+            Some(false) => "the noncircular design does not win",
+            None => "no verdict: a compared case did not converge or verify",
+        },
         if result.verified { "yes" } else { "NO" },
         result.timing.wall_seconds,
         result.timing.threads
     );
-    Ok(())
+    if verdict.all_converged_and_verified {
+        Ok(())
+    } else {
+        Err(Failure {
+            code: 4,
+            msg: format!(
+                "{}: {} optimised case(s) did not converge or verify (exit 4); every result was written",
+                p.name,
+                verdict.problems.len()
+            ),
+        })
+    }
 }

@@ -18,10 +18,10 @@ fn two_beam_design_problem_has_both_pairs_and_all_gains() {
     assert_eq!(dp.num_vars(), 4 + 20);
     assert_eq!(constraint_names(2).len(), 2 * 5 + 2 * 5 + 1);
     // The optimiser's rows: exact constraints once, the maxima over time
-    // once per window (T = 10 s, T_req = 6 s: undershoot on 8 windows of
-    // 0.5 s, overshoot on 200 of 0.05 s, residual ±w on 2 × 80 of 0.05 s,
-    // the gear range on 2 × 20 of 0.5 s).
-    assert_eq!(dp.num_ineq(), 2 * 5 + 2 * (8 + 200 + 160 + 20 + 20) + 1);
+    // three candidate peaks per window (T = 10 s, T_req = 6 s: undershoot
+    // on 8 windows of 0.5 s, overshoot on 40 of 0.25 s, residual |w| on 40
+    // of 0.1 s, the gear range on 2 × 20 of 0.5 s).
+    assert_eq!(dp.num_ineq(), 2 * 5 + 2 * 3 * (8 + 40 + 40 + 20 + 20) + 1);
     assert!(constraint_names(2).contains(&"residual_tip_2".to_string()));
     let x0 = dp.start_point();
     let e = dp.evaluate(&x0).unwrap();

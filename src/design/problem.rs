@@ -12,8 +12,18 @@
 use crate::gear::Law;
 use crate::opt::{DerivativeContext, EvalError, Evaluation, NlpProblem};
 use crate::problem::ConstraintSpec;
-use crate::sim::metrics::{Windows, FAST_WINDOW_S, WINDOW_S};
+use crate::sim::metrics::{
+    JointProbes, Windows, CANDIDATES, OVERSHOOT_WINDOW_S, RESIDUAL_WINDOW_S, WINDOW_S,
+};
 use crate::sim::{RunOptions, SimSettings, StepPlan};
+
+/// A frozen discretisation (the derivative context of a design point): its
+/// step sequence and the sample numbers of its windows' candidate peaks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frozen {
+    pub plan: StepPlan,
+    pub probes: Vec<JointProbes>,
+}
 use crate::study::{Metrics, Outcome, Plant, Study};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -128,7 +138,7 @@ pub struct SlewDesign<'a> {
     /// The objective's normalisation (its value for case 1).
     pub f_ref: f64,
     base: Plant,
-    cache: Mutex<Option<(Vec<u64>, StepPlan)>>,
+    cache: Mutex<Option<(Vec<u64>, Frozen)>>,
     /// Extra back-off per constraint (scaled units), added after a
     /// verification run found the scoring slews optimistic there.
     pub extra_backoff: Vec<f64>,
@@ -177,14 +187,15 @@ impl<'a> SlewDesign<'a> {
         };
         let joints = base.joints();
         let (t_req, horizon) = base.times();
-        let whole = Windows::covering(0.0, horizon, WINDOW_S).count;
-        let fast = Windows::covering(0.0, horizon, FAST_WINDOW_S).count;
-        let late = Windows::covering(t_req, horizon, WINDOW_S).count;
-        let residual = Windows::covering(t_req, horizon, FAST_WINDOW_S).count;
+        let k = CANDIDATES;
+        let whole = k * Windows::covering(0.0, horizon, WINDOW_S).count;
+        let over = k * Windows::covering(0.0, horizon, OVERSHOOT_WINDOW_S).count;
+        let late = k * Windows::covering(t_req, horizon, WINDOW_S).count;
+        let residual = k * Windows::covering(t_req, horizon, RESIDUAL_WINDOW_S).count;
         let mut row_counts = vec![1; PAIR_CONSTRAINTS.len() * joints];
         for _ in 0..joints {
-            // undershoot, overshoot, residual_tip (±w), gear_range_max, gear_range_min
-            row_counts.extend([late, fast, 2 * residual, whole, whole]);
+            // undershoot, overshoot, residual_tip, gear_range_max, gear_range_min
+            row_counts.extend([late, over, residual, whole, whole]);
         }
         row_counts.push(1);
         Some(SlewDesign {
@@ -276,12 +287,12 @@ impl<'a> SlewDesign<'a> {
     }
 
     /// Full evaluation of a design point with the study's settings;
-    /// `replay` freezes the step sequence.
+    /// `replay` freezes the discretisation.
     pub fn evaluate_design(
         &self,
         plant: &Plant,
         g: &DMatrix<f64>,
-        replay: Option<&StepPlan>,
+        replay: Option<&Frozen>,
     ) -> Result<PointEvaluation, EvalError> {
         evaluate_point(
             self.study,
@@ -307,7 +318,7 @@ pub fn evaluate_point(
     weights: &BTreeMap<String, f64>,
     limits: &ConstraintSpec,
     f_ref: f64,
-    replay: Option<&StepPlan>,
+    replay: Option<&Frozen>,
     settings: Option<&SimSettings>,
     history: bool,
 ) -> Result<PointEvaluation, EvalError> {
@@ -326,7 +337,8 @@ pub fn evaluate_point(
         .map(|e| e.re)
         .fold(f64::NEG_INFINITY, f64::max);
     let opts = RunOptions {
-        replay,
+        replay: replay.map(|r| &r.plan),
+        probes: replay.map(|r| r.probes.as_slice()),
         record_steps: replay.is_none(),
         history,
         step_states: false,
@@ -499,7 +511,7 @@ impl NlpProblem for SlewDesign<'_> {
         let plant = self.plant(&laws);
         let pe = self.evaluate_design(&plant, &g, None)?;
         if let Ok(mut c) = self.cache.lock() {
-            *c = Some((bits(x), pe.outcome.plan.clone()));
+            *c = Some((bits(x), frozen(&pe)));
         }
         Ok(Evaluation {
             f: pe.objective,
@@ -511,28 +523,39 @@ impl NlpProblem for SlewDesign<'_> {
         let cached = self.cache.lock().ok().and_then(|c| {
             c.as_ref()
                 .filter(|(b, _)| *b == bits(x))
-                .map(|(_, p)| p.clone())
+                .map(|(_, f)| f.clone())
         });
-        let plan = match cached {
-            Some(p) => p,
+        let fz = match cached {
+            Some(f) => f,
             None => {
                 let (laws, g) = self.decode(x);
-                self.evaluate_design(&self.plant(&laws), &g, None)
-                    .ok()?
-                    .outcome
-                    .plan
+                frozen(&self.evaluate_design(&self.plant(&laws), &g, None).ok()?)
             }
         };
-        Some(Box::new(plan))
+        Some(Box::new(fz))
     }
     fn evaluate_near(&self, ctx: &DerivativeContext, x: &[f64]) -> Result<Evaluation, EvalError> {
-        let plan = ctx.downcast_ref::<StepPlan>();
+        let fz = ctx.downcast_ref::<Frozen>();
         let (laws, g) = self.decode(x);
-        let pe = self.evaluate_design(&self.plant(&laws), &g, plan)?;
+        let pe = self.evaluate_design(&self.plant(&laws), &g, fz)?;
         Ok(Evaluation {
             f: pe.objective,
             g: optimiser_g(&pe, &self.extra_backoff),
             h: vec![],
         })
+    }
+}
+
+/// The frozen discretisation of an evaluated point.
+fn frozen(pe: &PointEvaluation) -> Frozen {
+    Frozen {
+        plan: pe.outcome.plan.clone(),
+        probes: pe
+            .outcome
+            .metrics
+            .joints
+            .iter()
+            .map(|j| j.windows.probes.clone())
+            .collect(),
     }
 }

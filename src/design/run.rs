@@ -58,7 +58,7 @@ impl DesignOptions {
                 // iterations see one smooth function: a fresh sequence
                 // moves the maxima by ~1e-4 of their limits, more than the
                 // KKT tolerance.
-                context_refresh: 0.1,
+                context_refresh: 0.5,
                 ..SqpSettings::default()
             },
             verify: SimSettings {
@@ -145,7 +145,57 @@ pub struct Comparison {
     pub gains_with_circular_gears: f64,
     /// Case 4 over case 2 (gains on top of the noncircular pair).
     pub gains_with_noncircular_gears: f64,
-    pub noncircular_beats_circular_optimised: bool,
+    /// Whether case 4 beats case 3 on the objective — `None` (no verdict)
+    /// unless both converged and both verified feasible.
+    pub noncircular_beats_circular_optimised: Option<bool>,
+}
+
+/// The run's honest outcome: did every optimised case converge and verify.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunVerdict {
+    /// Every optimised case ended `converged` and holds every constraint in
+    /// its verification run (`design` exits 0 only then; else 4).
+    pub all_converged_and_verified: bool,
+    /// What went wrong, one sentence per case, for the first lines of the
+    /// console summary and the report (empty when all is well).
+    pub problems: Vec<String>,
+}
+
+impl RunVerdict {
+    fn of(cases: &[CaseResult], verify_rtol: f64) -> Self {
+        let mut problems = Vec::new();
+        for c in cases {
+            let Some(o) = &c.optimiser else { continue };
+            if !o.status.is_converged() {
+                problems.push(format!(
+                    "case {} ({}) did not converge: {}, KKT {:.2e} after {} iterations",
+                    c.id,
+                    c.name,
+                    o.status.describe(),
+                    o.kkt_residual,
+                    o.iterations
+                ));
+            }
+            if !c.feasible {
+                let failed: Vec<&str> = c
+                    .constraints
+                    .iter()
+                    .filter(|k| !k.satisfied)
+                    .map(|k| k.name.as_str())
+                    .collect();
+                problems.push(format!(
+                    "case {} ({}) failed its verification at rtol {verify_rtol:.0e}: {}",
+                    c.id,
+                    c.name,
+                    failed.join(", ")
+                ));
+            }
+        }
+        RunVerdict {
+            all_converged_and_verified: problems.is_empty(),
+            problems,
+        }
+    }
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -176,6 +226,7 @@ pub struct DesignResult {
     pub comparison: Comparison,
     /// Every constraint of case 4 holds in the verification run.
     pub verified: bool,
+    pub verdict: RunVerdict,
     pub settings: Settings,
     /// Timings (excluded from reproducibility comparisons).
     pub timing: Timing,
@@ -436,6 +487,7 @@ fn optimise_verified(
             return Ok((r, round - 1, agreement(ck, key)));
         }
         let x = r.x.clone();
+        let (spent_i, spent_e) = (r.iterations, r.evaluations);
         r = optimise_case(
             &format!("{key}_refine{round}"),
             dp,
@@ -447,6 +499,9 @@ fn optimise_verified(
             1,
             observer,
         )?;
+        // The case's cost is every round's.
+        r.iterations += spent_i;
+        r.evaluations += spent_e;
     }
     Ok((r, REFINEMENTS, agreement(ck, key)))
 }
@@ -639,12 +694,19 @@ pub fn run_design(
             observer,
             &x4b,
         )?;
-        if better(&r4b, &r4a) {
+        // The case's cost is both starts'.
+        let (it, ev) = (
+            r4a.iterations + r4b.iterations,
+            r4a.evaluations + r4b.evaluations,
+        );
+        let (mut r, refine, agree) = if better(&r4b, &r4a) {
             dp4.extra_backoff = dp4b.extra_backoff.clone();
             (r4b, refine4b, agree4b)
         } else {
             (r4a, refine4a, agree4a)
-        }
+        };
+        (r.iterations, r.evaluations) = (it, ev);
+        (r, refine, agree)
     };
     let optimisation_seconds = opt_start.elapsed().as_secs_f64();
 
@@ -695,13 +757,21 @@ pub fn run_design(
         histories.push(h);
     }
     let obj: Vec<f64> = results.iter().map(|c| c.objective).collect();
+    let counts = |c: &CaseResult| {
+        c.feasible
+            && c.optimiser
+                .as_ref()
+                .is_some_and(|o| o.status.is_converged())
+    };
     let comparison = Comparison {
         design_over_circular_optimised: obj[3] / obj[2],
         gears_with_lqr_gains: obj[1] / obj[0],
         gains_with_circular_gears: obj[2] / obj[0],
         gains_with_noncircular_gears: obj[3] / obj[1],
-        noncircular_beats_circular_optimised: obj[3] < obj[2] && results[3].feasible,
+        noncircular_beats_circular_optimised: (counts(&results[2]) && counts(&results[3]))
+            .then(|| obj[3] < obj[2]),
     };
+    let verdict = RunVerdict::of(&results, v.rtol);
     let verified = results[3].feasible;
     let result = DesignResult {
         format: "slewgear-result-1".into(),
@@ -716,6 +786,7 @@ pub fn run_design(
         cases: results,
         comparison,
         verified,
+        verdict,
         settings: Settings {
             optimiser: opts.optimiser.clone(),
             simulation: study.settings().clone(),

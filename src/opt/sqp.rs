@@ -350,13 +350,23 @@ impl Sqp {
                 }
                 return Step::Stop(stall(viol, tol));
             };
-            if !dir.at_trust {
-                // The KKT test needs multipliers of the problem, not of the
-                // trust box: only a step strictly inside the box gives them.
-                s.kkt = kkt_residual(s, &dir, lo, hi);
-                s.lambda_g.clone_from(&dir.lambda_g);
-                s.lambda_h.clone_from(&dir.lambda_h);
-                s.bound_multipliers.clone_from(&dir.mu);
+            // The KKT test needs multipliers of the problem, not of the trust
+            // box: where the box binds, they come from the same QP without it
+            // (no evaluation; the step itself stays inside the box).
+            let unboxed = if dir.at_trust {
+                let (trust, rho) = (s.trust, s.rho);
+                s.trust = f64::INFINITY;
+                let d = self.direction(s, lo, hi);
+                (s.trust, s.rho) = (trust, rho);
+                d.filter(|d| !d.at_trust)
+            } else {
+                None
+            };
+            if let Some(m) = unboxed.as_ref().or((!dir.at_trust).then_some(&dir)) {
+                s.kkt = kkt_residual(s, m, lo, hi);
+                s.lambda_g.clone_from(&m.lambda_g);
+                s.lambda_h.clone_from(&m.lambda_h);
+                s.bound_multipliers.clone_from(&m.mu);
                 if s.kkt <= set.kkt_tolerance && viol <= tol {
                     return Step::Stop(Status::Converged);
                 }
@@ -634,6 +644,11 @@ impl Sqp {
             let tr = s.trust * s.x[j].abs().max(1.0);
             for (sign, room) in [(1.0, hi[j] - s.x[j]), (-1.0, s.x[j] - lo[j])] {
                 let room = room.max(0.0);
+                if !room.min(tr).is_finite() {
+                    // Neither a bound nor a box on this side (Clarabel takes
+                    // finite rows only).
+                    continue;
+                }
                 let mut r = vec![0.0; nv];
                 r[j] = sign;
                 rows.push(r);
@@ -680,23 +695,28 @@ impl Sqp {
                 at_trust,
             })
         };
+        let lmax = |d: &Direction| {
+            d.lambda_g
+                .iter()
+                .chain(&d.lambda_h)
+                .fold(0.0f64, |a, v| a.max(v.abs()))
+        };
         let mut dir = solve(s.rho)?;
-        // Elastic variables in use: either the linearisation cannot be met
-        // in the box (keep ρ) or ρ is below a multiplier (a larger ρ meets
-        // it: keep the larger one from now on). At a feasible point d = 0
-        // meets the linearisation in any box, so there elastic use always
-        // means ρ is too small; at an infeasible one, a binding box is the
-        // likelier cause, and raising ρ for it would only amplify the
-        // constraints' noise in the merit.
-        let feasible = max_violation(&s.e) <= self.settings.feasibility_tolerance;
-        while dir.elastic > 1e-9 && s.rho < RHO_MAX && (feasible || !dir.at_trust) {
-            let bigger = (10.0 * s.rho).min(RHO_MAX);
-            let Some(d2) = solve(bigger) else { break };
-            if d2.elastic < 0.5 * dir.elastic {
-                s.rho = bigger;
-                dir = d2;
-            } else {
-                break;
+        // Elastic variables in use with multipliers at ρ: either the
+        // linearisation cannot be met in the box, or ρ is below a true
+        // multiplier. A QP with a far larger ρ tells which: if its
+        // multipliers stay below that ρ they are genuine, and ρ becomes
+        // twice the largest (never more: a needlessly large ρ amplifies the
+        // constraints' noise in the merit); if they reach it, the
+        // linearisation cannot be met and ρ stays.
+        if dir.elastic > 1e-12 && lmax(&dir) >= 0.99 * s.rho && s.rho < RHO_MAX {
+            let big = (1e4 * s.rho).min(RHO_MAX);
+            if let Some(probe) = solve(big) {
+                let need = lmax(&probe);
+                if need < 0.99 * big && 2.0 * need > s.rho {
+                    s.rho = (2.0 * need).min(RHO_MAX);
+                    dir = solve(s.rho)?;
+                }
             }
         }
         Some(dir)

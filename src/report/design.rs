@@ -28,6 +28,21 @@ pub fn report_markdown(r: &DesignResult) -> String {
     let mut s = String::new();
     let c = &r.cases;
     let _ = writeln!(s, "# slewgear design report — {}\n", r.problem);
+    if r.verdict.all_converged_and_verified {
+        let _ = writeln!(
+            s,
+            "**Outcome: every optimised case converged and verified.**\n"
+        );
+    } else {
+        let _ = writeln!(s, "**Outcome: NOT A CONVERGED DESIGN.**\n");
+        for p in &r.verdict.problems {
+            let _ = writeln!(s, "* {p}");
+        }
+        let _ = writeln!(
+            s,
+            "\nThe numbers below are what the optimiser reached; they are not an optimum.\n"
+        );
+    }
     let _ = writeln!(
         s,
         "Problem hash `{}`, slewgear {}. Every number below is from the verification run \
@@ -175,19 +190,29 @@ pub fn report_markdown(r: &DesignResult) -> String {
         c[3].objective,
         -pct(cmp.gains_with_noncircular_gears)
     );
-    let verdict = if cmp.noncircular_beats_circular_optimised {
-        "beats"
-    } else {
-        "does not beat"
-    };
-    let _ = writeln!(
-        s,
-        "* **The design against the best circular design** (case 4 vs 3): {:.4e} vs {:.4e} — the noncircular design \
-         {verdict} the circular-optimised case on the objective ({:+.1} %).",
-        c[3].objective,
-        c[2].objective,
-        -pct(cmp.design_over_circular_optimised)
-    );
+    match cmp.noncircular_beats_circular_optimised {
+        Some(wins) => {
+            let _ = writeln!(
+                s,
+                "* **The design against the best circular design** (case 4 vs 3): {:.4e} vs {:.4e} — the noncircular design \
+                 {} the best circular design on the objective ({:+.1} %).",
+                c[3].objective,
+                c[2].objective,
+                if wins { "beats" } else { "does not beat" },
+                -pct(cmp.design_over_circular_optimised)
+            );
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "* **The design against the best circular design** (case 4 vs 3): {:.4e} vs {:.4e} ({:+.1} %) — \
+                 **no verdict**: case 3 or case 4 did not converge or did not verify.",
+                c[3].objective,
+                c[2].objective,
+                -pct(cmp.design_over_circular_optimised)
+            );
+        }
+    }
     let _ = writeln!(s, "\n## Optimiser\n");
     let _ = writeln!(s, "| case | status | iterations (phase 1) | evaluations | KKT residual | max violation (scaled) |");
     let _ = writeln!(s, "|---|---|---|---|---|---|");
@@ -195,10 +220,10 @@ pub fn report_markdown(r: &DesignResult) -> String {
         if let Some(o) = &k.optimiser {
             let _ = writeln!(
                 s,
-                "| {} {} | {:?} | {} ({}) | {} | {:.2e} | {:.2e} |",
+                "| {} {} | {} | {} ({}) | {} | {:.2e} | {:.2e} |",
                 k.id,
                 k.name,
-                o.status,
+                o.status.describe(),
                 o.iterations,
                 o.phase1_iterations,
                 o.evaluations,

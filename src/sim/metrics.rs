@@ -82,56 +82,160 @@ impl Windows {
     }
 }
 
-/// Width of the windows of the slowly varying maxima (undershoot after
-/// T_req, the gear range): 0.5 s, as the peer script that produced the
-/// reference optimum.
+/// Window widths of the smooth form of the max-over-time constraints:
+/// 0.5 s for the slowly varying ones (undershoot after T_req, the gear
+/// range), 0.25 s for the overshoot and 0.1 s for the residual tip
+/// deflection |w| (a sixth of the one-beam first mode's period, 0.61 s).
 pub const WINDOW_S: f64 = 0.5;
-/// Width of the windows of the oscillating maxima (overshoot, and the
-/// residual tip deflection as +w and −w separately): 0.05 s, half the
-/// period of the one-beam second mode (0.098 s), so a window holds at most
-/// one ripple peak and its maximum does not jump between two peaks — the
-/// kink that stalls a smooth optimiser (seen with 0.5 s windows).
-pub const FAST_WINDOW_S: f64 = 0.05;
+pub const OVERSHOOT_WINDOW_S: f64 = 0.25;
+pub const RESIDUAL_WINDOW_S: f64 = 0.1;
 
-/// Maxima of one signal over fixed windows (the smooth form of a
-/// max-over-time constraint, MODEL.md §7): each window's maximum moves
-/// smoothly with the design while its peak stays inside it, so the
-/// constraint is one row per window instead of one kinked maximum.
+/// Candidate peaks kept per window.
+pub const CANDIDATES: usize = 3;
+
+/// The sample number of an empty candidate slot.
+const NO_SAMPLE: u64 = u64::MAX;
+
+/// The candidate peaks of one windowed signal: per window, the sample
+/// numbers (counted from the slew's first sample) of its largest local
+/// maxima, best first ([`u64::MAX`] in a slot no candidate filled).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PeakProbes {
+    pub samples: Vec<[u64; CANDIDATES]>,
+}
+
+/// The probes of one joint's windowed signals (see [`JointWindows`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct JointProbes {
+    pub overshoot: PeakProbes,
+    pub undershoot: PeakProbes,
+    pub residual_tip: PeakProbes,
+    pub theta_max: PeakProbes,
+    pub theta_min: PeakProbes,
+}
+
+/// The smooth form of a max over time (MODEL.md §7), as an exchange method
+/// for a semi-infinite constraint: fixed windows, and in each the values
+/// of its largest local maxima *at fixed sample numbers*. A run without
+/// probes finds the candidates (and their values); a run that replays the
+/// same step sequence with those probes reports the values at the same
+/// samples — smooth functions of the design, where the maximum itself
+/// kinks whenever two peaks trade places. The exact maximum is reported
+/// separately.
 #[derive(Clone, Debug)]
 pub struct WindowedPeak {
     windows: Windows,
-    trackers: Vec<PeakTracker>,
+    /// Find mode: per window, the best candidates so far (value, sample).
+    best: Vec<[(f64, u64); CANDIDATES]>,
+    /// The last two samples in the current window (value, sample number).
+    prev: [Option<(f64, u64)>; 2],
+    window: usize,
+    /// Probe mode: per window the sample numbers, and their values.
+    probes: Option<PeakProbes>,
+    values: Vec<[f64; CANDIDATES]>,
 }
 
 impl WindowedPeak {
-    pub fn new(windows: Windows) -> Self {
+    pub fn new(windows: Windows, probes: Option<&PeakProbes>) -> Self {
+        let probes = probes.filter(|p| p.samples.len() == windows.count).cloned();
         WindowedPeak {
             windows,
-            trackers: vec![PeakTracker::default(); windows.count],
+            best: vec![[(f64::NEG_INFINITY, 0); CANDIDATES]; windows.count],
+            prev: [None, None],
+            window: 0,
+            values: vec![[f64::NEG_INFINITY; CANDIDATES]; windows.count],
+            probes,
         }
     }
-    #[inline]
-    pub fn push(&mut self, t: f64, v: f64) {
-        let k = self.windows.index(t);
-        self.trackers[k].push(t, v);
+
+    fn offer(&mut self, w: usize, v: f64, k: u64) {
+        let best = &mut self.best[w];
+        if let Some(pos) = best.iter().position(|(b, _)| v > *b) {
+            for i in (pos + 1..CANDIDATES).rev() {
+                best[i] = best[i - 1];
+            }
+            best[pos] = (v, k);
+        }
     }
-    /// Each window's maximum (−∞ for a window no sample fell in).
-    pub fn maxima(&self) -> Vec<f64> {
-        self.trackers.iter().map(|p| p.max).collect()
+
+    /// Sample number `k` at time t with value v (samples in time order).
+    #[inline]
+    pub fn push(&mut self, t: f64, v: f64, k: u64) {
+        let w = self.windows.index(t);
+        if let Some(p) = &self.probes {
+            for (c, &s) in p.samples[w].iter().enumerate() {
+                if s == k {
+                    self.values[w][c] = v;
+                }
+            }
+            return;
+        }
+        if w != self.window {
+            self.close_window();
+            self.window = w;
+        }
+        // A local maximum within the window (its first sample counts when
+        // it is not below the next one).
+        match self.prev {
+            [None, None] => {}
+            [None, Some((v1, k1))] if v1 >= v => self.offer(w, v1, k1),
+            [Some((v0, _)), Some((v1, k1))] if v1 >= v0 && v1 >= v => self.offer(w, v1, k1),
+            _ => {}
+        }
+        self.prev = [self.prev[1], Some((v, k))];
+    }
+
+    /// The last sample of a window counts when it is not below the one
+    /// before.
+    fn close_window(&mut self) {
+        match self.prev {
+            [Some((v0, _)), Some((v1, k1))] if v1 >= v0 => self.offer(self.window, v1, k1),
+            [None, Some((v1, k1))] => self.offer(self.window, v1, k1),
+            _ => {}
+        }
+        self.prev = [None, None];
+    }
+
+    /// Per window, the candidates' values (best first; −∞ where a window
+    /// had no sample) and their sample numbers.
+    pub fn finish(&self) -> (Vec<f64>, PeakProbes) {
+        if let Some(p) = &self.probes {
+            return (self.values.concat(), p.clone());
+        }
+        let mut me = self.clone();
+        me.close_window();
+        let me = me;
+        let mut values = Vec::with_capacity(me.windows.count * CANDIDATES);
+        let mut samples = Vec::with_capacity(me.windows.count);
+        for b in &me.best {
+            // A slot without a candidate stays empty (−∞, no sample): a
+            // repeated candidate would be a duplicate constraint.
+            let row: [(f64, u64); CANDIDATES] = std::array::from_fn(|c| {
+                if b[c].0.is_finite() {
+                    b[c]
+                } else {
+                    (f64::NEG_INFINITY, NO_SAMPLE)
+                }
+            });
+            values.extend(row.iter().map(|r| r.0));
+            samples.push(row.map(|r| r.1));
+        }
+        (values, PeakProbes { samples })
     }
 }
 
-/// The windowed maxima of one joint's constrained signals (same sign
-/// conventions as the metrics they refine).
+/// The windowed candidate values of one joint's constrained signals (same
+/// sign conventions as the metrics they refine), window by window, and the
+/// probes that reproduce them in a replay.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct JointWindows {
     pub overshoot: Vec<f64>,
     pub undershoot: Vec<f64>,
-    /// max of +w, then of −w, per window over [T_req, T].
     pub residual_tip: Vec<f64>,
     pub theta_max: Vec<f64>,
     /// Window minima of θ.
     pub theta_min: Vec<f64>,
+    pub probes: JointProbes,
 }
 
 /// The metrics of one joint and its link (MODEL.md §6 names).
@@ -197,9 +301,10 @@ pub struct JointAccumulator {
     w_over: WindowedPeak,
     w_under: WindowedPeak,
     w_tip: WindowedPeak,
-    w_tip_neg: WindowedPeak,
     w_theta_hi: WindowedPeak,
     w_theta_lo: WindowedPeak,
+    /// Samples pushed so far (the windows' sample numbers).
+    samples: u64,
     last_out_of_band: Option<f64>,
     prev: Option<(f64, f64)>,
     exit: Option<f64>,
@@ -208,13 +313,21 @@ pub struct JointAccumulator {
 
 impl JointAccumulator {
     /// `range` is the designed gear range of θ; `horizon` the end of the
-    /// slew (it sets the windows).
-    pub fn new(start: f64, target: f64, t_req: f64, horizon: f64, range: (f64, f64)) -> Self {
+    /// slew (it sets the windows); `probes` the candidate peaks of a run
+    /// this one replays (see [`WindowedPeak`]).
+    pub fn new(
+        start: f64,
+        target: f64,
+        t_req: f64,
+        horizon: f64,
+        range: (f64, f64),
+        probes: Option<&JointProbes>,
+    ) -> Self {
         let span = (target - start).abs();
         let whole = Windows::covering(0.0, horizon, WINDOW_S);
-        let fast = Windows::covering(0.0, horizon, FAST_WINDOW_S);
+        let over = Windows::covering(0.0, horizon, OVERSHOOT_WINDOW_S);
         let late = Windows::covering(t_req, horizon, WINDOW_S);
-        let residual = Windows::covering(t_req, horizon, FAST_WINDOW_S);
+        let residual = Windows::covering(t_req, horizon, RESIDUAL_WINDOW_S);
         JointAccumulator {
             start,
             target,
@@ -234,12 +347,12 @@ impl JointAccumulator {
             torque: PeakTracker::default(),
             theta_hi: PeakTracker::default(),
             theta_lo: PeakTracker::default(),
-            w_over: WindowedPeak::new(fast),
-            w_under: WindowedPeak::new(late),
-            w_tip: WindowedPeak::new(residual),
-            w_tip_neg: WindowedPeak::new(residual),
-            w_theta_hi: WindowedPeak::new(whole),
-            w_theta_lo: WindowedPeak::new(whole),
+            w_over: WindowedPeak::new(over, probes.map(|p| &p.overshoot)),
+            w_under: WindowedPeak::new(late, probes.map(|p| &p.undershoot)),
+            w_tip: WindowedPeak::new(residual, probes.map(|p| &p.residual_tip)),
+            w_theta_hi: WindowedPeak::new(whole, probes.map(|p| &p.theta_max)),
+            w_theta_lo: WindowedPeak::new(whole, probes.map(|p| &p.theta_min)),
+            samples: 0,
             last_out_of_band: None,
             prev: None,
             exit: None,
@@ -251,10 +364,12 @@ impl JointAccumulator {
     pub fn push(&mut self, t: f64, s: &JointSample) {
         let err = s.theta - self.target;
         let over = self.dir * err / self.span;
+        let k = self.samples;
+        self.samples += 1;
         self.over.push(t, over);
-        self.w_over.push(t, over);
-        self.w_theta_hi.push(t, s.theta);
-        self.w_theta_lo.push(t, -s.theta);
+        self.w_over.push(t, over, k);
+        self.w_theta_hi.push(t, s.theta, k);
+        self.w_theta_lo.push(t, -s.theta, k);
         self.rate.push(t, s.rate.abs());
         self.tip.push(t, s.tip.abs());
         self.volt.push(t, s.ea.abs());
@@ -266,9 +381,8 @@ impl JointAccumulator {
             self.under_late.push(t, -over);
             self.band_late.push(t, err.abs() / self.span);
             self.tip_late.push(t, s.tip.abs());
-            self.w_under.push(t, -over);
-            self.w_tip.push(t, s.tip);
-            self.w_tip_neg.push(t, -s.tip);
+            self.w_under.push(t, -over, k);
+            self.w_tip.push(t, s.tip.abs(), k);
         }
         let out = err.abs() > self.band;
         if out {
@@ -339,12 +453,26 @@ impl JointAccumulator {
             gear_range_exit: self.exit,
             theta_max: self.theta_hi.max,
             theta_min: -self.theta_lo.max,
-            windows: JointWindows {
-                overshoot: self.w_over.maxima(),
-                undershoot: self.w_under.maxima(),
-                residual_tip: [self.w_tip.maxima(), self.w_tip_neg.maxima()].concat(),
-                theta_max: self.w_theta_hi.maxima(),
-                theta_min: self.w_theta_lo.maxima().iter().map(|v| -v).collect(),
+            windows: {
+                let (overshoot, p_over) = self.w_over.finish();
+                let (undershoot, p_under) = self.w_under.finish();
+                let (residual_tip, p_tip) = self.w_tip.finish();
+                let (theta_max, p_hi) = self.w_theta_hi.finish();
+                let (theta_lo, p_lo) = self.w_theta_lo.finish();
+                JointWindows {
+                    overshoot,
+                    undershoot,
+                    residual_tip,
+                    theta_max,
+                    theta_min: theta_lo.iter().map(|v| -v).collect(),
+                    probes: JointProbes {
+                        overshoot: p_over,
+                        undershoot: p_under,
+                        residual_tip: p_tip,
+                        theta_max: p_hi,
+                        theta_min: p_lo,
+                    },
+                }
             },
         }
     }

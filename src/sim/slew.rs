@@ -241,6 +241,10 @@ pub struct RunOptions<'a> {
     pub history: bool,
     /// Keep [ξ; ξ̇] at every step end (tests against exact solutions).
     pub step_states: bool,
+    /// Per joint, the candidate peaks of the run being replayed: the
+    /// windowed maxima are then read at those samples (see
+    /// [`super::metrics::WindowedPeak`]).
+    pub probes: Option<&'a [super::metrics::JointProbes]>,
 }
 
 /// What a run returns besides the metrics.
@@ -273,6 +277,7 @@ fn run_fixed<const D: usize, const N: usize>(
         t_req,
         horizon,
         plant.drive.gear.joint_range(),
+        opts.probes.and_then(|p| p.first()),
     );
     let mut trace = RunTrace::default();
     let ns = settings.samples_per_step.max(1);

@@ -243,6 +243,7 @@ fn run_fixed<const D: usize, const N: usize>(
             t_req,
             horizon,
             p.drives[0].gear.joint_range(),
+            opts.probes.and_then(|q| q.first()),
         ),
         JointAccumulator::new(
             p.start[1],
@@ -250,6 +251,7 @@ fn run_fixed<const D: usize, const N: usize>(
             t_req,
             horizon,
             p.drives[1].gear.joint_range(),
+            opts.probes.and_then(|q| q.get(1)),
         ),
     ];
     let mut y0 = SVector::<f64, N>::zeros();

@@ -1,0 +1,35 @@
+//! Honest outcomes: a run whose optimised cases did not converge says so
+//! first (verdict, report headline) and gives no "design wins" verdict.
+
+mod common;
+
+use slewgear::design::{run_design, DesignOptions};
+use slewgear::report::design::report_markdown;
+
+#[test]
+fn an_unconverged_run_says_so_first_and_gives_no_verdict() {
+    let p = common::one_beam_problem();
+    let dir = std::env::temp_dir().join(format!("slewgear_outcome_{}", std::process::id()));
+    let mut opts = DesignOptions::new(dir);
+    // Three iterations cannot reach a KKT point from G₀.
+    opts.optimiser.max_iterations = 3;
+    let r = run_design(&p, &opts, &mut |_, _| {}).unwrap();
+    assert!(!r.verdict.all_converged_and_verified);
+    assert!(
+        r.verdict
+            .problems
+            .iter()
+            .any(|l| l.starts_with("case 4") && l.contains("did not converge")),
+        "{:?}",
+        r.verdict.problems
+    );
+    assert_eq!(r.comparison.noncircular_beats_circular_optimised, None);
+    let md = report_markdown(&r);
+    let head: Vec<&str> = md.lines().take(6).collect();
+    assert!(
+        head.iter().any(|l| l.contains("NOT A CONVERGED DESIGN")),
+        "{head:?}"
+    );
+    assert!(md.contains("**no verdict**"));
+    assert!(!md.contains("beats the best circular design"));
+}
