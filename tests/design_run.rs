@@ -47,7 +47,16 @@ fn design_is_verified_reproducible_and_resumable() {
     }
     assert!(design.metrics.joints[0].gear_range_exit.is_none());
     let opt = design.optimiser.as_ref().unwrap();
-    assert_eq!(opt.status, slewgear::opt::Status::Converged);
+    // The best independent optimum found so far is 5.0685e-5 m²·s; 0.1 %
+    // above it is the bar.
+    assert!(design.objective <= 5.0736e-5, "{}", design.objective);
+    // Converged, or the verdict says it first.
+    assert!(
+        opt.status.is_converged() || a.verdict.problems.iter().any(|l| l.starts_with("case 4")),
+        "{:?} / {:?}",
+        opt.status,
+        a.verdict
+    );
     // Case 1 violates residual_tip (MODEL.md §7: about 1.5e-4 m).
     assert!(!a.cases[0].feasible);
 

@@ -435,10 +435,13 @@ pub fn evaluate_point(
 }
 
 /// Simulation-based constraints are held this far (scaled units, i.e.
-/// 0.2 % of their limits) inside their limits while optimising: the scoring
-/// slews (rtol 1e-7) differ from the tight verification slews by up to ~5e-4
-/// in these units (measured on the one-beam design's residual_tip), and the
-/// verification must hold.
+/// 0.02 % of their limits) inside their limits while optimising: the
+/// scoring slews (rtol 1e-7) differ from the tight verification slews by up
+/// to ~5e-4 in these units (3.8e-4 measured on the 1.5 m beam's
+/// residual_tip); where the verification finds more, the refinement adds
+/// the excess. A larger default costs objective (0.2 % cost the 1.5 m beam
+/// 0.3 % of tip_ise) and, measured, did not make the runs converge more
+/// often.
 pub const SIMULATION_BACKOFF: f64 = 2e-4;
 
 /// Exact (non-simulated) constraints are held this far inside, above the

@@ -59,6 +59,11 @@ impl DesignOptions {
                 // moves the maxima by ~1e-4 of their limits, more than the
                 // KKT tolerance.
                 context_refresh: 0.5,
+                // A converged point's own discretisation is accepted unless
+                // it moves f or a constraint by 5 % (a peak the frozen
+                // candidates missed); integration differences (~1e-4) are
+                // the verification's business.
+                context_agreement: 0.05,
                 ..SqpSettings::default()
             },
             verify: SimSettings {

@@ -202,6 +202,11 @@ pub struct SqpSettings {
     /// farther than this (relative to max(1, |xⱼ|), any variable) from the
     /// point it was made at (∞: never; 0: every iteration, as GRG does).
     pub context_refresh: f64,
+    /// A point that meets the KKT test on a context made elsewhere is
+    /// evaluated on its own; it counts as converged when the two agree to
+    /// this in f and every constraint (scaled units), else the run goes on
+    /// from its own (1e-3).
+    pub context_agreement: f64,
     pub fd: FdSettings,
 }
 
@@ -216,6 +221,7 @@ impl Default for SqpSettings {
             armijo: 1e-4,
             min_penalty: 0.0,
             context_refresh: 0.0,
+            context_agreement: 1e-3,
             fd: FdSettings::default(),
         }
     }
@@ -243,6 +249,7 @@ impl SqpSettings {
                 value: self.min_penalty,
             });
         }
+        positive("context_agreement", self.context_agreement)?;
         if !(self.context_refresh >= 0.0) {
             return Err(SettingsError::NotPositive {
                 field: "context_refresh",

@@ -341,6 +341,7 @@ impl Sqp {
         let tol = set.feasibility_tolerance;
         let mut remedies_left = true;
         let mut rejections = 0;
+        let mut refreshed = false;
         loop {
             let viol = max_violation(&s.e);
             let Some(dir) = self.direction(s, lo, hi) else {
@@ -368,6 +369,40 @@ impl Sqp {
                 s.lambda_h.clone_from(&m.lambda_h);
                 s.bound_multipliers.clone_from(&m.mu);
                 if s.kkt <= set.kkt_tolerance && viol <= tol {
+                    // Converged on a frozen discretisation made elsewhere:
+                    // the point's own must agree with it (to
+                    // `context_agreement` in f and every g), else the
+                    // iteration goes on with the point's own — a
+                    // discretisation can hide a feature (a new peak) that
+                    // the point's own shows.
+                    if ctx.base.is_some() && s.base_x != s.x && !refreshed {
+                        let x = s.x.clone();
+                        let fresh = ctx
+                            .rebase(&x, s.e.clone())
+                            .and_then(|e| ctx.derivatives(&x, &e).map(|j| (e, j)));
+                        let Ok((e, j)) = fresh else {
+                            return Step::Stop(stall(viol, tol));
+                        };
+                        let gap = (e.f - s.e.f)
+                            .abs()
+                            .max(
+                                e.g.iter()
+                                    .zip(&s.e.g)
+                                    .fold(0.0, |a, (u, v)| a.max((u - v).abs())),
+                            )
+                            .max(
+                                e.h.iter()
+                                    .zip(&s.e.h)
+                                    .fold(0.0, |a, (u, v)| a.max((u - v).abs())),
+                            );
+                        s.base_x = x;
+                        s.e = e;
+                        s.jac = j;
+                        refreshed = true;
+                        if gap > set.context_agreement {
+                            continue;
+                        }
+                    }
                     return Step::Stop(Status::Converged);
                 }
             }

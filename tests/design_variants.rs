@@ -1,0 +1,53 @@
+//! Design runs on ordinary variants of one_beam (MODEL.md §7b) converge
+//! and reach the optima an independent SLSQP script found on them (tip_ise
+//! in m²·s; 0.1 % above its figures, 1 % for the payload, whose script
+//! modelled the payload's rotary inertia slightly differently).
+
+use slewgear::design::{run_design, DesignOptions};
+
+fn design(name: &str) -> slewgear::design::DesignResult {
+    let path = format!("problems/{name}.json");
+    let p = slewgear::problem::load(std::path::Path::new(&path)).unwrap();
+    let dir = std::env::temp_dir().join(format!("slewgear_variant_{name}_{}", std::process::id()));
+    run_design(&p, &DesignOptions::new(dir), &mut |_, _| {}).unwrap()
+}
+
+fn check(name: &str, case3: f64, case4: f64, slack: f64) {
+    let r = design(name);
+    for (id, bar) in [(3usize, case3), (4, case4)] {
+        let c = &r.cases[id - 1];
+        let o = c.optimiser.as_ref().unwrap();
+        assert!(
+            o.status.is_converged(),
+            "{name} case {id}: {:?}, KKT {:e}",
+            o.status,
+            o.kkt_residual
+        );
+        assert!(
+            o.kkt_residual <= 1e-5,
+            "{name} case {id}: KKT {:e}",
+            o.kkt_residual
+        );
+        assert!(c.feasible, "{name} case {id} failed its verification");
+        assert!(
+            c.objective <= bar * (1.0 + slack),
+            "{name} case {id}: {:e} against {bar:e}",
+            c.objective
+        );
+    }
+    assert!(r.verdict.all_converged_and_verified, "{:?}", r.verdict);
+    assert_eq!(
+        r.comparison.noncircular_beats_circular_optimised,
+        Some(true)
+    );
+}
+
+#[test]
+fn payload_variant_converges_to_the_reference_optima() {
+    check("one_beam_payload", 1.1235e-3, 5.809e-4, 0.01);
+}
+
+#[test]
+fn long_beam_variant_converges_to_the_reference_optima() {
+    check("one_beam_long", 7.543e-3, 2.707e-3, 0.001);
+}
