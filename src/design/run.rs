@@ -7,7 +7,7 @@ use super::problem::{
 };
 use crate::fsutil::write_atomic;
 use crate::gear::{GearReport, Law};
-use crate::opt::multistart::multistart;
+use crate::opt::multistart::{halton, multistart, PRIMES};
 use crate::opt::{IterRecord, NlpProblem, OptResult, Sqp, SqpSettings, SqpState, Status};
 use crate::problem::{Angle, DesignFileSpec, LawSpec, ProblemSpec};
 use crate::sim::slew::HistoryRow;
@@ -403,16 +403,6 @@ fn optimise_case(
 /// would mostly start from an unstable loop, which costs a run and finds
 /// nothing). Deterministic: the same for any thread count.
 pub fn design_starts(dp: &SlewDesign<'_>, x0: &[f64], count: usize) -> Vec<Vec<f64>> {
-    const PRIMES: [u64; 12] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37];
-    let halton = |mut i: u64, b: u64| {
-        let (mut f, mut r) = (1.0, 0.0);
-        while i > 0 {
-            f /= b as f64;
-            r += f * (i % b) as f64;
-            i /= b;
-        }
-        r
-    };
     let (lo, hi) = dp.bounds();
     let ng = dp.n_gear();
     let mut pts = vec![x0.to_vec()];

@@ -341,11 +341,7 @@ impl Grg {
         let set = &self.settings;
         let lay = Layout::of(p);
         let (lx, hx) = p.bounds();
-        let x0: Vec<f64> = x0
-            .iter()
-            .zip(lx.iter().zip(&hx))
-            .map(|(v, (l, h))| v.clamp(*l, *h))
-            .collect();
+        let x0 = super::project(x0, &lx, &hx);
         let mut ctx = Counted::new(p, 0, p.noise().unwrap_or(1e-15), &set.fd, set.fd.central);
         // Phase 1 does not use f: a start with a non-finite objective but
         // finite constraints is a valid phase-1 start.

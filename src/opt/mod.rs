@@ -517,6 +517,14 @@ impl OptResult {
     }
 }
 
+/// x0 projected into [lo, hi].
+pub(crate) fn project(x0: &[f64], lo: &[f64], hi: &[f64]) -> Vec<f64> {
+    x0.iter()
+        .zip(lo.iter().zip(hi))
+        .map(|(v, (l, h))| v.clamp(*l, *h))
+        .collect()
+}
+
 /// max(gᵢ⁺, |hⱼ|).
 pub fn max_violation(e: &Evaluation) -> f64 {
     e.g.iter()

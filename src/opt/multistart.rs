@@ -5,19 +5,23 @@
 use super::{Minimizer, NlpProblem, OptResult, Status};
 use rayon::prelude::*;
 
+/// Bases of the Halton sequence, one per coordinate (cycled).
+pub const PRIMES: [u64; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
+
+/// The i-th element of the van der Corput sequence in base b, in [0, 1).
+pub fn halton(mut i: u64, b: u64) -> f64 {
+    let (mut f, mut r) = (1.0, 0.0);
+    while i > 0 {
+        f /= b as f64;
+        r += f * (i % b) as f64;
+        i /= b;
+    }
+    r
+}
+
 /// `count` starting points: x0 first, then Halton points in the box (on
 /// unbounded coordinates, x0 ± 1 × the Halton offset).
 pub fn starting_points(x0: &[f64], lo: &[f64], hi: &[f64], count: usize) -> Vec<Vec<f64>> {
-    const PRIMES: [u64; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
-    let halton = |mut i: u64, b: u64| {
-        let (mut f, mut r) = (1.0, 0.0);
-        while i > 0 {
-            f /= b as f64;
-            r += f * (i % b) as f64;
-            i /= b;
-        }
-        r
-    };
     let mut pts = vec![x0.to_vec()];
     for k in 1..count {
         pts.push(

@@ -35,7 +35,7 @@ use super::fd::estimate_noise;
 use super::qp::solve_qp;
 use super::scaled::{start_scale, Scaled};
 use super::{
-    max_violation, Evaluation, IterRecord, Jacobian, NlpProblem, Observer, OptResult,
+    max_violation, project, Evaluation, IterRecord, Jacobian, NlpProblem, Observer, OptResult,
     SettingsError, SqpSettings, Status,
 };
 use nalgebra::{DMatrix, DVector};
@@ -205,11 +205,7 @@ impl Sqp {
         let clock = Instant::now();
         let set = &self.settings;
         let (lo, hi) = p.bounds();
-        let x0: Vec<f64> = x0
-            .iter()
-            .zip(lo.iter().zip(&hi))
-            .map(|(v, (l, h))| v.clamp(*l, *h))
-            .collect();
+        let x0 = project(x0, &lo, &hi);
         let mut ctx = Counted::new(p, 0, p.noise().unwrap_or(1e-15), &set.fd, set.fd.central);
         let failed = |x: Vec<f64>, evals: usize| {
             Box::new(OptResult::failed(x, evals, clock.elapsed().as_secs_f64()))
