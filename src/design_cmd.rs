@@ -49,7 +49,7 @@ pub fn run(
     let result = run_design(&p, &opts, &mut observer).map_err(|e| {
         bar.finish_and_clear();
         let code = match e {
-            DesignError::Study(_) | DesignError::NoDesign => 2,
+            DesignError::Study(_) | DesignError::NoDesign | DesignError::BadCheckpoint(_) => 2,
             DesignError::Interrupted { .. } => 3,
             _ => 1,
         };

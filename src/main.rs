@@ -38,6 +38,13 @@ enum Cmd {
         out: Option<PathBuf>,
     },
     /// Design the gear pair and gains (MODEL.md §7) and write the report.
+    ///
+    /// Exit codes: 0 every optimised case converged and verified; 4 the run
+    /// finished but a case did not (named first in the summary and the
+    /// report; every result is written); 3 interrupted (continue with
+    /// --resume); 2 bad input; 1 other failures.
+    ///
+    /// Example: slewgear design problems/one_beam.json --out /tmp/one_beam
     Design {
         problem: PathBuf,
         /// Output directory (default: results/<problem name>).

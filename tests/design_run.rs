@@ -99,3 +99,37 @@ fn a_checkpoint_of_another_problem_is_refused() {
     let err = run_design(&p, &opts, &mut |_, _| {}).unwrap_err();
     assert!(err.to_string().contains("another problem"), "{err}");
 }
+
+#[test]
+fn an_edited_checkpoint_is_refused_with_the_field() {
+    let p = common::one_beam_problem();
+    let dir = std::env::temp_dir().join(format!("slewgear_design_edit_{}", std::process::id()));
+    for (field, value, expect) in [
+        ("trust", serde_json::json!(-1.0), "trust"),
+        ("x", serde_json::json!([1.0]), "x: length 1"),
+        (
+            "iteration",
+            serde_json::json!(1_000_000_000_000u64),
+            "history has",
+        ),
+    ] {
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut opts = DesignOptions::new(dir.clone());
+        opts.stop_after = Some(2);
+        assert!(matches!(
+            run_design(&p, &opts, &mut |_, _| {}),
+            Err(DesignError::Interrupted { .. })
+        ));
+        let path = dir.join("checkpoint.json");
+        let mut ck: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        ck["in_progress"][1][field] = value;
+        std::fs::write(&path, serde_json::to_string(&ck).unwrap()).unwrap();
+        opts.stop_after = None;
+        opts.resume = true;
+        let err = run_design(&p, &opts, &mut |_, _| {}).unwrap_err();
+        assert!(matches!(err, DesignError::BadCheckpoint(_)), "{err}");
+        assert!(err.to_string().contains(expect), "{field}: {err}");
+        assert!(err.to_string().contains("checkpoint.json"), "{err}");
+    }
+}

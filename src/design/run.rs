@@ -88,6 +88,9 @@ pub enum DesignError {
     },
     #[error("{0}")]
     Failed(String),
+    /// A checkpoint that does not fit the problem or the solver (bad input).
+    #[error("{0}")]
+    BadCheckpoint(String),
     #[error("writing results: {0}")]
     Io(#[from] std::io::Error),
 }
@@ -302,7 +305,15 @@ fn optimise_case(
         return Ok(done.clone());
     }
     let state = match ck.in_progress.take() {
-        Some((k, s)) if k == key => s,
+        Some((k, s)) if k == key => {
+            s.validate(dp).map_err(|e| {
+                DesignError::BadCheckpoint(format!(
+                    "{}: in_progress ({key}): {e}; remove it or run without --resume",
+                    ck_path.display()
+                ))
+            })?;
+            s
+        }
         other => {
             ck.in_progress = other;
             grg.start(dp, x0).map_err(|r| {
@@ -605,13 +616,13 @@ pub fn run_design(
             match serde_json::from_str::<Checkpoint>(&text) {
                 Ok(c) if c.problem_hash == hash => ck = c,
                 Ok(_) => {
-                    return Err(DesignError::Failed(format!(
+                    return Err(DesignError::BadCheckpoint(format!(
                     "{} is for another problem (hash differs); remove it or run without --resume",
                     ck_path.display()
                 )))
                 }
                 Err(e) => {
-                    return Err(DesignError::Failed(format!(
+                    return Err(DesignError::BadCheckpoint(format!(
                         "{}: unreadable checkpoint: {e}",
                         ck_path.display()
                     )))
