@@ -8,6 +8,9 @@ use slewgear::problem;
 use slewgear::report::design::write_design_report;
 use std::path::{Path, PathBuf};
 
+/// The most worker threads `--threads` accepts.
+const MAX_THREADS: usize = 256;
+
 pub fn run(
     path: &Path,
     out: Option<PathBuf>,
@@ -18,8 +21,16 @@ pub fn run(
 ) -> Result<(), Failure> {
     let p = problem::load(path)?;
     if let Some(n) = threads {
+        // More workers than the finite differences have columns buy
+        // nothing; an unbounded count only exhausts the machine.
+        if n == 0 || n > MAX_THREADS {
+            return Err(Failure {
+                code: 2,
+                msg: format!("--threads {n}: give 1 to {MAX_THREADS}"),
+            });
+        }
         rayon::ThreadPoolBuilder::new()
-            .num_threads(n.max(1))
+            .num_threads(n)
             .build_global()
             .map_err(|e| Failure {
                 code: 1,
@@ -46,6 +57,10 @@ pub fn run(
         ));
         bar.tick();
     };
+    std::fs::create_dir_all(&dir).map_err(|e| Failure {
+        code: 1,
+        msg: format!("{}: cannot create the output folder: {e}", dir.display()),
+    })?;
     let result = run_design(&p, &opts, &mut observer).map_err(|e| {
         bar.finish_and_clear();
         let code = match e {
@@ -61,11 +76,11 @@ pub fn run(
     bar.finish_and_clear();
     write_result(&result, &dir).map_err(|e| Failure {
         code: 1,
-        msg: e.to_string(),
+        msg: format!("{}: {e}", dir.display()),
     })?;
     write_design_report(&result, &dir).map_err(|e| Failure {
         code: 1,
-        msg: format!("report: {e}"),
+        msg: format!("{}: report: {e}", dir.display()),
     })?;
     let verdict = &result.verdict;
     if !verdict.all_converged_and_verified {

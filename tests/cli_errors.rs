@@ -239,3 +239,46 @@ fn missing_file_is_a_clear_error() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read"));
 }
+
+#[test]
+fn an_objective_of_zero_weights_is_rejected() {
+    let mut v = base();
+    set(&mut v, "/design/objective", json!({"tip_ise": 0.0}));
+    rejected("zero_weights", v, "design.objective", "every weight is 0");
+}
+
+#[test]
+fn crossed_n0_bounds_are_rejected() {
+    let mut v = base();
+    v["design"]["n0_bounds"] = json!([2.0, 1.0]);
+    rejected("n0_crossed", v, "design.n0_bounds", "bounds crossed");
+}
+
+#[test]
+fn design_options_are_checked_before_any_work() {
+    let run = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(!err.contains("panicked"), "{err}");
+        (out.status.code().unwrap_or(-1), err)
+    };
+    let (code, err) = run(&["design", "problems/one_beam.json", "--threads", "100000000"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--threads"), "{err}");
+    // An output folder under a file: the path is named.
+    let file = std::env::temp_dir().join(format!("slewgear_file_{}", std::process::id()));
+    std::fs::write(&file, "x").unwrap();
+    let under = file.join("sub");
+    let (code, err) = run(&[
+        "design",
+        "problems/one_beam.json",
+        "--quiet",
+        "--out",
+        under.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains(under.to_str().unwrap()), "{err}");
+}
