@@ -54,6 +54,9 @@ pub struct SqpState {
     pub x: Vec<f64>,
     /// Where the problem's derivative context was last made.
     pub base_x: Vec<f64>,
+    /// Consecutive accepted steps that gained nothing measurable.
+    #[serde(default)]
+    pub slow_iterations: usize,
     /// The evaluation at x (objective already divided by `scale`).
     pub e: Evaluation,
     pub jac: Jacobian,
@@ -233,6 +236,7 @@ impl Sqp {
         let n = x0.len();
         Ok(SqpState {
             base_x: x0.clone(),
+            slow_iterations: 0,
             x: x0,
             e,
             jac,
@@ -391,13 +395,15 @@ impl Sqp {
                                     .zip(&s.e.h)
                                     .fold(0.0, |a, (u, v)| a.max((u - v).abs())),
                             );
-                        s.base_x = x;
-                        s.e = e;
-                        s.jac = j;
                         refreshed = true;
                         if gap > set.context_agreement {
+                            s.base_x = x;
+                            s.e = e;
+                            s.jac = j;
                             continue;
                         }
+                        // They agree: the point converged, on the
+                        // discretisation its values and KKT test refer to.
                     }
                     return Step::Stop(Status::Converged);
                 }
@@ -474,6 +480,19 @@ impl Sqp {
                         s.trust = (2.0 * s.trust).min(set.initial_trust);
                     } else if r < 0.25 {
                         s.trust = (0.5 * dnorm).max(TRUST_MIN);
+                    }
+                    // Crawling: accepted steps that gain nothing measurable
+                    // while the KKT test is far off mean B has lost the
+                    // problem's shape (a narrow valley); start it afresh.
+                    let gain = r * pred;
+                    if gain < 1e-9 * merit0.abs().max(1.0) && s.kkt > 10.0 * set.kkt_tolerance {
+                        s.slow_iterations += 1;
+                    } else {
+                        s.slow_iterations = 0;
+                    }
+                    if s.slow_iterations >= SLOW_LIMIT {
+                        s.slow_iterations = 0;
+                        reset_b(s);
                     }
                     return match self.accept(s, ctx, xt, et, &dir) {
                         Ok(step) => Step::Accepted { step },
@@ -759,6 +778,9 @@ enum Step {
     Accepted { step: f64 },
     Stop(Status),
 }
+
+/// Crawling iterations before B is started afresh.
+const SLOW_LIMIT: usize = 10;
 
 /// The trust box's relative half-width below which no step is tried.
 const TRUST_MIN: f64 = 1e-12;
