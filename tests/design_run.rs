@@ -50,13 +50,9 @@ fn design_is_verified_reproducible_and_resumable() {
     // The best independent optimum found so far is 5.0685e-5 m²·s; 0.1 %
     // above it is the bar.
     assert!(design.objective <= 5.0736e-5, "{}", design.objective);
-    // Converged, or the verdict says it first.
-    assert!(
-        opt.status.is_converged() || a.verdict.problems.iter().any(|l| l.starts_with("case 4")),
-        "{:?} / {:?}",
-        opt.status,
-        a.verdict
-    );
+    assert_eq!(opt.status, slewgear::opt::Status::Converged);
+    assert!(opt.kkt_residual <= 1e-5, "KKT {}", opt.kkt_residual);
+    assert!(a.verdict.all_converged_and_verified, "{:?}", a.verdict);
     // Case 1 violates residual_tip (MODEL.md §7: about 1.5e-4 m).
     assert!(!a.cases[0].feasible);
 

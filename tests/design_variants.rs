@@ -48,6 +48,11 @@ fn payload_variant_converges_to_the_reference_optima() {
 }
 
 #[test]
+fn sixty_degree_variant_converges_to_the_reference_optima() {
+    check("one_beam_60deg", 3.4663e-5, 2.0480e-5, 0.001);
+}
+
+#[test]
 fn long_beam_variant_converges_to_the_reference_optima() {
     check("one_beam_long", 7.543e-3, 2.707e-3, 0.001);
 }
