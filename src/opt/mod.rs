@@ -263,39 +263,31 @@ impl SqpSettings {
     }
 }
 
+/// Chained setters `name(v)` of a settings builder (a tuple struct around
+/// its settings), one per listed field.
+macro_rules! setters {
+    ($($name:ident: $ty:ty),* $(,)?) => {
+        $(
+            pub fn $name(mut self, v: $ty) -> Self {
+                self.0.$name = v;
+                self
+            }
+        )*
+    };
+}
+
 impl SqpSettingsBuilder {
-    pub fn context_refresh(mut self, v: f64) -> Self {
-        self.0.context_refresh = v;
-        self
-    }
-    pub fn min_penalty(mut self, v: f64) -> Self {
-        self.0.min_penalty = v;
-        self
-    }
-    pub fn max_iterations(mut self, v: usize) -> Self {
-        self.0.max_iterations = v;
-        self
-    }
-    pub fn kkt_tolerance(mut self, v: f64) -> Self {
-        self.0.kkt_tolerance = v;
-        self
-    }
-    pub fn feasibility_tolerance(mut self, v: f64) -> Self {
-        self.0.feasibility_tolerance = v;
-        self
-    }
-    pub fn initial_trust(mut self, v: f64) -> Self {
-        self.0.initial_trust = v;
-        self
-    }
-    pub fn max_line_search(mut self, v: usize) -> Self {
-        self.0.max_line_search = v;
-        self
-    }
-    pub fn armijo(mut self, v: f64) -> Self {
-        self.0.armijo = v;
-        self
-    }
+    setters!(
+        max_iterations: usize,
+        kkt_tolerance: f64,
+        feasibility_tolerance: f64,
+        initial_trust: f64,
+        max_line_search: usize,
+        armijo: f64,
+        min_penalty: f64,
+        context_refresh: f64,
+        context_agreement: f64,
+    );
     pub fn central_differences(mut self, v: bool) -> Self {
         self.0.fd.central = v;
         self
@@ -389,30 +381,14 @@ impl GrgSettings {
 }
 
 impl GrgSettingsBuilder {
-    pub fn max_iterations(mut self, v: usize) -> Self {
-        self.0.max_iterations = v;
-        self
-    }
-    pub fn kkt_tolerance(mut self, v: f64) -> Self {
-        self.0.kkt_tolerance = v;
-        self
-    }
-    pub fn feasibility_tolerance(mut self, v: f64) -> Self {
-        self.0.feasibility_tolerance = v;
-        self
-    }
-    pub fn initial_trust(mut self, v: f64) -> Self {
-        self.0.initial_trust = v;
-        self
-    }
-    pub fn activity_tolerance(mut self, v: f64) -> Self {
-        self.0.activity_tolerance = v;
-        self
-    }
-    pub fn newton_iterations(mut self, v: usize) -> Self {
-        self.0.newton_iterations = v;
-        self
-    }
+    setters!(
+        max_iterations: usize,
+        kkt_tolerance: f64,
+        feasibility_tolerance: f64,
+        initial_trust: f64,
+        activity_tolerance: f64,
+        newton_iterations: usize,
+    );
     pub fn central_differences(mut self, v: bool) -> Self {
         self.0.fd.central = v;
         self
