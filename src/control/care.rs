@@ -1,6 +1,7 @@
 //! Continuous algebraic Riccati equation AᵀP + PA − PBR⁻¹BᵀP + Q = 0.
 //!
-//! Route (see ENGINEERING.md): the matrix sign function of the Hamiltonian
+//! Route (no maintained Rust CARE solver works on nalgebra): the matrix
+//! sign function of the Hamiltonian
 //! with determinant scaling, P from the least-squares solve of
 //! [W12; W22 + I] P = −[W11 + I; W21], then Newton–Kleinman polishing steps
 //! (each a Lyapunov solve). The answer is checked — residual, symmetry,

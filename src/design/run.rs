@@ -7,7 +7,7 @@ use super::problem::{
 };
 use crate::fsutil::write_atomic;
 use crate::gear::{GearReport, Law};
-use crate::opt::multistart::{halton, multistart, PRIMES};
+use crate::opt::multistart::{best_index, halton, multistart, rank, PRIMES};
 use crate::opt::{IterRecord, NlpProblem, OptResult, Sqp, SqpSettings, SqpState, Status};
 use crate::problem::{Angle, DesignFileSpec, LawSpec, ProblemSpec};
 use crate::sim::slew::HistoryRow;
@@ -374,29 +374,14 @@ fn optimise_case(
         let (others, _) = multistart(grg, dp, &starts[1..]);
         let mut all = vec![best.clone()];
         all.extend(others);
-        // Fixed order: the first start wins ties, whatever ran first.
         let tol = grg.settings().feasibility_tolerance;
-        let rank = |r: &OptResult| {
-            let class = if r.status.is_converged() && r.is_feasible(tol) {
-                0
-            } else if r.is_feasible(tol) && r.status != Status::EvaluationFailed {
-                1
-            } else {
-                2
-            };
-            (class, if r.f.is_finite() { r.f } else { f64::INFINITY })
-        };
-        let k = (0..all.len())
-            .min_by(|&a, &b| {
-                let (ra, rb) = (rank(&all[a]), rank(&all[b]));
-                ra.0.cmp(&rb.0).then(ra.1.total_cmp(&rb.1)).then(a.cmp(&b))
-            })
-            .unwrap_or(0);
-        best = all[k].clone();
+        best = all[best_index(&all, tol)].clone();
         // Starts that reached the best objective (converged, within 0.1 %).
         agree = all
             .iter()
-            .filter(|r| rank(r).0 == 0 && (r.f - best.f).abs() <= 1e-3 * best.f.abs().max(1e-12))
+            .filter(|r| {
+                rank(r, tol).0 == 0 && (r.f - best.f).abs() <= 1e-3 * best.f.abs().max(1e-12)
+            })
             .count();
     }
     ck.iterations = base_iters + best.iterations;
@@ -669,14 +654,11 @@ pub fn run_design(
         "case4", &mut dp4, &solver, &mut ck, &ck_path, opts, starts, observer, &x4a,
     )?;
     let tol = opts.optimiser.feasibility_tolerance;
-    let usable = |r: &OptResult| r.is_feasible(tol) && r.status != Status::EvaluationFailed;
     let better = |a: &OptResult, b: &OptResult| {
-        (usable(a) && !usable(b))
-            || (usable(a) == usable(b)
-                && (a.status.is_converged() && !b.status.is_converged()
-                    || a.status.is_converged() == b.status.is_converged() && a.f < b.f))
+        let (ra, rb) = (rank(a, tol), rank(b, tol));
+        ra.0 < rb.0 || (ra.0 == rb.0 && ra.1 < rb.1)
     };
-    let (r4, refine4, agree4) = if usable(&r4a) && r4a.status.is_converged() && r4a.f <= r3.f {
+    let (r4, refine4, agree4) = if rank(&r4a, tol).0 == 0 && r4a.f <= r3.f {
         (r4a, refine4a, agree4a)
     } else {
         let mut dp4b = SlewDesign::new(&study, GearVariables::Hyperbolic, f_ref)

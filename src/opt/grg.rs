@@ -1,4 +1,5 @@
-//! The GRG method (after Lasdon's GRG2, see ENGINEERING.md).
+//! The GRG method (after Lasdon's GRG2 and CONOPT: slacks, a basis by
+//! pivoting, reduced gradient, restoration by Newton on the basics).
 //!
 //! * Inequalities get slacks, gᵢ(x) + sᵢ − tᵢ = 0, and equalities elastic
 //!   pairs, hⱼ(x) − pⱼ + qⱼ = 0; all of z = (x, s, t, p, q) are bounded.

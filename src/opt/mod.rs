@@ -118,10 +118,6 @@ impl Status {
     pub fn is_converged(self) -> bool {
         self == Status::Converged
     }
-    /// The run ended for good (not interrupted).
-    pub fn is_final(self) -> bool {
-        self != Status::Interrupted
-    }
     /// A short phrase for people ("stalled at an infeasible point").
     pub fn describe(self) -> &'static str {
         match self {

@@ -40,13 +40,32 @@ pub fn starting_points(x0: &[f64], lo: &[f64], hi: &[f64], count: usize) -> Vec<
     pts
 }
 
-fn rank(r: &OptResult) -> (u8, f64) {
-    let class = match r.status {
-        Status::Converged => 0,
-        _ if r.max_violation <= 1e-6 && r.status != Status::EvaluationFailed => 1,
-        _ => 2,
+/// Violation up to which an unconverged result still counts as feasible
+/// when ranking.
+const FEASIBLE: f64 = 1e-6;
+
+/// (class, f): 0 converged and feasible within `tol`, 1 feasible, 2 neither.
+pub fn rank(r: &OptResult, tol: f64) -> (u8, f64) {
+    let feasible = r.is_feasible(tol) && r.status != Status::EvaluationFailed;
+    let class = if r.status.is_converged() && feasible {
+        0
+    } else if feasible {
+        1
+    } else {
+        2
     };
     (class, if r.f.is_finite() { r.f } else { f64::INFINITY })
+}
+
+/// The index of the best result by [`rank`], ties to the earliest — the
+/// same whatever order the runs finished in.
+pub fn best_index(results: &[OptResult], tol: f64) -> usize {
+    (0..results.len())
+        .min_by(|&a, &b| {
+            let (ra, rb) = (rank(&results[a], tol), rank(&results[b], tol));
+            ra.0.cmp(&rb.0).then(ra.1.total_cmp(&rb.1)).then(a.cmp(&b))
+        })
+        .unwrap_or(0)
 }
 
 /// Runs the solver from each start in parallel; returns all results and
@@ -60,11 +79,6 @@ pub fn multistart<S: Minimizer + Sync, P: NlpProblem + ?Sized>(
         .par_iter()
         .map(|x0| solver.minimize_from(p, x0))
         .collect();
-    let best = (0..results.len())
-        .min_by(|&a, &b| {
-            let (ra, rb) = (rank(&results[a]), rank(&results[b]));
-            ra.0.cmp(&rb.0).then(ra.1.total_cmp(&rb.1)).then(a.cmp(&b))
-        })
-        .unwrap_or(0);
+    let best = best_index(&results, FEASIBLE);
     (results, best)
 }

@@ -3,7 +3,8 @@
 //! fixed-step RK4 for reference. A "replay" mode re-runs a recorded step
 //! sequence without error control, so that finite differences through a
 //! simulation see a smooth function of the parameters (the adaptive step
-//! choice is otherwise a source of noise, ENGINEERING.md).
+//! choice is otherwise a source of noise: a fresh step sequence moves the
+//! maxima by ~1e-4 of their limits).
 
 use nalgebra::SVector;
 
