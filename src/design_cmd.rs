@@ -130,6 +130,15 @@ pub fn run(
         result.timing.wall_seconds,
         result.timing.threads
     );
+    println!(
+        "  design / shaped-circular objective: {:.4} ({})",
+        cmp.design_over_shaped,
+        match cmp.noncircular_beats_shaped {
+            Some(true) => "the noncircular design beats input shaping",
+            Some(false) => "input shaping beats the noncircular design",
+            None => "no verdict: a compared case did not converge or verify",
+        },
+    );
     if verdict.all_converged_and_verified {
         Ok(())
     } else {

@@ -192,6 +192,48 @@ impl Plant {
             Plant::Two(p) => &p.cf,
         }
     }
+    /// The reference it follows.
+    pub fn shaper(&self) -> &crate::model::Shaper {
+        match self {
+            Plant::One(p) => &p.shaper,
+            Plant::Two(p) => &p.shaper,
+        }
+    }
+    /// The same plant following another reference.
+    pub fn with_shaper(&self, shaper: crate::model::Shaper) -> Plant {
+        let mut q = self.clone();
+        match &mut q {
+            Plant::One(p) => p.shaper = shaper,
+            Plant::Two(p) => p.shaper = shaper,
+        }
+        q
+    }
+    /// Per joint, (its index in ξ, the slew θd − θ0), and the tip
+    /// deflection rows over the state [ξ; ξ̇] of every link.
+    fn slew_and_tips(&self) -> (Vec<(usize, f64)>, Vec<nalgebra::DVector<f64>>) {
+        match self {
+            Plant::One(p) => {
+                let n = 2 * p.dof();
+                let row = p.tip_row();
+                let tip = nalgebra::DVector::from_fn(n, |i, _| row.get(i).copied().unwrap_or(0.0));
+                (vec![(0, p.target - p.start)], vec![tip])
+            }
+            Plant::Two(p) => {
+                let n = 2 * p.dof();
+                let (n1, n2) = (p.n1(), p.n2());
+                let mut t1 = nalgebra::DVector::zeros(n);
+                let mut t2 = nalgebra::DVector::zeros(n);
+                for i in 0..n1 {
+                    t1[2 + i] = p.e1[i];
+                }
+                for i in 0..n2 {
+                    t2[2 + n1 + i] = p.e2[i];
+                }
+                let slew = (0..2).map(|j| (j, p.target[j] - p.start[j])).collect();
+                (slew, vec![t1, t2])
+            }
+        }
+    }
     /// The same plant with other laws on its pairs (same C, range, limits).
     pub fn with_laws(&self, laws: &[Law]) -> Plant {
         match self {
@@ -325,6 +367,27 @@ impl Study {
 }
 
 impl Study {
+    /// The ZVD shaper of MODEL.md §7a for `plant` with gains G: designed for
+    /// the lightly damped pole pair of the closed loop linearised at the
+    /// target with the largest residue in a tip deflection's response to
+    /// the (unshaped) reference step of every joint together; the plain
+    /// step when the loop has no lightly damped pair.
+    pub fn zvd_shaper(&self, plant: &Plant, g: &DMatrix<f64>) -> crate::model::Shaper {
+        let (a, b) = plant.linearise();
+        let bgc = b * g * plant.cf();
+        let a_cl = a - &bgc;
+        let (slew, tips) = plant.slew_and_tips();
+        let mut x_slew = nalgebra::DVector::zeros(a_cl.nrows());
+        for (i, d) in slew {
+            x_slew[i] = d;
+        }
+        let b_ref = bgc * x_slew;
+        crate::control::shaping::tip_residues(&a_cl, &b_ref, &tips)
+            .first()
+            .and_then(|m| crate::model::Shaper::zvd(m.omega, m.zeta))
+            .unwrap_or_default()
+    }
+
     /// The gains a simulation uses by default: `control.gains` or G₀.
     pub fn default_gains(&self) -> DMatrix<f64> {
         match self

@@ -55,6 +55,26 @@ fn design_is_verified_reproducible_and_resumable() {
     assert!(a.verdict.all_converged_and_verified, "{:?}", a.verdict);
     // Case 1 violates residual_tip (MODEL.md §7: about 1.5e-4 m).
     assert!(!a.cases[0].feasible);
+    // Case 5: case 3's pairs with a ZVD-shaped reference, converged and
+    // verified, and a shaper that really shapes (three impulses at 0, Δ, 2Δ).
+    let shaped = &a.cases[4];
+    let o5 = shaped.optimiser.as_ref().unwrap();
+    assert!(
+        o5.status.is_converged() && o5.kkt_residual <= 1e-5,
+        "{o5:?}"
+    );
+    assert!(shaped.feasible);
+    assert_eq!(
+        serde_json::to_value(&shaped.laws).unwrap(),
+        serde_json::to_value(&a.cases[2].laws).unwrap()
+    );
+    let sh = shaped.shaper.as_ref().expect("case 5 is shaped");
+    assert_eq!(sh.impulses.len(), 3);
+    assert!(sh.impulses[1].t > 0.0 && sh.impulses[2].t > sh.impulses[1].t);
+    // Gains re-optimised with the shaper in the loop do at least as well
+    // as case 3 with its gains (the start point of case 5 is case 3's).
+    assert!(shaped.objective <= a.cases[2].objective);
+    assert!(a.comparison.noncircular_beats_shaped.is_some());
 
     // B: interrupted after 25 iterations on one thread, then resumed.
     let mut opts_b = DesignOptions::new(base.join("b"));

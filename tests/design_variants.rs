@@ -35,6 +35,15 @@ fn check(name: &str, case3: f64, case4: f64, slack: f64) {
             c.objective
         );
     }
+    let c5 = &r.cases[4];
+    let o5 = c5.optimiser.as_ref().unwrap();
+    assert!(
+        o5.status.is_converged() && o5.kkt_residual <= 1e-5 && c5.feasible,
+        "{name} case 5: {:?}, KKT {:e}, feasible {}",
+        o5.status,
+        o5.kkt_residual,
+        c5.feasible
+    );
     assert!(r.verdict.all_converged_and_verified, "{:?}", r.verdict);
     assert_eq!(
         r.comparison.noncircular_beats_circular_optimised,

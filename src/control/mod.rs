@@ -3,6 +3,7 @@
 //! feedback G₀ = argmin ‖G C_f − K‖_F, and closed-loop eigenvalues.
 
 pub mod care;
+pub mod shaping;
 
 pub use care::{lyapunov, max_real_eig, solve_care, CareError, CareSolution};
 

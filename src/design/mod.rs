@@ -1,8 +1,9 @@
-//! Design runs (MODEL.md §7): the four cases on one plant — circular gears
+//! Design runs (MODEL.md §7): the five cases on one plant — circular gears
 //! with the LQR output feedback G₀, the optimal noncircular pair with G₀,
-//! circular gears with optimised gains, and the design (c1, c2 and gains
-//! together) — optimised with GRG, checkpointed every iteration, verified by
-//! a fresh tight-tolerance simulation, and written as `result.json`.
+//! the best circular design (ratio and gains), the design (c1, c2 and gains
+//! together) and the best circular design with a ZVD-shaped reference —
+//! optimised with SQP, checkpointed every iteration, verified by a fresh
+//! tight-tolerance simulation, and written as `result.json`.
 
 pub mod problem;
 pub mod run;

@@ -95,6 +95,9 @@ pub enum GearVariables {
     Ratio,
     /// Hyperbolic pairs: c1, c2 of each (case 4).
     Hyperbolic,
+    /// None: the base plant's pairs as they are, only the gains vary (case
+    /// 5: case 3's circular pairs).
+    Fixed,
 }
 
 /// One constraint's value against its limit.
@@ -137,6 +140,9 @@ pub struct SlewDesign<'a> {
     pub limits: ConstraintSpec,
     /// The objective's normalisation (its value for case 1).
     pub f_ref: f64,
+    /// Follow the ZVD-shaped reference of MODEL.md §7a, re-designed for the
+    /// closed loop at every point's gains (case 5); else the plain step.
+    pub shaped: bool,
     base: Plant,
     cache: Mutex<Option<(Vec<u64>, Frozen)>>,
     /// Extra back-off per constraint (scaled units), added after a
@@ -183,7 +189,7 @@ impl<'a> SlewDesign<'a> {
             .collect();
         let base = match gears {
             GearVariables::Hyperbolic => study.noncircular(),
-            GearVariables::Ratio => study.circular(),
+            GearVariables::Ratio | GearVariables::Fixed => study.circular(),
         };
         let joints = base.joints();
         let (t_req, horizon) = base.times();
@@ -216,11 +222,21 @@ impl<'a> SlewDesign<'a> {
             } else {
                 1.0
             },
+            shaped: false,
             base,
             cache: Mutex::new(None),
             extra_backoff: vec![0.0; constraint_names(joints).len()],
             row_counts,
         })
+    }
+
+    /// The design of the gains alone on `base` (its pairs fixed), with the
+    /// shaped reference when `shaped` (case 5).
+    pub fn gains_only(study: &'a Study, base: Plant, f_ref: f64, shaped: bool) -> Option<Self> {
+        let mut d = SlewDesign::new(study, GearVariables::Fixed, f_ref)?;
+        d.base = base;
+        d.shaped = shaped;
+        Some(d)
     }
 
     fn joints(&self) -> usize {
@@ -232,6 +248,7 @@ impl<'a> SlewDesign<'a> {
         match self.gears {
             GearVariables::Hyperbolic => 2 * self.joints(),
             GearVariables::Ratio => self.joints(),
+            GearVariables::Fixed => 0,
         }
     }
 
@@ -245,6 +262,7 @@ impl<'a> SlewDesign<'a> {
                 (GearVariables::Hyperbolic, _) => x.extend([1.0, 1.0]),
                 (GearVariables::Ratio, Law::Constant { n0 }) => x.push(*n0),
                 (GearVariables::Ratio, _) => x.push(1.0),
+                (GearVariables::Fixed, _) => {}
             }
         }
         let g0 = &self.study.lqr().g0;
@@ -266,6 +284,7 @@ impl<'a> SlewDesign<'a> {
 
     /// Laws and gains of a point.
     pub fn decode(&self, x: &[f64]) -> (Vec<Law>, DMatrix<f64>) {
+        let fixed = self.base.gears();
         let laws = (0..self.joints())
             .map(|k| match self.gears {
                 GearVariables::Hyperbolic => Law::Hyperbolic {
@@ -273,6 +292,7 @@ impl<'a> SlewDesign<'a> {
                     c2: x[2 * k + 1],
                 },
                 GearVariables::Ratio => Law::Constant { n0: x[k] },
+                GearVariables::Fixed => fixed[k].pair.law.clone(),
             })
             .collect();
         let k0 = self.n_gear();
@@ -281,9 +301,16 @@ impl<'a> SlewDesign<'a> {
         (laws, g)
     }
 
-    /// The plant of a set of laws.
-    pub fn plant(&self, laws: &[Law]) -> Plant {
-        self.base.with_laws(laws)
+    /// The plant and gains of a point, with the reference it follows.
+    pub fn point(&self, x: &[f64]) -> (Plant, DMatrix<f64>) {
+        let (laws, g) = self.decode(x);
+        let plant = self.base.with_laws(&laws);
+        if self.shaped {
+            let shaper = self.study.zvd_shaper(&plant, &g);
+            (plant.with_shaper(shaper), g)
+        } else {
+            (plant, g)
+        }
     }
 
     /// Full evaluation of a design point with the study's settings;
@@ -487,6 +514,7 @@ impl NlpProblem for SlewDesign<'_> {
             let gear_bounds = match self.gears {
                 GearVariables::Hyperbolic => self.c_bounds.to_vec(),
                 GearVariables::Ratio => vec![self.n0_bounds],
+                GearVariables::Fixed => vec![],
             };
             for (l, h) in gear_bounds {
                 lo.push(l);
@@ -510,8 +538,7 @@ impl NlpProblem for SlewDesign<'_> {
         Some(1.0)
     }
     fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
-        let (laws, g) = self.decode(x);
-        let plant = self.plant(&laws);
+        let (plant, g) = self.point(x);
         let pe = self.evaluate_design(&plant, &g, None)?;
         if let Ok(mut c) = self.cache.lock() {
             *c = Some((bits(x), frozen(&pe)));
@@ -531,16 +558,16 @@ impl NlpProblem for SlewDesign<'_> {
         let fz = match cached {
             Some(f) => f,
             None => {
-                let (laws, g) = self.decode(x);
-                frozen(&self.evaluate_design(&self.plant(&laws), &g, None).ok()?)
+                let (plant, g) = self.point(x);
+                frozen(&self.evaluate_design(&plant, &g, None).ok()?)
             }
         };
         Some(Box::new(fz))
     }
     fn evaluate_near(&self, ctx: &DerivativeContext, x: &[f64]) -> Result<Evaluation, EvalError> {
         let fz = ctx.downcast_ref::<Frozen>();
-        let (laws, g) = self.decode(x);
-        let pe = self.evaluate_design(&self.plant(&laws), &g, fz)?;
+        let (plant, g) = self.point(x);
+        let pe = self.evaluate_design(&plant, &g, fz)?;
         Ok(Evaluation {
             f: pe.objective,
             g: optimiser_g(&pe, &self.extra_backoff),

@@ -1,5 +1,5 @@
-//! The design run: cases 4 and 3 optimised (checkpointed per iteration,
-//! resumable), cases 1 and 2 simulated, all four verified at tight
+//! The design run: cases 3, 4 and 5 optimised (checkpointed per iteration,
+//! resumable), cases 1 and 2 simulated, all five verified at tight
 //! tolerance, and the result written atomically.
 
 use super::problem::{
@@ -138,6 +138,9 @@ pub struct CaseResult {
     pub max_real_eigenvalue: f64,
     /// The gear checks of each pair.
     pub gears: Vec<GearReport>,
+    /// The input shaper of the reference (case 5), absent for the step.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shaper: Option<crate::model::Shaper>,
     pub optimiser: Option<OptSummary>,
 }
 
@@ -156,6 +159,13 @@ pub struct Comparison {
     /// Whether case 4 beats case 3 on the objective — `None` (no verdict)
     /// unless both converged and both verified feasible.
     pub noncircular_beats_circular_optimised: Option<bool>,
+    /// Case 5 over case 3 (what input shaping buys the circular design).
+    pub shaped_over_circular_optimised: f64,
+    /// Case 4 over case 5: < 1 means the noncircular design beats shaping.
+    pub design_over_shaped: f64,
+    /// Whether case 4 beats case 5 — `None` unless both converged and
+    /// verified.
+    pub noncircular_beats_shaped: Option<bool>,
 }
 
 /// The run's honest outcome: did every optimised case converge and verify.
@@ -453,8 +463,7 @@ fn optimise_verified(
         observer,
     )?;
     for round in 1..=REFINEMENTS {
-        let (laws, g) = dp.decode(&r.x);
-        let plant = dp.plant(&laws);
+        let (plant, g) = dp.point(&r.x);
         let pe = evaluate_point(
             dp.study,
             &plant,
@@ -570,6 +579,7 @@ fn verify_case(
             feasible,
             max_real_eigenvalue: pe.max_real_eig,
             gears: gears.iter().map(|g| g.check()).collect(),
+            shaper: (!plant.shaper().is_step()).then(|| plant.shaper().clone()),
             optimiser: opt,
         },
         pe.outcome.histories,
@@ -696,12 +706,18 @@ pub fn run_design(
         (r.iterations, r.evaluations) = (it, ev);
         (r, refine, agree)
     };
+    let (plant4, g4) = dp4.point(&r4.x);
+    let (plant3, g3) = dp3.point(&r3.x);
+    // Case 5: case 3's circular pairs with the ZVD-shaped reference, the
+    // gains re-optimised from case 3's with the shaper in the loop.
+    let mut dp5 =
+        SlewDesign::gains_only(&study, plant3.clone(), f_ref, true).ok_or(DesignError::NoDesign)?;
+    let x5 = r3.x[dp3.n_gear()..].to_vec();
+    let (r5, refine5, agree5) = optimise_verified(
+        "case5", &mut dp5, &solver, &mut ck, &ck_path, opts, starts, observer, &x5,
+    )?;
+    let (plant5, g5) = dp5.point(&r5.x);
     let optimisation_seconds = opt_start.elapsed().as_secs_f64();
-
-    let (laws4, g4) = dp4.decode(&r4.x);
-    let (laws3, g3) = dp3.decode(&r3.x);
-    let plant4 = dp4.plant(&laws4);
-    let plant3 = dp3.plant(&laws3);
     let v = &opts.verify;
     let cases = [
         (
@@ -736,6 +752,14 @@ pub fn run_design(
             &g4,
             Some(summary(&r4, starts, agree4, refine4, &dp4.extra_backoff)),
         ),
+        (
+            5,
+            "circular_shaped",
+            "case 3's circular pairs, ZVD-shaped reference, gains re-optimised",
+            &plant5,
+            &g5,
+            Some(summary(&r5, starts, agree5, refine5, &dp5.extra_backoff)),
+        ),
     ];
     let mut results = Vec::new();
     let mut histories = Vec::new();
@@ -758,6 +782,10 @@ pub fn run_design(
         gains_with_noncircular_gears: obj[3] / obj[1],
         noncircular_beats_circular_optimised: (counts(&results[2]) && counts(&results[3]))
             .then(|| obj[3] < obj[2]),
+        shaped_over_circular_optimised: obj[4] / obj[2],
+        design_over_shaped: obj[3] / obj[4],
+        noncircular_beats_shaped: (counts(&results[3]) && counts(&results[4]))
+            .then(|| obj[3] < obj[4]),
     };
     let verdict = RunVerdict::of(&results, v.rtol);
     let verified = results[3].feasible;

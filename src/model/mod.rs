@@ -33,8 +33,10 @@ pub fn state_space(
 pub mod actuator;
 pub mod modes;
 pub mod one_beam;
+pub mod shaper;
 pub mod two_beam;
 
 pub use actuator::{Drive, Motor};
 pub use one_beam::{Beam, OneBeam, Sensors};
+pub use shaper::Shaper;
 pub use two_beam::TwoBeam;

@@ -162,6 +162,8 @@ pub struct OneBeam {
     pub target: f64,
     pub horizon: f64,
     pub required_time: f64,
+    /// The reference from start to target: a step, or shaped (MODEL.md §7a).
+    pub shaper: super::Shaper,
 }
 
 impl OneBeam {
@@ -193,6 +195,7 @@ impl OneBeam {
             target: joint.target.rad(),
             horizon: slew.duration_s.unwrap_or(0.0),
             required_time: slew.required_time_s.unwrap_or(0.0),
+            shaper: super::Shaper::step(),
         };
         plant.assemble();
         plant

@@ -55,6 +55,8 @@ pub struct TwoBeam {
     pub target: [f64; 2],
     pub horizon: f64,
     pub required_time: f64,
+    /// The reference of both joints: a step, or shaped (MODEL.md §7a).
+    pub shaper: super::Shaper,
 }
 
 impl TwoBeam {
@@ -99,6 +101,7 @@ impl TwoBeam {
             target: [j[0].target.rad(), j[1].target.rad()],
             horizon: slew.duration_s.unwrap_or(0.0),
             required_time: slew.required_time_s.unwrap_or(0.0),
+            shaper: super::Shaper::step(),
         };
         tb.assemble();
         tb

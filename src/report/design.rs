@@ -1,4 +1,4 @@
-//! The design report: `report.md` with the four cases' tables and what the
+//! The design report: `report.md` with the five cases' tables and what the
 //! gears and the gains buy, and the SVG figures of a design run.
 
 use super::{write_slew_figures, Trace};
@@ -15,6 +15,7 @@ fn style(c: &CaseResult) -> (bool, usize) {
         1 => (true, 5),
         2 => (false, 2),
         3 => (true, 1),
+        5 => (true, 3),
         _ => (false, 0),
     }
 }
@@ -103,7 +104,30 @@ pub fn report_markdown(r: &DesignResult) -> String {
         "Verified: **{}** (every constraint of case 4 holds in the verification run).\n",
         if r.verified { "yes" } else { "no" }
     );
-    let _ = writeln!(s, "## The four cases\n");
+    for k in c {
+        if let Some(sh) = &k.shaper {
+            let imp: Vec<String> = sh
+                .impulses
+                .iter()
+                .map(|i| format!("{:.4} at {:.4} s", i.amplitude, i.t))
+                .collect();
+            let mode = sh.mode.map_or(String::new(), |m| {
+                format!(
+                    " for the closed-loop mode ω = {:.3} rad/s ({:.3} Hz), ζ = {:.4}",
+                    m.omega,
+                    m.omega / std::f64::consts::TAU,
+                    m.zeta
+                )
+            });
+            let _ = writeln!(
+                s,
+                "Case {} follows a ZVD-shaped reference{mode}: impulses {}.\n",
+                k.id,
+                imp.join(", ")
+            );
+        }
+    }
+    let _ = writeln!(s, "## The cases\n");
     let _ = writeln!(
         s,
         "| case | gears | gains | tip_ise (m²·s) | residual_tip (m) | tip_peak (m) | settling_time | undershoot | overshoot | peak_voltage (V) | peak_torque (N·m) | electrical_energy (J) | feasible |"
@@ -212,6 +236,31 @@ pub fn report_markdown(r: &DesignResult) -> String {
                 -pct(cmp.design_over_circular_optimised)
             );
         }
+    }
+    if c.len() > 4 {
+        let line = match cmp.noncircular_beats_shaped {
+            Some(wins) => format!(
+                "the noncircular design {} the input-shaped circular design ({:+.1} %).",
+                if wins { "beats" } else { "does not beat" },
+                -pct(cmp.design_over_shaped)
+            ),
+            None => format!(
+                "({:+.1} %) — **no verdict**: case 4 or case 5 did not converge or did not verify.",
+                -pct(cmp.design_over_shaped)
+            ),
+        };
+        let _ = writeln!(
+            s,
+            "* **Input shaping on the best circular design** (case 5 vs 3): {:.4e} → {:.4e}, {:+.1} % change.",
+            c[2].objective,
+            c[4].objective,
+            -pct(cmp.shaped_over_circular_optimised)
+        );
+        let _ = writeln!(
+            s,
+            "* **The design against input shaping** (case 4 vs 5): {:.4e} vs {:.4e} — {line}",
+            c[3].objective, c[4].objective
+        );
     }
     let _ = writeln!(s, "\n## Optimiser\n");
     let _ = writeln!(s, "| case | status | iterations (phase 1) | evaluations | KKT residual | max violation (scaled) |");

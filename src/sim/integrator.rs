@@ -240,6 +240,21 @@ pub fn dopri5<const N: usize, S: OdeSystem<N>>(
     };
     let mut facold: f64 = 1e-4;
     let mut replay_idx = 0;
+    // A replayed sequence is stretched to a span that moved (a leg whose
+    // end depends on the design, as the shaped reference's switch times
+    // do), so every step moves smoothly with it; a span equal to the
+    // recorded one to round-off replays the steps as recorded.
+    let replay_scale = match mode {
+        StepMode::Replay(hs) => {
+            let recorded: f64 = hs.iter().sum();
+            if recorded > 0.0 && (recorded - span).abs() > 1e-12 * span.abs().max(1.0) {
+                span / recorded
+            } else {
+                1.0
+            }
+        }
+        StepMode::Adaptive => 1.0,
+    };
     let expo1 = 0.2 - settings.beta * 0.75;
     let mut rc = [SVector::<f64, N>::zeros(); 5];
     let mut last = false;
@@ -248,7 +263,7 @@ pub fn dopri5<const N: usize, S: OdeSystem<N>>(
             return Err(IntegrateError::MaxSteps(settings.max_steps));
         }
         if let StepMode::Replay(hs) = mode {
-            h = hs.get(replay_idx).copied().unwrap_or(t1 - t);
+            h = hs.get(replay_idx).map_or(t1 - t, |h| h * replay_scale);
             replay_idx += 1;
         }
         if t + 1.01 * h >= t1 || (matches!(mode, StepMode::Replay(hs) if replay_idx >= hs.len())) {

@@ -3,6 +3,7 @@
 //! ([`slew`]).
 
 pub mod integrator;
+pub mod legs;
 pub mod metrics;
 pub mod slew;
 pub mod two_beam;

@@ -4,9 +4,7 @@
 //! dense output. The number of modes is a runtime value; the kernel is
 //! instantiated for every count up to [`MAX_MODES`](crate::model::MAX_MODES).
 
-use super::integrator::{
-    dopri5, Dopri5, IntegrateError, IntegrateStats, OdeSystem, Step, StepMode,
-};
+use super::integrator::{Dopri5, IntegrateError, OdeSystem, Step};
 use super::metrics::{JointAccumulator, JointMetrics, JointSample};
 use crate::gear::SlewGear;
 use crate::model::{Motor, OneBeam};
@@ -87,6 +85,8 @@ pub enum SimError {
     GainShape(usize, usize, usize),
     #[error("gear ratio is not positive and finite at θ = {0:.6} rad")]
     BadRatio(f64),
+    #[error("a frozen step sequence of {0} legs cannot replay a slew of {1} legs")]
+    PlanMismatch(usize, usize),
 }
 
 /// The closed loop as an ODE: y = [ξ (D), ξ̇ (D), integrals (AUG)].
@@ -106,7 +106,11 @@ pub struct OneBeamOde<const D: usize> {
     q_vel: SVector<f64, D>,
     r: f64,
     tip: SVector<f64, D>,
+    /// θd, the slew's target (the quadratic index's reference).
     target: f64,
+    /// The reference the feedback follows on the current leg (θd for the
+    /// plain step; the shaped reference is piecewise constant).
+    pub reference: std::cell::Cell<f64>,
     motor: Motor,
     gear: SlewGear,
 }
@@ -129,6 +133,7 @@ impl<const D: usize> OneBeamOde<D> {
             r,
             tip: SVector::from_fn(|i, _| plant.tip_row()[i]),
             target: plant.target,
+            reference: std::cell::Cell::new(plant.shaper.reference(plant.start, plant.target, 0.0)),
             motor: plant.drive.motor,
             gear: plant.drive.gear.clone(),
         }
@@ -138,7 +143,7 @@ impl<const D: usize> OneBeamOde<D> {
     #[inline]
     fn voltage(&self, xi: &SVector<f64, D>, v: &SVector<f64, D>) -> f64 {
         let mut e = *xi;
-        e[0] -= self.target;
+        e[0] -= self.reference.get();
         self.motor
             .saturate(-(self.f_pos.dot(&e) + self.f_vel.dot(v)))
     }
@@ -224,10 +229,10 @@ impl<const D: usize, const N: usize> OdeSystem<N> for Augmented<'_, D> {
     }
 }
 
-/// The accepted steps of a run, per leg ([0, T_req] and [T_req, T]).
+/// The accepted steps of a run, per leg (see [`super::legs`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StepPlan {
-    pub legs: [Vec<f64>; 2],
+    pub legs: Vec<Vec<f64>>,
 }
 
 /// Options of one slew run.
@@ -311,25 +316,23 @@ fn run_fixed<const D: usize, const N: usize>(
                 .push((st.t0 + st.h, st.y1.iter().take(2 * D).copied().collect()));
         }
     };
-    let mut plan = StepPlan::default();
-    let mut total = IntegrateStats::default();
-    // Two legs, [0, T_req] and [T_req, T], so that T_req is a step boundary
-    // and the late-window maxima start exactly there.
-    let modes = match opts.replay {
-        Some(p) => [StepMode::Replay(&p.legs[0]), StepMode::Replay(&p.legs[1])],
-        None => [StepMode::Adaptive, StepMode::Adaptive],
+    // Legs end at T_req (the late windows start exactly there) and at every
+    // jump of the reference.
+    let bounds = super::legs::boundaries(t_req, horizon, &plant.shaper);
+    let set_reference = |t0: f64| {
+        ode.reference
+            .set(plant.shaper.reference(plant.start, plant.target, t0))
     };
-    let [leg1, leg2] = &mut plan.legs;
-    let rec1 = opts.record_steps.then_some(leg1);
-    let (y1, s1) = dopri5(&sys, &dp, modes[0], 0.0, t_req, y0, rec1, &mut observe)?;
-    if s1.h_next > 0.0 {
-        dp.h0 = s1.h_next;
-    }
-    let rec2 = opts.record_steps.then_some(leg2);
-    let (yt, s2) = dopri5(&sys, &dp, modes[1], t_req, horizon, y1, rec2, &mut observe)?;
-    total.accepted = s1.accepted + s2.accepted;
-    total.rejected = s1.rejected + s2.rejected;
-    total.evaluations = s1.evaluations + s2.evaluations;
+    let (yt, total, plan) = super::legs::integrate_legs(
+        &sys,
+        &mut dp,
+        &bounds,
+        opts.replay,
+        opts.record_steps,
+        y0,
+        set_reference,
+        &mut observe,
+    )?;
     if yt.iter().any(|v| !v.is_finite()) {
         return Err(IntegrateError::NonFinite(horizon).into());
     }

@@ -3,7 +3,7 @@
 //! coefficient matrices, Cholesky per evaluation, no allocation), with
 //! saturated two-input output feedback and per-joint metrics.
 
-use super::integrator::{dopri5, IntegrateStats, OdeSystem, Step, StepMode};
+use super::integrator::{OdeSystem, Step};
 use super::metrics::{JointAccumulator, JointMetrics, JointSample};
 use super::slew::{HistoryRow, RunOptions, SimError, SimSettings, StepPlan};
 use crate::gear::SlewGear;
@@ -45,7 +45,10 @@ pub struct TwoBeamOde<const D: usize> {
     q_pos: SVector<f64, D>,
     q_vel: SVector<f64, D>,
     r: [f64; 2],
+    /// θd of both joints (the quadratic index's reference).
     target: [f64; 2],
+    /// The references the feedback follows on the current leg.
+    pub reference: std::cell::Cell<[f64; 2]>,
     motors: [Motor; 2],
     gears: [SlewGear; 2],
 }
@@ -83,6 +86,9 @@ impl<const D: usize> TwoBeamOde<D> {
             q_vel: SVector::from_fn(|i, _| q_diag[D + i]),
             r,
             target: p.target,
+            reference: std::cell::Cell::new(
+                [0, 1].map(|j| p.shaper.reference(p.start[j], p.target[j], 0.0)),
+            ),
             motors: [p.drives[0].motor, p.drives[1].motor],
             gears: [p.drives[0].gear.clone(), p.drives[1].gear.clone()],
         }
@@ -101,8 +107,9 @@ impl<const D: usize> TwoBeamOde<D> {
     #[inline]
     fn voltages(&self, xi: &SVector<f64, D>, v: &SVector<f64, D>) -> [f64; 2] {
         let mut e = *xi;
-        e[0] -= self.target[0];
-        e[1] -= self.target[1];
+        let r = self.reference.get();
+        e[0] -= r[0];
+        e[1] -= r[1];
         let u = -(self.f_pos * e + self.f_vel * v);
         [self.motors[0].saturate(u[0]), self.motors[1].saturate(u[1])]
     }
@@ -314,39 +321,21 @@ fn run_fixed<const D: usize, const N: usize>(
             }
         }
     };
-    let mut plan = StepPlan::default();
-    let modes = match opts.replay {
-        Some(pl) => [StepMode::Replay(&pl.legs[0]), StepMode::Replay(&pl.legs[1])],
-        None => [StepMode::Adaptive, StepMode::Adaptive],
+    let bounds = super::legs::boundaries(t_req, horizon, &p.shaper);
+    let set_reference = |t0: f64| {
+        ode.reference
+            .set([0, 1].map(|j| p.shaper.reference(p.start[j], p.target[j], t0)))
     };
-    let [l1, l2] = &mut plan.legs;
-    let (y1, s1) = dopri5(
+    let (yt, total, plan) = super::legs::integrate_legs(
         &sys,
-        &dp,
-        modes[0],
-        0.0,
-        t_req,
+        &mut dp,
+        &bounds,
+        opts.replay,
+        opts.record_steps,
         y0,
-        opts.record_steps.then_some(l1),
+        set_reference,
         &mut observe,
     )?;
-    if s1.h_next > 0.0 {
-        dp.h0 = s1.h_next;
-    }
-    let (yt, s2): (SVector<f64, N>, IntegrateStats) = if horizon > t_req {
-        dopri5(
-            &sys,
-            &dp,
-            modes[1],
-            t_req,
-            horizon,
-            y1,
-            opts.record_steps.then_some(l2),
-            &mut observe,
-        )?
-    } else {
-        (y1, IntegrateStats::default())
-    };
     if yt.iter().any(|v| !v.is_finite()) {
         return Err(super::integrator::IntegrateError::NonFinite(horizon).into());
     }
@@ -370,9 +359,9 @@ fn run_fixed<const D: usize, const N: usize>(
         TwoBeamResult {
             joints,
             quadratic_index: yt[2 * D + 2],
-            steps: s1.accepted + s2.accepted,
-            rejected_steps: s1.rejected + s2.rejected,
-            evaluations: s1.evaluations + s2.evaluations,
+            steps: total.accepted,
+            rejected_steps: total.rejected,
+            evaluations: total.evaluations,
         },
         trace,
     ))

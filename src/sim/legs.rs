@@ -1,0 +1,84 @@
+//! The legs of a slew, shared by both kernels: the integration is split at
+//! T_req (where the late windows of §6 start) and at every jump of the
+//! reference (a shaped reference, MODEL.md §7a), so no step straddles a
+//! discontinuity of the right-hand side. Per leg the accepted steps are
+//! recorded, or a recorded sequence is replayed (a frozen discretisation).
+
+use super::integrator::{dopri5, Dopri5, IntegrateStats, OdeSystem, Step, StepMode};
+use super::slew::{SimError, StepPlan};
+use crate::model::Shaper;
+use nalgebra::SVector;
+
+/// Leg boundaries from 0 to the horizon: T_req and the reference's switch
+/// times inside (0, horizon), ascending, without duplicates.
+pub fn boundaries(t_req: f64, horizon: f64, shaper: &Shaper) -> Vec<f64> {
+    let mut b = vec![0.0, horizon];
+    if t_req > 0.0 && t_req < horizon {
+        b.push(t_req);
+    }
+    b.extend(shaper.switch_times(horizon));
+    b.sort_by(f64::total_cmp);
+    b.dedup();
+    b
+}
+
+/// Integrates leg by leg over `bounds`; `enter(t0)` is called before each
+/// leg (the kernel sets the reference there), `observe` on every accepted
+/// step. Replays `replay`'s legs when given (which must have as many legs),
+/// records the steps when `record` is set.
+#[allow(clippy::too_many_arguments)] // the integration's natural inputs
+pub fn integrate_legs<const N: usize, S: OdeSystem<N>>(
+    sys: &S,
+    dp: &mut Dopri5<N>,
+    bounds: &[f64],
+    replay: Option<&StepPlan>,
+    record: bool,
+    y0: SVector<f64, N>,
+    mut enter: impl FnMut(f64),
+    observe: &mut impl FnMut(&Step<'_, N>),
+) -> Result<(SVector<f64, N>, IntegrateStats, StepPlan), SimError> {
+    let legs = bounds.len().saturating_sub(1);
+    if let Some(p) = replay {
+        if p.legs.len() != legs {
+            return Err(SimError::PlanMismatch(p.legs.len(), legs));
+        }
+    }
+    let mut plan = StepPlan {
+        legs: vec![Vec::new(); if record { legs } else { 0 }],
+    };
+    let mut total = IntegrateStats::default();
+    let mut y = y0;
+    for k in 0..legs {
+        let (t0, t1) = (bounds[k], bounds[k + 1]);
+        enter(t0);
+        let mode = match replay {
+            Some(p) => StepMode::Replay(&p.legs[k]),
+            None => StepMode::Adaptive,
+        };
+        let rec = plan.legs.get_mut(k);
+        let (y1, s) = dopri5(sys, dp, mode, t0, t1, y, rec, &mut *observe)?;
+        if s.h_next > 0.0 {
+            dp.h0 = s.h_next;
+        }
+        total.accepted += s.accepted;
+        total.rejected += s.rejected;
+        total.evaluations += s.evaluations;
+        y = y1;
+    }
+    Ok((y, total, plan))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn boundaries_are_sorted_and_unique() {
+        let s = Shaper::zvd(std::f64::consts::PI, 0.0).unwrap(); // Δ = 1 s
+        assert_eq!(boundaries(1.5, 4.0, &s), vec![0.0, 1.0, 1.5, 2.0, 4.0]);
+        assert_eq!(boundaries(2.0, 4.0, &s), vec![0.0, 1.0, 2.0, 4.0]);
+        assert_eq!(boundaries(1.5, 1.8, &s), vec![0.0, 1.0, 1.5, 1.8]);
+        assert_eq!(boundaries(4.0, 4.0, &Shaper::step()), vec![0.0, 4.0]);
+        assert_eq!(boundaries(1.0, 4.0, &Shaper::step()), vec![0.0, 1.0, 4.0]);
+    }
+}
