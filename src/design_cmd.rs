@@ -2,8 +2,9 @@
 
 use crate::Failure;
 use indicatif::{ProgressBar, ProgressStyle};
-use slewgear::design::run::write_result;
+use slewgear::design::run::{problem_hash, write_result};
 use slewgear::design::{run_design, DesignError, DesignOptions};
+use slewgear::fsutil::{remove_temporaries, LockError, OutputLock};
 use slewgear::problem;
 use slewgear::report::design::write_design_report;
 use std::path::{Path, PathBuf};
@@ -57,10 +58,60 @@ pub fn run(
         ));
         bar.tick();
     };
-    std::fs::create_dir_all(&dir).map_err(|e| Failure {
-        code: 1,
-        msg: format!("{}: cannot create the output folder: {e}", dir.display()),
+    // One run per folder; what a killed run left is cleared first.
+    let _lock = OutputLock::claim(&dir).map_err(|e| Failure {
+        code: match e {
+            LockError::Held { .. } => 2,
+            LockError::Io(_) => 1,
+        },
+        msg: format!("cannot use the output folder: {e}"),
     })?;
+    remove_temporaries(&dir).map_err(|e| Failure {
+        code: 1,
+        msg: e.to_string(),
+    })?;
+    let io_fail = |e: std::io::Error| Failure {
+        code: 1,
+        msg: e.to_string(),
+    };
+    let result_path = dir.join("result.json");
+    if resume && !dir.join("checkpoint.json").exists() && result_path.exists() {
+        // Nothing to resume: the folder holds a finished run. Say whether it
+        // is this problem's (then there is nothing to do) or another's.
+        let done = std::fs::read(&result_path)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .and_then(|v| v.get("problem_hash")?.as_str().map(str::to_string));
+        return if done.as_deref() == Some(problem_hash(&p).as_str()) {
+            println!(
+                "{}: nothing to resume — {} holds this problem's finished run (run without --resume to redo it)",
+                p.name,
+                result_path.display()
+            );
+            Ok(())
+        } else {
+            Err(Failure {
+                code: 2,
+                msg: format!(
+                    "{}: nothing to resume, and it is not this problem's result; run without --resume",
+                    result_path.display()
+                ),
+            })
+        };
+    }
+    // A result or report of an earlier run would be stale beside a run that
+    // fails or is interrupted: remove them before this one starts.
+    for name in ["result.json", "report.md"] {
+        let f = dir.join(name);
+        if f.exists() {
+            std::fs::remove_file(&f).map_err(|e| {
+                io_fail(std::io::Error::new(
+                    e.kind(),
+                    format!("{}: {e}", f.display()),
+                ))
+            })?;
+        }
+    }
     let result = run_design(&p, &opts, &mut observer).map_err(|e| {
         bar.finish_and_clear();
         let code = match e {

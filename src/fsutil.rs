@@ -1,15 +1,24 @@
-//! Atomic file output: every result, CSV and figure is written to a
+//! Output discipline: every result, CSV and figure is written to a
 //! temporary file beside its target and renamed into place, so a reader (or
-//! an interrupted run) never sees half a file.
+//! an interrupted run) never sees half a file; an output folder is held by
+//! one run at a time (a lock file with the holder's pid), and what a killed
+//! run left behind (temporary files, a stale lock) is cleared by the next.
+//! Every error names the path it is about.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-/// Writes `bytes` to `path` atomically (temporary file + rename).
+/// An I/O error with the path it happened on.
+fn at(path: &Path, e: std::io::Error) -> std::io::Error {
+    std::io::Error::new(e.kind(), format!("{}: {e}", path.display()))
+}
+
+/// Writes `bytes` to `path` atomically (temporary file + rename); on
+/// failure the temporary file is removed and the error names the path.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     if let Some(dir) = path.parent() {
         if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir)?;
+            std::fs::create_dir_all(dir).map_err(|e| at(dir, e))?;
         }
     }
     let name = path
@@ -17,10 +26,159 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
-    {
+    let written = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(at(path, e));
     }
-    std::fs::rename(&tmp, path)
+    Ok(())
+}
+
+/// True for the name of a temporary file [`write_atomic`] makes
+/// (`.NAME.tmpPID`).
+fn is_temporary(name: &str) -> bool {
+    name.starts_with('.')
+        && name
+            .rsplit_once(".tmp")
+            .is_some_and(|(_, pid)| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// Removes the temporary files a killed run left in `dir`; returns how
+/// many. Call only while holding the folder's [`OutputLock`].
+pub fn remove_temporaries(dir: &Path) -> std::io::Result<usize> {
+    let mut n = 0;
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(at(dir, e)),
+    };
+    for entry in entries {
+        let entry = entry.map_err(|e| at(dir, e))?;
+        if is_temporary(&entry.file_name().to_string_lossy()) {
+            std::fs::remove_file(entry.path()).map_err(|e| at(&entry.path(), e))?;
+            n += 1;
+        }
+    }
+    Ok(n)
+}
+
+/// Why an output folder could not be claimed.
+#[derive(Debug, thiserror::Error)]
+pub enum LockError {
+    #[error("{path}: another slewgear run (pid {pid}) is writing into this folder; wait for it or give another --out")]
+    Held { path: String, pid: u32 },
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+}
+
+/// The lock on an output folder, released (the file removed) on drop.
+#[derive(Debug)]
+pub struct OutputLock {
+    path: PathBuf,
+}
+
+/// The lock file's name inside an output folder.
+pub const LOCK_FILE: &str = ".slewgear.lock";
+
+impl OutputLock {
+    /// Creates `dir` if needed and takes its lock. A lock whose holder is
+    /// no longer running (on Linux: no /proc entry) is stale and taken
+    /// over; a live holder's is refused with its pid.
+    pub fn claim(dir: &Path) -> Result<Self, LockError> {
+        std::fs::create_dir_all(dir).map_err(|e| at(dir, e))?;
+        let path = dir.join(LOCK_FILE);
+        let me = std::process::id();
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    f.write_all(me.to_string().as_bytes())
+                        .map_err(|e| at(&path, e))?;
+                    return Ok(OutputLock { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let holder = std::fs::read_to_string(&path)
+                        .ok()
+                        .and_then(|s| s.trim().parse::<u32>().ok());
+                    match holder {
+                        Some(pid) if pid != me && process_alive(pid) => {
+                            return Err(LockError::Held {
+                                path: dir.display().to_string(),
+                                pid,
+                            })
+                        }
+                        // Stale (or unreadable, or ours): take it over.
+                        _ => std::fs::remove_file(&path).map_err(|e| at(&path, e))?,
+                    }
+                }
+                Err(e) => return Err(at(&path, e).into()),
+            }
+        }
+        Err(at(
+            &path,
+            std::io::Error::other("the lock file keeps reappearing"),
+        )
+        .into())
+    }
+}
+
+impl Drop for OutputLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Whether a process is running (Linux: its /proc entry exists; elsewhere
+/// every holder counts as alive, so a lock is never taken from a live run).
+fn process_alive(pid: u32) -> bool {
+    let proc_root = Path::new("/proc");
+    if proc_root.join("self").exists() {
+        proc_root.join(pid.to_string()).exists()
+    } else {
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn temporaries_are_recognised() {
+        assert!(is_temporary(".result.json.tmp1234"));
+        assert!(is_temporary(".tip.svg.tmp7"));
+        assert!(!is_temporary("result.json"));
+        assert!(!is_temporary(".tmp"));
+        assert!(!is_temporary(".notes.tmpx"));
+    }
+
+    #[test]
+    fn a_live_lock_is_refused_and_a_stale_one_taken_over() {
+        let dir = std::env::temp_dir().join(format!("slewgear_lock_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        // pid 1 is always alive on Linux.
+        std::fs::write(dir.join(LOCK_FILE), "1").unwrap();
+        match OutputLock::claim(&dir) {
+            Err(LockError::Held { pid: 1, .. }) => {}
+            other => panic!("{other:?}"),
+        }
+        // A pid beyond the kernel's maximum never runs.
+        std::fs::write(dir.join(LOCK_FILE), "4294967295").unwrap();
+        std::fs::write(dir.join(".result.json.tmp99"), "half").unwrap();
+        let lock = OutputLock::claim(&dir).unwrap();
+        assert_eq!(remove_temporaries(&dir).unwrap(), 1);
+        assert!(dir.join(LOCK_FILE).exists());
+        drop(lock);
+        assert!(!dir.join(LOCK_FILE).exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -6,7 +6,7 @@
 use crate::control::{eigenvalues, lqr_gains, CareError, Eig, LqrGains};
 use crate::gear::{law_from_spec, Law, SlewGear};
 use crate::model::OneBeam;
-use crate::problem::{DesignFileSpec, FieldError, LawSpec, PlantSpec, ProblemSpec};
+use crate::problem::{DesignFileSpec, FieldError, PlantSpec, ProblemSpec};
 use crate::sim::{simulate_one_beam, RunOptions, RunTrace, SimError, SimSettings, SlewResult};
 use nalgebra::DMatrix;
 
@@ -426,13 +426,27 @@ impl Study {
                 reason: format!("G must be {rows} × {cols}"),
             });
         }
-        for (k, law) in d.laws.iter().enumerate() {
-            if let LawSpec::Hyperbolic { c1, c2 } = law {
-                let m = p.pairs[k.min(p.pairs.len() - 1)].design_margin.rad();
-                if !(c1.rad() > m && c2.rad() > 0.0) {
+        // Design-file laws obey the problem-file rules, with the same messages.
+        for (k, law) in d.laws.iter().enumerate().take(p.pairs.len()) {
+            let m = p.pairs[k].design_margin.rad();
+            let span = p
+                .slew
+                .joints
+                .get(k)
+                .map(|j| (j.target.rad() - j.start.rad()).abs());
+            errs.extend(crate::problem::check_law(
+                &format!("laws[{k}]"),
+                law,
+                m,
+                span,
+            ));
+        }
+        for (i, row) in d.gains.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                if !v.is_finite() {
                     errs.push(FieldError {
-                        path: format!("laws[{k}].hyperbolic"),
-                        reason: format!("need c1 > m = {m} rad and c2 > 0"),
+                        path: format!("gains[{i}][{j}]"),
+                        reason: format!("must be finite, got {v}"),
                     });
                 }
             }

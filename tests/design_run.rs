@@ -120,13 +120,16 @@ fn a_checkpoint_of_another_problem_is_refused() {
 fn an_edited_checkpoint_is_refused_with_the_field() {
     let p = common::one_beam_problem();
     let dir = std::env::temp_dir().join(format!("slewgear_design_edit_{}", std::process::id()));
+    // The checksum refuses every edit before its fields are range-checked
+    // (`SqpState::validate`, which guards a checksum-valid but inconsistent
+    // state, is tested in tests/optimiser_defects.rs).
     for (field, value, expect) in [
-        ("trust", serde_json::json!(-1.0), "trust"),
-        ("x", serde_json::json!([1.0]), "x: length 1"),
+        ("trust", serde_json::json!(-1.0), "checksum"),
+        ("x", serde_json::json!([1.0]), "checksum"),
         (
             "iteration",
             serde_json::json!(1_000_000_000_000u64),
-            "history has",
+            "checksum",
         ),
     ] {
         let _ = std::fs::remove_dir_all(&dir);

@@ -208,3 +208,29 @@ fn settings_are_validated_when_the_solver_is_built() {
     };
     assert!(Grg::new(bad).is_err());
 }
+
+/// A state read from a checkpoint is checked against the problem and the
+/// solver's invariants, field by field (a checkpoint's checksum guards
+/// against edits; this guards a consistent-looking state that is not).
+#[test]
+fn a_resumed_state_is_range_checked_field_by_field() {
+    let sqp = Sqp::new(SqpSettings::default()).unwrap();
+    let p = NanBelowHalf;
+    let good = sqp.start(&p, &[2.0]).unwrap();
+    assert!(good.validate(&p).is_ok());
+    type Edit = Box<dyn Fn(&mut slewgear::opt::SqpState)>;
+    let cases: Vec<(Edit, &str)> = vec![
+        (Box::new(|s| s.trust = -1.0), "trust"),
+        (Box::new(|s| s.x = vec![1.0, 2.0]), "x: length 2"),
+        (Box::new(|s| s.x = vec![1e300]), "outside its bounds"),
+        (Box::new(|s| s.iteration = 1_000_000_000_000), "history has"),
+        (Box::new(|s| s.rho = f64::NAN), "rho"),
+        (Box::new(|s| s.e.g = vec![f64::INFINITY]), "e.g[0]"),
+    ];
+    for (edit, expect) in cases {
+        let mut s = good.clone();
+        edit(&mut s);
+        let err = s.validate(&p).unwrap_err();
+        assert!(err.contains(expect), "{expect}: {err}");
+    }
+}

@@ -259,8 +259,15 @@ pub struct DesignResult {
     pub design_gears: Vec<crate::gear::SlewGear>,
 }
 
+/// The checkpoint format this build writes and reads.
+pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-2";
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct Checkpoint {
+    format: String,
+    /// FNV-1a of the checkpoint's JSON with this field empty: an edited
+    /// checkpoint is refused rather than continued to another result.
+    checksum: String,
     problem_hash: String,
     completed: BTreeMap<String, OptResult>,
     /// Per case key: how many multistart runs reached the best objective.
@@ -285,6 +292,72 @@ pub fn problem_hash(p: &ProblemSpec) -> String {
         "{:016x}",
         fnv1a(serde_json::to_string(p).unwrap_or_default().as_bytes())
     )
+}
+
+impl Checkpoint {
+    fn new(problem_hash: String) -> Self {
+        Checkpoint {
+            format: CHECKPOINT_FORMAT.into(),
+            checksum: String::new(),
+            problem_hash,
+            completed: BTreeMap::new(),
+            agreement: BTreeMap::new(),
+            in_progress: None,
+            iterations: 0,
+        }
+    }
+
+    fn digest(&self) -> String {
+        let mut plain = self.clone();
+        plain.checksum.clear();
+        let text = serde_json::to_string(&plain).unwrap_or_default();
+        format!("{:016x}", fnv1a(text.as_bytes()))
+    }
+
+    /// The checkpoint's bytes, checksum filled in.
+    fn to_bytes(&self) -> std::io::Result<Vec<u8>> {
+        let mut c = self.clone();
+        c.checksum = self.digest();
+        serde_json::to_vec(&c).map_err(std::io::Error::other)
+    }
+
+    /// Reads a checkpoint: `None` when there is none; an unreadable,
+    /// foreign, edited or other-format file is refused.
+    fn load(path: &Path, problem_hash: &str) -> Result<Option<Self>, DesignError> {
+        let bytes = match std::fs::read(path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => {
+                return Err(DesignError::BadCheckpoint(format!(
+                    "{}: cannot read: {e}",
+                    path.display()
+                )))
+            }
+        };
+        let bad = |why: String| {
+            DesignError::BadCheckpoint(format!(
+                "{}: {why}; remove it or run without --resume",
+                path.display()
+            ))
+        };
+        let c: Checkpoint = serde_json::from_slice(&bytes)
+            .map_err(|e| bad(format!("not a slewgear checkpoint ({e})")))?;
+        if c.format != CHECKPOINT_FORMAT {
+            return Err(bad(format!(
+                "format `{}`, this build reads `{CHECKPOINT_FORMAT}`",
+                c.format
+            )));
+        }
+        if c.checksum != c.digest() {
+            return Err(bad(
+                "its checksum does not match its content (edited or damaged)".into(),
+            ));
+        }
+        if c.problem_hash != problem_hash {
+            return Err(bad("it is for another problem (hash differs)".into()));
+        }
+        Ok(Some(c))
+    }
 }
 
 fn law_spec(law: &Law) -> LawSpec {
@@ -348,16 +421,11 @@ fn optimise_case(
         let mut checkpoint = |s: &SqpState| {
             let total = base_iters + s.iteration;
             let snapshot = Checkpoint {
-                problem_hash: ck.problem_hash.clone(),
-                completed: ck.completed.clone(),
-                agreement: ck.agreement.clone(),
                 in_progress: Some((key.to_string(), s.clone())),
                 iterations: base_iters,
+                ..ck.clone()
             };
-            if let Err(e) = serde_json::to_vec(&snapshot)
-                .map_err(std::io::Error::other)
-                .and_then(|b| write_atomic(ck_path, &b))
-            {
+            if let Err(e) = snapshot.to_bytes().and_then(|b| write_atomic(ck_path, &b)) {
                 write_err = Some(e);
             }
             if stop_after.is_some_and(|n| total >= n) {
@@ -398,8 +466,7 @@ fn optimise_case(
     ck.completed.insert(key.to_string(), best.clone());
     ck.in_progress = None;
     ck.agreement.insert(key.to_string(), agree);
-    let bytes = serde_json::to_vec(&*ck).map_err(std::io::Error::other)?;
-    write_atomic(ck_path, &bytes)?;
+    write_atomic(ck_path, &ck.to_bytes()?)?;
     Ok(best)
 }
 
@@ -597,32 +664,13 @@ pub fn run_design(
     let design = problem.design.as_ref().ok_or(DesignError::NoDesign)?;
     let study = Study::new(problem)?;
     let hash = problem_hash(problem);
-    std::fs::create_dir_all(&opts.out_dir)?;
+    std::fs::create_dir_all(&opts.out_dir)
+        .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", opts.out_dir.display())))?;
     let ck_path = opts.out_dir.join("checkpoint.json");
-    let mut ck = Checkpoint {
-        problem_hash: hash.clone(),
-        completed: BTreeMap::new(),
-        agreement: BTreeMap::new(),
-        in_progress: None,
-        iterations: 0,
-    };
+    let mut ck = Checkpoint::new(hash.clone());
     if opts.resume {
-        if let Ok(text) = std::fs::read_to_string(&ck_path) {
-            match serde_json::from_str::<Checkpoint>(&text) {
-                Ok(c) if c.problem_hash == hash => ck = c,
-                Ok(_) => {
-                    return Err(DesignError::BadCheckpoint(format!(
-                    "{} is for another problem (hash differs); remove it or run without --resume",
-                    ck_path.display()
-                )))
-                }
-                Err(e) => {
-                    return Err(DesignError::BadCheckpoint(format!(
-                        "{}: unreadable checkpoint: {e}",
-                        ck_path.display()
-                    )))
-                }
-            }
+        if let Some(c) = Checkpoint::load(&ck_path, &hash)? {
+            ck = c;
         }
     }
     // Case 1 fixes the objective's normalisation.
@@ -826,7 +874,8 @@ pub fn write_result(result: &DesignResult, dir: &Path) -> Result<(), DesignError
     write_atomic(&dir.join("result.json"), text.as_bytes())?;
     let ck = dir.join("checkpoint.json");
     if ck.exists() {
-        std::fs::remove_file(ck)?;
+        std::fs::remove_file(&ck)
+            .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", ck.display())))?;
     }
     Ok(())
 }

@@ -133,7 +133,7 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
         }
     }
     for (k, pair) in p.pairs.iter().enumerate() {
-        check_pair(&mut c, &format!("pairs[{k}]"), pair);
+        check_pair(&mut c, &format!("pairs[{k}]"), pair, p.slew.joints.get(k));
     }
     let dofs = match &p.plant {
         None => None,
@@ -181,47 +181,38 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
         );
     }
     c.positive("simulation.atol", s.atol);
+    if p.plant.is_some() && s.atol > 0.0 {
+        // Overshoot (limit 1 % of the slew) must be resolved: the angle
+        // tolerance may be at most 1e-4 of the slew.
+        for (j, js) in p.slew.joints.iter().enumerate() {
+            let slew = (js.target.rad() - js.start.rad()).abs();
+            if slew > 0.0 && slew < 1e4 * s.atol {
+                c.fail(
+                    format!("slew.joints[{j}].target"),
+                    format!(
+                        "a slew of {slew:.3e} rad is too small for simulation.atol = {:.1e} rad to resolve \
+                         (it needs at least 1e4·atol = {:.1e} rad); check the units or lower simulation.atol",
+                        s.atol,
+                        1e4 * s.atol
+                    ),
+                );
+            }
+        }
+    }
     if s.max_steps == 0 {
         c.fail("simulation.max_steps", "must be at least 1");
     }
     c.errors
 }
 
-fn check_pair(c: &mut Checker, path: &str, pair: &PairSpec) {
+fn check_pair(c: &mut Checker, path: &str, pair: &PairSpec, slew: Option<&JointSlewSpec>) {
     c.positive(&format!("{path}.center_distance_m"), pair.center_distance_m);
     c.positive(&format!("{path}.baseline_ratio"), pair.baseline_ratio);
     let m = pair.design_margin.rad();
     c.non_negative(&format!("{path}.design_margin"), m);
-    match &pair.law {
-        LawSpec::Hyperbolic { c1, c2 } => {
-            c.positive(&format!("{path}.law.hyperbolic.c1"), c1.rad());
-            c.positive(&format!("{path}.law.hyperbolic.c2"), c2.rad());
-            if c1.rad() <= m {
-                c.fail(
-                    format!("{path}.law.hyperbolic.c1"),
-                    format!(
-                        "c1 = {:.6} rad must exceed the design margin m = {m:.6} rad (n is singular at θ = −c1)",
-                        c1.rad()
-                    ),
-                );
-            }
-        }
-        LawSpec::Constant { ratio } => c.positive(&format!("{path}.law.constant.ratio"), *ratio),
-        LawSpec::RatioTable { points, .. } => {
-            let lp = format!("{path}.law.ratio_table.points");
-            if points.len() < 2 {
-                c.fail(&lp, "at least two (angle, ratio) points are needed");
-            }
-            for (i, pt) in points.iter().enumerate() {
-                if !(pt[1].is_finite() && pt[1] > 0.0) {
-                    c.fail(format!("{lp}[{i}]"), "ratio must be positive");
-                }
-                if i > 0 && pt[0] <= points[i - 1][0] {
-                    c.fail(format!("{lp}[{i}]"), "angles must increase strictly");
-                }
-            }
-        }
-    }
+    let span = slew.map(|j| (j.target.rad() - j.start.rad()).abs());
+    c.errors
+        .extend(check_law(&format!("{path}.law"), &pair.law, m, span));
     let l = &pair.limits;
     let band = l.band_limit.rad();
     if !(band > 0.0 && band <= std::f64::consts::TAU) {
@@ -242,6 +233,68 @@ fn check_pair(c: &mut Checker, path: &str, pair: &PairSpec) {
             "must be finite",
         );
     }
+}
+
+/// Checks one ratio law at `path` (a problem's `pairs[k].law` or a design
+/// file's `laws[k]`) for a pair with design margin `m` (rad) whose joint
+/// slews over `span` (rad, when known): the same rules and messages for
+/// every file a law comes from. A law must be defined over the whole design
+/// range θ ∈ [−m, span + m]: a hyperbolic law needs c1 > m (n is singular
+/// at θ = −c1), a table must have points over all of it (outside them it
+/// would be extrapolated, which no gear can be cut from).
+pub fn check_law(path: &str, law: &LawSpec, m: f64, span: Option<f64>) -> Vec<FieldError> {
+    let mut c = Checker { errors: Vec::new() };
+    match law {
+        LawSpec::Hyperbolic { c1, c2 } => {
+            c.positive(&format!("{path}.hyperbolic.c1"), c1.rad());
+            c.positive(&format!("{path}.hyperbolic.c2"), c2.rad());
+            if c1.rad() <= m {
+                c.fail(
+                    format!("{path}.hyperbolic.c1"),
+                    format!(
+                        "c1 = {:.6} rad must exceed the design margin m = {m:.6} rad (n is singular at θ = −c1)",
+                        c1.rad()
+                    ),
+                );
+            }
+        }
+        LawSpec::Constant { ratio } => c.positive(&format!("{path}.constant.ratio"), *ratio),
+        LawSpec::RatioTable { points, angle_unit } => {
+            let lp = format!("{path}.ratio_table.points");
+            if points.len() < 2 {
+                c.fail(&lp, "at least two (angle, ratio) points are needed");
+            }
+            for (i, pt) in points.iter().enumerate() {
+                if !pt[0].is_finite() {
+                    c.fail(format!("{lp}[{i}]"), "angle must be finite");
+                }
+                if !(pt[1].is_finite() && pt[1] > 0.0) {
+                    c.fail(format!("{lp}[{i}]"), "ratio must be positive");
+                }
+                if i > 0 && !(pt[0] > points[i - 1][0]) {
+                    c.fail(format!("{lp}[{i}]"), "angles must increase strictly");
+                }
+            }
+            if let (Some(span), Some(first), Some(last)) = (span, points.first(), points.last()) {
+                let (lo, hi) = (angle_unit.to_rad(first[0]), angle_unit.to_rad(last[0]));
+                let tol = 1e-9 * (span + m).max(1.0);
+                if points.len() >= 2 && (lo > -m + tol || hi < span + m - tol) {
+                    c.fail(
+                        &lp,
+                        format!(
+                            "the table covers θ ∈ [{:.4}°, {:.4}°] but the design range is [{:.4}°, {:.4}°] \
+                             (the slew ± the design margin); give points over all of it",
+                            lo.to_degrees(),
+                            hi.to_degrees(),
+                            (-m).to_degrees(),
+                            (span + m).to_degrees()
+                        ),
+                    );
+                }
+            }
+        }
+    }
+    c.errors
 }
 
 fn check_beam(c: &mut Checker, path: &str, b: &BeamSpec) {

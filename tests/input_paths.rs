@@ -1,0 +1,267 @@
+//! Inputs other than problem files, and the output folder's discipline:
+//! design files validated as problem files are (same messages, file and
+//! field), laws that must cover the design range, slews the tolerance
+//! cannot resolve, checkpoints that are damaged, edited or of random bytes,
+//! `--resume` on a finished folder, the folder lock, temporary files a
+//! killed run left, and stale results. Every refusal exits 2 with the path.
+
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("slewgear_inputs_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .args(args)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    out
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn one_beam() -> Value {
+    serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap()
+}
+
+fn design_file(law: Value) -> Value {
+    json!({
+        "problem": "one_beam",
+        "laws": [law],
+        "gains": [[1.0, 1.7127, -0.2435, -0.0497, -0.0253]]
+    })
+}
+
+/// `simulate --design` with this design; (exit code, stderr).
+fn simulate_design(name: &str, d: &Value) -> (i32, String) {
+    let dir = tmp(name);
+    let f = dir.join("design.json");
+    std::fs::write(&f, serde_json::to_string(d).unwrap()).unwrap();
+    let o = run(&[
+        "simulate",
+        "problems/one_beam.json",
+        "--design",
+        f.to_str().unwrap(),
+        "--json",
+    ]);
+    (o.status.code().unwrap_or(-1), stderr(&o))
+}
+
+fn refused(name: &str, d: Value, field: &str, reason: &str) {
+    let (code, err) = simulate_design(name, &d);
+    assert_eq!(code, 2, "{name}: {err}");
+    assert!(err.contains("design.json"), "{name}: no file in {err}");
+    assert!(err.contains(field), "{name}: no field `{field}` in {err}");
+    assert!(err.contains(reason), "{name}: no `{reason}` in {err}");
+}
+
+#[test]
+fn design_file_laws_are_validated_like_problem_laws() {
+    for (name, pts) in [("empty", json!([])), ("single", json!([[0.0, 1.0]]))] {
+        refused(
+            &format!("table_{name}"),
+            design_file(json!({"ratio_table": {"angle_unit": "deg", "points": pts}})),
+            "laws[0].ratio_table.points",
+            "at least two",
+        );
+    }
+    refused(
+        "table_decreasing",
+        design_file(json!({"ratio_table": {"angle_unit": "deg",
+            "points": [[-10.0, 1.0], [50.0, 1.2], [40.0, 1.3], [100.0, 1.1]]}})),
+        "laws[0].ratio_table.points[2]",
+        "increase strictly",
+    );
+    for r in [0.0, -1.0] {
+        refused(
+            &format!("constant_{r}"),
+            design_file(json!({"constant": {"ratio": r}})),
+            "laws[0].constant.ratio",
+            "positive",
+        );
+    }
+    refused(
+        "table_short",
+        design_file(json!({"ratio_table": {"angle_unit": "deg",
+            "points": [[0.0, 1.0], [1.0, 1.1]]}})),
+        "laws[0].ratio_table.points",
+        "design range",
+    );
+    // A table over the whole design range (90° ± 5°) is a design.
+    let (code, err) = simulate_design(
+        "table_ok",
+        &design_file(json!({"ratio_table": {"angle_unit": "deg",
+            "points": [[-5.0, 1.3], [45.0, 1.0], [95.0, 0.8]]}})),
+    );
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn a_problem_table_must_cover_the_design_range() {
+    let dir = tmp("problem_table");
+    let mut p = one_beam();
+    p["pairs"][0]["law"] = json!({"ratio_table": {"angle_unit": "deg",
+        "points": [[0.0, 1.0], [1.0, 1.1]]}});
+    let f = dir.join("p.json");
+    std::fs::write(&f, serde_json::to_string(&p).unwrap()).unwrap();
+    for cmd in ["check", "gear", "simulate"] {
+        let o = run(&[cmd, f.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{cmd}: {}", stderr(&o));
+        assert!(stderr(&o).contains("pairs[0].law.ratio_table.points"));
+        assert!(stderr(&o).contains("design range"), "{}", stderr(&o));
+    }
+}
+
+#[test]
+fn a_slew_below_the_tolerance_is_refused() {
+    let dir = tmp("tiny_slew");
+    let mut p = one_beam();
+    p["slew"]["joints"][0]["target"] = json!({"deg": 1e-9});
+    let f = dir.join("p.json");
+    std::fs::write(&f, serde_json::to_string(&p).unwrap()).unwrap();
+    let o = run(&["check", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("slew.joints[0].target"));
+    assert!(stderr(&o).contains("atol"), "{}", stderr(&o));
+}
+
+/// A short problem (2 s horizon, fast to design) in `dir`.
+fn quick_problem(dir: &Path) -> PathBuf {
+    let mut p = one_beam();
+    p["slew"]["duration_s"] = json!(2.0);
+    p["slew"]["required_time_s"] = json!(1.5);
+    p["name"] = json!("quick");
+    let f = dir.join("quick.json");
+    std::fs::write(&f, serde_json::to_string(&p).unwrap()).unwrap();
+    f
+}
+
+fn design(problem: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "design",
+        problem.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+/// An interrupted run's checkpoint (`--stop-after`), then damaged copies.
+#[test]
+fn damaged_edited_and_random_checkpoints_are_refused() {
+    let dir = tmp("checkpoints");
+    let prob = quick_problem(&dir);
+    let out = dir.join("out");
+    let o = design(&prob, &out, &["--stop-after", "3"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let ck = out.join("checkpoint.json");
+    let good = std::fs::read(&ck).unwrap();
+    let mut edited: Value = serde_json::from_slice(&good).unwrap();
+    // A value inside every range check, but not what the run wrote.
+    let it = edited["in_progress"][1]["trust"].as_f64().unwrap();
+    edited["in_progress"][1]["trust"] = json!(it * 0.5);
+    let mut old_format: Value = serde_json::from_slice(&good).unwrap();
+    old_format["format"] = json!("slewgear-checkpoint-1");
+    let random: Vec<u8> = (0..4096u32)
+        .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+        .collect();
+    for (name, bytes, why) in [
+        ("edited", serde_json::to_vec(&edited).unwrap(), "checksum"),
+        ("format", serde_json::to_vec(&old_format).unwrap(), "format"),
+        ("random", random, "not a slewgear checkpoint"),
+        (
+            "truncated",
+            good[..good.len() / 2].to_vec(),
+            "not a slewgear checkpoint",
+        ),
+    ] {
+        std::fs::write(&ck, &bytes).unwrap();
+        let o = design(&prob, &out, &["--resume"]);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("checkpoint.json"),
+            "{name}: {}",
+            stderr(&o)
+        );
+        assert!(stderr(&o).contains(why), "{name}: {}", stderr(&o));
+    }
+    // The intact checkpoint resumes to the end.
+    std::fs::write(&ck, &good).unwrap();
+    let o = design(&prob, &out, &["--resume"]);
+    assert!(
+        matches!(o.status.code(), Some(0) | Some(4)),
+        "{}",
+        stderr(&o)
+    );
+    assert!(out.join("result.json").exists());
+    assert!(!ck.exists());
+    // Resuming a finished folder does nothing and says so.
+    let before = std::fs::metadata(out.join("result.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    let o = design(&prob, &out, &["--resume"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("nothing to resume"));
+    let after = std::fs::metadata(out.join("result.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    assert_eq!(before, after, "the finished result was redone");
+}
+
+#[test]
+fn the_output_folder_is_locked_cleaned_and_never_left_stale() {
+    let dir = tmp("folder");
+    let prob = quick_problem(&dir);
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    // A live holder (pid 1 always runs): refused with its pid.
+    std::fs::write(out.join(".slewgear.lock"), "1").unwrap();
+    let o = design(&prob, &out, &["--stop-after", "1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("pid 1"), "{}", stderr(&o));
+    // A stale lock, a killed run's temporaries and an older result: the
+    // lock is taken over, the temporaries removed, the old result removed
+    // before the (interrupted) run writes anything.
+    std::fs::write(out.join(".slewgear.lock"), "4294967295").unwrap();
+    std::fs::write(out.join(".checkpoint.json.tmp12345"), "half").unwrap();
+    std::fs::write(out.join(".tip.svg.tmp12345"), "half").unwrap();
+    std::fs::write(out.join("result.json"), "{\"old\": true}").unwrap();
+    std::fs::write(out.join("report.md"), "old").unwrap();
+    let o = design(&prob, &out, &["--stop-after", "1"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, vec!["checkpoint.json".to_string()], "{names:?}");
+}
+
+#[test]
+fn an_output_path_under_a_file_names_the_path() {
+    let dir = tmp("under_file");
+    let prob = quick_problem(&dir);
+    let file = dir.join("plain_file");
+    std::fs::write(&file, "x").unwrap();
+    let out = file.join("out");
+    let o = design(&prob, &out, &[]);
+    assert_ne!(o.status.code(), Some(0));
+    assert!(
+        stderr(&o).contains(file.to_str().unwrap()),
+        "{}",
+        stderr(&o)
+    );
+}
