@@ -15,7 +15,7 @@ use std::path::Path;
 
 fn study_fail(e: StudyError) -> Failure {
     let code = match e {
-        StudyError::Invalid(_) | StudyError::NoPlant(_) => 2,
+        StudyError::Invalid(_) | StudyError::NoPlant(_) | StudyError::Degenerate { .. } => 2,
         StudyError::Lqr(_) => 1,
     };
     Failure {

@@ -16,6 +16,9 @@ pub enum StudyError {
     NoPlant(String),
     #[error("LQR of the circular plant failed: {0}")]
     Lqr(#[from] CareError),
+    /// The LQR failed because the plant is numerically degenerate; says how.
+    #[error("LQR of the circular plant failed ({care}): {why}")]
+    Degenerate { care: CareError, why: String },
     #[error("{}", .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))]
     Invalid(Vec<FieldError>),
 }
@@ -57,7 +60,8 @@ impl OneBeamStudy {
         let noncircular =
             OneBeam::new(spec, &problem.slew, SlewGear::from_spec(pair, joint, false));
         let (a, b) = circular.linearise();
-        let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)?;
+        let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)
+            .map_err(|e| diagnose(e, &Plant::One(circular.clone())))?;
         Ok(OneBeamStudy {
             problem: problem.clone(),
             circular,
@@ -77,6 +81,112 @@ impl OneBeamStudy {
         opts: RunOptions<'_>,
     ) -> Result<(SlewResult, RunTrace), SimError> {
         simulate_one_beam(plant, g, &self.q_diag, self.r, &self.settings, opts)
+    }
+}
+
+/// A mass matrix whose condition number exceeds this cannot be solved
+/// with f64 to any useful accuracy (1e16 / 1e12 leaves 4 digits).
+const MAX_MASS_CONDITION: f64 = 1e12;
+
+/// Natural frequencies of one structure spread wider than this (a beam's
+/// first and twelfth modes are ~150 apart) leave the slowest, barely damped
+/// mode indistinguishable from the imaginary axis in the LQR's Hamiltonian.
+const MAX_FREQUENCY_SPREAD: f64 = 1e4;
+
+/// A drive that cannot accelerate its joint (the structure turning
+/// rigidly) by this fraction of what the slew needs (4·|θd − θ0|/T_req², a
+/// bang-bang slew) at full voltage cannot make the slew, and leaves the
+/// LQR a nearly uncontrollable pair.
+const MIN_AUTHORITY: f64 = 1e-3;
+
+/// Turns an LQR failure into what is physically wrong when the plant is
+/// numerically degenerate: an ill-conditioned mass matrix (inertias many
+/// orders apart: a huge payload, a rotor reflected through a tiny
+/// reduction) or a drive without authority (a huge reduction); else the
+/// CARE's own error.
+fn diagnose(care: CareError, plant: &Plant) -> StudyError {
+    let (m, k, b, drives, slews, t_req) = match plant {
+        Plant::One(p) => {
+            let (m, _, k, b) = p.linear_parts();
+            (
+                m,
+                k,
+                b,
+                vec![p.drive.motor],
+                vec![p.target - p.start],
+                p.required_time,
+            )
+        }
+        Plant::Two(p) => {
+            let (m, _, k, b) = p.linear_parts();
+            (
+                m,
+                k,
+                b,
+                vec![p.drives[0].motor, p.drives[1].motor],
+                vec![p.target[0] - p.start[0], p.target[1] - p.start[1]],
+                p.required_time,
+            )
+        }
+    };
+    let eig = nalgebra::SymmetricEigen::new(m.clone()).eigenvalues;
+    let (lo, hi) = eig.iter().fold((f64::INFINITY, 0.0f64), |(l, h), v| {
+        (l.min(v.abs()), h.max(v.abs()))
+    });
+    let cond = hi / lo;
+    let mut why = Vec::new();
+    if !(cond < MAX_MASS_CONDITION) {
+        why.push(format!(
+            "the mass matrix at the target is ill-conditioned (condition number {cond:.1e}, eigenvalues \
+             {lo:.2e} to {hi:.2e} kg·m²): inertias this many orders apart (payload, hub, rotor inertia \
+             reflected through the reduction) leave no accurate digits"
+        ));
+    }
+    // Natural frequencies of the free structure: ω² = eig(L⁻¹ K L⁻ᵀ),
+    // M = L Lᵀ (the rigid-body zero left out).
+    if let Some(ch) = m.clone().cholesky() {
+        let linv = ch.l().try_inverse().unwrap_or_else(|| m.clone() * f64::NAN);
+        let kk = &linv * &k * linv.transpose();
+        let w2 = nalgebra::SymmetricEigen::new((&kk + kk.transpose()) * 0.5).eigenvalues;
+        let top = w2.iter().fold(0.0f64, |a, v| a.max(*v));
+        let flex: Vec<f64> = w2
+            .iter()
+            .filter(|v| **v > 1e-12 * top)
+            .map(|v| v.sqrt())
+            .collect();
+        let (wl, wh) = flex
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(l, h), v| (l.min(*v), h.max(*v)));
+        if wh / wl > MAX_FREQUENCY_SPREAD {
+            why.push(format!(
+                "the structure's natural frequencies span {wl:.2e} to {wh:.2e} rad/s (a ratio of \
+                 {:.1e}): a mass or stiffness many orders off the rest of the structure",
+                wh / wl
+            ));
+        }
+    }
+    {
+        // Turning the structure rigidly: the joint's own inertia M̃ⱼⱼ.
+        for (j, (mo, slew)) in drives.iter().zip(&slews).enumerate() {
+            let reach = (b[(j, j)] * mo.e_max / m[(j, j)]).abs();
+            let need = 4.0 * slew.abs() / (t_req * t_req).max(1e-12);
+            if reach < MIN_AUTHORITY * need {
+                why.push(format!(
+                    "drive {} can accelerate its joint (the structure turning rigidly) by only \
+                     {reach:.2e} rad/s² at full voltage, the slew needs about {need:.2e} (check the \
+                     payload, gearbox_reduction and the motor constants)",
+                    j + 1
+                ));
+            }
+        }
+    }
+    if why.is_empty() {
+        StudyError::Lqr(care)
+    } else {
+        StudyError::Degenerate {
+            care,
+            why: why.join("; "),
+        }
     }
 }
 
@@ -129,7 +239,8 @@ impl TwoBeamStudy {
         let circular = crate::model::TwoBeam::new(spec, &problem.slew, gears(true));
         let noncircular = crate::model::TwoBeam::new(spec, &problem.slew, gears(false));
         let (a, b) = circular.linearise();
-        let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)?;
+        let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)
+            .map_err(|e| diagnose(e, &Plant::Two(circular.clone())))?;
         Ok(TwoBeamStudy {
             problem: problem.clone(),
             circular,
@@ -367,12 +478,20 @@ impl Study {
 }
 
 impl Study {
-    /// The ZVD shaper of MODEL.md §7a for `plant` with gains G: designed for
-    /// the lightly damped pole pair of the closed loop linearised at the
-    /// target with the largest residue in a tip deflection's response to
-    /// the (unshaped) reference step of every joint together; the plain
-    /// step when the loop has no lightly damped pair.
-    pub fn zvd_shaper(&self, plant: &Plant, g: &DMatrix<f64>) -> crate::model::Shaper {
+    /// The ZVD shaper of MODEL.md §7a for `plant` with gains G, designed for
+    /// a pole pair of the closed loop linearised at the target: with no
+    /// `follow`, the lightly damped pair with the largest residue in a tip
+    /// deflection's transfer function from the reference (every joint's at
+    /// once); else the oscillatory pair nearest to the mode `follow` (an
+    /// optimisation follows the mode chosen at its start, so the shaper is
+    /// a continuous function of the gains). The plain step when there is
+    /// no such pair.
+    pub fn zvd_shaper(
+        &self,
+        plant: &Plant,
+        g: &DMatrix<f64>,
+        follow: Option<&crate::model::shaper::ShapedMode>,
+    ) -> crate::model::Shaper {
         let (a, b) = plant.linearise();
         let bgc = b * g * plant.cf();
         let a_cl = a - &bgc;
@@ -382,8 +501,12 @@ impl Study {
             x_slew[i] = d;
         }
         let b_ref = bgc * x_slew;
-        crate::control::shaping::tip_residues(&a_cl, &b_ref, &tips)
-            .first()
+        let modes = crate::control::shaping::tip_residues(&a_cl, &b_ref, &tips);
+        let near = follow.map(|m| Eig {
+            re: -m.zeta * m.omega,
+            im: m.omega * (1.0 - m.zeta * m.zeta).max(0.0).sqrt(),
+        });
+        crate::control::shaping::shaped_mode(&modes, near)
             .and_then(|m| crate::model::Shaper::zvd(m.omega, m.zeta))
             .unwrap_or_default()
     }

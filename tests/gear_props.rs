@@ -25,8 +25,28 @@ fn rolling_identities(pair: &GearPair, s: f64) {
     assert!((fd2 - p.dr2).abs() < 1e-6 * (p.dr2.abs() + p.r2));
 }
 
+/// A fixed seed, so a clean clone's `cargo test` is the same run every
+/// time (failures found are kept in `gear_props.proptest-regressions`); a
+/// long random search is `PROPTEST_CASES=20000 PROPTEST_RNG_SEED=<n> cargo
+/// test --release --test gear_props` (the environment overrides both).
+fn config() -> ProptestConfig {
+    let cases = std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(48);
+    let seed = std::env::var("PROPTEST_RNG_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(20261215);
+    ProptestConfig {
+        cases,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(seed),
+        ..ProptestConfig::default()
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(48))]
+    #![proptest_config(config())]
 
     #[test]
     fn hyperbolic_laws_roll(c1 in 0.2f64..5.0, c2 in 0.1f64..5.0, c in 0.01f64..10.0, s in 0.0f64..1.5) {
@@ -50,8 +70,18 @@ proptest! {
         let t = Pchip::new(vec![0.0, 0.75, 1.5], vec![n0, n1, n2]);
         let pair = GearPair::new(0.1, Law::RatioTable(t), -0.1, 1.6);
         rolling_identities(&pair, s);
-        // Arc lengths within one cubic piece (the law is C¹ at knots only).
-        let (a, b) = pair.arc_lengths(0.0, 0.75);
+        // Arc lengths over a knot too: the angle map is integrated piecewise.
+        let (a, b) = pair.arc_lengths(0.0, 1.5);
         prop_assert!(((a - b) / a).abs() < 1e-9, "arc mismatch {}", (a - b) / a);
+    }
+
+    /// Just past a knot, where the law is only C¹ (the defect seen on other
+    /// seeds: s = 0.7512 with n = [0.3, 0.3, 2.82]).
+    #[test]
+    fn table_laws_roll_next_to_their_knots(n0 in 0.3f64..3.0, n1 in 0.3f64..3.0, n2 in 0.3f64..3.0, ds in 1.0e-4f64..3.0e-3) {
+        let t = Pchip::new(vec![0.0, 0.75, 1.5], vec![n0, n1, n2]);
+        let pair = GearPair::new(0.1, Law::RatioTable(t), -0.1, 1.6);
+        rolling_identities(&pair, 0.75 + ds);
+        rolling_identities(&pair, 0.75 - ds);
     }
 }

@@ -265,3 +265,97 @@ fn an_output_path_under_a_file_names_the_path() {
         stderr(&o)
     );
 }
+
+/// Plants the LQR cannot handle because they are numerically degenerate
+/// are refused (exit 2) saying what is wrong with the plant, not only that
+/// a Riccati solve failed.
+#[test]
+fn degenerate_plants_are_named_for_what_is_wrong() {
+    let dir = tmp("degenerate");
+    let cases = [
+        (
+            "payload",
+            "/plant/one_beam/payload",
+            json!({"mass_kg": 1e6, "inertia_kg_m2": 1.0}),
+            "can accelerate its joint",
+        ),
+        (
+            "gear_hi",
+            "/plant/one_beam/drive/gearbox_reduction",
+            json!(1e9),
+            "ill-conditioned",
+        ),
+        (
+            "gear_lo",
+            "/plant/one_beam/drive/gearbox_reduction",
+            json!(1e-9),
+            "can accelerate its joint",
+        ),
+    ];
+    for (name, pointer, value, why) in cases {
+        let mut p = one_beam();
+        match p.pointer_mut(pointer) {
+            Some(v) => *v = value,
+            None => p["plant"]["one_beam"]["payload"] = value,
+        }
+        let f = dir.join(format!("{name}.json"));
+        std::fs::write(&f, serde_json::to_string(&p).unwrap()).unwrap();
+        let o = run(&["simulate", f.to_str().unwrap(), "--json"]);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        assert!(stderr(&o).contains(why), "{name}: {}", stderr(&o));
+    }
+}
+
+fn without_timing(path: &Path) -> Value {
+    let mut v: Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("timing");
+    v
+}
+
+/// With two starts per case, the checkpoint follows every iteration of
+/// every start: a run interrupted again and again (every 40 iterations)
+/// and resumed each time ends with the uninterrupted run's result.
+#[test]
+fn multistart_runs_are_checkpointed_and_resume_to_the_same_result() {
+    let dir = tmp("multistart");
+    let mut p = one_beam();
+    p["slew"]["duration_s"] = json!(2.0);
+    p["slew"]["required_time_s"] = json!(1.5);
+    p["name"] = json!("quick2");
+    p["design"]["multistart"] = json!(2);
+    let prob = dir.join("quick2.json");
+    std::fs::write(&prob, serde_json::to_string(&p).unwrap()).unwrap();
+    let a = dir.join("a");
+    let o = design(&prob, &a, &[]);
+    let code = o.status.code();
+    assert!(matches!(code, Some(0) | Some(4)), "{}", stderr(&o));
+    let b = dir.join("b");
+    let mut stop = 40;
+    let mut interruptions = 0;
+    loop {
+        let s = stop.to_string();
+        let o = design(&prob, &b, &["--resume", "--stop-after", &s]);
+        match o.status.code() {
+            Some(3) => {
+                interruptions += 1;
+                let ck: Value =
+                    serde_json::from_slice(&std::fs::read(b.join("checkpoint.json")).unwrap())
+                        .unwrap();
+                assert!(ck["in_progress"].is_array(), "{ck}");
+                stop += 40;
+            }
+            c => {
+                assert_eq!(c, code, "{}", stderr(&o));
+                break;
+            }
+        }
+        assert!(interruptions < 200);
+    }
+    assert!(interruptions >= 2, "{interruptions}");
+    let (ra, rb) = (
+        without_timing(&a.join("result.json")),
+        without_timing(&b.join("result.json")),
+    );
+    assert_eq!(ra, rb);
+    assert_eq!(ra["cases"][2]["optimiser"]["starts"], json!(2));
+}

@@ -1,6 +1,7 @@
 //! Which closed-loop mode an input shaper is designed for (MODEL.md §7a):
 //! the lightly damped pole pair with the largest residue in the tip
-//! deflection's response to the reference step. Linear algebra only.
+//! deflection's transfer function from the reference, and the same pair
+//! followed as the gains move. Linear algebra only.
 
 use super::{eigenvalues, Eig};
 use nalgebra::{Complex, DMatrix, DVector};
@@ -17,14 +18,20 @@ pub struct ModeResidue {
     /// |λ| (rad/s) and −Re λ/|λ|.
     pub omega: f64,
     pub zeta: f64,
-    /// |Res_{s=λ} W(s)|, W(s) = c (sI − A)⁻¹ b / s, the largest over the
-    /// output rows c: the amplitude that mode leaves in the step response.
+    /// |Res_{s=λ} H(s)|, H(s) = c (sI − A)⁻¹ b, the largest over the
+    /// output rows c: how strongly the reference makes that mode ring.
     pub residue: f64,
 }
 
-/// The lightly damped pole pairs of ẋ = A x + b r (r a unit step) with the
-/// residue of each in the outputs `rows`, largest residue first. A pair
-/// whose residue cannot be evaluated (a defective pole) is left out.
+impl ModeResidue {
+    pub fn lightly_damped(&self) -> bool {
+        self.zeta < LIGHT_DAMPING
+    }
+}
+
+/// The oscillatory pole pairs (ζ < 1) of ẋ = A x + b r with the residue of
+/// each in the outputs `rows`, largest residue first. A pair whose residue
+/// cannot be evaluated (a defective pole) is left out.
 pub fn tip_residues(a: &DMatrix<f64>, b: &DVector<f64>, rows: &[DVector<f64>]) -> Vec<ModeResidue> {
     let n = a.nrows();
     let mut out = Vec::new();
@@ -35,10 +42,10 @@ pub fn tip_residues(a: &DMatrix<f64>, b: &DVector<f64>, rows: &[DVector<f64>]) -
         let lam = Complex::new(pole.re, pole.im);
         let omega = lam.norm();
         let zeta = -pole.re / omega;
-        if !(zeta < LIGHT_DAMPING) {
+        if !(zeta < 1.0) {
             continue;
         }
-        // Res at λ of c(sI − A)⁻¹b/s ≈ ε·c(sI − A)⁻¹b/s at s = λ + ε: the
+        // Res at λ of c(sI − A)⁻¹b ≈ ε·c(sI − A)⁻¹b at s = λ + ε: the
         // error is O(ε / distance to the next pole), 1e-7 relative here.
         let eps = lam * 1e-7;
         let s = lam + eps;
@@ -54,7 +61,7 @@ pub fn tip_residues(a: &DMatrix<f64>, b: &DVector<f64>, rows: &[DVector<f64>]) -
             .iter()
             .map(|c| {
                 let cx: Complex<f64> = (0..n).map(|i| x[i] * c[i]).sum();
-                (cx * eps / s).norm()
+                (cx * eps).norm()
             })
             .fold(0.0, f64::max);
         if residue.is_finite() {
@@ -70,13 +77,26 @@ pub fn tip_residues(a: &DMatrix<f64>, b: &DVector<f64>, rows: &[DVector<f64>]) -
     out
 }
 
+/// The mode to shape for: with no mode to follow, the lightly damped pair
+/// of largest residue; else the oscillatory pair nearest to `follow` (so
+/// the choice, and the shaper, move continuously with the gains).
+pub fn shaped_mode(modes: &[ModeResidue], follow: Option<Eig>) -> Option<ModeResidue> {
+    match follow {
+        None => modes.iter().find(|m| m.lightly_damped()).copied(),
+        Some(f) => {
+            let d = |m: &ModeResidue| (m.pole.re - f.re).hypot(m.pole.im - f.im);
+            modes.iter().min_by(|a, b| d(a).total_cmp(&d(b))).copied()
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     /// Three decoupled second-order modes, ẍ + 2ζω ẋ + ω² x = ω² g r,
-    /// output x: the residue of X(s) = ω²g/(s(s² + 2ζωs + ω²)) at λ is
-    /// ω²g/(λ·2iω_d), of modulus g/(2√(1−ζ²)); to 1e-6 relative (the ε of
+    /// output x: the residue of H(s) = ω²g/(s² + 2ζωs + ω²) at λ is
+    /// ω²g/(2iω_d), of modulus ωg/(2√(1−ζ²)); to 1e-6 relative (the ε of
     /// the estimate is 1e-7).
     #[test]
     fn residues_of_decoupled_modes_match_the_closed_form() {
@@ -93,21 +113,27 @@ mod tests {
             c[2 * k] = 1.0;
         }
         let r = tip_residues(&a, &b, &[c]);
-        // The heavily damped mode (ζ = 0.9) is not a candidate.
-        assert_eq!(r.len(), 2);
+        assert_eq!(r.len(), 3);
+        // The heavily damped mode (ζ = 0.9) is not the one shaped for, even
+        // where its residue is the largest.
+        let first = shaped_mode(&r, None).unwrap();
+        assert!((first.omega - 20.0).abs() < 1e-9, "{first:?}");
+        // Followed from near 3 rad/s, the 3 rad/s pair is chosen.
+        let near = Eig { re: -0.2, im: 2.9 };
+        assert!((shaped_mode(&r, Some(near)).unwrap().omega - 3.0).abs() < 1e-9);
         for m in &r {
-            let &(_, z, g) = modes
+            let &(w, z, g) = modes
                 .iter()
                 .find(|(w, ..)| (m.omega - w).abs() < 1e-9 * w)
                 .unwrap();
             assert!((m.zeta - z).abs() < 1e-12);
-            let exact = g / (2.0 * (1.0 - z * z).sqrt());
+            let exact = w * g / (2.0 * (1.0 - z * z).sqrt());
             assert!(
                 (m.residue - exact).abs() < 1e-6 * exact,
                 "{} vs {exact}",
                 m.residue
             );
         }
-        assert!(r[0].residue >= r[1].residue);
+        assert!(r[0].residue >= r[1].residue && r[1].residue >= r[2].residue);
     }
 }

@@ -143,6 +143,8 @@ pub struct SlewDesign<'a> {
     /// Follow the ZVD-shaped reference of MODEL.md §7a, re-designed for the
     /// closed loop at every point's gains (case 5); else the plain step.
     pub shaped: bool,
+    /// The mode the shaper follows (chosen at the start point's gains).
+    pub shaped_mode: Option<crate::model::shaper::ShapedMode>,
     base: Plant,
     cache: Mutex<Option<(Vec<u64>, Frozen)>>,
     /// Extra back-off per constraint (scaled units), added after a
@@ -223,6 +225,7 @@ impl<'a> SlewDesign<'a> {
                 1.0
             },
             shaped: false,
+            shaped_mode: None,
             base,
             cache: Mutex::new(None),
             extra_backoff: vec![0.0; constraint_names(joints).len()],
@@ -231,11 +234,20 @@ impl<'a> SlewDesign<'a> {
     }
 
     /// The design of the gains alone on `base` (its pairs fixed), with the
-    /// shaped reference when `shaped` (case 5).
-    pub fn gains_only(study: &'a Study, base: Plant, f_ref: f64, shaped: bool) -> Option<Self> {
+    /// shaped reference when `shaped_from` gives the gains whose closed loop
+    /// chooses the mode to shape for (case 5: case 3's optimum).
+    pub fn gains_only(
+        study: &'a Study,
+        base: Plant,
+        f_ref: f64,
+        shaped_from: Option<&DMatrix<f64>>,
+    ) -> Option<Self> {
         let mut d = SlewDesign::new(study, GearVariables::Fixed, f_ref)?;
+        if let Some(g) = shaped_from {
+            d.shaped = true;
+            d.shaped_mode = study.zvd_shaper(&base, g, None).mode;
+        }
         d.base = base;
-        d.shaped = shaped;
         Some(d)
     }
 
@@ -306,7 +318,10 @@ impl<'a> SlewDesign<'a> {
         let (laws, g) = self.decode(x);
         let plant = self.base.with_laws(&laws);
         if self.shaped {
-            let shaper = self.study.zvd_shaper(&plant, &g);
+            let shaper = match &self.shaped_mode {
+                Some(m) => self.study.zvd_shaper(&plant, &g, Some(m)),
+                None => crate::model::Shaper::step(),
+            };
             (plant.with_shaper(shaper), g)
         } else {
             (plant, g)

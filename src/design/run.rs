@@ -7,7 +7,7 @@ use super::problem::{
 };
 use crate::fsutil::write_atomic;
 use crate::gear::{GearReport, Law};
-use crate::opt::multistart::{best_index, halton, multistart, rank, PRIMES};
+use crate::opt::multistart::{best_index, halton, rank, PRIMES};
 use crate::opt::{IterRecord, NlpProblem, OptResult, Sqp, SqpSettings, SqpState, Status};
 use crate::problem::{Angle, DesignFileSpec, LawSpec, ProblemSpec};
 use crate::sim::slew::HistoryRow;
@@ -387,6 +387,36 @@ fn optimise_case(
     if let Some(done) = ck.completed.get(key) {
         return Ok(done.clone());
     }
+    if multistarts > 1 {
+        // The starts run one after another, each checkpointed every
+        // iteration like a single run (an interrupt loses at most one
+        // iteration of one start); each uses both cores through its
+        // difference columns. The same results for any thread count.
+        let starts = design_starts(dp, x0, multistarts);
+        let mut all = Vec::with_capacity(starts.len());
+        for (k, x) in starts.iter().enumerate() {
+            let sub = format!("{key}_start{k}");
+            all.push(optimise_case(
+                &sub, dp, x, grg, ck, ck_path, stop_after, 1, observer,
+            )?);
+        }
+        let tol = grg.settings().feasibility_tolerance;
+        let mut best = all[best_index(&all, tol)].clone();
+        // Starts that reached the best objective (converged, within 0.1 %).
+        let agree = all
+            .iter()
+            .filter(|r| {
+                rank(r, tol).0 == 0 && (r.f - best.f).abs() <= 1e-3 * best.f.abs().max(1e-12)
+            })
+            .count();
+        // The case's cost is every start's.
+        best.iterations = all.iter().map(|r| r.iterations).sum();
+        best.evaluations = all.iter().map(|r| r.evaluations).sum();
+        ck.completed.insert(key.to_string(), best.clone());
+        ck.agreement.insert(key.to_string(), agree);
+        write_atomic(ck_path, &ck.to_bytes()?)?;
+        return Ok(best);
+    }
     let state = match ck.in_progress.take() {
         Some((k, s)) if k == key => {
             s.validate(dp).map_err(|e| {
@@ -445,27 +475,11 @@ fn optimise_case(
             checkpoint: ck_path.display().to_string(),
         });
     }
-    let mut best = result;
-    let mut agree = 1;
-    if multistarts > 1 {
-        let starts = design_starts(dp, x0, multistarts);
-        let (others, _) = multistart(grg, dp, &starts[1..]);
-        let mut all = vec![best.clone()];
-        all.extend(others);
-        let tol = grg.settings().feasibility_tolerance;
-        best = all[best_index(&all, tol)].clone();
-        // Starts that reached the best objective (converged, within 0.1 %).
-        agree = all
-            .iter()
-            .filter(|r| {
-                rank(r, tol).0 == 0 && (r.f - best.f).abs() <= 1e-3 * best.f.abs().max(1e-12)
-            })
-            .count();
-    }
-    ck.iterations = base_iters + best.iterations;
-    ck.completed.insert(key.to_string(), best.clone());
+    ck.iterations = base_iters + result.iterations;
+    ck.completed.insert(key.to_string(), result.clone());
     ck.in_progress = None;
-    ck.agreement.insert(key.to_string(), agree);
+    ck.agreement.insert(key.to_string(), 1);
+    let best = result;
     write_atomic(ck_path, &ck.to_bytes()?)?;
     Ok(best)
 }
@@ -758,8 +772,8 @@ pub fn run_design(
     let (plant3, g3) = dp3.point(&r3.x);
     // Case 5: case 3's circular pairs with the ZVD-shaped reference, the
     // gains re-optimised from case 3's with the shaper in the loop.
-    let mut dp5 =
-        SlewDesign::gains_only(&study, plant3.clone(), f_ref, true).ok_or(DesignError::NoDesign)?;
+    let mut dp5 = SlewDesign::gains_only(&study, plant3.clone(), f_ref, Some(&g3))
+        .ok_or(DesignError::NoDesign)?;
     let x5 = r3.x[dp3.n_gear()..].to_vec();
     let (r5, refine5, agree5) = optimise_verified(
         "case5", &mut dp5, &solver, &mut ck, &ck_path, opts, starts, observer, &x5,

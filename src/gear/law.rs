@@ -147,6 +147,15 @@ pub enum Law {
 }
 
 impl Law {
+    /// Parameter values where the law is less smooth than elsewhere (a
+    /// table's points): numerical integrals split there.
+    pub fn knots(&self) -> &[f64] {
+        match self {
+            Law::RatioTable(t) => t.knots(),
+            _ => &[],
+        }
+    }
+
     pub fn param(&self) -> Param {
         match self {
             Law::Hyperbolic { .. } | Law::Constant { .. } | Law::RatioTable(_) => Param::Driven,

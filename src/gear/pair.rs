@@ -29,14 +29,36 @@ pub fn polar_curvature(r: f64, dr: f64, d2r: f64) -> f64 {
 }
 
 /// Cumulative integral of the other angle, for laws without a closed form:
-/// panels of ≤ 0.01 rad integrated by 8-point Gauss–Legendre (the integrand is
-/// smooth inside a panel, so the error is near round-off).
+/// panels of ≤ 0.01 rad integrated by 8-point Gauss–Legendre, with a panel
+/// edge at every knot of the law (a table law is only C¹ there), so the
+/// integrand is smooth inside every panel and the error is near round-off.
 #[derive(Clone, Debug)]
 struct AngleTable {
-    lo: f64,
-    h: f64,
+    /// Panel edges, ascending.
+    edges: Vec<f64>,
+    /// The integral from edges[0] to each edge.
     cum: Vec<f64>,
     zero: f64,
+}
+
+/// Panel edges over [lo, hi]: the knots inside split it into pieces, each
+/// cut into equal panels of at most `width`.
+fn panel_edges(lo: f64, hi: f64, knots: &[f64], width: f64) -> Vec<f64> {
+    let mut breaks = vec![lo];
+    breaks.extend(knots.iter().copied().filter(|&k| k > lo && k < hi));
+    breaks.push(hi);
+    let mut edges = vec![lo];
+    for w in breaks.windows(2) {
+        let n = (((w[1] - w[0]) / width).ceil() as usize).max(1);
+        for i in 1..=n {
+            edges.push(if i == n {
+                w[1]
+            } else {
+                w[0] + (w[1] - w[0]) * i as f64 / n as f64
+            });
+        }
+    }
+    edges
 }
 
 /// A noncircular (or circular) gear pair.
@@ -60,20 +82,17 @@ impl GearPair {
         };
         if pair.law.other_angle_closed(0.0).is_none() {
             let (lo, hi) = (lo.min(0.0), hi.max(0.0));
-            let panels = (((hi - lo) / 0.01).ceil() as usize).max(1);
-            let h = (hi - lo) / panels as f64;
+            let edges = panel_edges(lo, hi, pair.law.knots(), 0.01);
             let gl = pair.gl.clone();
-            let mut cum = Vec::with_capacity(panels + 1);
+            let mut cum = Vec::with_capacity(edges.len());
             cum.push(0.0);
             let mut acc = 0.0;
-            for k in 0..panels {
-                let a = lo + k as f64 * h;
-                acc += gl.panel(&mut |s| pair.other_rate(s), a, a + h);
+            for w in edges.windows(2) {
+                acc += gl.panel(&mut |s| pair.other_rate(s), w[0], w[1]);
                 cum.push(acc);
             }
             let mut t = AngleTable {
-                lo,
-                h,
+                edges,
                 cum,
                 zero: 0.0,
             };
@@ -151,9 +170,13 @@ impl GearPair {
 }
 
 fn table_value(t: &AngleTable, gl: &Gl8, rate: &dyn Fn(f64) -> f64, s: f64) -> f64 {
-    let k = (((s - t.lo) / t.h).floor().max(0.0) as usize).min(t.cum.len() - 2);
-    let a = t.lo + k as f64 * t.h;
-    t.cum[k] + gl.panel(&mut |x| rate(x), a, s)
+    // The panel holding s (the first or last one beyond the ends).
+    let k = t
+        .edges
+        .partition_point(|&e| e <= s)
+        .saturating_sub(1)
+        .min(t.edges.len() - 2);
+    t.cum[k] + gl.panel(&mut |x| rate(x), t.edges[k], s)
 }
 
 /// A value for each curve of the pair.
@@ -415,8 +438,31 @@ impl GearPair {
     /// integrated in its own gear's angle (so the identity a = b checks the
     /// angle maps and the analytic derivatives, not one integrand twice).
     pub fn arc_lengths(&self, lo: f64, hi: f64) -> (f64, f64) {
+        // Piece by piece between the law's knots (where r′ has a kink), so
+        // the quadrature sees a smooth integrand in every piece.
+        let mut breaks = vec![lo];
+        breaks.extend(
+            self.law
+                .knots()
+                .iter()
+                .copied()
+                .filter(|&k| k > lo && k < hi),
+        );
+        breaks.push(hi);
+        let (mut a, mut b) = (0.0, 0.0);
+        for w in breaks.windows(2) {
+            let (da, db) = self.arc_piece(w[0], w[1], lo, hi);
+            a += da;
+            b += db;
+        }
+        (a.abs(), b.abs())
+    }
+
+    /// Signed arc lengths of both curves over the parameter piece [u, v];
+    /// [lo, hi] brackets the root searches of the other angle.
+    fn arc_piece(&self, u: f64, v: f64, lo: f64, hi: f64) -> (f64, f64) {
         let gl = &self.gl;
-        let (p0, p1) = (self.point(lo), self.point(hi));
+        let (p0, p1) = (self.point(u), self.point(v));
         let speed = |r: f64, dr: f64| (r * r + dr * dr).sqrt();
         match self.law.param() {
             Param::Driven => {
@@ -425,8 +471,8 @@ impl GearPair {
                         let p = self.point(t2);
                         speed(p.r2, p.dr2)
                     },
-                    lo,
-                    hi,
+                    u,
+                    v,
                     ARC_PANELS,
                 );
                 let a = gl.integrate(
@@ -441,7 +487,7 @@ impl GearPair {
                     p1.theta1,
                     ARC_PANELS,
                 );
-                (a.abs(), b.abs())
+                (a, b)
             }
             Param::Driving => {
                 let a = gl.integrate(
@@ -449,8 +495,8 @@ impl GearPair {
                         let p = self.point(t1);
                         speed(p.r1, p.dr1)
                     },
-                    lo,
-                    hi,
+                    u,
+                    v,
                     ARC_PANELS,
                 );
                 let b = gl.integrate(
@@ -465,7 +511,7 @@ impl GearPair {
                     p1.theta2,
                     ARC_PANELS,
                 );
-                (a.abs(), b.abs())
+                (a, b)
             }
         }
     }

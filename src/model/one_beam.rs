@@ -265,6 +265,13 @@ impl OneBeam {
     /// rest), ea as input: ẋ = A x + B ea, x = [ξ − ξd; ξ̇] (MODEL.md §5).
     /// At rest the n′θ̇ term and ∂b/∂θ · ea vanish, so only n(θd) enters.
     pub fn linearise(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        let (mt, ct, k, b) = self.linear_parts();
+        super::state_space(mt, &ct, &k, &b)
+    }
+
+    /// M̃, C̃, K and b of the linearisation at the target (see
+    /// [`Self::linearise`]).
+    pub fn linear_parts(&self) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
         let dof = self.dof();
         let (n, _) = self.drive.ratio(self.target);
         let mot = &self.drive.motor;
@@ -274,7 +281,7 @@ impl OneBeam {
         ct[(0, 0)] += mot.damping() / (n * n);
         let mut b = DMatrix::zeros(dof, 1);
         b[(0, 0)] = mot.kt / (mot.ra * n);
-        super::state_space(mt, &ct, &self.k, &b)
+        (mt, ct, self.k.clone(), b)
     }
 
     /// The tip deflection row w(L) = Σ φᵢ(L) qᵢ over ξ.

@@ -343,6 +343,12 @@ impl TwoBeam {
 
     /// Linearisation at the target (rest, q = 0): ẋ = Ax + B[ea1; ea2].
     pub fn linearise(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        let (m, damp, k, b) = self.linear_parts();
+        super::state_space(m, &damp, &k, &b)
+    }
+
+    /// M̃, C̃, K and B of the linearisation at the target.
+    pub fn linear_parts(&self) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
         let dof = self.dof();
         let mut xi = vec![0.0; dof];
         xi[0] = self.target[0];
@@ -353,6 +359,6 @@ impl TwoBeam {
             let (n, _) = self.drives[j].ratio(self.target[j]);
             damp[(j, j)] += self.drives[j].motor.damping() / (n * n);
         }
-        super::state_space(m, &damp, &self.k, &self.input_matrix(&xi))
+        (m, damp, self.k.clone(), self.input_matrix(&xi))
     }
 }
