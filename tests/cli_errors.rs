@@ -282,3 +282,15 @@ fn design_options_are_checked_before_any_work() {
     assert_eq!(code, 1, "{err}");
     assert!(err.contains(under.to_str().unwrap()), "{err}");
 }
+
+#[test]
+fn ks_sharpness_out_of_range() {
+    let mut v = base();
+    v["design"]["time_maxima"] = json!({"ks": {"rho": 0.0}});
+    rejected(
+        "ks_rho",
+        v,
+        "design.time_maxima.ks.rho",
+        "must be in [1, 1e4]",
+    );
+}

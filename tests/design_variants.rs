@@ -65,3 +65,32 @@ fn sixty_degree_variant_converges_to_the_reference_optima() {
 fn long_beam_variant_converges_to_the_reference_optima() {
     check("one_beam_long", 7.543e-3, 2.707e-3, 0.001);
 }
+
+/// The KS form of the time maxima (`design.time_maxima = {"ks": {"rho":
+/// 100}}`) on one_beam: every optimised case converges and verifies (its
+/// back-off iterated until the exact maxima meet their limits), case 4
+/// within the same bar as the default form, at a fraction of the cost.
+#[test]
+fn the_ks_form_converges_on_one_beam() {
+    let mut p = slewgear::problem::load(std::path::Path::new("problems/one_beam.json")).unwrap();
+    if let Some(d) = &mut p.design {
+        d.time_maxima = slewgear::problem::TimeMaxima::Ks { rho: 100.0 };
+    }
+    let dir = std::env::temp_dir().join(format!("slewgear_variant_ks_{}", std::process::id()));
+    let r = run_design(&p, &DesignOptions::new(dir), &mut |_, _| {}).unwrap();
+    for c in &r.cases[2..] {
+        let o = c.optimiser.as_ref().unwrap();
+        assert!(
+            o.status.is_converged() && o.kkt_residual <= 1e-5,
+            "case {}: {o:?}",
+            c.id
+        );
+        assert!(c.feasible, "case {} failed its verification", c.id);
+    }
+    assert!(
+        r.cases[3].objective <= 5.0736e-5,
+        "{}",
+        r.cases[3].objective
+    );
+    assert!(r.cases[3].optimiser.as_ref().unwrap().evaluations < 1500);
+}

@@ -11,9 +11,9 @@
 
 use crate::gear::Law;
 use crate::opt::{DerivativeContext, EvalError, Evaluation, NlpProblem};
-use crate::problem::ConstraintSpec;
+use crate::problem::{ConstraintSpec, TimeMaxima};
 use crate::sim::metrics::{
-    JointProbes, Windows, CANDIDATES, OVERSHOOT_WINDOW_S, RESIDUAL_WINDOW_S, WINDOW_S,
+    JointKs, JointProbes, Windows, CANDIDATES, OVERSHOOT_WINDOW_S, RESIDUAL_WINDOW_S, WINDOW_S,
 };
 use crate::sim::{RunOptions, SimSettings, StepPlan};
 
@@ -100,6 +100,14 @@ pub enum GearVariables {
     Fixed,
 }
 
+/// Optimiser rows per window of a form.
+fn rows_per_window(form: TimeMaxima) -> usize {
+    match form {
+        TimeMaxima::Peaks => CANDIDATES,
+        TimeMaxima::Ks { .. } => 1,
+    }
+}
+
 /// One constraint's value against its limit.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ConstraintValue {
@@ -152,6 +160,28 @@ pub struct SlewDesign<'a> {
     pub extra_backoff: Vec<f64>,
     /// Rows per constraint (windows), fixed by the problem's times.
     row_counts: Vec<usize>,
+    /// The smooth form of the max-over-time constraints.
+    pub form: TimeMaxima,
+}
+
+/// Optimiser rows per constraint of a plant (in the order of
+/// [`constraint_names`]): one for an exact constraint, rows per window
+/// times the windows for a max over time.
+fn row_counts(base: &Plant, form: TimeMaxima) -> Vec<usize> {
+    let joints = base.joints();
+    let (t_req, horizon) = base.times();
+    let k = rows_per_window(form);
+    let whole = k * Windows::covering(0.0, horizon, WINDOW_S).count;
+    let over = k * Windows::covering(0.0, horizon, OVERSHOOT_WINDOW_S).count;
+    let late = k * Windows::covering(t_req, horizon, WINDOW_S).count;
+    let residual = k * Windows::covering(t_req, horizon, RESIDUAL_WINDOW_S).count;
+    let mut rows = vec![1; PAIR_CONSTRAINTS.len() * joints];
+    for _ in 0..joints {
+        // undershoot, overshoot, residual_tip, gear_range_max, gear_range_min
+        rows.extend([late, over, residual, whole, whole]);
+    }
+    rows.push(1);
+    rows
 }
 
 /// The weighted objective of a slew's metrics (unnormalised): per-joint
@@ -194,18 +224,8 @@ impl<'a> SlewDesign<'a> {
             GearVariables::Ratio | GearVariables::Fixed => study.circular(),
         };
         let joints = base.joints();
-        let (t_req, horizon) = base.times();
-        let k = CANDIDATES;
-        let whole = k * Windows::covering(0.0, horizon, WINDOW_S).count;
-        let over = k * Windows::covering(0.0, horizon, OVERSHOOT_WINDOW_S).count;
-        let late = k * Windows::covering(t_req, horizon, WINDOW_S).count;
-        let residual = k * Windows::covering(t_req, horizon, RESIDUAL_WINDOW_S).count;
-        let mut row_counts = vec![1; PAIR_CONSTRAINTS.len() * joints];
-        for _ in 0..joints {
-            // undershoot, overshoot, residual_tip, gear_range_max, gear_range_min
-            row_counts.extend([late, over, residual, whole, whole]);
-        }
-        row_counts.push(1);
+        let form = d.time_maxima;
+        let row_counts = row_counts(&base, form);
         Some(SlewDesign {
             study,
             gears,
@@ -230,6 +250,7 @@ impl<'a> SlewDesign<'a> {
             cache: Mutex::new(None),
             extra_backoff: vec![0.0; constraint_names(joints).len()],
             row_counts,
+            form,
         })
     }
 
@@ -344,6 +365,7 @@ impl<'a> SlewDesign<'a> {
             &self.limits,
             self.f_ref,
             replay,
+            self.form,
             None,
             false,
         )
@@ -361,6 +383,7 @@ pub fn evaluate_point(
     limits: &ConstraintSpec,
     f_ref: f64,
     replay: Option<&Frozen>,
+    form: TimeMaxima,
     settings: Option<&SimSettings>,
     history: bool,
 ) -> Result<PointEvaluation, EvalError> {
@@ -378,7 +401,25 @@ pub fn evaluate_point(
         .iter()
         .map(|e| e.re)
         .fold(f64::NEG_INFINITY, f64::max);
+    // KS sharpness per unit of each signal: ρ over its constraint's scale.
+    let ks: Vec<JointKs> = match form {
+        TimeMaxima::Peaks => Vec::new(),
+        TimeMaxima::Ks { rho } => gears
+            .iter()
+            .map(|gear| {
+                let m = gear.margin.max(1e-3 * gear.span());
+                JointKs {
+                    overshoot: rho / limits.max_overshoot.max(1e-3),
+                    undershoot: rho / limits.max_undershoot,
+                    residual_tip: rho / limits.max_residual_tip_m,
+                    theta_max: rho / m,
+                    theta_min: rho / m,
+                }
+            })
+            .collect(),
+    };
     let opts = RunOptions {
+        ks: (!ks.is_empty()).then_some(ks.as_slice()),
         replay: replay.map(|r| &r.plan),
         probes: replay.map(|r| r.probes.as_slice()),
         record_steps: replay.is_none(),

@@ -511,8 +511,13 @@ pub fn design_starts(dp: &SlewDesign<'_>, x0: &[f64], count: usize) -> Vec<Vec<f
     pts
 }
 
+/// A backed-off constraint whose exact value holds with more slack than
+/// this (scaled) is loosened by the slack in the next refinement round
+/// (3× the standard back-off: 0.06 % of its limit).
+const SLACK_TOLERANCE: f64 = 3.0 * super::problem::SIMULATION_BACKOFF;
+
 /// Rounds of verification-driven refinement at most.
-const REFINEMENTS: usize = 2;
+const REFINEMENTS: usize = 4;
 
 /// Optimises a case, then verifies its optimum at the verification
 /// settings; where a constraint fails there (the scoring slews were
@@ -553,18 +558,27 @@ fn optimise_verified(
             &dp.limits,
             1.0,
             None,
+            crate::problem::TimeMaxima::Peaks,
             Some(&opts.verify),
             false,
         )
         .map_err(|e| DesignError::Failed(format!("{key} verification: {e}")))?;
-        let mut violated = false;
+        // Two-sided: a constraint the verification finds violated gets the
+        // excess added to its back-off; one that holds with more slack than
+        // the back-off's own tolerance gets the slack taken off again (the
+        // KS form sits below the exact maximum by a gap that moves with the
+        // design, so its back-off is iterated until the exact maximum meets
+        // the limit).
+        let sb = super::problem::SIMULATION_BACKOFF;
+        let mut changed = false;
         for (i, c) in pe.constraints.iter().enumerate() {
-            if c.g > 0.0 {
-                dp.extra_backoff[i] += c.g + super::problem::SIMULATION_BACKOFF;
-                violated = true;
+            let b = dp.extra_backoff[i];
+            if c.g > 0.0 || (b > 0.0 && c.g < -SLACK_TOLERANCE) {
+                dp.extra_backoff[i] = (b + c.g + sb).max(0.0);
+                changed = true;
             }
         }
-        if !violated {
+        if !changed {
             return Ok((r, round - 1, agreement(ck, key)));
         }
         let x = r.x.clone();
@@ -638,6 +652,7 @@ fn verify_case(
         &dp.limits,
         1.0,
         None,
+        crate::problem::TimeMaxima::Peaks,
         Some(verify),
         true,
     )

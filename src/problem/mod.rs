@@ -558,6 +558,14 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
             ),
         );
     }
+    if let TimeMaxima::Ks { rho } = d.time_maxima {
+        if !(rho.is_finite() && (1.0..=1e4).contains(&rho)) {
+            c.fail(
+                "design.time_maxima.ks.rho",
+                format!("must be in [1, 1e4] (a sharpness per unit of the constraint's limit), got {rho}"),
+            );
+        }
+    }
     let [n_lo, n_hi] = d.n0_bounds;
     if !(n_lo.is_finite() && n_hi.is_finite() && n_lo > 0.0) {
         c.fail("design.n0_bounds", "bounds must be positive and finite");

@@ -391,6 +391,24 @@ pub struct DesignSpec {
     /// Number of deterministic multistart points (1 = the given start only).
     #[serde(default = "one_usize")]
     pub multistart: usize,
+    /// How the max-over-time constraints reach the optimiser (default
+    /// `"peaks"`; `{"ks": {"rho": 100}}` for the KS form, see the README).
+    #[serde(default)]
+    pub time_maxima: TimeMaxima,
+}
+
+/// The smooth form of the max-over-time constraints (MODEL.md §7): per
+/// fixed window, the values of its largest local maxima at fixed sample
+/// numbers (an exchange method, the default), or one Kreisselmeier–
+/// Steinhauser value of sharpness ρ per unit of the constraint's scale.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum TimeMaxima {
+    #[default]
+    Peaks,
+    Ks {
+        rho: f64,
+    },
 }
 
 fn default_gain_factor() -> f64 {

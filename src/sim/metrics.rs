@@ -104,6 +104,29 @@ pub struct PeakProbes {
     pub samples: Vec<[u64; CANDIDATES]>,
 }
 
+/// Sharpness ρ of the Kreisselmeier–Steinhauser form of each windowed
+/// signal of a joint, per unit of the signal (the design gives ρ/scale,
+/// its constraint's scale): with it set, each window reports
+/// KS = (1/ρ) ln((1/T_w) ∫_w exp(ρ v) dt) instead of candidate peaks.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct JointKs {
+    pub overshoot: f64,
+    pub undershoot: f64,
+    pub residual_tip: f64,
+    pub theta_max: f64,
+    pub theta_min: f64,
+}
+
+/// One window's KS integral: Σ dt·exp(ρ(v − shift)) over its samples, the
+/// time it covers and the shift (its largest sample so far, for range;
+/// the value does not depend on it).
+#[derive(Clone, Copy, Debug)]
+struct KsWindow {
+    shift: f64,
+    sum: f64,
+    time: f64,
+}
+
 /// The probes of one joint's windowed signals (see [`JointWindows`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct JointProbes {
@@ -133,12 +156,16 @@ pub struct WindowedPeak {
     /// Probe mode: per window the sample numbers, and their values.
     probes: Option<PeakProbes>,
     values: Vec<[f64; CANDIDATES]>,
+    /// KS mode: ρ, the per-window integrals and the previous sample time
+    /// (each sample weighs the time since the previous one).
+    ks: Option<(f64, Vec<KsWindow>, Option<f64>)>,
 }
 
 impl WindowedPeak {
     pub fn new(windows: Windows, probes: Option<&PeakProbes>) -> Self {
         let probes = probes.filter(|p| p.samples.len() == windows.count).cloned();
         WindowedPeak {
+            ks: None,
             windows,
             best: vec![[(f64::NEG_INFINITY, 0); CANDIDATES]; windows.count],
             prev: [None, None],
@@ -146,6 +173,20 @@ impl WindowedPeak {
             values: vec![[f64::NEG_INFINITY; CANDIDATES]; windows.count],
             probes,
         }
+    }
+
+    /// The KS form with sharpness ρ (per unit of the signal) instead of
+    /// candidate peaks: one smooth value per window, below its maximum by
+    /// at most ln(T_w/δ)/ρ for a peak of effective width δ.
+    pub fn new_ks(windows: Windows, rho: f64) -> Self {
+        let mut w = WindowedPeak::new(windows, None);
+        let empty = KsWindow {
+            shift: f64::NEG_INFINITY,
+            sum: 0.0,
+            time: 0.0,
+        };
+        w.ks = Some((rho, vec![empty; windows.count], None));
+        w
     }
 
     fn offer(&mut self, w: usize, v: f64, k: u64) {
@@ -162,6 +203,18 @@ impl WindowedPeak {
     #[inline]
     pub fn push(&mut self, t: f64, v: f64, k: u64) {
         let w = self.windows.index(t);
+        if let Some((rho, acc, prev)) = &mut self.ks {
+            let dt = prev.map_or(0.0, |p| t - p);
+            *prev = Some(t);
+            let a = &mut acc[w];
+            if v > a.shift {
+                a.sum *= (*rho * (a.shift - v)).exp();
+                a.shift = v;
+            }
+            a.sum += dt * (*rho * (v - a.shift)).exp();
+            a.time += dt;
+            return;
+        }
         if let Some(p) = &self.probes {
             for (c, &s) in p.samples[w].iter().enumerate() {
                 if s == k {
@@ -199,6 +252,19 @@ impl WindowedPeak {
     /// Per window, the candidates' values (best first; −∞ where a window
     /// had no sample) and their sample numbers.
     pub fn finish(&self) -> (Vec<f64>, PeakProbes) {
+        if let Some((rho, acc, _)) = &self.ks {
+            let values = acc
+                .iter()
+                .map(|a| {
+                    if a.time > 0.0 && a.sum > 0.0 {
+                        a.shift + (a.sum / a.time).ln() / rho
+                    } else {
+                        a.shift
+                    }
+                })
+                .collect();
+            return (values, PeakProbes::default());
+        }
         if let Some(p) = &self.probes {
             return (self.values.concat(), p.clone());
         }
@@ -277,6 +343,15 @@ pub struct JointSample {
     pub torque: f64,
 }
 
+/// A windowed signal in KS form when a sharpness is given, else with
+/// candidate peaks (found, or read at `probes`).
+fn windowed(windows: Windows, probes: Option<&PeakProbes>, ks: Option<f64>) -> WindowedPeak {
+    match ks {
+        Some(rho) => WindowedPeak::new_ks(windows, rho),
+        None => WindowedPeak::new(windows, probes),
+    }
+}
+
 /// Accumulates one joint's metrics from samples in time order.
 #[derive(Clone, Debug)]
 pub struct JointAccumulator {
@@ -322,6 +397,7 @@ impl JointAccumulator {
         horizon: f64,
         range: (f64, f64),
         probes: Option<&JointProbes>,
+        ks: Option<&JointKs>,
     ) -> Self {
         let span = (target - start).abs();
         let whole = Windows::covering(0.0, horizon, WINDOW_S);
@@ -347,11 +423,19 @@ impl JointAccumulator {
             torque: PeakTracker::default(),
             theta_hi: PeakTracker::default(),
             theta_lo: PeakTracker::default(),
-            w_over: WindowedPeak::new(over, probes.map(|p| &p.overshoot)),
-            w_under: WindowedPeak::new(late, probes.map(|p| &p.undershoot)),
-            w_tip: WindowedPeak::new(residual, probes.map(|p| &p.residual_tip)),
-            w_theta_hi: WindowedPeak::new(whole, probes.map(|p| &p.theta_max)),
-            w_theta_lo: WindowedPeak::new(whole, probes.map(|p| &p.theta_min)),
+            w_over: windowed(over, probes.map(|p| &p.overshoot), ks.map(|k| k.overshoot)),
+            w_under: windowed(
+                late,
+                probes.map(|p| &p.undershoot),
+                ks.map(|k| k.undershoot),
+            ),
+            w_tip: windowed(
+                residual,
+                probes.map(|p| &p.residual_tip),
+                ks.map(|k| k.residual_tip),
+            ),
+            w_theta_hi: windowed(whole, probes.map(|p| &p.theta_max), ks.map(|k| k.theta_max)),
+            w_theta_lo: windowed(whole, probes.map(|p| &p.theta_min), ks.map(|k| k.theta_min)),
             samples: 0,
             last_out_of_band: None,
             prev: None,
@@ -504,5 +588,48 @@ mod tests {
         // the parabola through the three best by O(spacing⁴) ≈ 1e-5.
         assert!(1.0 - raw > 1e-3);
         assert!((p.max - 1.0).abs() < 2e-5, "{}", p.max);
+    }
+
+    /// The KS form of a window: below its maximum, within ln(T_w/δ)/ρ of
+    /// it (δ the peak's effective width), approaching it as ρ grows; a
+    /// smooth function of the samples (here: of a shift of the signal,
+    /// checked by a second difference at round-off level).
+    #[test]
+    fn ks_windows_approach_the_maximum_from_below_and_are_smooth() {
+        let w = Windows::covering(0.0, 1.0, 0.5);
+        let ks = |rho: f64, phase: f64| {
+            let mut p = WindowedPeak::new_ks(w, rho);
+            for k in 0..=2000u64 {
+                let t = k as f64 * 5e-4;
+                p.push(t, (20.0 * t + phase).sin(), k);
+            }
+            p.finish().0
+        };
+        let exact = 1.0; // both windows hold a crest of sin(20t)
+        let mut last = f64::NEG_INFINITY;
+        for rho in [10.0, 100.0, 1000.0] {
+            let v = ks(rho, 0.3);
+            assert_eq!(v.len(), 2);
+            for x in &v {
+                assert!(*x < exact, "{rho}: {x}");
+            }
+            // A crest of width δ ≈ √(2π/ρ)/20 in a 0.5 s window.
+            let delta = (2.0 * std::f64::consts::PI / rho).sqrt() / 20.0;
+            let bound = (0.5 / delta).ln() / rho + 1e-3;
+            assert!(
+                exact - v[0] < bound,
+                "{rho}: gap {} > {bound}",
+                exact - v[0]
+            );
+            assert!(v[0] > last);
+            last = v[0];
+        }
+        let h = 1e-4;
+        let (a, b, c) = (
+            ks(100.0, 0.3 - h)[0],
+            ks(100.0, 0.3)[0],
+            ks(100.0, 0.3 + h)[0],
+        );
+        assert!(((a - 2.0 * b + c) / (h * h)).abs() < 10.0, "{a} {b} {c}");
     }
 }

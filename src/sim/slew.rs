@@ -250,6 +250,9 @@ pub struct RunOptions<'a> {
     /// windowed maxima are then read at those samples (see
     /// [`super::metrics::WindowedPeak`]).
     pub probes: Option<&'a [super::metrics::JointProbes]>,
+    /// Per joint, the KS sharpness of the windowed signals: the windows
+    /// then report KS values (see [`super::metrics::WindowedPeak::new_ks`]).
+    pub ks: Option<&'a [super::metrics::JointKs]>,
 }
 
 /// What a run returns besides the metrics.
@@ -283,6 +286,7 @@ fn run_fixed<const D: usize, const N: usize>(
         horizon,
         plant.drive.gear.joint_range(),
         opts.probes.and_then(|p| p.first()),
+        opts.ks.and_then(|k| k.first()),
     );
     let mut trace = RunTrace::default();
     let ns = settings.samples_per_step.max(1);

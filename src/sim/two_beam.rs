@@ -251,6 +251,7 @@ fn run_fixed<const D: usize, const N: usize>(
             horizon,
             p.drives[0].gear.joint_range(),
             opts.probes.and_then(|q| q.first()),
+            opts.ks.and_then(|k| k.first()),
         ),
         JointAccumulator::new(
             p.start[1],
@@ -259,6 +260,7 @@ fn run_fixed<const D: usize, const N: usize>(
             horizon,
             p.drives[1].gear.joint_range(),
             opts.probes.and_then(|q| q.get(1)),
+            opts.ks.and_then(|k| k.get(1)),
         ),
     ];
     let mut y0 = SVector::<f64, N>::zeros();
