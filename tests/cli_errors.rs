@@ -294,3 +294,21 @@ fn ks_sharpness_out_of_range() {
         "must be in [1, 1e4]",
     );
 }
+
+#[test]
+fn every_time_maxima_form_is_accepted() {
+    for form in [json!("both"), json!("peaks"), json!({"ks": {"rho": 100.0}})] {
+        let mut v = base();
+        v["design"]["time_maxima"] = form.clone();
+        let (code, err) = check_text("time_maxima", &serde_json::to_string(&v).unwrap());
+        assert_eq!(code, 0, "{form}: {err}");
+    }
+    let mut v = base();
+    v["design"]["time_maxima"] = json!("fastest");
+    rejected(
+        "time_maxima_unknown",
+        v,
+        "design.time_maxima",
+        "unknown variant",
+    );
+}

@@ -53,6 +53,11 @@ fn design_is_verified_reproducible_and_resumable() {
     assert_eq!(opt.status, slewgear::opt::Status::Converged);
     assert!(opt.kkt_residual <= 1e-5, "KKT {}", opt.kkt_residual);
     assert!(a.verdict.all_converged_and_verified, "{:?}", a.verdict);
+    // The default tries both forms of the time maxima and says which won.
+    for c in &a.cases[2..] {
+        let form = c.optimiser.as_ref().unwrap().time_maxima;
+        assert_ne!(form, slewgear::problem::TimeMaxima::Both, "case {}", c.id);
+    }
     // Case 1 violates residual_tip (MODEL.md §7: about 1.5e-4 m).
     assert!(!a.cases[0].feasible);
     // Case 5: case 3's pairs with a ZVD-shaped reference, converged and

@@ -103,7 +103,7 @@ pub enum GearVariables {
 /// Optimiser rows per window of a form.
 fn rows_per_window(form: TimeMaxima) -> usize {
     match form {
-        TimeMaxima::Peaks => CANDIDATES,
+        TimeMaxima::Peaks | TimeMaxima::Both => CANDIDATES,
         TimeMaxima::Ks { .. } => 1,
     }
 }
@@ -224,7 +224,7 @@ impl<'a> SlewDesign<'a> {
             GearVariables::Ratio | GearVariables::Fixed => study.circular(),
         };
         let joints = base.joints();
-        let form = d.time_maxima;
+        let form = d.time_maxima.forms()[0];
         let row_counts = row_counts(&base, form);
         Some(SlewDesign {
             study,
@@ -274,6 +274,16 @@ impl<'a> SlewDesign<'a> {
 
     fn joints(&self) -> usize {
         self.base.joints()
+    }
+
+    /// Switches the smooth form of the max-over-time constraints (the
+    /// optimiser's rows change with it).
+    pub fn set_form(&mut self, form: TimeMaxima) {
+        self.form = form;
+        self.row_counts = row_counts(&self.base, form);
+        if let Ok(mut c) = self.cache.lock() {
+            *c = None;
+        }
     }
 
     /// Number of gear variables (before the gains).
@@ -403,7 +413,7 @@ pub fn evaluate_point(
         .fold(f64::NEG_INFINITY, f64::max);
     // KS sharpness per unit of each signal: ρ over its constraint's scale.
     let ks: Vec<JointKs> = match form {
-        TimeMaxima::Peaks => Vec::new(),
+        TimeMaxima::Peaks | TimeMaxima::Both => Vec::new(),
         TimeMaxima::Ks { rho } => gears
             .iter()
             .map(|gear| {

@@ -9,7 +9,7 @@ use crate::fsutil::write_atomic;
 use crate::gear::{GearReport, Law};
 use crate::opt::multistart::{best_index, halton, rank, PRIMES};
 use crate::opt::{IterRecord, NlpProblem, OptResult, Sqp, SqpSettings, SqpState, Status};
-use crate::problem::{Angle, DesignFileSpec, LawSpec, ProblemSpec};
+use crate::problem::{Angle, DesignFileSpec, LawSpec, ProblemSpec, TimeMaxima};
 use crate::sim::slew::HistoryRow;
 use crate::sim::SimSettings;
 use crate::study::{matrix_to_rows, Metrics, Plant, Study, StudyError};
@@ -113,6 +113,8 @@ pub struct OptSummary {
     pub refinements: usize,
     /// The extra back-off each constraint got from those rounds (scaled).
     pub extra_backoff: Vec<f64>,
+    /// The smooth form of the time maxima this result was found in.
+    pub time_maxima: TimeMaxima,
     pub x: Vec<f64>,
     pub lambda_g: Vec<f64>,
     pub bound_multipliers: Vec<f64>,
@@ -525,7 +527,7 @@ const REFINEMENTS: usize = 4;
 /// by the measured excess plus the standard margin and the optimisation
 /// continues from the optimum. Returns the result and the rounds used.
 #[allow(clippy::too_many_arguments)] // the run's context
-fn optimise_verified(
+fn optimise_verified_form(
     key: &str,
     dp: &mut SlewDesign<'_>,
     grg: &Sqp,
@@ -558,7 +560,7 @@ fn optimise_verified(
             &dp.limits,
             1.0,
             None,
-            crate::problem::TimeMaxima::Peaks,
+            TimeMaxima::Peaks,
             Some(&opts.verify),
             false,
         )
@@ -601,6 +603,82 @@ fn optimise_verified(
     Ok((r, REFINEMENTS, agreement(ck, key)))
 }
 
+/// Optimises a case in every form of the problem's `time_maxima` (the
+/// candidate peaks under `key`, KS under `key_ks`) and keeps the better:
+/// converged and verified first, then the lower objective. `dp` is left in
+/// the winner's form and back-offs.
+#[allow(clippy::too_many_arguments)] // the run's context
+fn optimise_verified(
+    key: &str,
+    dp: &mut SlewDesign<'_>,
+    grg: &Sqp,
+    ck: &mut Checkpoint,
+    ck_path: &Path,
+    opts: &DesignOptions,
+    multistarts: usize,
+    observer: &mut dyn FnMut(&str, &IterRecord),
+    x0: &[f64],
+) -> Result<(OptResult, usize, usize), DesignError> {
+    let forms = dp
+        .study
+        .problem()
+        .design
+        .as_ref()
+        .map_or(TimeMaxima::Peaks, |d| d.time_maxima)
+        .forms();
+    let fresh = dp.extra_backoff.clone();
+    let tol = grg.settings().feasibility_tolerance;
+    type Found = ((OptResult, usize, usize), TimeMaxima, Vec<f64>, (u8, f64));
+    let mut best: Option<Found> = None;
+    let mut cost = (0, 0);
+    for form in forms {
+        dp.set_form(form);
+        dp.extra_backoff.clone_from(&fresh);
+        let k = match form {
+            TimeMaxima::Ks { .. } => format!("{key}_ks"),
+            _ => key.to_string(),
+        };
+        let found =
+            optimise_verified_form(&k, dp, grg, ck, ck_path, opts, multistarts, observer, x0)?;
+        cost.0 += found.0.iterations;
+        cost.1 += found.0.evaluations;
+        // Judged as the final report will judge it: converged, and every
+        // constraint held in a verification slew.
+        let (plant, g) = dp.point(&found.0.x);
+        let verified = evaluate_point(
+            dp.study,
+            &plant,
+            &g,
+            &dp.weights,
+            &dp.limits,
+            1.0,
+            None,
+            TimeMaxima::Peaks,
+            Some(&opts.verify),
+            false,
+        )
+        .is_ok_and(|pe| pe.constraints.iter().all(|c| c.satisfied));
+        let ok = found.0.status.is_converged() && found.0.is_feasible(tol) && verified;
+        let score = (u8::from(!ok), found.0.f);
+        let better = best
+            .as_ref()
+            .is_none_or(|b| score.0 < b.3 .0 || (score.0 == b.3 .0 && score.1 < b.3 .1));
+        if better {
+            best = Some((found, form, dp.extra_backoff.clone(), score));
+        }
+    }
+    let Some(((mut r, refine, agree), form, backoff, _)) = best else {
+        return Err(DesignError::Failed(format!(
+            "{key}: no form to optimise in"
+        )));
+    };
+    dp.set_form(form);
+    dp.extra_backoff = backoff;
+    // The case's cost is every form's.
+    (r.iterations, r.evaluations) = cost;
+    Ok((r, refine, agree))
+}
+
 fn agreement(ck: &Checkpoint, key: &str) -> usize {
     ck.agreement.get(key).copied().unwrap_or(1)
 }
@@ -610,12 +688,13 @@ fn summary(
     starts: usize,
     starts_at_best: usize,
     refinements: usize,
-    backoff: &[f64],
+    dp: &SlewDesign<'_>,
 ) -> OptSummary {
     OptSummary {
+        time_maxima: dp.form,
         starts_at_best,
         refinements,
-        extra_backoff: backoff.to_vec(),
+        extra_backoff: dp.extra_backoff.clone(),
         status: r.status,
         objective: r.f,
         kkt_residual: r.kkt_residual,
@@ -652,7 +731,7 @@ fn verify_case(
         &dp.limits,
         1.0,
         None,
-        crate::problem::TimeMaxima::Peaks,
+        TimeMaxima::Peaks,
         Some(verify),
         true,
     )
@@ -776,6 +855,7 @@ pub fn run_design(
         );
         let (mut r, refine, agree) = if better(&r4b, &r4a) {
             dp4.extra_backoff = dp4b.extra_backoff.clone();
+            dp4.set_form(dp4b.form);
             (r4b, refine4b, agree4b)
         } else {
             (r4a, refine4a, agree4a)
@@ -819,7 +899,7 @@ pub fn run_design(
             "the best circular design: ratio n0 and gains optimised",
             &plant3,
             &g3,
-            Some(summary(&r3, starts, agree3, refine3, &dp3.extra_backoff)),
+            Some(summary(&r3, starts, agree3, refine3, &dp3)),
         ),
         (
             4,
@@ -827,7 +907,7 @@ pub fn run_design(
             "noncircular pairs and gains optimised together",
             &plant4,
             &g4,
-            Some(summary(&r4, starts, agree4, refine4, &dp4.extra_backoff)),
+            Some(summary(&r4, starts, agree4, refine4, &dp4)),
         ),
         (
             5,
@@ -835,7 +915,7 @@ pub fn run_design(
             "case 3's circular pairs, ZVD-shaped reference, gains re-optimised",
             &plant5,
             &g5,
-            Some(summary(&r5, starts, agree5, refine5, &dp5.extra_backoff)),
+            Some(summary(&r5, starts, agree5, refine5, &dp5)),
         ),
     ];
     let mut results = Vec::new();

@@ -391,24 +391,40 @@ pub struct DesignSpec {
     /// Number of deterministic multistart points (1 = the given start only).
     #[serde(default = "one_usize")]
     pub multistart: usize,
-    /// How the max-over-time constraints reach the optimiser (default
-    /// `"peaks"`; `{"ks": {"rho": 100}}` for the KS form, see the README).
+    /// How the max-over-time constraints reach the optimiser: `"both"`
+    /// (default), `"peaks"` or `{"ks": {"rho": 100}}` (see the README).
     #[serde(default)]
     pub time_maxima: TimeMaxima,
 }
 
 /// The smooth form of the max-over-time constraints (MODEL.md §7): per
 /// fixed window, the values of its largest local maxima at fixed sample
-/// numbers (an exchange method, the default), or one Kreisselmeier–
-/// Steinhauser value of sharpness ρ per unit of the constraint's scale.
+/// numbers (an exchange method), or one Kreisselmeier–Steinhauser value of
+/// sharpness ρ per unit of the constraint's scale — or both, each case
+/// optimised in each form and the better converged, verified result kept
+/// (the default).
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum TimeMaxima {
     #[default]
+    Both,
     Peaks,
     Ks {
         rho: f64,
     },
+}
+
+/// The KS sharpness of the `both` choice.
+pub const KS_RHO: f64 = 100.0;
+
+impl TimeMaxima {
+    /// The single forms a choice runs, in order.
+    pub fn forms(self) -> Vec<TimeMaxima> {
+        match self {
+            TimeMaxima::Both => vec![TimeMaxima::Peaks, TimeMaxima::Ks { rho: KS_RHO }],
+            f => vec![f],
+        }
+    }
 }
 
 fn default_gain_factor() -> f64 {
