@@ -9,8 +9,16 @@ use slewgear::problem;
 use slewgear::report::design::write_design_report;
 use std::path::{Path, PathBuf};
 
-/// The most worker threads `--threads` accepts.
-const MAX_THREADS: usize = 256;
+/// `--threads` accepts at most this many workers per core: more buy
+/// nothing (the difference columns are the parallel work) and only
+/// exhaust the machine.
+const THREADS_PER_CORE: usize = 4;
+
+/// The largest `--threads` this machine accepts.
+pub fn max_threads() -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    THREADS_PER_CORE * cores
+}
 
 pub fn run(
     path: &Path,
@@ -22,12 +30,14 @@ pub fn run(
 ) -> Result<(), Failure> {
     let p = problem::load(path)?;
     if let Some(n) = threads {
-        // More workers than the finite differences have columns buy
-        // nothing; an unbounded count only exhausts the machine.
-        if n == 0 || n > MAX_THREADS {
+        let max = max_threads();
+        if n == 0 || n > max {
             return Err(Failure {
                 code: 2,
-                msg: format!("--threads {n}: give 1 to {MAX_THREADS}"),
+                msg: format!(
+                    "--threads {n}: give 1 to {max} ({THREADS_PER_CORE} per core of this machine's {})",
+                    max / THREADS_PER_CORE
+                ),
             });
         }
         rayon::ThreadPoolBuilder::new()

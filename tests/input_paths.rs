@@ -359,3 +359,29 @@ fn multistart_runs_are_checkpointed_and_resume_to_the_same_result() {
     assert_eq!(ra, rb);
     assert_eq!(ra["cases"][2]["optimiser"]["starts"], json!(2));
 }
+
+/// `--threads` accepts 1 to 4 per core; the largest accepted count gives
+/// the same result.json (timing aside) as one thread.
+#[test]
+fn thread_counts_are_bounded_by_the_machine_and_do_not_change_results() {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let max = 4 * cores;
+    let dir = tmp("threads");
+    let prob = quick_problem(&dir);
+    let too_many = (max + 1).to_string();
+    let o = design(&prob, &dir.join("x"), &["--threads", &too_many]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("per core"), "{}", stderr(&o));
+    let mut results = Vec::new();
+    for n in [1, max] {
+        let out = dir.join(format!("t{n}"));
+        let o = design(&prob, &out, &["--threads", &n.to_string()]);
+        assert!(
+            matches!(o.status.code(), Some(0) | Some(4)),
+            "{}",
+            stderr(&o)
+        );
+        results.push(without_timing(&out.join("result.json")));
+    }
+    assert_eq!(results[0], results[1]);
+}
