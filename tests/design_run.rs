@@ -53,6 +53,20 @@ fn design_is_verified_reproducible_and_resumable() {
     assert_eq!(opt.status, slewgear::opt::Status::Converged);
     assert!(opt.kkt_residual <= 1e-5, "KKT {}", opt.kkt_residual);
     assert!(a.verdict.all_converged_and_verified, "{:?}", a.verdict);
+    // Active constraints are flagged: case 4 is pressed against its
+    // residual_tip limit (MODEL.md §7: the circular LQR case exceeds it).
+    assert!(
+        design
+            .constraints
+            .iter()
+            .any(|c| c.name == "residual_tip" && c.active),
+        "{:?}",
+        design.constraints
+    );
+    assert!(a.cases[0]
+        .constraints
+        .iter()
+        .all(|c| c.name != "residual_tip" || !c.active));
     // The default tries both forms of the time maxima and says which won.
     for c in &a.cases[2..] {
         let form = c.optimiser.as_ref().unwrap().time_maxima;

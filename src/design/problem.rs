@@ -120,7 +120,14 @@ pub struct ConstraintValue {
     /// The scaled constraint g ≤ 0 the optimiser sees.
     pub g: f64,
     pub satisfied: bool,
+    /// Within 0.1 % of its limit (|g| ≤ [`ACTIVE_WITHIN`]): a constraint
+    /// the design is pressed against.
+    pub active: bool,
 }
+
+/// A constraint this close to its limit (scaled) is reported active: the
+/// back-offs hold simulated ones 0.02–0.06 % inside.
+pub const ACTIVE_WITHIN: f64 = 1e-3;
 
 /// Everything one design point evaluates to.
 #[derive(Clone, Debug)]
@@ -284,6 +291,36 @@ impl<'a> SlewDesign<'a> {
         if let Ok(mut c) = self.cache.lock() {
             *c = None;
         }
+    }
+
+    /// The variables' names, in order: `c1`, `c2` or `n0` per pair (with a
+    /// `_k` suffix for two pairs), then `G[i][j]`.
+    pub fn variable_names(&self) -> Vec<String> {
+        let j = self.joints();
+        let sfx = |k: usize| {
+            if j > 1 {
+                format!("_{}", k + 1)
+            } else {
+                String::new()
+            }
+        };
+        let mut v = Vec::new();
+        for k in 0..j {
+            match self.gears {
+                GearVariables::Hyperbolic => {
+                    v.extend([format!("c1{}", sfx(k)), format!("c2{}", sfx(k))])
+                }
+                GearVariables::Ratio => v.push(format!("n0{}", sfx(k))),
+                GearVariables::Fixed => {}
+            }
+        }
+        let (r, c) = self.gain_shape;
+        for i in 0..r {
+            for jj in 0..c {
+                v.push(format!("G[{i}][{jj}]"));
+            }
+        }
+        v
     }
 
     /// Number of gear variables (before the gains).
@@ -514,6 +551,7 @@ pub fn evaluate_point(
                 kind,
                 g,
                 satisfied: g <= 0.0,
+                active: g.abs() <= ACTIVE_WITHIN,
             }
         })
         .collect();

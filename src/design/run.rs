@@ -115,6 +115,8 @@ pub struct OptSummary {
     pub extra_backoff: Vec<f64>,
     /// The smooth form of the time maxima this result was found in.
     pub time_maxima: TimeMaxima,
+    /// The variables at a bound of their box (name, value, "lower"/"upper").
+    pub at_bounds: Vec<(String, f64, String)>,
     pub x: Vec<f64>,
     pub lambda_g: Vec<f64>,
     pub bound_multipliers: Vec<f64>,
@@ -690,7 +692,29 @@ fn summary(
     refinements: usize,
     dp: &SlewDesign<'_>,
 ) -> OptSummary {
+    let (lo, hi) = dp.bounds();
+    let names = dp.variable_names();
+    let at_bounds =
+        r.x.iter()
+            .enumerate()
+            .filter_map(|(j, &x)| {
+                let tol = 1e-9 * (hi[j] - lo[j]).abs().max(1.0);
+                let side = if x <= lo[j] + tol {
+                    "lower"
+                } else if x >= hi[j] - tol {
+                    "upper"
+                } else {
+                    return None;
+                };
+                Some((
+                    names.get(j).cloned().unwrap_or_default(),
+                    x,
+                    side.to_string(),
+                ))
+            })
+            .collect();
     OptSummary {
+        at_bounds,
         time_maxima: dp.form,
         starts_at_best,
         refinements,

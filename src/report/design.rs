@@ -183,9 +183,14 @@ pub fn report_markdown(r: &DesignResult) -> String {
             let v = &k.constraints[i];
             let _ = write!(
                 s,
-                " {:.4e}{} |",
+                " {:.4e}{}{} |",
                 v.value,
-                if v.satisfied { "" } else { " ✗" }
+                if v.satisfied { "" } else { " ✗" },
+                if v.active && k.optimiser.is_some() {
+                    " ●"
+                } else {
+                    ""
+                }
             );
         }
         let _ = writeln!(s);
@@ -262,6 +267,10 @@ pub fn report_markdown(r: &DesignResult) -> String {
             c[3].objective, c[4].objective
         );
     }
+    let _ = writeln!(
+        s,
+        "\n● active: within 0.1 % of its limit at an optimised case's optimum; ✗ violated."
+    );
     let _ = writeln!(s, "\n## Optimiser\n");
     let _ = writeln!(s, "| case | status | iterations (phase 1) | evaluations | KKT residual | max violation (scaled) |");
     let _ = writeln!(s, "|---|---|---|---|---|---|");
@@ -279,6 +288,23 @@ pub fn report_markdown(r: &DesignResult) -> String {
                 o.kkt_residual,
                 o.max_violation
             );
+        }
+    }
+    for k in c.iter() {
+        if let Some(o) = &k.optimiser {
+            if !o.at_bounds.is_empty() {
+                let list: Vec<String> = o
+                    .at_bounds
+                    .iter()
+                    .map(|(n, v, side)| format!("{n} = {v:.4} ({side})"))
+                    .collect();
+                let _ = writeln!(
+                    s,
+                    "\nCase {} variables at a bound: {}.",
+                    k.id,
+                    list.join(", ")
+                );
+            }
         }
     }
     let joints = r.cases[0].metrics.joints.len();
