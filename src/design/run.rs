@@ -553,20 +553,8 @@ fn optimise_verified_form(
         observer,
     )?;
     for round in 1..=REFINEMENTS {
-        let (plant, g) = dp.point(&r.x);
-        let pe = evaluate_point(
-            dp.study,
-            &plant,
-            &g,
-            &dp.weights,
-            &dp.limits,
-            1.0,
-            None,
-            TimeMaxima::Peaks,
-            Some(&opts.verify),
-            false,
-        )
-        .map_err(|e| DesignError::Failed(format!("{key} verification: {e}")))?;
+        let pe = verify_point(dp, &r.x, &opts.verify)
+            .map_err(|e| DesignError::Failed(format!("{key} verification: {e}")))?;
         // Two-sided: a constraint the verification finds violated gets the
         // excess added to its back-off; one that holds with more slack than
         // the back-off's own tolerance gets the slack taken off again (the
@@ -603,6 +591,28 @@ fn optimise_verified_form(
         r.evaluations += spent_e;
     }
     Ok((r, REFINEMENTS, agreement(ck, key)))
+}
+
+/// A point of `dp` evaluated by a fresh slew at the verification
+/// settings (exact maxima; the optimiser's rows are not needed).
+fn verify_point(
+    dp: &SlewDesign<'_>,
+    x: &[f64],
+    verify: &SimSettings,
+) -> Result<PointEvaluation, crate::opt::EvalError> {
+    let (plant, g) = dp.point(x);
+    evaluate_point(
+        dp.study,
+        &plant,
+        &g,
+        &dp.weights,
+        &dp.limits,
+        1.0,
+        None,
+        TimeMaxima::Peaks,
+        Some(verify),
+        false,
+    )
 }
 
 /// Optimises a case in every form of the problem's `time_maxima` (the
@@ -646,20 +656,8 @@ fn optimise_verified(
         cost.1 += found.0.evaluations;
         // Judged as the final report will judge it: converged, and every
         // constraint held in a verification slew.
-        let (plant, g) = dp.point(&found.0.x);
-        let verified = evaluate_point(
-            dp.study,
-            &plant,
-            &g,
-            &dp.weights,
-            &dp.limits,
-            1.0,
-            None,
-            TimeMaxima::Peaks,
-            Some(&opts.verify),
-            false,
-        )
-        .is_ok_and(|pe| pe.constraints.iter().all(|c| c.satisfied));
+        let verified = verify_point(dp, &found.0.x, &opts.verify)
+            .is_ok_and(|pe| pe.constraints.iter().all(|c| c.satisfied));
         let ok = found.0.status.is_converged() && found.0.is_feasible(tol) && verified;
         let score = (u8::from(!ok), found.0.f);
         let better = best
