@@ -1,10 +1,15 @@
 //! One reference slew (T = 10 s, optimisation accuracy rtol 1e-7) of the
 //! one-beam problem: noncircular pair c1 = 1.2, c2 = 1.2 + π/4 with G₀, and
-//! the scaling with 3, 6 and 12 modes; one two-beam reference slew.
+//! the scaling with 3, 6 and 12 modes, with each integrator; the
+//! verification slew before (DOPRI5, 1e-9) and now (DOP853, 1e-10); one
+//! two-beam reference slew with each integrator.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::measurement::WallTime;
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use slewgear::problem::{self, PlantSpec};
-use slewgear::sim::RunOptions;
+use slewgear::sim::integrator::Method;
+use slewgear::sim::two_beam::simulate_two_beam;
+use slewgear::sim::{simulate_one_beam, RunOptions, SimSettings};
 use slewgear::study::OneBeamStudy;
 use std::hint::black_box;
 use std::path::Path;
@@ -24,25 +29,64 @@ fn study(modes: usize) -> OneBeamStudy {
     OneBeamStudy::new(&p).unwrap()
 }
 
+/// The study's settings with another integrator (and its dense sampling)
+/// or tolerance.
+fn with(base: &SimSettings, method: Method, rtol: f64) -> SimSettings {
+    SimSettings {
+        integrator: method,
+        samples_per_step: method.samples_per_step(),
+        rtol,
+        atol: base.atol * rtol / base.rtol,
+        ..base.clone()
+    }
+}
+
+/// Benchmarks one slew of the study's noncircular plant with G₀.
+fn bench_one(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    name: String,
+    s: &OneBeamStudy,
+    set: &SimSettings,
+) {
+    let g = s.lqr.g0.clone();
+    group.bench_function(name, |b| {
+        b.iter(|| {
+            black_box(
+                simulate_one_beam(
+                    &s.noncircular,
+                    &g,
+                    &s.q_diag,
+                    s.r,
+                    set,
+                    RunOptions::default(),
+                )
+                .unwrap(),
+            )
+        })
+    });
+}
+
 fn bench_slew(c: &mut Criterion) {
     let mut group = c.benchmark_group("one_beam_slew");
     for modes in [3, 6, 12] {
         let s = study(modes);
-        let g = s.lqr.g0.clone();
-        group.bench_function(format!("noncircular_{modes}_modes"), |b| {
-            b.iter(|| {
-                black_box(
-                    s.simulate(&s.noncircular, &g, RunOptions::default())
-                        .unwrap(),
-                )
-            })
-        });
+        for method in [Method::Dopri5, Method::Dop853] {
+            let set = with(&s.settings, method, 1e-7);
+            let name = format!("noncircular_{modes}_modes_{}", method.name());
+            bench_one(&mut group, name, &s, &set);
+        }
     }
     let s = study(3);
     let g = s.lqr.g0.clone();
     group.bench_function("circular_3_modes", |b| {
         b.iter(|| black_box(s.simulate(&s.circular, &g, RunOptions::default()).unwrap()))
     });
+    // Verification slews: DOPRI5 at rtol 1e-9 (before) and DOP853 at 1e-10.
+    for (method, rtol) in [(Method::Dopri5, 1e-9), (Method::Dop853, 1e-10)] {
+        let set = with(&s.settings, method, rtol);
+        let name = format!("verification_3_modes_{}_{rtol:.0e}", method.name());
+        bench_one(&mut group, name, &s, &set);
+    }
     let (_, trace) = s
         .simulate(
             &s.noncircular,
@@ -73,9 +117,20 @@ fn bench_slew(c: &mut Criterion) {
     let s2 = slewgear::study::TwoBeamStudy::new(&p2).unwrap();
     let mut g2 = c.benchmark_group("two_beam_slew");
     g2.sample_size(20);
-    g2.bench_function("noncircular_3_plus_3_modes", |b| {
-        b.iter(|| black_box(s2.simulate(&s2.noncircular, &s2.lqr.g0).unwrap()))
-    });
+    for method in [Method::Dopri5, Method::Dop853] {
+        let set = with(&s2.settings, method, 1e-7);
+        g2.bench_function(
+            format!("noncircular_3_plus_3_modes_{}", method.name()),
+            |b| {
+                b.iter(|| {
+                    black_box(
+                        simulate_two_beam(&s2.noncircular, &s2.lqr.g0, &s2.q_diag, s2.r, &set)
+                            .unwrap(),
+                    )
+                })
+            },
+        );
+    }
     g2.finish();
 }
 

@@ -415,6 +415,16 @@ impl Study {
             Study::Two(s) => &s.settings,
         }
     }
+    /// Sets the integrator of the study's slews (a design run's choice),
+    /// with its dense sampling.
+    pub fn set_integrator(&mut self, method: crate::sim::integrator::Method) {
+        let s = match self {
+            Study::One(s) => &mut s.settings,
+            Study::Two(s) => &mut s.settings,
+        };
+        s.integrator = method;
+        s.samples_per_step = method.samples_per_step();
+    }
     pub fn circular(&self) -> Plant {
         match self {
             Study::One(s) => Plant::One(s.circular.clone()),

@@ -72,6 +72,21 @@ fn design_is_verified_reproducible_and_resumable() {
         let form = c.optimiser.as_ref().unwrap().time_maxima;
         assert_ne!(form, slewgear::problem::TimeMaxima::Both, "case {}", c.id);
     }
+    // `auto` measured both integrators and kept one that meets the scoring
+    // accuracy (on one_beam DOPRI5 at rtol 1e-7 is ~4e-4 off, DOP853 ~5e-5).
+    let choice = &a.settings.integrator;
+    assert!(choice.measured && choice.trials.len() == 2, "{choice:?}");
+    let kept = choice
+        .trials
+        .iter()
+        .find(|t| t.method == choice.chosen)
+        .unwrap();
+    assert!(kept.meets_accuracy, "{choice:?}");
+    assert_eq!(a.settings.simulation.integrator, choice.chosen);
+    assert_eq!(
+        a.settings.verification.integrator,
+        slewgear::sim::integrator::Method::Dop853
+    );
     // Case 1 violates residual_tip (MODEL.md §7: about 1.5e-4 m).
     assert!(!a.cases[0].feasible);
     // Case 5: case 3's pairs with a ZVD-shaped reference, converged and

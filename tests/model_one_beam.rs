@@ -6,6 +6,7 @@ use nalgebra::SVector;
 use slewgear::model::modes::{clamped_free_modes, clamped_free_roots};
 use slewgear::model::OneBeam;
 use slewgear::num::gauss_legendre;
+use slewgear::sim::engine::Structure;
 use slewgear::sim::slew::OneBeamOde;
 
 #[test]
@@ -180,10 +181,10 @@ fn simulator_accelerations_satisfy_the_structure_equations() {
     let s = common::one_beam_study();
     let plant = &s.noncircular;
     let g = s.lqr.g0.clone();
-    let ode = OneBeamOde::<4>::new(plant, &g, &s.q_diag, s.r);
+    let ode = OneBeamOde::<4>::new(plant, &g);
     let xi = SVector::<f64, 4>::new(0.7, 0.01, -0.002, 0.0005);
     let v = SVector::<f64, 4>::new(0.4, 0.1, 0.05, -0.3);
-    let (acc, ea, n, dn) = ode.accelerations(&xi, &v);
+    let (acc, [ea], [(n, dn)]) = ode.accelerations(&xi, &v);
     let m = nalgebra::SMatrix::<f64, 4, 4>::from_fn(|i, j| plant.m[(i, j)]);
     let k = nalgebra::SMatrix::<f64, 4, 4>::from_fn(|i, j| plant.k[(i, j)]);
     let lhs = m * acc + k * xi;

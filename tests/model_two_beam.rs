@@ -8,6 +8,7 @@ use nalgebra::{DMatrix, DVector};
 use slewgear::gear::SlewGear;
 use slewgear::model::{OneBeam, TwoBeam};
 use slewgear::problem::{PlantSpec, ProblemSpec, TwoBeamSpec};
+use slewgear::sim::engine::Structure;
 use slewgear::sim::two_beam::{integrate_two_beam_from, simulate_two_beam};
 use slewgear::sim::SimSettings;
 
@@ -235,7 +236,7 @@ fn fixed_size_kernel_agrees_with_the_reference_equations() {
     let g = DMatrix::from_fn(2, tb.cf.nrows(), |i, j| {
         0.1 * (i as f64 + 1.0) + 0.01 * j as f64
     });
-    let ode = slewgear::sim::two_beam::TwoBeamOde::<8>::new(&tb, &g, &[0.0; 16], [1.0, 1.0]);
+    let ode = slewgear::sim::two_beam::TwoBeamOde::<8>::new(&tb, &g);
     let mut rng = Lcg(9);
     for _ in 0..20 {
         let (xi, v) = random_state(&tb, &mut rng);

@@ -5,6 +5,7 @@
 //! optimised with SQP, checkpointed every iteration, verified by a fresh
 //! tight-tolerance simulation, and written as `result.json`.
 
+pub mod accuracy;
 pub mod problem;
 pub mod run;
 

@@ -169,6 +169,8 @@ pub struct SlewDesign<'a> {
     row_counts: Vec<usize>,
     /// The smooth form of the max-over-time constraints.
     pub form: TimeMaxima,
+    /// The scoring slews' integrator settings (for the current form).
+    pub scoring: SimSettings,
 }
 
 /// Optimiser rows per constraint of a plant (in the order of
@@ -258,6 +260,7 @@ impl<'a> SlewDesign<'a> {
             extra_backoff: vec![0.0; constraint_names(joints).len()],
             row_counts,
             form,
+            scoring: super::accuracy::for_form(study, form),
         })
     }
 
@@ -287,6 +290,7 @@ impl<'a> SlewDesign<'a> {
     /// optimiser's rows change with it).
     pub fn set_form(&mut self, form: TimeMaxima) {
         self.form = form;
+        self.scoring = super::accuracy::for_form(self.study, form);
         self.row_counts = row_counts(&self.base, form);
         if let Ok(mut c) = self.cache.lock() {
             *c = None;
@@ -396,7 +400,7 @@ impl<'a> SlewDesign<'a> {
         }
     }
 
-    /// Full evaluation of a design point with the study's settings;
+    /// Full evaluation of a design point with the scoring settings;
     /// `replay` freezes the discretisation.
     pub fn evaluate_design(
         &self,
@@ -413,7 +417,7 @@ impl<'a> SlewDesign<'a> {
             self.f_ref,
             replay,
             self.form,
-            None,
+            Some(&self.scoring),
             false,
         )
     }

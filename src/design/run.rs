@@ -9,7 +9,7 @@ use crate::fsutil::write_atomic;
 use crate::gear::{GearReport, Law};
 use crate::opt::multistart::{best_index, halton, rank, PRIMES};
 use crate::opt::{IterRecord, NlpProblem, OptResult, Sqp, SqpSettings, SqpState, Status};
-use crate::problem::{Angle, DesignFileSpec, LawSpec, ProblemSpec, TimeMaxima};
+use crate::problem::{Angle, DesignFileSpec, IntegratorSpec, LawSpec, ProblemSpec, TimeMaxima};
 use crate::sim::slew::HistoryRow;
 use crate::sim::SimSettings;
 use crate::study::{matrix_to_rows, Metrics, Plant, Study, StudyError};
@@ -66,9 +66,15 @@ impl DesignOptions {
                 context_agreement: 0.05,
                 ..SqpSettings::default()
             },
+            // DOP853 at rtol 1e-10 with 8 dense samples per step: within
+            // ~1e-7 of a converged reference on the one beam and ~5e-6 on
+            // the two beam (README, integrators), at the cost DOPRI5 had
+            // at rtol 1e-9.
             verify: SimSettings {
-                rtol: 1e-9,
-                atol: 1e-11,
+                integrator: crate::sim::integrator::Method::Dop853,
+                rtol: 1e-10,
+                atol: 1e-12,
+                samples_per_step: 8,
                 ..SimSettings::default()
             },
         }
@@ -224,6 +230,8 @@ impl RunVerdict {
 pub struct Settings {
     pub optimiser: SqpSettings,
     pub simulation: SimSettings,
+    /// How the scoring slews' integrator was chosen.
+    pub integrator: super::accuracy::IntegratorChoice,
     pub verification: SimSettings,
 }
 
@@ -279,6 +287,39 @@ struct Checkpoint {
     agreement: BTreeMap<String, usize>,
     in_progress: Option<(String, SqpState)>,
     iterations: usize,
+}
+
+/// The scoring integrator: measured when the problem says `auto`
+/// (see [`super::accuracy`]), else the one it names.
+fn choose_integrator(
+    study: &mut Study,
+    g0: &DMatrix<f64>,
+) -> Result<super::accuracy::IntegratorChoice, DesignError> {
+    let spec = study.problem().simulation.integrator;
+    if spec != IntegratorSpec::Auto {
+        study.set_integrator(spec.method());
+        return Ok(super::accuracy::IntegratorChoice {
+            chosen: spec.method(),
+            measured: false,
+            accuracy: super::accuracy::SCORING_ACCURACY,
+            reference: study.settings().clone(),
+            trials: Vec::new(),
+            peaks_form: spec.method(),
+        });
+    }
+    let (weights, limits) = {
+        let probe =
+            SlewDesign::new(study, GearVariables::Ratio, 1.0).ok_or(DesignError::NoDesign)?;
+        (probe.weights, probe.limits)
+    };
+    let probes = [
+        (study.circular(), g0.clone()),
+        (study.noncircular(), g0.clone()),
+    ];
+    let choice = super::accuracy::choose(study, &probes, &weights, &limits)
+        .map_err(|e| DesignError::Failed(format!("integrator choice: {e}")))?;
+    study.set_integrator(choice.chosen);
+    Ok(choice)
 }
 
 /// FNV-1a 64-bit hash (stable across platforms and versions).
@@ -792,7 +833,7 @@ pub fn run_design(
 ) -> Result<DesignResult, DesignError> {
     let wall = Instant::now();
     let design = problem.design.as_ref().ok_or(DesignError::NoDesign)?;
-    let study = Study::new(problem)?;
+    let mut study = Study::new(problem)?;
     let hash = problem_hash(problem);
     std::fs::create_dir_all(&opts.out_dir)
         .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", opts.out_dir.display())))?;
@@ -803,9 +844,10 @@ pub fn run_design(
             ck = c;
         }
     }
-    // Case 1 fixes the objective's normalisation.
     let g0 = study.lqr().g0.clone();
     let circular = study.circular();
+    let integrator = choose_integrator(&mut study, &g0)?;
+    // Case 1 fixes the objective's normalisation.
     let probe = SlewDesign::new(&study, GearVariables::Ratio, 1.0).ok_or(DesignError::NoDesign)?;
     let case1 = probe
         .evaluate_design(&circular, &g0, None)
@@ -985,6 +1027,7 @@ pub fn run_design(
         settings: Settings {
             optimiser: opts.optimiser.clone(),
             simulation: study.settings().clone(),
+            integrator,
             verification: v.clone(),
         },
         timing: Timing {

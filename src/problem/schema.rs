@@ -479,7 +479,13 @@ impl Default for ConstraintSpec {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SimulationSpec {
-    /// Relative tolerance of the Dormand–Prince 5(4) step control (1e-7).
+    /// The Runge–Kutta pair of the scoring slews: `auto` (default: a
+    /// design run measures both against a tight reference and keeps the
+    /// cheaper one that meets the scoring accuracy; single slews use
+    /// DOP853), `dopri5` or `dop853`.
+    #[serde(default)]
+    pub integrator: IntegratorSpec,
+    /// Relative tolerance of the step control (1e-7).
     #[serde(default = "d_rtol")]
     pub rtol: f64,
     /// Absolute tolerance, scaled per state component (1e-9).
@@ -500,9 +506,32 @@ fn d_max_steps() -> usize {
     200_000
 }
 
+/// The integrator a problem file asks for.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IntegratorSpec {
+    #[default]
+    Auto,
+    Dopri5,
+    Dop853,
+}
+
+impl IntegratorSpec {
+    /// The method of single slews (`auto`: DOP853, more accurate than
+    /// DOPRI5 at the same cost for these structures).
+    pub fn method(self) -> crate::sim::integrator::Method {
+        use crate::sim::integrator::Method;
+        match self {
+            IntegratorSpec::Dopri5 => Method::Dopri5,
+            IntegratorSpec::Auto | IntegratorSpec::Dop853 => Method::Dop853,
+        }
+    }
+}
+
 impl Default for SimulationSpec {
     fn default() -> Self {
         SimulationSpec {
+            integrator: Default::default(),
             rtol: d_rtol(),
             atol: d_atol(),
             max_steps: d_max_steps(),

@@ -44,11 +44,20 @@ pub fn report_markdown(r: &DesignResult) -> String {
             "\nThe numbers below are what the optimiser reached; they are not an optimum.\n"
         );
     }
+    let v = &r.settings.verification;
     let _ = writeln!(
         s,
         "Problem hash `{}`, slewgear {}. Every number below is from the verification run \
-         (rtol {:.0e}) of each case, not from the optimiser's evaluations.\n",
-        r.problem_hash, r.crate_version, r.settings.verification.rtol
+         ({}, rtol {:.0e}) of each case, not from the optimiser's evaluations.\n",
+        r.problem_hash,
+        r.crate_version,
+        v.integrator.name(),
+        v.rtol
+    );
+    let _ = writeln!(
+        s,
+        "{}\n",
+        integrator_line(&r.settings.integrator, &r.settings.simulation)
     );
     let _ = writeln!(s, "## The design\n");
     for (k, law) in r.design.laws.iter().enumerate() {
@@ -435,4 +444,39 @@ pub fn write_design_report(r: &DesignResult, dir: &Path) -> std::io::Result<()> 
     )
     .map_err(io)?;
     write_atomic(&dir.join("convergence_violation.svg"), svg.as_bytes())
+}
+
+/// How the scoring slews' integrator was chosen, in one sentence.
+fn integrator_line(
+    c: &crate::design::accuracy::IntegratorChoice,
+    sim: &crate::sim::SimSettings,
+) -> String {
+    if !c.measured {
+        return format!(
+            "Scoring slews: {} at rtol {:.0e}, as the problem file asks.",
+            c.chosen.name(),
+            sim.rtol
+        );
+    }
+    let trials: Vec<String> = c
+        .trials
+        .iter()
+        .map(|t| {
+            format!(
+                "{} {} evaluations, off by {:.1e}",
+                t.method.name(),
+                t.evaluations,
+                t.objective_error.max(t.constraint_error)
+            )
+        })
+        .collect();
+    format!(
+        "Scoring slews at rtol {:.0e}: **{}**, chosen by measurement against a tight reference \
+         ({}; the cheaper one within {:.0e} is kept); the candidate-peak form scores with {}.",
+        sim.rtol,
+        c.chosen.name(),
+        trials.join("; "),
+        c.accuracy,
+        c.peaks_form.name()
+    )
 }

@@ -4,7 +4,9 @@
 //! discontinuity of the right-hand side. Per leg the accepted steps are
 //! recorded, or a recorded sequence is replayed (a frozen discretisation).
 
-use super::integrator::{dopri5, Dopri5, IntegrateStats, OdeSystem, Step, StepMode};
+use super::integrator::{
+    integrate, Control, Dp5, Dp8, IntegrateStats, Method, OdeSystem, Step, StepMode,
+};
 use super::slew::{SimError, StepPlan};
 use crate::model::Shaper;
 use nalgebra::SVector;
@@ -22,14 +24,15 @@ pub fn boundaries(t_req: f64, horizon: f64, shaper: &Shaper) -> Vec<f64> {
     b
 }
 
-/// Integrates leg by leg over `bounds`; `enter(t0)` is called before each
+/// Integrates leg by leg over `bounds` with `method`; `enter(t0)` is called before each
 /// leg (the kernel sets the reference there), `observe` on every accepted
 /// step. Replays `replay`'s legs when given (which must have as many legs),
 /// records the steps when `record` is set.
 #[allow(clippy::too_many_arguments)] // the integration's natural inputs
 pub fn integrate_legs<const N: usize, S: OdeSystem<N>>(
     sys: &S,
-    dp: &mut Dopri5<N>,
+    method: Method,
+    dp: &mut Control<N>,
     bounds: &[f64],
     replay: Option<&StepPlan>,
     record: bool,
@@ -56,7 +59,10 @@ pub fn integrate_legs<const N: usize, S: OdeSystem<N>>(
             None => StepMode::Adaptive,
         };
         let rec = plan.legs.get_mut(k);
-        let (y1, s) = dopri5(sys, dp, mode, t0, t1, y, rec, &mut *observe)?;
+        let (y1, s) = match method {
+            Method::Dopri5 => integrate::<N, Dp5, S>(sys, dp, mode, t0, t1, y, rec, &mut *observe),
+            Method::Dop853 => integrate::<N, Dp8, S>(sys, dp, mode, t0, t1, y, rec, &mut *observe),
+        }?;
         if s.h_next > 0.0 {
             dp.h0 = s.h_next;
         }

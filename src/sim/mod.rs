@@ -1,7 +1,10 @@
-//! Simulation (MODEL.md §6): the Dormand–Prince integrator with dense output
-//! ([`integrator`]), the slew metrics ([`metrics`]) and the one-beam slew
-//! ([`slew`]).
+//! Simulation (MODEL.md §6): Runge–Kutta pairs with dense output behind one
+//! trait ([`integrator`]), the legs of a slew ([`legs`]), one slew engine
+//! for every structure ([`engine`], over the [`engine::Structure`] kernel
+//! trait), the metrics ([`metrics`]) and the two kernels: the one beam
+//! ([`slew`]) and the two beam ([`two_beam`]).
 
+pub mod engine;
 pub mod integrator;
 pub mod legs;
 pub mod metrics;

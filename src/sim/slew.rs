@@ -4,8 +4,9 @@
 //! dense output. The number of modes is a runtime value; the kernel is
 //! instantiated for every count up to [`MAX_MODES`](crate::model::MAX_MODES).
 
-use super::integrator::{Dopri5, IntegrateError, OdeSystem, Step};
-use super::metrics::{JointAccumulator, JointMetrics, JointSample};
+use super::engine::{Slew, Structure};
+use super::integrator::{IntegrateError, Method};
+use super::metrics::JointMetrics;
 use crate::gear::SlewGear;
 use crate::model::{Motor, OneBeam};
 use nalgebra::{DMatrix, SMatrix, SVector};
@@ -18,6 +19,8 @@ pub const AUG: usize = 5;
 /// Integrator settings for a slew.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct SimSettings {
+    /// The Runge–Kutta pair.
+    pub integrator: Method,
     pub rtol: f64,
     /// Absolute tolerance for angles (rad); modal coordinates, rates and the
     /// integrals get it scaled by their natural size (see [`OneBeamOde`]).
@@ -31,10 +34,11 @@ impl SimSettings {
     /// The settings a problem file's `simulation` section gives.
     pub fn from_spec(s: &crate::problem::SimulationSpec) -> Self {
         SimSettings {
+            integrator: s.integrator.method(),
             rtol: s.rtol,
             atol: s.atol,
             max_steps: s.max_steps,
-            ..SimSettings::default()
+            samples_per_step: s.integrator.method().samples_per_step(),
         }
     }
 }
@@ -42,6 +46,7 @@ impl SimSettings {
 impl Default for SimSettings {
     fn default() -> Self {
         SimSettings {
+            integrator: Method::Dopri5,
             rtol: 1e-7,
             atol: 1e-9,
             max_steps: 200_000,
@@ -89,7 +94,8 @@ pub enum SimError {
     PlanMismatch(usize, usize),
 }
 
-/// The closed loop as an ODE: y = [ξ (D), ξ̇ (D), integrals (AUG)].
+/// The one-beam closed loop (the kernel of [`super::engine`]): D = 1 + modes
+/// coordinates ξ = [θ, q], one joint.
 pub struct OneBeamOde<const D: usize> {
     /// M⁻¹ of the structure (rotor term excluded): M̃ = M + (Im/n²) e0e0ᵀ is
     /// inverted by Sherman–Morrison, so no factorisation per evaluation.
@@ -102,21 +108,16 @@ pub struct OneBeamOde<const D: usize> {
     /// Feedback in state form: ea = sat(−(f_pos·(ξ − ξd) + f_vel·ξ̇)), F = G C_f.
     f_pos: SVector<f64, D>,
     f_vel: SVector<f64, D>,
-    q_pos: SVector<f64, D>,
-    q_vel: SVector<f64, D>,
-    r: f64,
-    tip: SVector<f64, D>,
-    /// θd, the slew's target (the quadratic index's reference).
-    target: f64,
+    tip: [SVector<f64, D>; 1],
     /// The reference the feedback follows on the current leg (θd for the
     /// plain step; the shaped reference is piecewise constant).
-    pub reference: std::cell::Cell<f64>,
-    motor: Motor,
+    reference: std::cell::Cell<f64>,
+    motor: [Motor; 1],
     gear: SlewGear,
 }
 
 impl<const D: usize> OneBeamOde<D> {
-    pub fn new(plant: &OneBeam, g: &DMatrix<f64>, q_diag: &[f64], r: f64) -> Self {
+    pub fn new(plant: &OneBeam, g: &DMatrix<f64>) -> Self {
         let m = SMatrix::<f64, D, D>::from_fn(|i, j| plant.m[(i, j)]);
         let minv = m.try_inverse().unwrap_or_else(SMatrix::zeros);
         let f = g * &plant.cf;
@@ -128,13 +129,9 @@ impl<const D: usize> OneBeamOde<D> {
             damp: SVector::from_fn(|i, _| plant.d[(i, i)]),
             f_pos: SVector::from_fn(|i, _| f[(0, i)]),
             f_vel: SVector::from_fn(|i, _| f[(0, D + i)]),
-            q_pos: SVector::from_fn(|i, _| q_diag[i]),
-            q_vel: SVector::from_fn(|i, _| q_diag[D + i]),
-            r,
-            tip: SVector::from_fn(|i, _| plant.tip_row()[i]),
-            target: plant.target,
+            tip: [SVector::from_fn(|i, _| plant.tip_row()[i])],
             reference: std::cell::Cell::new(plant.shaper.reference(plant.start, plant.target, 0.0)),
-            motor: plant.drive.motor,
+            motor: [plant.drive.motor],
             gear: plant.drive.gear.clone(),
         }
     }
@@ -144,22 +141,29 @@ impl<const D: usize> OneBeamOde<D> {
     fn voltage(&self, xi: &SVector<f64, D>, v: &SVector<f64, D>) -> f64 {
         let mut e = *xi;
         e[0] -= self.reference.get();
-        self.motor
-            .saturate(-(self.f_pos.dot(&e) + self.f_vel.dot(v)))
+        self.motor[0].saturate(-(self.f_pos.dot(&e) + self.f_vel.dot(v)))
     }
 
-    /// Accelerations ξ̈ and the applied voltage (MODEL.md §3 closed loop):
+    #[inline]
+    fn ratio(&self, th: f64) -> (f64, f64) {
+        let (ng, dng) = self.gear.ratio(th);
+        let np = self.motor[0].np;
+        (np * ng, np * dng)
+    }
+}
+
+impl<const D: usize> Structure<D, 1> for OneBeamOde<D> {
+    /// Accelerations ξ̈ (MODEL.md §3 closed loop):
     /// M̃ ξ̈ = b ea − C̃ ξ̇ − Kξ, M̃00 = M00 + Im/n²,
     /// C̃00 = (Cv + KtKb/Ra)/n² − Im n′ θ̇/n³, b0 = Kt/(Ra n).
     #[inline]
-    pub fn accelerations(
+    fn accelerations(
         &self,
         xi: &SVector<f64, D>,
         v: &SVector<f64, D>,
-    ) -> (SVector<f64, D>, f64, f64, f64) {
-        let (ng, dng) = self.gear.ratio(xi[0]);
-        let m = &self.motor;
-        let (n, dn) = (m.np * ng, m.np * dng);
+    ) -> (SVector<f64, D>, [f64; 1], [(f64, f64); 1]) {
+        let (n, dn) = self.ratio(xi[0]);
+        let m = &self.motor[0];
         let ea = self.voltage(xi, v);
         let mut f = -(self.k.component_mul(xi) + self.damp.component_mul(v));
         let thd = v[0];
@@ -168,64 +172,27 @@ impl<const D: usize> OneBeamOde<D> {
         let z = self.minv * f;
         let alpha = m.im / (n * n);
         let acc = z - self.minv_col0 * (alpha * z[0] / (1.0 + alpha * self.minv00));
-        (acc, ea, n, dn)
+        (acc, [ea], [(n, dn)])
     }
-
-    /// Signals of a state, given its accelerations.
     #[inline]
-    fn sample(&self, xi: &SVector<f64, D>, v: &SVector<f64, D>, acc0: f64) -> JointSample {
-        let (ng, dng) = self.gear.ratio(xi[0]);
-        let m = &self.motor;
-        let (n, dn) = (m.np * ng, m.np * dng);
-        let ea = self.voltage(xi, v);
-        JointSample {
-            theta: xi[0],
-            rate: v[0],
-            tip: self.tip.dot(xi),
-            ea,
-            current: m.current(ea, v[0] / n),
-            torque: m.joint_torque(ea, n, dn, v[0], acc0),
-        }
+    fn voltages(&self, xi: &SVector<f64, D>, v: &SVector<f64, D>) -> [f64; 1] {
+        [self.voltage(xi, v)]
     }
-}
-
-/// Splits y into (ξ, ξ̇).
-#[inline]
-fn split<const D: usize, const N: usize>(
-    y: &SVector<f64, N>,
-) -> (SVector<f64, D>, SVector<f64, D>) {
-    (
-        y.fixed_rows::<D>(0).into_owned(),
-        y.fixed_rows::<D>(D).into_owned(),
-    )
-}
-
-/// The ODE over the full state; N must be 2D + AUG.
-pub struct Augmented<'a, const D: usize>(pub &'a OneBeamOde<D>);
-
-impl<const D: usize, const N: usize> OdeSystem<N> for Augmented<'_, D> {
     #[inline]
-    fn rhs(&self, _t: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
-        let ode = self.0;
-        let (xi, v) = split::<D, N>(y);
-        let (acc, ea, n, _) = ode.accelerations(&xi, &v);
-        let mut dy = SVector::<f64, N>::zeros();
-        dy.fixed_rows_mut::<D>(0).copy_from(&v);
-        dy.fixed_rows_mut::<D>(D).copy_from(&acc);
-        let w = ode.tip.dot(&xi);
-        let mut e = xi;
-        e[0] -= ode.target;
-        let m = &ode.motor;
-        let motor_rate = v[0] / n;
-        let i = m.current(ea, motor_rate);
-        dy[2 * D] = w * w;
-        dy[2 * D + 1] = e.component_mul(&e).dot(&ode.q_pos)
-            + v.component_mul(&v).dot(&ode.q_vel)
-            + ode.r * ea * ea;
-        dy[2 * D + 2] = ea * i;
-        dy[2 * D + 3] = motor_rate;
-        dy[2 * D + 4] = v[0] * m.np / n;
-        dy
+    fn ratios(&self, xi: &SVector<f64, D>) -> [(f64, f64); 1] {
+        [self.ratio(xi[0])]
+    }
+    fn tip_rows(&self) -> &[SVector<f64, D>; 1] {
+        &self.tip
+    }
+    fn motors(&self) -> &[Motor; 1] {
+        &self.motor
+    }
+    fn set_reference(&self, reference: [f64; 1]) {
+        self.reference.set(reference[0]);
+    }
+    fn link_modes(&self, _j: usize) -> std::ops::Range<usize> {
+        1..D
     }
 }
 
@@ -274,129 +241,36 @@ fn run_fixed<const D: usize, const N: usize>(
     settings: &SimSettings,
     opts: RunOptions<'_>,
 ) -> Result<(SlewResult, RunTrace), SimError> {
-    debug_assert_eq!(N, 2 * D + AUG);
-    let ode = OneBeamOde::<D>::new(plant, g, q_diag, r);
-    let sys = Augmented(&ode);
-    let mut dp = integrator_settings::<D, N>(settings);
-    let (t_req, horizon) = (plant.required_time, plant.horizon);
-    let mut acc = JointAccumulator::new(
-        plant.start,
-        plant.target,
-        t_req,
-        horizon,
-        plant.drive.gear.joint_range(),
-        opts.probes.and_then(|p| p.first()),
-        opts.ks.and_then(|k| k.first()),
-    );
-    let mut trace = RunTrace::default();
-    let ns = settings.samples_per_step.max(1);
-    let mut y0 = SVector::<f64, N>::zeros();
-    y0[0] = plant.start;
-    // The first sample at t = 0.
-    {
-        let (xi, v) = split::<D, N>(&y0);
-        let (a0, ..) = ode.accelerations(&xi, &v);
-        let s = ode.sample(&xi, &v, a0[0]);
-        acc.push(0.0, &s);
-        if opts.history {
-            trace.history.push(row(0.0, &xi, &v, &s));
-        }
-    }
-    let mut observe = |st: &Step<'_, N>| {
-        for k in 1..=ns {
-            let th = k as f64 / ns as f64;
-            let xi = st.state_rows::<D>(th, 0);
-            let v = st.state_rows::<D>(th, D);
-            let s = ode.sample(&xi, &v, st.derivative_at(th, D));
-            let t = st.t0 + th * st.h;
-            acc.push(t, &s);
-            if opts.history {
-                trace.history.push(row(t, &xi, &v, &s));
-            }
-        }
-        if opts.step_states {
-            trace
-                .step_states
-                .push((st.t0 + st.h, st.y1.iter().take(2 * D).copied().collect()));
-        }
+    let ode = OneBeamOde::<D>::new(plant, g);
+    let slew = Slew {
+        start: [plant.start],
+        target: [plant.target],
+        required_time: plant.required_time,
+        horizon: plant.horizon,
+        shaper: &plant.shaper,
+        joint_ranges: [plant.drive.gear.joint_range()],
+        q_pos: SVector::from_fn(|i, _| q_diag[i]),
+        q_vel: SVector::from_fn(|i, _| q_diag[D + i]),
+        r: [r],
     };
-    // Legs end at T_req (the late windows start exactly there) and at every
-    // jump of the reference.
-    let bounds = super::legs::boundaries(t_req, horizon, &plant.shaper);
-    let set_reference = |t0: f64| {
-        ode.reference
-            .set(plant.shaper.reference(plant.start, plant.target, t0))
-    };
-    let (yt, total, plan) = super::legs::integrate_legs(
-        &sys,
-        &mut dp,
-        &bounds,
-        opts.replay,
-        opts.record_steps,
-        y0,
-        set_reference,
-        &mut observe,
-    )?;
-    if yt.iter().any(|v| !v.is_finite()) {
-        return Err(IntegrateError::NonFinite(horizon).into());
-    }
-    let in_band = acc.in_band();
-    let joint = acc.finish(
-        horizon,
-        yt[2 * D],
-        yt[2 * D + 2],
-        yt[2 * D + 3],
-        yt[2 * D + 4],
-        in_band,
-    );
-    trace.final_state = yt.iter().take(2 * D).copied().collect();
-    trace.steps = plan;
+    let run = super::engine::run::<_, D, 1, N>(&ode, &slew, settings, opts, None)?;
+    let [joint] = run.joints;
+    let [history] = run.histories;
     Ok((
         SlewResult {
             joint,
-            quadratic_index: yt[2 * D + 1],
-            steps: total.accepted,
-            rejected_steps: total.rejected,
-            evaluations: total.evaluations,
+            quadratic_index: run.quadratic_index,
+            steps: run.steps,
+            rejected_steps: run.rejected_steps,
+            evaluations: run.evaluations,
         },
-        trace,
+        RunTrace {
+            steps: run.plan,
+            history,
+            final_state: run.final_state,
+            step_states: run.step_states,
+        },
     ))
-}
-
-/// Dormand–Prince settings of a slew with D degrees of freedom (N ≥ 2D
-/// state components). Absolute tolerances per component: the angle
-/// tolerance on ξ (angles, and modal coordinates, whose size is a tip
-/// deflection over φ(L) = 2); ×10 on the rates; ×0.01 on the integrals.
-pub(crate) fn integrator_settings<const D: usize, const N: usize>(
-    settings: &SimSettings,
-) -> Dopri5<N> {
-    let a = settings.atol;
-    let atol = SVector::<f64, N>::from_fn(|i, _| match i {
-        i if i < D => a,
-        i if i < 2 * D => a * 10.0,
-        _ => a * 1e-2,
-    });
-    let mut dp = Dopri5::new(settings.rtol, atol);
-    dp.max_steps = settings.max_steps;
-    dp
-}
-
-fn row<const D: usize>(
-    t: f64,
-    xi: &SVector<f64, D>,
-    v: &SVector<f64, D>,
-    s: &JointSample,
-) -> HistoryRow {
-    HistoryRow {
-        t,
-        theta: xi[0],
-        rate: v[0],
-        q: xi.iter().skip(1).copied().collect(),
-        tip: s.tip,
-        ea: s.ea,
-        current: s.current,
-        torque: s.torque,
-    }
 }
 
 macro_rules! dispatch_modes {

@@ -3,8 +3,8 @@
 //! coefficient matrices, Cholesky per evaluation, no allocation), with
 //! saturated two-input output feedback and per-joint metrics.
 
-use super::integrator::{OdeSystem, Step};
-use super::metrics::{JointAccumulator, JointMetrics, JointSample};
+use super::engine::{Slew, Structure};
+use super::metrics::JointMetrics;
 use super::slew::{HistoryRow, RunOptions, SimError, SimSettings, StepPlan};
 use crate::gear::SlewGear;
 use crate::model::{Motor, TwoBeam};
@@ -36,25 +36,21 @@ pub struct TwoBeamOde<const D: usize> {
     e1: SVector<f64, D>,
     bb: SVector<f64, D>,
     /// Tip rows of link 1 and link 2 over ξ.
-    tip1: SVector<f64, D>,
-    tip2: SVector<f64, D>,
+    tips: [SVector<f64, D>; 2],
+    /// Rows of ξ of link 1's and link 2's modal coordinates.
+    links: [std::ops::Range<usize>; 2],
     k: SVector<f64, D>,
     damp: SVector<f64, D>,
     f_pos: SMatrix<f64, 2, D>,
     f_vel: SMatrix<f64, 2, D>,
-    q_pos: SVector<f64, D>,
-    q_vel: SVector<f64, D>,
-    r: [f64; 2],
-    /// θd of both joints (the quadratic index's reference).
-    target: [f64; 2],
     /// The references the feedback follows on the current leg.
-    pub reference: std::cell::Cell<[f64; 2]>,
+    reference: std::cell::Cell<[f64; 2]>,
     motors: [Motor; 2],
     gears: [SlewGear; 2],
 }
 
 impl<const D: usize> TwoBeamOde<D> {
-    pub fn new(p: &TwoBeam, g: &DMatrix<f64>, q_diag: &[f64], r: [f64; 2]) -> Self {
+    pub fn new(p: &TwoBeam, g: &DMatrix<f64>) -> Self {
         let (n1, n2) = (p.n1(), p.n2());
         let f = g * &p.cf;
         let mut e1 = SVector::zeros();
@@ -76,16 +72,12 @@ impl<const D: usize> TwoBeamOde<D> {
             msb: SMatrix::from_fn(|i, j| p.msb[(i, j)]),
             e1,
             bb,
-            tip1,
-            tip2,
+            tips: [tip1, tip2],
+            links: [2..2 + n1, 2 + n1..2 + n1 + n2],
             k: SVector::from_fn(|i, _| p.k[(i, i)]),
             damp: SVector::from_fn(|i, _| p.d[(i, i)]),
             f_pos: SMatrix::from_fn(|r, i| f[(r, i)]),
             f_vel: SMatrix::from_fn(|r, i| f[(r, D + i)]),
-            q_pos: SVector::from_fn(|i, _| q_diag[i]),
-            q_vel: SVector::from_fn(|i, _| q_diag[D + i]),
-            r,
-            target: p.target,
             reference: std::cell::Cell::new(
                 [0, 1].map(|j| p.shaper.reference(p.start[j], p.target[j], 0.0)),
             ),
@@ -93,7 +85,9 @@ impl<const D: usize> TwoBeamOde<D> {
             gears: [p.drives[0].gear.clone(), p.drives[1].gear.clone()],
         }
     }
+}
 
+impl<const D: usize> Structure<D, 2> for TwoBeamOde<D> {
     #[inline]
     fn ratios(&self, xi: &SVector<f64, D>) -> [(f64, f64); 2] {
         let mut out = [(0.0, 0.0); 2];
@@ -116,7 +110,7 @@ impl<const D: usize> TwoBeamOde<D> {
 
     /// ξ̈, voltages and ratios at a state (MODEL.md §4 equations).
     #[inline]
-    pub fn accelerations(
+    fn accelerations(
         &self,
         xi: &SVector<f64, D>,
         v: &SVector<f64, D>,
@@ -154,63 +148,17 @@ impl<const D: usize> TwoBeamOde<D> {
         (acc, ea, rat)
     }
 
-    fn samples(
-        &self,
-        xi: &SVector<f64, D>,
-        v: &SVector<f64, D>,
-        acc: [f64; 2],
-    ) -> [JointSample; 2] {
-        let rat = self.ratios(xi);
-        let ea = self.voltages(xi, v);
-        let tips = [self.tip1.dot(xi), self.tip2.dot(xi)];
-        let mut out = [JointSample::default(); 2];
-        for j in 0..2 {
-            let (n, dn) = rat[j];
-            let mo = &self.motors[j];
-            out[j] = JointSample {
-                theta: xi[j],
-                rate: v[j],
-                tip: tips[j],
-                ea: ea[j],
-                current: mo.current(ea[j], v[j] / n),
-                torque: mo.joint_torque(ea[j], n, dn, v[j], acc[j]),
-            };
-        }
-        out
+    fn tip_rows(&self) -> &[SVector<f64, D>; 2] {
+        &self.tips
     }
-}
-
-struct Aug2<'a, const D: usize>(&'a TwoBeamOde<D>);
-
-impl<const D: usize, const N: usize> OdeSystem<N> for Aug2<'_, D> {
-    #[inline]
-    fn rhs(&self, _t: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
-        let ode = self.0;
-        let xi: SVector<f64, D> = y.fixed_rows::<D>(0).into_owned();
-        let v: SVector<f64, D> = y.fixed_rows::<D>(D).into_owned();
-        let (acc, ea, rat) = ode.accelerations(&xi, &v);
-        let mut dy = SVector::<f64, N>::zeros();
-        dy.fixed_rows_mut::<D>(0).copy_from(&v);
-        dy.fixed_rows_mut::<D>(D).copy_from(&acc);
-        let (w1, w2) = (ode.tip1.dot(&xi), ode.tip2.dot(&xi));
-        let mut e = xi;
-        e[0] -= ode.target[0];
-        e[1] -= ode.target[1];
-        dy[2 * D] = w1 * w1;
-        dy[2 * D + 1] = w2 * w2;
-        dy[2 * D + 2] = e.component_mul(&e).dot(&ode.q_pos)
-            + v.component_mul(&v).dot(&ode.q_vel)
-            + ode.r[0] * ea[0] * ea[0]
-            + ode.r[1] * ea[1] * ea[1];
-        for j in 0..2 {
-            let (n, _) = rat[j];
-            let mo = &ode.motors[j];
-            let rate_m = v[j] / n;
-            dy[2 * D + 3 + j] = ea[j] * mo.current(ea[j], rate_m);
-            dy[2 * D + 5 + j] = rate_m;
-            dy[2 * D + 7 + j] = v[j] * mo.np / n;
-        }
-        dy
+    fn motors(&self) -> &[Motor; 2] {
+        &self.motors
+    }
+    fn set_reference(&self, reference: [f64; 2]) {
+        self.reference.set(reference);
+    }
+    fn link_modes(&self, j: usize) -> std::ops::Range<usize> {
+        self.links[j].clone()
     }
 }
 
@@ -237,135 +185,33 @@ fn run_fixed<const D: usize, const N: usize>(
     init: Option<&[f64]>,
     horizon: Option<f64>,
 ) -> Result<(TwoBeamResult, TwoBeamTrace), SimError> {
-    debug_assert_eq!(N, 2 * D + AUG2);
-    let ode = TwoBeamOde::<D>::new(p, g, q_diag, r);
-    let sys = Aug2(&ode);
-    let mut dp = super::slew::integrator_settings::<D, N>(settings);
+    let ode = TwoBeamOde::<D>::new(p, g);
     let horizon = horizon.unwrap_or(p.horizon);
-    let t_req = p.required_time.min(horizon);
-    let mut accs = [
-        JointAccumulator::new(
-            p.start[0],
-            p.target[0],
-            t_req,
-            horizon,
-            p.drives[0].gear.joint_range(),
-            opts.probes.and_then(|q| q.first()),
-            opts.ks.and_then(|k| k.first()),
-        ),
-        JointAccumulator::new(
-            p.start[1],
-            p.target[1],
-            t_req,
-            horizon,
-            p.drives[1].gear.joint_range(),
-            opts.probes.and_then(|q| q.get(1)),
-            opts.ks.and_then(|k| k.get(1)),
-        ),
-    ];
-    let mut y0 = SVector::<f64, N>::zeros();
-    match init {
-        Some(x) => {
-            for (i, v) in x.iter().enumerate().take(2 * D) {
-                y0[i] = *v;
-            }
-        }
-        None => {
-            y0[0] = p.start[0];
-            y0[1] = p.start[1];
-        }
-    }
-    let ns = settings.samples_per_step.max(1);
-    let mut trace = TwoBeamTrace::default();
-    let (n1, n2) = (p.n1(), p.n2());
-    let record =
-        |t: f64, xi: &SVector<f64, D>, s: &[JointSample; 2], hist: &mut [Vec<HistoryRow>; 2]| {
-            for (j, (off, n)) in [(2, n1), (2 + n1, n2)].into_iter().enumerate() {
-                hist[j].push(HistoryRow {
-                    t,
-                    theta: s[j].theta,
-                    rate: s[j].rate,
-                    q: (0..n).map(|i| xi[off + i]).collect(),
-                    tip: s[j].tip,
-                    ea: s[j].ea,
-                    current: s[j].current,
-                    torque: s[j].torque,
-                });
-            }
-        };
-    {
-        let xi: SVector<f64, D> = y0.fixed_rows::<D>(0).into_owned();
-        let v: SVector<f64, D> = y0.fixed_rows::<D>(D).into_owned();
-        let (a0, ..) = ode.accelerations(&xi, &v);
-        let s = ode.samples(&xi, &v, [a0[0], a0[1]]);
-        accs[0].push(0.0, &s[0]);
-        accs[1].push(0.0, &s[1]);
-        if opts.history {
-            record(0.0, &xi, &s, &mut trace.histories);
-        }
-    }
-    let mut histories = std::mem::take(&mut trace.histories);
-    let mut observe = |st: &Step<'_, N>| {
-        for k in 1..=ns {
-            let th = k as f64 / ns as f64;
-            let xi = st.state_rows::<D>(th, 0);
-            let v = st.state_rows::<D>(th, D);
-            let s = ode.samples(
-                &xi,
-                &v,
-                [st.derivative_at(th, D), st.derivative_at(th, D + 1)],
-            );
-            let t = st.t0 + th * st.h;
-            accs[0].push(t, &s[0]);
-            accs[1].push(t, &s[1]);
-            if opts.history {
-                record(t, &xi, &s, &mut histories);
-            }
-        }
+    let slew = Slew {
+        start: p.start,
+        target: p.target,
+        required_time: p.required_time,
+        horizon,
+        shaper: &p.shaper,
+        joint_ranges: [0, 1].map(|j| p.drives[j].gear.joint_range()),
+        q_pos: SVector::from_fn(|i, _| q_diag[i]),
+        q_vel: SVector::from_fn(|i, _| q_diag[D + i]),
+        r,
     };
-    let bounds = super::legs::boundaries(t_req, horizon, &p.shaper);
-    let set_reference = |t0: f64| {
-        ode.reference
-            .set([0, 1].map(|j| p.shaper.reference(p.start[j], p.target[j], t0)))
-    };
-    let (yt, total, plan) = super::legs::integrate_legs(
-        &sys,
-        &mut dp,
-        &bounds,
-        opts.replay,
-        opts.record_steps,
-        y0,
-        set_reference,
-        &mut observe,
-    )?;
-    if yt.iter().any(|v| !v.is_finite()) {
-        return Err(super::integrator::IntegrateError::NonFinite(horizon).into());
-    }
-    trace.histories = histories;
-    trace.steps = plan;
-    trace.final_state = yt.iter().take(2 * D).copied().collect();
-    let joints = (0..2)
-        .map(|j| {
-            let settled = accs[j].in_band();
-            accs[j].finish(
-                horizon,
-                yt[2 * D + j],
-                yt[2 * D + 3 + j],
-                yt[2 * D + 5 + j],
-                yt[2 * D + 7 + j],
-                settled,
-            )
-        })
-        .collect();
+    let run = super::engine::run::<_, D, 2, N>(&ode, &slew, settings, opts, init)?;
     Ok((
         TwoBeamResult {
-            joints,
-            quadratic_index: yt[2 * D + 2],
-            steps: total.accepted,
-            rejected_steps: total.rejected,
-            evaluations: total.evaluations,
+            joints: run.joints.to_vec(),
+            quadratic_index: run.quadratic_index,
+            steps: run.steps,
+            rejected_steps: run.rejected_steps,
+            evaluations: run.evaluations,
         },
-        trace,
+        TwoBeamTrace {
+            steps: run.plan,
+            histories: run.histories,
+            final_state: run.final_state,
+        },
     ))
 }
 

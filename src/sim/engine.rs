@@ -1,0 +1,312 @@
+//! The slew engine, one for every structure (MODEL.md §6): the closed loop
+//! of a [`Structure`] augmented with the running integrals, integrated leg
+//! by leg (see [`super::legs`]), with the first sample, dense sampling of
+//! every joint's signals, histories, step states, replay and the metrics.
+//!
+//! A structure is a compute kernel on fixed-size types: its accelerations,
+//! per-joint voltages and ratios, tip rows and the rows of its links' modal
+//! coordinates. It knows nothing of metrics, legs or integrators; the
+//! engine knows nothing of beams. The one-beam kernel is
+//! [`super::slew::OneBeamOde`], the two-beam kernel
+//! [`super::two_beam::TwoBeamOde`]. A third structure (a three-link arm,
+//! say) needs only its model in `model/`, its kernel implementing
+//! [`Structure`] beside those two, a dispatch over its degrees of freedom
+//! (as `dispatch_modes!`/`dispatch_dof!` do) and its section of the problem
+//! file; the engine is used unchanged.
+//!
+//! Augmented state layout (N = 2D + 4J + 1): ξ (D), ξ̇ (D), then tip ISE per
+//! joint (J), the quadratic index (1), electrical energy (J), motor angles
+//! (J), driving-gear angles (J).
+
+use super::integrator::{Control, IntegrateError, OdeSystem, Step};
+use super::metrics::{JointAccumulator, JointMetrics, JointSample};
+use super::slew::{HistoryRow, RunOptions, SimError, SimSettings, StepPlan};
+use crate::model::{Motor, Shaper};
+use nalgebra::SVector;
+use std::ops::Range;
+
+/// The compute kernel of a structure with D generalised coordinates and J
+/// actuated joints; joint j's angle is ξ[j].
+pub trait Structure<const D: usize, const J: usize> {
+    /// ξ̈, the applied voltages and the total ratios (n, dn/dθ) per joint
+    /// at a state, with the feedback following the current reference.
+    fn accelerations(
+        &self,
+        xi: &SVector<f64, D>,
+        v: &SVector<f64, D>,
+    ) -> (SVector<f64, D>, [f64; J], [(f64, f64); J]);
+    /// The applied (saturated) voltages at a state.
+    fn voltages(&self, xi: &SVector<f64, D>, v: &SVector<f64, D>) -> [f64; J];
+    /// The total ratios (n, dn/dθ) per joint at a state.
+    fn ratios(&self, xi: &SVector<f64, D>) -> [(f64, f64); J];
+    /// Per joint, the row giving its link's tip deflection from ξ.
+    fn tip_rows(&self) -> &[SVector<f64, D>; J];
+    /// The motors of the joints.
+    fn motors(&self) -> &[Motor; J];
+    /// Sets the references the feedback follows (per leg).
+    fn set_reference(&self, reference: [f64; J]);
+    /// The rows of ξ holding joint j's link's modal coordinates.
+    fn link_modes(&self, j: usize) -> Range<usize>;
+}
+
+/// What the engine needs of a slew besides the structure: the motion, the
+/// windows' limits and the quadratic index's weights (diagonal of Q over
+/// [ξ; ξ̇], R per joint).
+pub struct Slew<'a, const D: usize, const J: usize> {
+    pub start: [f64; J],
+    pub target: [f64; J],
+    pub required_time: f64,
+    pub horizon: f64,
+    pub shaper: &'a Shaper,
+    pub joint_ranges: [(f64, f64); J],
+    pub q_pos: SVector<f64, D>,
+    pub q_vel: SVector<f64, D>,
+    pub r: [f64; J],
+}
+
+impl<const D: usize, const J: usize> Slew<'_, D, J> {
+    fn reference(&self, t: f64) -> [f64; J] {
+        std::array::from_fn(|j| self.shaper.reference(self.start[j], self.target[j], t))
+    }
+}
+
+/// A finished run: per-joint metrics, the quadratic index, the counters
+/// and what was asked to be kept.
+pub struct EngineRun<const J: usize> {
+    pub joints: [JointMetrics; J],
+    pub quadratic_index: f64,
+    pub steps: usize,
+    pub rejected_steps: usize,
+    pub evaluations: usize,
+    pub plan: StepPlan,
+    /// Per joint: its signals with its link's modal coordinates.
+    pub histories: [Vec<HistoryRow>; J],
+    /// Final [ξ; ξ̇].
+    pub final_state: Vec<f64>,
+    /// (t, [ξ; ξ̇]) at every step end, when asked.
+    pub step_states: Vec<(f64, Vec<f64>)>,
+}
+
+/// The closed loop augmented with the integrals, as an ODE over N.
+struct Augmented<'a, S, const D: usize, const J: usize> {
+    structure: &'a S,
+    slew: &'a Slew<'a, D, J>,
+}
+
+impl<S: Structure<D, J>, const D: usize, const J: usize, const N: usize> OdeSystem<N>
+    for Augmented<'_, S, D, J>
+{
+    #[inline]
+    fn rhs(&self, _t: f64, y: &SVector<f64, N>) -> SVector<f64, N> {
+        let (xi, v) = split::<D, N>(y);
+        let (acc, ea, rat) = self.structure.accelerations(&xi, &v);
+        let mut dy = SVector::<f64, N>::zeros();
+        dy.fixed_rows_mut::<D>(0).copy_from(&v);
+        dy.fixed_rows_mut::<D>(D).copy_from(&acc);
+        let tips = self.structure.tip_rows();
+        let motors = self.structure.motors();
+        let mut e = xi;
+        for j in 0..J {
+            let w = tips[j].dot(&xi);
+            dy[2 * D + j] = w * w;
+            e[j] -= self.slew.target[j];
+        }
+        let mut qi =
+            e.component_mul(&e).dot(&self.slew.q_pos) + v.component_mul(&v).dot(&self.slew.q_vel);
+        for (r, ea) in self.slew.r.iter().zip(ea) {
+            qi += r * ea * ea;
+        }
+        dy[2 * D + J] = qi;
+        for j in 0..J {
+            let (n, _) = rat[j];
+            let m = &motors[j];
+            let motor_rate = v[j] / n;
+            dy[2 * D + J + 1 + j] = ea[j] * m.current(ea[j], motor_rate);
+            dy[2 * D + 2 * J + 1 + j] = motor_rate;
+            dy[2 * D + 3 * J + 1 + j] = v[j] * m.np / n;
+        }
+        dy
+    }
+}
+
+/// Splits y into (ξ, ξ̇).
+#[inline]
+fn split<const D: usize, const N: usize>(
+    y: &SVector<f64, N>,
+) -> (SVector<f64, D>, SVector<f64, D>) {
+    (
+        y.fixed_rows::<D>(0).into_owned(),
+        y.fixed_rows::<D>(D).into_owned(),
+    )
+}
+
+/// Every joint's signals at a state, given the joints' accelerations.
+#[inline]
+fn samples<S: Structure<D, J>, const D: usize, const J: usize>(
+    s: &S,
+    xi: &SVector<f64, D>,
+    v: &SVector<f64, D>,
+    acc: [f64; J],
+) -> [JointSample; J] {
+    let rat = s.ratios(xi);
+    let ea = s.voltages(xi, v);
+    let tips = s.tip_rows();
+    let motors = s.motors();
+    std::array::from_fn(|j| {
+        let (n, dn) = rat[j];
+        let m = &motors[j];
+        JointSample {
+            theta: xi[j],
+            rate: v[j],
+            tip: tips[j].dot(xi),
+            ea: ea[j],
+            current: m.current(ea[j], v[j] / n),
+            torque: m.joint_torque(ea[j], n, dn, v[j], acc[j]),
+        }
+    })
+}
+
+/// Integrates one slew of `structure` (N must be 2D + 4J + 1) from rest at
+/// the start, or from `init` ([ξ; ξ̇]) when given.
+pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const N: usize>(
+    structure: &S,
+    slew: &Slew<'_, D, J>,
+    settings: &SimSettings,
+    opts: RunOptions<'_>,
+    init: Option<&[f64]>,
+) -> Result<EngineRun<J>, SimError> {
+    debug_assert_eq!(N, 2 * D + 4 * J + 1);
+    let sys = Augmented { structure, slew };
+    let mut dp = integrator_settings::<D, N>(settings);
+    let horizon = slew.horizon;
+    let t_req = slew.required_time.min(horizon);
+    let mut accs: [JointAccumulator; J] = std::array::from_fn(|j| {
+        JointAccumulator::new(
+            slew.start[j],
+            slew.target[j],
+            t_req,
+            horizon,
+            slew.joint_ranges[j],
+            opts.probes.and_then(|p| p.get(j)),
+            opts.ks.and_then(|k| k.get(j)),
+        )
+    });
+    let mut y0 = SVector::<f64, N>::zeros();
+    match init {
+        Some(x) => {
+            for (i, v) in x.iter().enumerate().take(2 * D) {
+                y0[i] = *v;
+            }
+        }
+        None => {
+            for j in 0..J {
+                y0[j] = slew.start[j];
+            }
+        }
+    }
+    let mut histories: [Vec<HistoryRow>; J] = std::array::from_fn(|_| Vec::new());
+    let mut step_states = Vec::new();
+    let record =
+        |t: f64, xi: &SVector<f64, D>, s: &[JointSample; J], h: &mut [Vec<HistoryRow>; J]| {
+            for j in 0..J {
+                h[j].push(HistoryRow {
+                    t,
+                    theta: s[j].theta,
+                    rate: s[j].rate,
+                    q: structure.link_modes(j).map(|i| xi[i]).collect(),
+                    tip: s[j].tip,
+                    ea: s[j].ea,
+                    current: s[j].current,
+                    torque: s[j].torque,
+                });
+            }
+        };
+    structure.set_reference(slew.reference(0.0));
+    {
+        let (xi, v) = split::<D, N>(&y0);
+        let (a0, ..) = structure.accelerations(&xi, &v);
+        let s = samples(structure, &xi, &v, std::array::from_fn(|j| a0[j]));
+        for j in 0..J {
+            accs[j].push(0.0, &s[j]);
+        }
+        if opts.history {
+            record(0.0, &xi, &s, &mut histories);
+        }
+    }
+    let ns = settings.samples_per_step.max(1);
+    let mut observe = |st: &Step<'_, N>| {
+        for k in 1..=ns {
+            let th = k as f64 / ns as f64;
+            let xi = st.state_rows::<D>(th, 0);
+            let v = st.state_rows::<D>(th, D);
+            let acc = std::array::from_fn(|j| st.derivative_at(th, D + j));
+            let s = samples(structure, &xi, &v, acc);
+            let t = st.t0 + th * st.h;
+            for j in 0..J {
+                accs[j].push(t, &s[j]);
+            }
+            if opts.history {
+                record(t, &xi, &s, &mut histories);
+            }
+        }
+        if opts.step_states {
+            step_states.push((st.t0 + st.h, st.y1.iter().take(2 * D).copied().collect()));
+        }
+    };
+    let bounds = super::legs::boundaries(t_req, horizon, slew.shaper);
+    let enter = |t0: f64| structure.set_reference(slew.reference(t0));
+    let (yt, total, plan) = super::legs::integrate_legs(
+        &sys,
+        settings.integrator,
+        &mut dp,
+        &bounds,
+        opts.replay,
+        opts.record_steps,
+        y0,
+        enter,
+        &mut observe,
+    )?;
+    if yt.iter().any(|v| !v.is_finite()) {
+        return Err(IntegrateError::NonFinite(horizon).into());
+    }
+    let joints = std::array::from_fn(|j| {
+        let settled = accs[j].in_band();
+        accs[j].finish(
+            horizon,
+            yt[2 * D + j],
+            yt[2 * D + J + 1 + j],
+            yt[2 * D + 2 * J + 1 + j],
+            yt[2 * D + 3 * J + 1 + j],
+            settled,
+        )
+    });
+    Ok(EngineRun {
+        joints,
+        quadratic_index: yt[2 * D + J],
+        steps: total.accepted,
+        rejected_steps: total.rejected,
+        evaluations: total.evaluations,
+        plan,
+        histories,
+        final_state: yt.iter().take(2 * D).copied().collect(),
+        step_states,
+    })
+}
+
+/// Step control of a slew with D degrees of freedom (N ≥ 2D state
+/// components), with the method's own controller constants. Absolute tolerances per component: the angle
+/// tolerance on ξ (angles, and modal coordinates, whose size is a tip
+/// deflection over φ(L) = 2); ×10 on the rates; ×0.01 on the integrals.
+pub(crate) fn integrator_settings<const D: usize, const N: usize>(
+    settings: &SimSettings,
+) -> Control<N> {
+    let a = settings.atol;
+    let atol = SVector::<f64, N>::from_fn(|i, _| match i {
+        i if i < D => a,
+        i if i < 2 * D => a * 10.0,
+        _ => a * 1e-2,
+    });
+    let mut dp = Control::for_method(settings.integrator, settings.rtol, atol);
+    dp.max_steps = settings.max_steps;
+    dp
+}
