@@ -8,6 +8,8 @@ use slewgear::fsutil::{remove_temporaries, LockError, OutputLock};
 use slewgear::problem;
 use slewgear::report::design::write_design_report;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// `--threads` accepts at most this many workers per core: more buy
 /// nothing (the difference columns are the parallel work) and only
@@ -20,6 +22,28 @@ pub fn max_threads() -> usize {
     THREADS_PER_CORE * cores
 }
 
+/// SIGINT and SIGTERM raise the returned flag: the run stops at the next
+/// iteration, after writing its checkpoint, and exits 3. A second signal
+/// ends the process at once (the last checkpoint stays valid: it is
+/// written atomically).
+fn interrupt_on_signals() -> Result<Arc<AtomicBool>, Failure> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    ctrlc::set_handler(move || {
+        if f.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!(
+            "\ninterrupted: stopping after the current iteration (the checkpoint is written first)"
+        );
+    })
+    .map_err(|e| Failure {
+        code: 1,
+        msg: format!("signal handler: {e}"),
+    })?;
+    Ok(flag)
+}
+
 pub fn run(
     path: &Path,
     out: Option<PathBuf>,
@@ -27,6 +51,7 @@ pub fn run(
     threads: Option<usize>,
     stop_after: Option<usize>,
     quiet: bool,
+    force: bool,
 ) -> Result<(), Failure> {
     let p = problem::load(path)?;
     if let Some(n) = threads {
@@ -48,10 +73,16 @@ pub fn run(
                 msg: format!("threads: {e}"),
             })?;
     }
-    let dir = out.unwrap_or_else(|| PathBuf::from("results").join(&p.name));
+    // The default folder is the problem file's stem: a copied file with an
+    // unchanged `name` does not land on the original's results.
+    let stem = path
+        .file_stem()
+        .map_or_else(|| p.name.clone(), |s| s.to_string_lossy().into_owned());
+    let dir = out.unwrap_or_else(|| PathBuf::from("results").join(stem));
     let mut opts = DesignOptions::new(dir.clone());
     opts.resume = resume;
     opts.stop_after = stop_after;
+    opts.interrupt = Some(interrupt_on_signals()?);
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -109,9 +140,32 @@ pub fn run(
             })
         };
     }
+    // Another problem's result is never replaced silently.
+    if result_path.exists() && !force {
+        let held = std::fs::read(&result_path)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok());
+        let hash = held
+            .as_ref()
+            .and_then(|v| v.get("problem_hash")?.as_str().map(str::to_string));
+        if hash.as_deref() != Some(problem_hash(&p).as_str()) {
+            let of = held
+                .as_ref()
+                .and_then(|v| v.get("problem")?.as_str().map(|n| format!("problem `{n}`")))
+                .unwrap_or_else(|| "an unreadable or foreign file".into());
+            return Err(Failure {
+                code: 2,
+                msg: format!(
+                    "{} holds the result of another problem ({of}); give --force to replace it, \
+                     or --out another folder",
+                    result_path.display()
+                ),
+            });
+        }
+    }
     // A result or report of an earlier run would be stale beside a run that
     // fails or is interrupted: remove them before this one starts.
-    for name in ["result.json", "report.md"] {
+    for name in ["result.json", "design.json", "report.md"] {
         let f = dir.join(name);
         if f.exists() {
             std::fs::remove_file(&f).map_err(|e| {

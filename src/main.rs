@@ -28,12 +28,17 @@ enum Cmd {
         files: Vec<PathBuf>,
     },
     /// Check the gear pair(s) of a problem (MODEL.md §1).
+    ///
+    /// Example: slewgear gear problems/one_beam.json --design results/one_beam/result.json --out /tmp/cams
     Gear {
         problem: PathBuf,
+        /// Use the laws of this design file (`design.json`, or a result.json).
+        #[arg(long)]
+        design: Option<PathBuf>,
         /// One JSON object on stdout instead of the table.
         #[arg(long)]
         json: bool,
-        /// Write pitch curves (CSV) and pictures (SVG) here.
+        /// Write pitch curves (CSV, and DXF in mm for CAD) and pictures (SVG) here.
         #[arg(long)]
         out: Option<PathBuf>,
     },
@@ -47,9 +52,12 @@ enum Cmd {
     /// Example: slewgear design problems/one_beam.json --out /tmp/one_beam
     Design {
         problem: PathBuf,
-        /// Output directory (default: results/<problem name>).
+        /// Output directory (default: results/<problem file's stem>).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replace a result of another problem in the output directory.
+        #[arg(long)]
+        force: bool,
         /// Continue an interrupted run from its checkpoint.
         #[arg(long)]
         resume: bool,
@@ -101,7 +109,7 @@ impl From<problem::ProblemError> for Failure {
         };
         let msg = match &e {
             problem::ProblemError::Invalid { file, errors } => {
-                let mut s = format!("{file}: invalid problem file ({} error(s))", errors.len());
+                let mut s = format!("{file}: invalid ({} error(s))", errors.len());
                 for er in errors {
                     s.push_str(&format!("\n  {er}"));
                 }
@@ -131,7 +139,12 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let r = match cli.cmd {
         Cmd::Check { files } => cmd_check(&files),
-        Cmd::Gear { problem, json, out } => cmd_gear(&problem, json, out.as_deref()),
+        Cmd::Gear {
+            problem,
+            design,
+            json,
+            out,
+        } => cmd_gear(&problem, design.as_deref(), json, out.as_deref()),
         Cmd::Design {
             problem,
             out,
@@ -139,7 +152,8 @@ fn main() -> ExitCode {
             threads,
             stop_after,
             quiet,
-        } => design_cmd::run(&problem, out, resume, threads, stop_after, quiet),
+            force,
+        } => design_cmd::run(&problem, out, resume, threads, stop_after, quiet, force),
         Cmd::Simulate {
             problem,
             design,
@@ -213,10 +227,68 @@ fn cmd_check(files: &[PathBuf]) -> Result<(), Failure> {
     }
 }
 
-fn cmd_gear(path: &Path, json: bool, out: Option<&Path>) -> Result<(), Failure> {
+/// The problem's pairs with a design file's laws in place of its own; the
+/// design must be for this problem and its laws must obey the problem-file
+/// rules (same messages, paths under `laws[k]`).
+fn pairs_with_design(p: &ProblemSpec, path: &Path) -> Result<Vec<problem::PairSpec>, Failure> {
+    let d = problem::load_design(path)?;
+    let mut errors = Vec::new();
+    if d.problem != p.name {
+        errors.push(problem::FieldError {
+            path: "problem".into(),
+            reason: format!("design is for `{}`, not `{}`", d.problem, p.name),
+        });
+    }
+    if d.laws.len() != p.pairs.len() {
+        errors.push(problem::FieldError {
+            path: "laws".into(),
+            reason: format!("{} laws for {} gear pair(s)", d.laws.len(), p.pairs.len()),
+        });
+    }
+    for (k, (law, (pair, joint))) in d
+        .laws
+        .iter()
+        .zip(p.pairs.iter().zip(&p.slew.joints))
+        .enumerate()
+    {
+        let span = (joint.target.rad() - joint.start.rad()).abs();
+        errors.extend(problem::check_law(
+            &format!("laws[{k}]"),
+            law,
+            pair.design_margin.rad(),
+            Some(span),
+        ));
+    }
+    if !errors.is_empty() {
+        return Err(problem::ProblemError::Invalid {
+            file: path.display().to_string(),
+            errors,
+        }
+        .into());
+    }
+    Ok(p.pairs
+        .iter()
+        .zip(d.laws)
+        .map(|(pair, law)| problem::PairSpec {
+            law,
+            ..pair.clone()
+        })
+        .collect())
+}
+
+fn cmd_gear(
+    path: &Path,
+    design: Option<&Path>,
+    json: bool,
+    out: Option<&Path>,
+) -> Result<(), Failure> {
     let p = problem::load(path)?;
+    let pairs = match design {
+        Some(d) => pairs_with_design(&p, d)?,
+        None => p.pairs.clone(),
+    };
     let mut reports = Vec::new();
-    for (k, (pair, slew)) in p.pairs.iter().zip(&p.slew.joints).enumerate() {
+    for (k, (pair, slew)) in pairs.iter().zip(&p.slew.joints).enumerate() {
         let g = SlewGear::from_spec(pair, slew, false);
         let rep = g.check();
         if let Some(dir) = out {

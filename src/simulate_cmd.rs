@@ -7,7 +7,7 @@ use nalgebra::DMatrix;
 use serde_json::json;
 use slewgear::control::Eig;
 use slewgear::fsutil::write_atomic;
-use slewgear::problem::{self, DesignFileSpec};
+use slewgear::problem;
 use slewgear::report::{history_csv, write_slew_figures, Trace};
 use slewgear::sim::RunOptions;
 use slewgear::study::{matrix_to_rows, Outcome, Plant, Study, StudyError};
@@ -33,18 +33,6 @@ struct Run {
     eigs: Vec<Eig>,
 }
 
-fn read_design(path: &Path) -> Result<DesignFileSpec, Failure> {
-    let text = std::fs::read_to_string(path).map_err(|e| Failure {
-        code: 2,
-        msg: format!("{}: cannot read: {e}", path.display()),
-    })?;
-    let de = &mut serde_json::Deserializer::from_str(&text);
-    serde_path_to_error::deserialize(de).map_err(|e| Failure {
-        code: 2,
-        msg: format!("{}: {}: {}", path.display(), e.path(), e.inner()),
-    })
-}
-
 pub fn run(
     path: &Path,
     design: Option<&Path>,
@@ -57,7 +45,7 @@ pub fn run(
     let study = Study::new(&p).map_err(study_fail)?;
     let (nc_plant, nc_gains, source) = match design {
         Some(d) => {
-            let spec = read_design(d)?;
+            let spec = problem::load_design(d)?;
             let (pl, g) = study.apply_design(&spec).map_err(|e| Failure {
                 code: 2,
                 msg: format!("{}: {e}", d.display()),

@@ -241,13 +241,39 @@ fn the_output_folder_is_locked_cleaned_and_never_left_stale() {
     std::fs::write(out.join(".tip.svg.tmp12345"), "half").unwrap();
     std::fs::write(out.join("result.json"), "{\"old\": true}").unwrap();
     std::fs::write(out.join("report.md"), "old").unwrap();
+    // Not this problem's result: refused unless --force.
     let o = design(&prob, &out, &["--stop-after", "1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("result.json") && stderr(&o).contains("--force"),
+        "{}",
+        stderr(&o)
+    );
+    let o = design(&prob, &out, &["--stop-after", "1", "--force"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let names: Vec<String> = std::fs::read_dir(&out)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert_eq!(names, vec!["checkpoint.json".to_string()], "{names:?}");
+}
+
+/// The default folder is `results/<file stem>`, whatever the problem's
+/// `name` says: a copied problem file does not write over the original's.
+#[test]
+fn the_default_folder_follows_the_problem_file() {
+    let dir = tmp("stem");
+    let prob = quick_problem(&dir);
+    let mine = dir.join("mine.json");
+    std::fs::copy(&prob, &mine).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .current_dir(&dir)
+        .args(["design", "mine.json", "--quiet", "--stop-after", "1"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(dir.join("results/mine/checkpoint.json").exists());
+    assert!(!dir.join("results/quick").exists());
 }
 
 #[test]
@@ -384,4 +410,50 @@ fn thread_counts_are_bounded_by_the_machine_and_do_not_change_results() {
         results.push(without_timing(&out.join("result.json")));
     }
     assert_eq!(results[0], results[1]);
+}
+
+/// A real SIGINT (and a real SIGTERM) mid-run: the run writes its
+/// checkpoint, exits 3, and `--resume` ends with the uninterrupted run's
+/// result.json.
+#[test]
+fn a_signal_stops_the_run_resumably() {
+    let dir = tmp("signal");
+    let prob = quick_problem(&dir);
+    let a = dir.join("a");
+    let o = design(&prob, &a, &[]);
+    let code = o.status.code();
+    assert!(matches!(code, Some(0) | Some(4)), "{}", stderr(&o));
+    for (k, signal) in [libc::SIGINT, libc::SIGTERM].into_iter().enumerate() {
+        let b = dir.join(format!("b{k}"));
+        let child = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+            .args([
+                "design",
+                prob.to_str().unwrap(),
+                "--out",
+                b.to_str().unwrap(),
+                "--quiet",
+            ])
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Signal once the optimiser is iterating (its checkpoint exists).
+        let ck = b.join("checkpoint.json");
+        let t0 = std::time::Instant::now();
+        while !ck.exists() {
+            assert!(t0.elapsed().as_secs() < 120, "no checkpoint appeared");
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        // SAFETY: kill(2) on our own child's pid.
+        assert_eq!(unsafe { libc::kill(child.id() as i32, signal) }, 0);
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(out.status.code(), Some(3), "signal {signal}: {err}");
+        assert!(err.contains("--resume"), "{err}");
+        let o = design(&prob, &b, &["--resume"]);
+        assert_eq!(o.status.code(), code, "{}", stderr(&o));
+        assert_eq!(
+            without_timing(&a.join("result.json")),
+            without_timing(&b.join("result.json"))
+        );
+    }
 }

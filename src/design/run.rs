@@ -28,6 +28,9 @@ pub struct DesignOptions {
     /// Interrupt after this many optimiser iterations in total (for tests
     /// of resumption: behaves as a kill between two iterations).
     pub stop_after: Option<usize>,
+    /// Interrupt at the next iteration once this is raised (the command
+    /// line raises it on SIGINT/SIGTERM); the checkpoint is written first.
+    pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
     pub optimiser: SqpSettings,
     /// Integrator settings of the verification runs.
     pub verify: SimSettings,
@@ -39,6 +42,7 @@ impl DesignOptions {
             out_dir,
             resume: false,
             stop_after: None,
+            interrupt: None,
             // Constraints are scaled to O(1); a slew's maxima carry ~1e-6 of
             // integration error between step sequences, so feasibility and
             // activity are judged at that level.
@@ -416,6 +420,28 @@ fn law_spec(law: &Law) -> LawSpec {
     }
 }
 
+/// When an optimisation stops early, as if killed: after a number of
+/// iterations in total (tests) or once the interrupt flag is raised.
+struct Stop<'a> {
+    after: Option<usize>,
+    flag: Option<&'a std::sync::atomic::AtomicBool>,
+}
+
+impl<'a> Stop<'a> {
+    fn of(opts: &'a DesignOptions) -> Self {
+        Stop {
+            after: opts.stop_after,
+            flag: opts.interrupt.as_deref(),
+        }
+    }
+    fn now(&self, total: usize) -> bool {
+        self.after.is_some_and(|n| total >= n)
+            || self
+                .flag
+                .is_some_and(|f| f.load(std::sync::atomic::Ordering::SeqCst))
+    }
+}
+
 /// Runs one optimisation case with checkpointing.
 #[allow(clippy::too_many_arguments)] // the run's context
 fn optimise_case(
@@ -425,7 +451,7 @@ fn optimise_case(
     grg: &Sqp,
     ck: &mut Checkpoint,
     ck_path: &Path,
-    stop_after: Option<usize>,
+    stop: &Stop<'_>,
     multistarts: usize,
     observer: &mut dyn FnMut(&str, &IterRecord),
 ) -> Result<OptResult, DesignError> {
@@ -442,7 +468,7 @@ fn optimise_case(
         for (k, x) in starts.iter().enumerate() {
             let sub = format!("{key}_start{k}");
             all.push(optimise_case(
-                &sub, dp, x, grg, ck, ck_path, stop_after, 1, observer,
+                &sub, dp, x, grg, ck, ck_path, stop, 1, observer,
             )?);
         }
         let tol = grg.settings().feasibility_tolerance;
@@ -503,7 +529,7 @@ fn optimise_case(
             if let Err(e) = snapshot.to_bytes().and_then(|b| write_atomic(ck_path, &b)) {
                 write_err = Some(e);
             }
-            if stop_after.is_some_and(|n| total >= n) {
+            if stop.now(total) {
                 stopped_at = Some(total);
                 return false;
             }
@@ -589,7 +615,7 @@ fn optimise_verified_form(
         grg,
         ck,
         ck_path,
-        opts.stop_after,
+        &Stop::of(opts),
         multistarts,
         observer,
     )?;
@@ -623,7 +649,7 @@ fn optimise_verified_form(
             grg,
             ck,
             ck_path,
-            opts.stop_after,
+            &Stop::of(opts),
             1,
             observer,
         )?;
@@ -1016,6 +1042,7 @@ pub fn run_design(
         problem: problem.name.clone(),
         problem_hash: hash,
         design: DesignFileSpec {
+            format: None,
             problem: problem.name.clone(),
             laws: results[3].laws.clone(),
             gains: results[3].gains.clone(),
@@ -1042,10 +1069,17 @@ pub fn run_design(
     Ok(result)
 }
 
-/// Writes `result.json` (atomically) and removes the checkpoint.
+/// Writes `result.json` and the standalone `design.json` (atomically)
+/// and removes the checkpoint.
 pub fn write_result(result: &DesignResult, dir: &Path) -> Result<(), DesignError> {
     let text = serde_json::to_string_pretty(result).map_err(std::io::Error::other)?;
     write_atomic(&dir.join("result.json"), text.as_bytes())?;
+    let design = DesignFileSpec {
+        format: Some(crate::problem::DESIGN_FORMAT.into()),
+        ..result.design.clone()
+    };
+    let text = serde_json::to_string_pretty(&design).map_err(std::io::Error::other)?;
+    write_atomic(&dir.join("design.json"), text.as_bytes())?;
     let ck = dir.join("checkpoint.json");
     if ck.exists() {
         std::fs::remove_file(&ck)

@@ -1,5 +1,6 @@
-//! Pitch-curve export: CSV tables (θ, r, x, y in each gear's body frame) and
-//! SVG pictures (the pair in mesh at positions along the slew; n(θ)).
+//! Pitch-curve export: CSV tables (θ, r, x, y in each gear's body frame),
+//! DXF drawings of each cam for CAD (through the `dxf` crate) and SVG
+//! pictures (the pair in mesh at positions along the slew; n(θ)).
 
 use super::SlewGear;
 use crate::fsutil::write_atomic;
@@ -41,6 +42,104 @@ pub fn curves_csv(g: &SlewGear) -> (String, String) {
         ));
     }
     (drv, dvn)
+}
+
+/// Millimetres per metre (DXF drawings are in mm).
+const MM: f64 = 1e3;
+
+/// Layers of a cam's DXF drawing.
+pub const LAYER_OUTLINE: &str = "CAM_OUTLINE";
+pub const LAYER_PITCH: &str = "PITCH_SLEW_RANGE";
+pub const LAYER_CENTRE: &str = "CENTRE";
+
+/// The DXF drawing of one cam of the pair (the driving one, or the driven)
+/// in its body frame, in mm, pivot at the origin: on `CAM_OUTLINE` the
+/// closed outline a plate is cut to — the pitch curve over the design
+/// range [−m, span + m] closed through the pivot (a full turn closes on
+/// itself) — the same points as the CSV; on `PITCH_SLEW_RANGE` the open
+/// pitch curve over the range the slew actually uses [0, span]; on
+/// `CENTRE` the pivot (a 1 mm circle).
+pub fn cam_dxf(g: &SlewGear, driving: bool) -> dxf::Drawing {
+    use dxf::entities::{Circle, Entity, EntityType, LwPolyline};
+    use dxf::LwPolylineVertex;
+    let point = |s: f64| {
+        let p = g.pair.point(s);
+        let (th, r) = if driving {
+            (p.theta1, p.r1)
+        } else {
+            (p.theta2, p.r2)
+        };
+        let (sn, cs) = th.sin_cos();
+        (th, r * cs * MM, r * sn * MM)
+    };
+    let vertex = |(x, y): (f64, f64)| LwPolylineVertex {
+        x,
+        y,
+        ..Default::default()
+    };
+    let ss = samples(g);
+    let pts: Vec<(f64, f64, f64)> = ss.iter().map(|&s| point(s)).collect();
+    let sweep = (pts[pts.len() - 1].0 - pts[0].0).abs();
+    let mut outline = LwPolyline::default();
+    let full_turn = sweep >= std::f64::consts::TAU;
+    if !full_turn {
+        outline.vertices.push(vertex((0.0, 0.0)));
+    }
+    outline
+        .vertices
+        .extend(pts.iter().map(|&(_, x, y)| vertex((x, y))));
+    outline.set_is_closed(true);
+    let mut used = LwPolyline::default();
+    let n_used = 181;
+    used.vertices.extend((0..n_used).map(|i| {
+        let (_, x, y) = point(g.span() * i as f64 / (n_used - 1) as f64);
+        vertex((x, y))
+    }));
+    let mut drawing = dxf::Drawing::new();
+    // LWPOLYLINE needs R14 or later; R2000 is read by every CAD tool.
+    drawing.header.version = dxf::enums::AcadVersion::R2000;
+    drawing.header.default_drawing_units = dxf::enums::Units::Millimeters;
+    for (layer, e) in [
+        (LAYER_OUTLINE, EntityType::LwPolyline(outline)),
+        (LAYER_PITCH, EntityType::LwPolyline(used)),
+        (
+            LAYER_CENTRE,
+            EntityType::Circle(Circle {
+                radius: 1.0,
+                ..Default::default()
+            }),
+        ),
+    ] {
+        let mut entity = Entity::new(e);
+        entity.common.layer = layer.into();
+        drawing.add_entity(entity);
+    }
+    drawing
+}
+
+/// A drawing's DXF bytes (ASCII).
+fn dxf_bytes(d: &dxf::Drawing) -> std::io::Result<Vec<u8>> {
+    let mut buf = Vec::new();
+    d.save(&mut buf)
+        .map_err(|e| std::io::Error::other(format!("DXF: {e}")))?;
+    Ok(buf)
+}
+
+/// Writes both pitch curves of `g` as CSV and DXF: `<prefix>pitch_driving`
+/// and `<prefix>pitch_driven` `.csv` / `.dxf` in `dir`.
+pub fn write_pitch_files(g: &SlewGear, dir: &Path, prefix: &str) -> std::io::Result<()> {
+    let (a, b) = curves_csv(g);
+    for (name, csv, driving) in [("driving", a, true), ("driven", b, false)] {
+        write_atomic(
+            &dir.join(format!("{prefix}pitch_{name}.csv")),
+            csv.as_bytes(),
+        )?;
+        write_atomic(
+            &dir.join(format!("{prefix}pitch_{name}.dxf")),
+            &dxf_bytes(&cam_dxf(g, driving))?,
+        )?;
+    }
+    Ok(())
 }
 
 /// The pair drawn in mesh at `positions` (fractions of the slew), side by
@@ -139,12 +238,7 @@ pub fn write_gear_files(
     prefix: &str,
     title: &str,
 ) -> std::io::Result<()> {
-    let (a, b) = curves_csv(g);
-    write_atomic(
-        &dir.join(format!("{prefix}pitch_driving.csv")),
-        a.as_bytes(),
-    )?;
-    write_atomic(&dir.join(format!("{prefix}pitch_driven.csv")), b.as_bytes())?;
+    write_pitch_files(g, dir, prefix)?;
     let io = |e: String| std::io::Error::other(e);
     let mesh = mesh_svg(g, title, &[0.0, 0.5, 1.0]).map_err(io)?;
     write_atomic(

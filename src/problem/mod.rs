@@ -62,6 +62,58 @@ pub fn load(path: &Path) -> Result<ProblemSpec, ProblemError> {
     parse(&text).map_err(|errors| ProblemError::Invalid { file, errors })
 }
 
+/// The format tag of a standalone design file (`design.json`).
+pub const DESIGN_FORMAT: &str = "slewgear-design-1";
+/// The format tag of a design run's `result.json`.
+pub const RESULT_FORMAT: &str = "slewgear-result-1";
+
+/// Reads a design (laws and gains) from a design file — `design.json` as a
+/// design run writes it, or a hand-written one without `format` — or from
+/// a design run's `result.json` (its `design`). Errors name the file and
+/// the field path. The design's fit to a problem is checked where it is
+/// applied ([`crate::study::Study::apply_design`], `gear --design`).
+pub fn load_design(path: &Path) -> Result<DesignFileSpec, ProblemError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| ProblemError::Io {
+        file: file.clone(),
+        source,
+    })?;
+    let invalid = |path: String, reason: String| ProblemError::Invalid {
+        file: file.clone(),
+        errors: vec![FieldError { path, reason }],
+    };
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| invalid(String::new(), format!("not JSON: {e}")))?;
+    let (value, prefix) = match value.get("format").and_then(|f| f.as_str()) {
+        Some(RESULT_FORMAT) => match value.get("design") {
+            Some(d) => (d.clone(), "design."),
+            None => {
+                return Err(invalid(
+                    "design".into(),
+                    "missing: a result.json carries its design here".into(),
+                ))
+            }
+        },
+        Some(DESIGN_FORMAT) | None => (value, ""),
+        Some(other) => {
+            return Err(invalid(
+                "format".into(),
+                format!("`{other}` is neither `{DESIGN_FORMAT}` nor `{RESULT_FORMAT}`"),
+            ))
+        }
+    };
+    if value.get("format").is_some_and(|f| !f.is_string()) {
+        return Err(invalid("format".into(), "must be a string".into()));
+    }
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let path = format!("{prefix}{}", e.path());
+        invalid(
+            path.trim_end_matches('.').to_string(),
+            e.into_inner().to_string(),
+        )
+    })
+}
+
 /// Parses and validates problem JSON text.
 pub fn parse(text: &str) -> Result<ProblemSpec, Vec<FieldError>> {
     let de = &mut serde_json::Deserializer::from_str(text);

@@ -559,6 +559,10 @@ pub const OBJECTIVE_METRICS: &[&str] = &[
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DesignFileSpec {
+    /// `slewgear-design-1` in a standalone design file (`design.json`);
+    /// absent inside result.json and in hand-written files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub format: Option<String>,
     /// Name of the problem the design is for (checked against the problem).
     pub problem: String,
     /// One law per gear pair.

@@ -324,6 +324,14 @@ pub fn report_markdown(r: &DesignResult) -> String {
     };
     let _ = writeln!(
         s,
+        "\nThe design as a file: `design.json` (read by `simulate --design` and `gear --design`). \
+         Pitch curves of the design pair(s), each cam in its body frame: `{pp}pitch_driving.csv`, \
+         `{pp}pitch_driven.csv` (θ, r, x, y in rad and m) and `{pp}pitch_driving.dxf`, \
+         `{pp}pitch_driven.dxf` (closed cam outline over the design range, the pitch curve the slew \
+         uses, the pivot; mm)."
+    );
+    let _ = writeln!(
+        s,
         "\nFigures: `{pp}ratio.svg`, `{pp}pitch_mesh.svg`, `{jp}angle.svg`, `{jp}rate.svg`, `{jp}tip.svg`, \
          `{jp}voltage.svg`, `{jp}torque.svg` (circular dashed, noncircular solid), `convergence_objective.svg`, \
          `convergence_violation.svg`."
@@ -398,6 +406,7 @@ pub fn write_design_report(r: &DesignResult, dir: &Path) -> std::io::Result<()> 
         )
         .map_err(io)?;
         write_atomic(&dir.join(format!("{prefix}ratio.svg")), svg.as_bytes())?;
+        crate::gear::export::write_pitch_files(nonc, dir, &prefix)?;
         let mesh = mesh_svg(
             nonc,
             &format!("{} design pair {}", r.problem, k + 1),
