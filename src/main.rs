@@ -13,7 +13,9 @@ use std::process::ExitCode;
 #[command(
     name = "slewgear",
     version,
-    about = "Noncircular gear and gain design for slewing flexible structures"
+    about = "Noncircular gear and gain design for slewing flexible structures",
+    after_help = "The model (symbols, units, metrics, the design problem) is MODEL.md in the repository; \
+                  the commands and file formats are in README.md."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -23,6 +25,8 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// Validate problem files and say what each holds.
+    ///
+    /// Example: slewgear check problems/*.json
     Check {
         #[arg(required = true)]
         files: Vec<PathBuf>,
@@ -72,6 +76,8 @@ enum Cmd {
         quiet: bool,
     },
     /// Simulate the reference slew (MODEL.md §6).
+    ///
+    /// Example: slewgear simulate problems/one_beam.json --design results/one_beam/design.json --both --out /tmp/slew
     Simulate {
         problem: PathBuf,
         /// A design file (laws and gains), as written by `slewgear design`.

@@ -271,6 +271,16 @@ pub enum Plant {
 }
 
 impl Plant {
+    /// Names of the outputs (the columns of G), in C_f's row order.
+    pub fn output_labels(&self) -> Vec<String> {
+        match self {
+            Plant::One(p) => p.sensors.labels(""),
+            Plant::Two(p) => [0, 1]
+                .iter()
+                .flat_map(|&j| p.sensors[j].labels(&format!("{}", j + 1)))
+                .collect(),
+        }
+    }
     /// The gear pairs, joint order.
     pub fn gears(&self) -> Vec<&SlewGear> {
         match self {

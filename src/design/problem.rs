@@ -117,8 +117,10 @@ pub struct ConstraintValue {
     /// The limit it is held to.
     pub limit: f64,
     pub kind: Sense,
-    /// The scaled constraint g ≤ 0 the optimiser sees.
+    /// The scaled constraint g ≤ 0 the optimiser sees: (value − limit)/scale
+    /// for a maximum, (limit − value)/scale for a minimum.
     pub g: f64,
+    pub scale: f64,
     pub satisfied: bool,
     /// Within 0.1 % of its limit (|g| ≤ [`ACTIVE_WITHIN`]): a constraint
     /// the design is pressed against.
@@ -166,7 +168,7 @@ pub struct SlewDesign<'a> {
     /// verification run found the scoring slews optimistic there.
     pub extra_backoff: Vec<f64>,
     /// Rows per constraint (windows), fixed by the problem's times.
-    row_counts: Vec<usize>,
+    pub row_counts: Vec<usize>,
     /// The smooth form of the max-over-time constraints.
     pub form: TimeMaxima,
     /// The scoring slews' integrator settings (for the current form).
@@ -554,6 +556,7 @@ pub fn evaluate_point(
                 limit,
                 kind,
                 g,
+                scale,
                 satisfied: g <= 0.0,
                 active: g.abs() <= ACTIVE_WITHIN,
             }

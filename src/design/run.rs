@@ -128,9 +128,54 @@ pub struct OptSummary {
     /// The variables at a bound of their box (name, value, "lower"/"upper").
     pub at_bounds: Vec<(String, f64, String)>,
     pub x: Vec<f64>,
+    /// Per constraint (in `constraints` order), the sum of its rows'
+    /// multipliers (scaled units: objective/case 1 per unit of g).
+    pub constraint_multipliers: Vec<f64>,
     pub lambda_g: Vec<f64>,
     pub bound_multipliers: Vec<f64>,
     pub history: Vec<IterRecord>,
+}
+
+/// The price of a binding limit at an optimum (first-order sensitivity
+/// from the multiplier λ of its scaled constraint g = ±(value − limit)/s:
+/// relaxing the limit by δ lowers the objective by λ·f₁·δ/s, f₁ being case
+/// 1's objective).
+#[derive(Clone, Debug, Serialize)]
+pub struct Price {
+    pub constraint: String,
+    /// λ of the scaled constraint (summed over its rows).
+    pub multiplier: f64,
+    /// Objective fall per unit of the limit relaxed (objective units per
+    /// the constraint's unit).
+    pub per_unit: f64,
+    /// Objective fall in % per 1 % of the limit relaxed.
+    pub percent_per_percent: f64,
+}
+
+/// Multipliers below this (scaled) are solver noise, not prices.
+const MIN_PRICED_MULTIPLIER: f64 = 1e-6;
+
+fn prices(
+    opt: Option<&OptSummary>,
+    constraints: &[ConstraintValue],
+    f_ref: f64,
+    f: f64,
+) -> Vec<Price> {
+    let Some(o) = opt else { return Vec::new() };
+    o.constraint_multipliers
+        .iter()
+        .zip(constraints)
+        .filter(|(l, _)| **l > MIN_PRICED_MULTIPLIER)
+        .map(|(&l, c)| {
+            let per_unit = l * f_ref / c.scale;
+            Price {
+                constraint: c.name.clone(),
+                multiplier: l,
+                per_unit,
+                percent_per_percent: per_unit * c.limit.abs() / f.abs().max(1e-300),
+            }
+        })
+        .collect()
 }
 
 /// One case, as verified.
@@ -148,6 +193,10 @@ pub struct CaseResult {
     /// Per-joint metrics (MODEL.md §6 names) and the quadratic index.
     pub metrics: Metrics,
     pub constraints: Vec<ConstraintValue>,
+    /// What each binding limit costs at an optimised case's optimum: by
+    /// the multipliers, how much the objective would fall per unit of the
+    /// limit relaxed (first order).
+    pub prices: Vec<Price>,
     pub feasible: bool,
     pub max_real_eigenvalue: f64,
     /// The gear checks of each pair.
@@ -268,6 +317,8 @@ pub struct DesignResult {
     /// report; not written into result.json).
     #[serde(skip)]
     pub histories: Vec<Vec<Vec<HistoryRow>>>,
+    /// Names of the outputs, the columns of every G (C_f's row order).
+    pub outputs: Vec<String>,
     /// The pairs of the circular baseline and of the design (report).
     #[serde(skip)]
     pub circular_gears: Vec<crate::gear::SlewGear>,
@@ -778,8 +829,18 @@ fn summary(
                 ))
             })
             .collect();
+    let mut rows = r.lambda_g.iter();
+    let constraint_multipliers = if dp.row_counts.iter().sum::<usize>() == r.lambda_g.len() {
+        dp.row_counts
+            .iter()
+            .map(|&n| rows.by_ref().take(n).sum())
+            .collect()
+    } else {
+        Vec::new()
+    };
     OptSummary {
         at_bounds,
+        constraint_multipliers,
         time_maxima: dp.form,
         starts_at_best,
         refinements,
@@ -827,6 +888,8 @@ fn verify_case(
     .map_err(|e| DesignError::Failed(format!("case {id} verification: {e}")))?;
     let feasible = pe.constraints.iter().all(|c| c.satisfied);
     let gears = plant.gears();
+    let objective = weighted_objective(&dp.weights, &pe.outcome.metrics);
+    let prices = prices(opt.as_ref(), &pe.constraints, dp.f_ref, objective);
     Ok((
         CaseResult {
             id,
@@ -837,9 +900,10 @@ fn verify_case(
                 .all(|g| matches!(g.pair.law, Law::Constant { .. })),
             laws: gears.iter().map(|g| law_spec(&g.pair.law)).collect(),
             gains: matrix_to_rows(g),
-            objective: weighted_objective(&dp.weights, &pe.outcome.metrics),
+            objective,
             metrics: pe.outcome.metrics,
             constraints: pe.constraints,
+            prices,
             feasible,
             max_real_eigenvalue: pe.max_real_eig,
             gears: gears.iter().map(|g| g.check()).collect(),
@@ -1063,6 +1127,7 @@ pub fn run_design(
             threads: rayon::current_num_threads(),
         },
         histories,
+        outputs: circular.output_labels(),
         circular_gears: circular.gears().into_iter().cloned().collect(),
         design_gears: plant4.gears().into_iter().cloned().collect(),
     };

@@ -138,6 +138,22 @@ impl Sensors {
     pub fn outputs(&self) -> usize {
         2 + self.gauges.len()
     }
+
+    /// Names of the outputs in C_f's row order (MODEL.md §3): the
+    /// potentiometer, the tachometer, then each strain gauge with its
+    /// position; `joint` suffixes them for two joints.
+    pub fn labels(&self, joint: &str) -> Vec<String> {
+        let mut v = vec![
+            format!("potentiometer θ{joint} (V)"),
+            format!("tachometer θ̇{joint} (V)"),
+        ];
+        v.extend(
+            self.gauges
+                .iter()
+                .map(|x| format!("strain gauge{joint} at x = {x:.3} m (V)")),
+        );
+        v
+    }
 }
 
 /// The one-beam plant: ξ = [θs, q1 … qn].

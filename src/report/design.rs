@@ -73,16 +73,7 @@ pub fn report_markdown(r: &DesignResult) -> String {
             );
         }
     }
-    for (i, row) in r.design.gains.iter().enumerate() {
-        let g: Vec<String> = row.iter().map(|v| format!("{v:.5}")).collect();
-        let _ = writeln!(
-            s,
-            "\nOutput-feedback gains, motor {}: G = [{}].",
-            i + 1,
-            g.join(", ")
-        );
-    }
-    let _ = writeln!(s);
+    let _ = writeln!(s, "\n{}", gains_table(r));
     for (k, gr) in c[3].gears.iter().enumerate() {
         let band = c[3]
             .constraints
@@ -280,6 +271,7 @@ pub fn report_markdown(r: &DesignResult) -> String {
         s,
         "\n● active: within 0.1 % of its limit at an optimised case's optimum; ✗ violated."
     );
+    s.push_str(&prices_section(r));
     let _ = writeln!(s, "\n## Optimiser\n");
     let _ = writeln!(s, "| case | status | iterations (phase 1) | evaluations | KKT residual | max violation (scaled) |");
     let _ = writeln!(s, "|---|---|---|---|---|---|");
@@ -487,5 +479,77 @@ fn integrator_line(
         trials.join("; "),
         c.accuracy,
         c.peaks_form.name()
+    )
+}
+
+/// The design's gains as a table: one row per output (its sensor), one
+/// column per motor, with the gains that sit on their ±factor·|G₀| box
+/// marked.
+fn gains_table(r: &DesignResult) -> String {
+    let at_bound = |i: usize, j: usize| {
+        r.cases[3].optimiser.as_ref().and_then(|o| {
+            o.at_bounds
+                .iter()
+                .find(|(n, _, _)| *n == format!("G[{i}][{j}]"))
+                .map(|(_, _, side)| side.clone())
+        })
+    };
+    let motors = r.design.gains.len();
+    let mut t = String::from(
+        "Output-feedback gains G (ea = −G·(y − y_ref), V per output volt):\n\n| output |",
+    );
+    for i in 0..motors {
+        t.push_str(&format!(" motor {} |", i + 1));
+    }
+    t.push_str("\n|---|");
+    t.push_str(&"---|".repeat(motors));
+    t.push('\n');
+    let outputs = r.design.gains.first().map_or(0, |row| row.len());
+    for j in 0..outputs {
+        let label = r
+            .outputs
+            .get(j)
+            .cloned()
+            .unwrap_or_else(|| format!("output {}", j + 1));
+        t.push_str(&format!("| {label} |"));
+        for (i, row) in r.design.gains.iter().enumerate() {
+            let mark = match at_bound(i, j) {
+                Some(side) => format!(" (at its {side} bound)"),
+                None => String::new(),
+            };
+            t.push_str(&format!(" {:.5}{mark} |", row[j]));
+        }
+        t.push('\n');
+    }
+    t
+}
+
+/// The prices of the binding limits of the optimised cases.
+fn prices_section(r: &DesignResult) -> String {
+    let mut t = String::new();
+    for c in r.cases.iter().filter(|c| !c.prices.is_empty()) {
+        let items: Vec<String> = c
+            .prices
+            .iter()
+            .map(|p| {
+                format!(
+                    "`{}` {:.3} % per 1 % of its limit ({:.3e} per unit; λ = {:.3e})",
+                    p.constraint, p.percent_per_percent, p.per_unit, p.multiplier
+                )
+            })
+            .collect();
+        t.push_str(&format!(
+            "* case {} ({}): {}\n",
+            c.id,
+            c.name,
+            items.join("; ")
+        ));
+    }
+    if t.is_empty() {
+        return t;
+    }
+    format!(
+        "\n## What the limits cost\n\nFirst-order prices from the optimiser's multipliers: how much the \
+         objective would fall if a binding limit were relaxed (a maximum raised, a minimum lowered).\n\n{t}"
     )
 }

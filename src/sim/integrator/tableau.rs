@@ -1,7 +1,7 @@
 //! Butcher tableaus as data. Row i of `a` holds the coefficients of stage
 //! i on stages 0..i (zeros written out); stage 0 is f(t, y). Coefficients of
 //! Dormand & Prince (1980) and of DOP853 (Hairer, Nørsett & Wanner, Solving
-//! ODEs I, 2nd ed., §II.10), as published.
+//! ODEs I, 2nd ed., section II.10), as published.
 
 // The coefficients are written with their published digits; f64 rounds them.
 #![allow(clippy::excessive_precision)]
