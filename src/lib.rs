@@ -18,5 +18,6 @@ pub mod opt;
 pub mod plot;
 pub mod problem;
 pub mod report;
+pub mod robust;
 pub mod sim;
 pub mod study;

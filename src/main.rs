@@ -75,6 +75,30 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
     },
+    /// Monte Carlo of a design under the problem's uncertain parameters (MODEL.md §9).
+    ///
+    /// With a result.json, its optimised cases (3, 4, 5) are evaluated side
+    /// by side on the same samples. Deterministic for a seed, any thread count.
+    ///
+    /// Example: slewgear robust problems/one_beam_uncertain.json --design results/one_beam_uncertain/result.json --samples 256
+    Robust {
+        problem: PathBuf,
+        /// A design file (`design.json`) or a design run's `result.json`.
+        #[arg(long)]
+        design: PathBuf,
+        /// Number of quasi-random samples.
+        #[arg(long, default_value_t = 256)]
+        samples: usize,
+        /// Seed of the scrambled Sobol sequence.
+        #[arg(long, default_value_t = 1)]
+        seed: u32,
+        /// Output directory (default: results/<problem file's stem>/robust).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Simulate the reference slew (MODEL.md §6).
     ///
     /// Example: slewgear simulate problems/one_beam.json --design results/one_beam/design.json --both --out /tmp/slew
@@ -99,6 +123,7 @@ enum Cmd {
 }
 
 mod design_cmd;
+mod robust_cmd;
 mod simulate_cmd;
 
 /// A failure with its exit code.
@@ -160,6 +185,14 @@ fn main() -> ExitCode {
             quiet,
             force,
         } => design_cmd::run(&problem, out, resume, threads, stop_after, quiet, force),
+        Cmd::Robust {
+            problem,
+            design,
+            samples,
+            seed,
+            out,
+            quiet,
+        } => robust_cmd::run(&problem, &design, samples, seed, out, quiet),
         Cmd::Simulate {
             problem,
             design,

@@ -89,6 +89,24 @@ fn draw_series<DB: DrawingBackend>(
     Ok(())
 }
 
+/// A line chart with reference marks: horizontal limit lines (a limit, a
+/// band's edges), vertical event lines (T_req), fixed ranges (a zoom) and
+/// integer x ticks (iterations).
+#[derive(Clone, Debug, Default)]
+pub struct Chart<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub series: &'a [Series],
+    /// (y, label): drawn dotted grey across the plot, labelled at the right.
+    pub hlines: Vec<(f64, String)>,
+    /// (x, label): drawn dotted grey top to bottom, labelled at the top.
+    pub vlines: Vec<(f64, String)>,
+    pub x_range: Option<(f64, f64)>,
+    pub y_range: Option<(f64, f64)>,
+    pub integer_x: bool,
+}
+
 /// A line chart written as SVG text.
 pub fn line_chart_svg(
     title: &str,
@@ -96,28 +114,111 @@ pub fn line_chart_svg(
     y_label: &str,
     series: &[Series],
 ) -> Result<String, String> {
+    chart_svg(&Chart {
+        title,
+        x_label,
+        y_label,
+        series,
+        ..Chart::default()
+    })
+}
+
+/// A [`Chart`] written as SVG text; the legend sits at the upper right,
+/// outside the data where the callers' curves settle low.
+pub fn chart_svg(c: &Chart<'_>) -> Result<String, String> {
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, (820, 480)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let (x0, x1, y0, y1) = bounds(series, 0.05);
+        let (mut x0, mut x1, mut y0, mut y1) = bounds(c.series, 0.05);
+        // Limit lines inside the view: widen the range to show them.
+        for (y, _) in &c.hlines {
+            if y.is_finite() {
+                let pad = 0.05 * (y1 - y0);
+                y0 = y0.min(y - pad);
+                y1 = y1.max(y + pad);
+            }
+        }
+        if let Some((a, b)) = c.x_range {
+            (x0, x1) = (a, b);
+        }
+        if let Some((a, b)) = c.y_range {
+            (y0, y1) = (a, b);
+        }
         let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
+            .caption(c.title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(80)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc(y_label)
-            .draw()
-            .map_err(|e| e.to_string())?;
-        draw_series(&mut chart, series)?;
-        if series.iter().any(|s| !s.label.is_empty()) {
+        let int_fmt = |v: &f64| format!("{:.0}", v);
+        // Small or huge values in scientific notation (plotters' default
+        // prints 1e-6 as "0.0").
+        let span = y0.abs().max(y1.abs());
+        let sci = span > 0.0 && !(1e-2..1e5).contains(&span);
+        let sci_fmt = |v: &f64| format!("{:.1e}", v);
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc(c.x_label).y_desc(c.y_label);
+        if c.integer_x {
+            mesh.x_label_formatter(&int_fmt);
+        }
+        if sci {
+            mesh.y_label_formatter(&sci_fmt);
+        }
+        mesh.draw().map_err(|e| e.to_string())?;
+        let grey = RGBColor(110, 110, 110);
+        let style = ShapeStyle::from(&grey).stroke_width(1);
+        for (y, label) in &c.hlines {
+            if !(y.is_finite() && *y >= y0 && *y <= y1) {
+                continue;
+            }
+            chart
+                .draw_series(DashedLineSeries::new([(x0, *y), (x1, *y)], 3, 3, style))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    label.clone(),
+                    (x0 + 0.01 * (x1 - x0), *y + 0.035 * (y1 - y0)),
+                    ("sans-serif", 13).into_font().color(&grey),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
+        for (x, label) in &c.vlines {
+            if !(x.is_finite() && *x >= x0 && *x <= x1) {
+                continue;
+            }
+            chart
+                .draw_series(DashedLineSeries::new([(*x, y0), (*x, y1)], 3, 3, style))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    label.clone(),
+                    (*x + 0.005 * (x1 - x0), y1 - 0.02 * (y1 - y0)),
+                    ("sans-serif", 13).into_font().color(&grey),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
+        // Curves clipped to a zoomed view.
+        let clipped: Vec<Series> = c
+            .series
+            .iter()
+            .map(|s| Series {
+                points: s
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|p| p.0 >= x0 && p.0 <= x1)
+                    .map(|(x, y)| (x, y.clamp(y0, y1)))
+                    .collect(),
+                ..s.clone()
+            })
+            .collect();
+        draw_series(&mut chart, &clipped)?;
+        if c.series.iter().any(|s| !s.label.is_empty()) {
             chart
                 .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .draw()
@@ -138,6 +239,9 @@ pub fn equal_aspect_svg(
     let mut out = String::new();
     {
         let (x0, x1, y0, y1) = bounds(series, 0.06);
+        // A band above the drawing for the legend, so it covers no curve
+        // and no pivot.
+        let y1 = y1 + 0.3 * (y1 - y0);
         let (w, h) = (x1 - x0, y1 - y0);
         let px = 900.0;
         let (pw, ph) = if w >= h {
@@ -169,6 +273,7 @@ pub fn equal_aspect_svg(
         if series.iter().any(|s| !s.label.is_empty()) {
             chart
                 .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .draw()

@@ -119,7 +119,9 @@ pub fn run(
             } else {
                 p.name.clone()
             };
-            write_slew_figures(&traces, dir, &prefix, &title).map_err(io_fail)?;
+            let residual = p.design.as_ref().map(|d| d.constraints.max_residual_tip_m);
+            let marks = runs[0].plant.marks(j, residual);
+            write_slew_figures(&traces, dir, &prefix, &title, &marks).map_err(io_fail)?;
         }
     }
     let as_json = |r: &Run| {

@@ -294,6 +294,20 @@ impl Plant {
             Plant::Two(_) => 2,
         }
     }
+    /// The figures' marks of joint j: T_req, its target, its motor's
+    /// voltage limit, the residual limit when a design section gives one.
+    pub fn marks(&self, j: usize, max_residual_tip: Option<f64>) -> crate::report::Marks {
+        let (target, e_max) = match self {
+            Plant::One(p) => (p.target, p.drive.motor.e_max),
+            Plant::Two(p) => (p.target[j], p.drives[j].motor.e_max),
+        };
+        crate::report::Marks {
+            required_time: Some(self.times().0),
+            target: Some(target),
+            max_voltage: Some(e_max),
+            max_residual_tip,
+        }
+    }
     /// (T_req, T) of the slew.
     pub fn times(&self) -> (f64, f64) {
         match self {

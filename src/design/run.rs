@@ -319,6 +319,9 @@ pub struct DesignResult {
     pub histories: Vec<Vec<Vec<HistoryRow>>>,
     /// Names of the outputs, the columns of every G (C_f's row order).
     pub outputs: Vec<String>,
+    /// Per joint, the limits the figures draw.
+    #[serde(skip)]
+    pub marks: Vec<crate::report::Marks>,
     /// The pairs of the circular baseline and of the design (report).
     #[serde(skip)]
     pub circular_gears: Vec<crate::gear::SlewGear>,
@@ -1128,6 +1131,9 @@ pub fn run_design(
         },
         histories,
         outputs: circular.output_labels(),
+        marks: (0..circular.joints())
+            .map(|j| circular.marks(j, Some(design.constraints.max_residual_tip_m)))
+            .collect(),
         circular_gears: circular.gears().into_iter().cloned().collect(),
         design_gears: plant4.gears().into_iter().cloned().collect(),
     };

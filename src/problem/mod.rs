@@ -225,6 +225,7 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
         }
         check_design(&mut c, d, &p.pairs);
     }
+    check_uncertainty(&mut c, p);
     let s = &p.simulation;
     if !(s.rtol > 0.0 && s.rtol < 1.0) {
         c.fail(
@@ -382,6 +383,85 @@ fn check_beam(c: &mut Checker, path: &str, b: &BeamSpec) {
                 c.fail(format!("{path}.damping_ratios[{i}]"), "must be in [0, 1)");
             }
         }
+    }
+}
+
+/// The number at a field path (`a.b[2].c`) of a JSON value, if there is one.
+pub fn number_at(v: &serde_json::Value, path: &str) -> Option<f64> {
+    pointer(path)
+        .and_then(|p| v.pointer(&p))
+        .and_then(|x| x.as_f64())
+}
+
+/// A field path (`a.b[2].c`) as a JSON pointer (`/a/b/2/c`); `None` when
+/// it is not one.
+pub fn pointer(path: &str) -> Option<String> {
+    let mut out = String::new();
+    for part in path.split('.') {
+        let (name, rest) = part.split_once('[').unwrap_or((part, ""));
+        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return None;
+        }
+        out.push('/');
+        out.push_str(name);
+        let mut rest = rest;
+        while !rest.is_empty() {
+            let (idx, tail) = rest.split_once(']')?;
+            idx.parse::<usize>().ok()?;
+            out.push('/');
+            out.push_str(idx);
+            rest =
+                tail.strip_prefix('[')
+                    .unwrap_or(if tail.is_empty() { "" } else { return None });
+        }
+    }
+    Some(out)
+}
+
+/// Uncertain parameters name numbers of this problem (with a plant) and
+/// have proper distributions.
+fn check_uncertainty(c: &mut Checker, p: &ProblemSpec) {
+    if p.uncertainty.is_empty() {
+        return;
+    }
+    let mut plain = p.clone();
+    plain.uncertainty.clear();
+    let value = serde_json::to_value(&plain).unwrap_or_default();
+    for (k, u) in p.uncertainty.iter().enumerate() {
+        let at = format!("uncertainty[{k}]");
+        match number_at(&value, &u.path) {
+            None => c.fail(
+                format!("{at}.path"),
+                format!("`{}` names no number of this problem file", u.path),
+            ),
+            Some(_) if !u.path.starts_with("plant.") && !u.path.starts_with("control.") => c.fail(
+                format!("{at}.path"),
+                "only plant and control parameters can be uncertain",
+            ),
+            Some(_) => {}
+        }
+        let (lo, hi) = match u.distribution {
+            DistributionSpec::Uniform { lo, hi } => (lo, hi),
+            DistributionSpec::Normal { mean, std, lo, hi } => {
+                c.positive(&format!("{at}.distribution.normal.std"), std);
+                if !(mean.is_finite() && mean >= lo && mean <= hi) {
+                    c.fail(
+                        format!("{at}.distribution.normal.mean"),
+                        format!("must lie in [lo, hi] = [{lo}, {hi}], got {mean}"),
+                    );
+                }
+                (lo, hi)
+            }
+        };
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            c.fail(
+                format!("{at}.distribution"),
+                format!("needs finite lo < hi, got [{lo}, {hi}]"),
+            );
+        }
+    }
+    if p.uncertainty.len() > 256 {
+        c.fail("uncertainty", "at most 256 uncertain parameters");
     }
 }
 

@@ -141,6 +141,42 @@ pub struct ProblemSpec {
     pub design: Option<DesignSpec>,
     #[serde(default)]
     pub simulation: SimulationSpec,
+    /// Uncertain parameters for `slewgear robust` (MODEL.md §9); absent
+    /// from the canonical form when empty, so problem hashes stay as they
+    /// were without it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub uncertainty: Vec<UncertainSpec>,
+}
+
+/// One uncertain parameter: a number of the problem file and its
+/// distribution.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UncertainSpec {
+    /// Where the number sits in the problem file, as a field path:
+    /// `plant.one_beam.beam.youngs_modulus_pa`,
+    /// `plant.one_beam.beam.damping_ratios[0]`.
+    pub path: String,
+    pub distribution: DistributionSpec,
+    /// The distribution's values multiply the nominal value (a factor
+    /// around 1) instead of replacing it.
+    #[serde(default)]
+    pub relative: bool,
+}
+
+/// A parameter's distribution.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum DistributionSpec {
+    /// Uniform on [lo, hi].
+    Uniform { lo: f64, hi: f64 },
+    /// Normal with `mean` and `std`, truncated to [lo, hi].
+    Normal {
+        mean: f64,
+        std: f64,
+        lo: f64,
+        hi: f64,
+    },
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -5,7 +5,7 @@ use super::{write_slew_figures, Trace};
 use crate::design::{CaseResult, DesignResult};
 use crate::fsutil::write_atomic;
 use crate::gear::export::mesh_svg;
-use crate::plot::{line_chart_svg, Series};
+use crate::plot::{chart_svg, line_chart_svg, Chart, Series};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -324,16 +324,86 @@ pub fn report_markdown(r: &DesignResult) -> String {
     );
     let _ = writeln!(
         s,
-        "\nFigures: `{pp}ratio.svg`, `{pp}pitch_mesh.svg`, `{jp}angle.svg`, `{jp}rate.svg`, `{jp}tip.svg`, \
-         `{jp}voltage.svg`, `{jp}torque.svg` (circular dashed, noncircular solid), `convergence_objective.svg`, \
-         `convergence_violation.svg`."
+        "\nThis report with every figure inline: `report.html` (one file, no network needed).\n\nFigures: `{pp}ratio.svg`, `{pp}pitch_mesh.svg`, `{jp}angle.svg`, `{jp}rate.svg`, `{jp}tip.svg`, \
+         `{jp}residual.svg` (the tip after T_req against the ±limit band), `{jp}voltage.svg`, `{jp}torque.svg` \
+         (circular dashed, noncircular solid; T_req, the target and ±e_max drawn in), \
+         `convergence_objective.svg`, `convergence_violation.svg`."
     );
     s
 }
 
-/// Writes report.md and every figure of a design run into `dir`.
+/// Writes report.md, every figure of a design run and report.html (the
+/// same text with every figure inline) into `dir`.
 pub fn write_design_report(r: &DesignResult, dir: &Path) -> std::io::Result<()> {
-    write_atomic(&dir.join("report.md"), report_markdown(r).as_bytes())?;
+    let md = report_markdown(r);
+    write_atomic(&dir.join("report.md"), md.as_bytes())?;
+    write_figures(r, dir)?;
+    write_atomic(
+        &dir.join("report.html"),
+        report_html(r, &md, dir)?.as_bytes(),
+    )
+}
+
+/// The figures of a report, in reading order (names in `dir`).
+fn figure_names(r: &DesignResult) -> Vec<String> {
+    let joints = r.cases[0].metrics.joints.len();
+    let pairs = r.design_gears.len();
+    let mut names = Vec::new();
+    for k in 0..pairs {
+        let p = if pairs > 1 {
+            format!("pair{}_", k + 1)
+        } else {
+            String::new()
+        };
+        names.extend([format!("{p}pitch_mesh.svg"), format!("{p}ratio.svg")]);
+    }
+    for j in 0..joints {
+        let p = if joints > 1 {
+            format!("joint{}_", j + 1)
+        } else {
+            String::new()
+        };
+        for f in ["angle", "rate", "tip", "residual", "voltage", "torque"] {
+            names.push(format!("{p}{f}.svg"));
+        }
+    }
+    names.extend([
+        "convergence_objective.svg".into(),
+        "convergence_violation.svg".into(),
+    ]);
+    names
+}
+
+/// report.html: report.md rendered, then every figure inline (the SVG
+/// text itself: one file, no network, nothing to fetch).
+fn report_html(r: &DesignResult, md: &str, dir: &Path) -> std::io::Result<String> {
+    let mut body = String::new();
+    let opts = pulldown_cmark::Options::ENABLE_TABLES;
+    pulldown_cmark::html::push_html(&mut body, pulldown_cmark::Parser::new_ext(md, opts));
+    let mut figs = String::new();
+    for name in figure_names(r) {
+        let svg = std::fs::read_to_string(dir.join(&name))
+            .map_err(|e| std::io::Error::new(e.kind(), format!("{name}: {e}")))?;
+        // Drop an XML prolog: inline SVG is an element, not a document.
+        let svg = svg.find("<svg").map_or(svg.as_str(), |i| &svg[i..]);
+        figs.push_str(&format!(
+            "<figure id=\"{name}\">{svg}<figcaption>{name}</figcaption></figure>\n"
+        ));
+    }
+    Ok(format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+         <title>slewgear — {}</title><style>\
+         body{{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}}\
+         table{{border-collapse:collapse;font-size:0.85em}}td,th{{border:1px solid #bbb;padding:2px 6px}}\
+         figure{{margin:1.5em 0}}figure svg{{max-width:100%;height:auto}}\
+         figcaption{{color:#555;font-size:0.85em}}</style></head><body>\n{body}\n\
+         <h2>Figures</h2>\n{figs}</body></html>\n",
+        r.problem
+    ))
+}
+
+/// Every figure of a design run.
+fn write_figures(r: &DesignResult, dir: &Path) -> std::io::Result<()> {
     let io = std::io::Error::other;
     let joints = r.histories.first().map_or(0, |h| h.len());
     for j in 0..joints {
@@ -359,7 +429,8 @@ pub fn write_design_report(r: &DesignResult, dir: &Path) -> std::io::Result<()> 
         } else {
             (String::new(), r.problem.clone())
         };
-        write_slew_figures(&traces, dir, &prefix, &title)?;
+        let marks = r.marks.get(j).copied().unwrap_or_default();
+        write_slew_figures(&traces, dir, &prefix, &title, &marks)?;
     }
     let pairs = r.design_gears.len();
     for (k, (circ, nonc)) in r.circular_gears.iter().zip(&r.design_gears).enumerate() {
@@ -429,20 +500,30 @@ pub fn write_design_report(r: &DesignResult, dir: &Path) -> std::io::Result<()> 
             })
             .collect()
     };
-    let svg = line_chart_svg(
-        &format!("{} — objective per iteration (1 = case 1)", r.problem),
-        "iteration",
-        "normalised objective",
-        &conv(|h| if h.phase == 2 { h.f } else { f64::NAN }),
-    )
+    let svg = chart_svg(&Chart {
+        title: &format!("{} — objective per iteration (1 = case 1)", r.problem),
+        x_label: "iteration",
+        y_label: "normalised objective",
+        series: &conv(|h| if h.phase == 2 { h.f } else { f64::NAN }),
+        integer_x: true,
+        ..Chart::default()
+    })
     .map_err(io)?;
     write_atomic(&dir.join("convergence_objective.svg"), svg.as_bytes())?;
-    let svg = line_chart_svg(
-        &format!("{} — worst constraint violation per iteration", r.problem),
-        "iteration",
-        "log10 max(g⁺) (scaled)",
-        &conv(|h| h.max_violation.max(1e-16).log10()),
-    )
+    // Linear, from 0 to ten times the feasibility tolerance: what matters is
+    // when each case got under the tolerance line, not how far above it the
+    // first iterations were (those are clipped at the top).
+    let tol = r.settings.optimiser.feasibility_tolerance;
+    let svg = chart_svg(&Chart {
+        title: &format!("{} — worst constraint violation per iteration", r.problem),
+        x_label: "iteration",
+        y_label: "max(g⁺), scaled (clipped at 10× tolerance)",
+        series: &conv(|h| h.max_violation.max(0.0)),
+        hlines: vec![(tol, format!("feasibility tolerance {tol:.0e}"))],
+        y_range: Some((0.0, 10.0 * tol)),
+        integer_x: true,
+        ..Chart::default()
+    })
     .map_err(io)?;
     write_atomic(&dir.join("convergence_violation.svg"), svg.as_bytes())
 }

@@ -5,7 +5,7 @@
 pub mod design;
 
 use crate::fsutil::write_atomic;
-use crate::plot::{line_chart_svg, Series};
+use crate::plot::{chart_svg, Chart, Series};
 use crate::sim::slew::HistoryRow;
 use std::path::Path;
 
@@ -54,41 +54,149 @@ fn decimate(rows: &[HistoryRow], f: impl Fn(&HistoryRow) -> f64, max: usize) -> 
     v
 }
 
+/// The limits and events drawn on a slew's figures (those known).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Marks {
+    /// T_req (s): where the late windows start.
+    pub required_time: Option<f64>,
+    /// The target θd (rad).
+    pub target: Option<f64>,
+    /// The voltage limit e_max (V).
+    pub max_voltage: Option<f64>,
+    /// The residual-vibration limit (m) after T_req.
+    pub max_residual_tip: Option<f64>,
+}
+
 /// Writes `angle.svg`, `rate.svg`, `tip.svg`, `voltage.svg`, `torque.svg`
-/// with one curve per trace into `dir` (names prefixed by `prefix`).
+/// with one curve per trace, the limits of `marks` drawn in, and
+/// `residual.svg` (the tip after T_req, zoomed to the residual band) into
+/// `dir` (names prefixed by `prefix`).
 pub fn write_slew_figures(
     traces: &[Trace<'_>],
     dir: &Path,
     prefix: &str,
     title: &str,
+    marks: &Marks,
 ) -> std::io::Result<()> {
     type Signal = fn(&HistoryRow) -> f64;
-    let figs: [(&str, &str, &str, Signal); 5] = [
-        ("angle", "joint angle θ (deg)", "angle", |r| {
-            r.theta.to_degrees()
-        }),
-        ("rate", "joint rate θ̇ (deg/s)", "rate", |r| {
-            r.rate.to_degrees()
-        }),
-        ("tip", "tip deflection w(L) (mm)", "tip deflection", |r| {
-            1e3 * r.tip
-        }),
-        ("voltage", "applied voltage ea (V)", "voltage", |r| r.ea),
-        ("torque", "joint torque τs (N·m)", "torque", |r| r.torque),
+    /// (file stem, y label, title, signal, limit lines).
+    type Figure = (
+        &'static str,
+        &'static str,
+        &'static str,
+        Signal,
+        Vec<(f64, String)>,
+    );
+    let treq: Vec<(f64, String)> = marks
+        .required_time
+        .map(|t| (t, format!("T_req = {t} s")))
+        .into_iter()
+        .collect();
+    let figs: [Figure; 5] = [
+        (
+            "angle",
+            "joint angle θ (deg)",
+            "angle",
+            |r| r.theta.to_degrees(),
+            marks
+                .target
+                .map(|t| (t.to_degrees(), format!("target {:.1}°", t.to_degrees())))
+                .into_iter()
+                .collect(),
+        ),
+        (
+            "rate",
+            "joint rate θ̇ (deg/s)",
+            "rate",
+            |r| r.rate.to_degrees(),
+            Vec::new(),
+        ),
+        (
+            "tip",
+            "tip deflection w(L) (mm)",
+            "tip deflection",
+            |r| 1e3 * r.tip,
+            Vec::new(),
+        ),
+        (
+            "voltage",
+            "applied voltage ea (V)",
+            "voltage",
+            |r| r.ea,
+            marks
+                .max_voltage
+                .map(|e| {
+                    vec![
+                        (e, format!("+e_max = {e} V")),
+                        (-e, format!("−e_max = {e} V")),
+                    ]
+                })
+                .unwrap_or_default(),
+        ),
+        (
+            "torque",
+            "joint torque τs (N·m)",
+            "torque",
+            |r| r.torque,
+            Vec::new(),
+        ),
     ];
-    for (name, ylabel, what, f) in figs {
-        let series: Vec<Series> = traces
+    let series_of = |f: Signal, from: f64| -> Vec<Series> {
+        traces
             .iter()
-            .map(|t| Series {
-                label: t.label.clone(),
-                points: decimate(t.rows, f, 2500),
-                color: t.color,
-                dashed: t.dashed,
+            .map(|t| {
+                let start = t.rows.partition_point(|r| r.t < from);
+                Series {
+                    label: t.label.clone(),
+                    points: decimate(&t.rows[start..], f, 2500),
+                    color: t.color,
+                    dashed: t.dashed,
+                }
             })
-            .collect();
-        let svg = line_chart_svg(&format!("{title} — {what}"), "time t (s)", ylabel, &series)
-            .map_err(std::io::Error::other)?;
+            .collect()
+    };
+    for (name, ylabel, what, f, hlines) in figs {
+        let series = series_of(f, f64::NEG_INFINITY);
+        let svg = chart_svg(&Chart {
+            title: &format!("{title} — {what}"),
+            x_label: "time t (s)",
+            y_label: ylabel,
+            series: &series,
+            hlines,
+            vlines: treq.clone(),
+            ..Chart::default()
+        })
+        .map_err(std::io::Error::other)?;
         write_atomic(&dir.join(format!("{prefix}{name}.svg")), svg.as_bytes())?;
+    }
+    if let Some(t_req) = marks.required_time {
+        // The residual vibration after T_req, at the scale of its limit.
+        let series = series_of(|r| 1e3 * r.tip, t_req);
+        let peak = series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1.abs()))
+            .fold(0.0f64, f64::max);
+        let lim = marks.max_residual_tip.map(|m| 1e3 * m);
+        let half = 1.15 * peak.max(lim.unwrap_or(0.0)).max(1e-9);
+        let hlines = lim
+            .map(|l| {
+                vec![
+                    (l, format!("+{l} mm limit")),
+                    (-l, format!("−{l} mm limit")),
+                ]
+            })
+            .unwrap_or_default();
+        let svg = chart_svg(&Chart {
+            title: &format!("{title} — residual vibration after T_req"),
+            x_label: "time t (s)",
+            y_label: "tip deflection w(L) (mm)",
+            series: &series,
+            hlines,
+            y_range: Some((-half, half)),
+            ..Chart::default()
+        })
+        .map_err(std::io::Error::other)?;
+        write_atomic(&dir.join(format!("{prefix}residual.svg")), svg.as_bytes())?;
     }
     Ok(())
 }

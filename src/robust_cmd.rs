@@ -1,0 +1,313 @@
+//! `slewgear robust`: Monte Carlo evaluation of a design (or of a design
+//! run's cases 3, 4 and 5 side by side) under the problem's uncertain
+//! parameters, with a progress bar; writes robust.json, robust.md and the
+//! empirical CDFs of tip_ise and residual_tip.
+
+use crate::{io_fail, Failure};
+use indicatif::{ProgressBar, ProgressStyle};
+use slewgear::fsutil::write_atomic;
+use slewgear::model::Shaper;
+use slewgear::plot::{chart_svg, Chart, Series};
+use slewgear::problem::{self, DesignFileSpec, LawSpec, RESULT_FORMAT};
+use slewgear::robust::{evaluate, Candidate, RobustResult, MAX_SAMPLES};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+fn bad(file: &Path, path: &str, reason: impl Into<String>) -> Failure {
+    problem::ProblemError::Invalid {
+        file: file.display().to_string(),
+        errors: vec![problem::FieldError {
+            path: path.into(),
+            reason: reason.into(),
+        }],
+    }
+    .into()
+}
+
+/// The designs to evaluate: a result.json's optimised cases (3, 4, 5), or
+/// the one design of a design file.
+fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
+    let text = std::fs::read_to_string(path).map_err(|e| Failure {
+        code: 2,
+        msg: format!("{}: cannot read: {e}", path.display()),
+    })?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| bad(path, "", format!("not JSON: {e}")))?;
+    if v.get("format").and_then(|f| f.as_str()) != Some(RESULT_FORMAT) {
+        let design = problem::load_design(path)?;
+        return Ok(vec![Candidate {
+            name: "design".into(),
+            design,
+            shaper: None,
+        }]);
+    }
+    let name = v["problem"].as_str().unwrap_or_default().to_string();
+    let cases = v["cases"]
+        .as_array()
+        .ok_or_else(|| bad(path, "cases", "missing"))?;
+    let mut out = Vec::new();
+    for (i, c) in cases.iter().enumerate() {
+        if c.get("optimiser").is_none_or(|o| o.is_null()) {
+            continue;
+        }
+        let field = |f: &str| format!("cases[{i}].{f}");
+        let laws: Vec<LawSpec> = serde_json::from_value(c["laws"].clone())
+            .map_err(|e| bad(path, &field("laws"), e.to_string()))?;
+        let gains: Vec<Vec<f64>> = serde_json::from_value(c["gains"].clone())
+            .map_err(|e| bad(path, &field("gains"), e.to_string()))?;
+        let shaper: Option<Shaper> = match c.get("shaper") {
+            None | Some(serde_json::Value::Null) => None,
+            Some(s) => Some(
+                serde_json::from_value(s.clone())
+                    .map_err(|e| bad(path, &field("shaper"), e.to_string()))?,
+            ),
+        };
+        out.push(Candidate {
+            name: format!(
+                "case {} {}",
+                c["id"].as_u64().unwrap_or(0),
+                c["name"].as_str().unwrap_or("")
+            ),
+            design: DesignFileSpec {
+                format: None,
+                problem: name.clone(),
+                laws,
+                gains,
+            },
+            shaper,
+        });
+    }
+    if out.is_empty() {
+        return Err(bad(path, "cases", "no optimised case to evaluate"));
+    }
+    Ok(out)
+}
+
+pub fn run(
+    path: &Path,
+    design: &Path,
+    samples: usize,
+    seed: u32,
+    out: Option<PathBuf>,
+    quiet: bool,
+) -> Result<(), Failure> {
+    let p = problem::load(path)?;
+    if p.uncertainty.is_empty() {
+        return Err(bad(
+            path,
+            "uncertainty",
+            "no uncertain parameters: give `uncertainty` (see README, robust)",
+        ));
+    }
+    if p.design.is_none() {
+        return Err(bad(
+            path,
+            "design",
+            "needed: its objective and constraints are evaluated",
+        ));
+    }
+    if !(2..=MAX_SAMPLES).contains(&samples) {
+        return Err(Failure {
+            code: 2,
+            msg: format!("--samples {samples}: give 2 to {MAX_SAMPLES}"),
+        });
+    }
+    let designs = candidates(design)?;
+    // A design that does not fit the nominal problem is bad input, not a
+    // failed sample.
+    let nominal = slewgear::study::Study::new(&p).map_err(|e| Failure {
+        code: 2,
+        msg: e.to_string(),
+    })?;
+    for c in &designs {
+        nominal.apply_design(&c.design).map_err(|e| Failure {
+            code: 2,
+            msg: format!("{}: {e}", design.display()),
+        })?;
+    }
+    let stem = path
+        .file_stem()
+        .map_or_else(|| p.name.clone(), |s| s.to_string_lossy().into_owned());
+    let dir = out.unwrap_or_else(|| PathBuf::from("results").join(stem).join("robust"));
+    std::fs::create_dir_all(&dir).map_err(|e| Failure {
+        code: 1,
+        msg: format!("{}: {e}", dir.display()),
+    })?;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(samples as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} samples [{elapsed_precise}, eta {eta}]")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let r = evaluate(&p, &designs, samples, seed, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let json = serde_json::to_string_pretty(&r).map_err(|e| Failure {
+        code: 1,
+        msg: e.to_string(),
+    })?;
+    write_atomic(&dir.join("robust.json"), json.as_bytes()).map_err(io_fail)?;
+    write_atomic(&dir.join("robust.md"), markdown(&r).as_bytes()).map_err(io_fail)?;
+    write_cdfs(&r, &dir).map_err(io_fail)?;
+    println!("{}", summary(&r));
+    println!("written to {}", dir.display());
+    Ok(())
+}
+
+/// Metrics shown in the tables (those the structure has).
+const SHOWN: [&str; 6] = [
+    "tip_ise",
+    "residual_tip",
+    "tip_peak",
+    "settling_time",
+    "peak_voltage",
+    "overshoot",
+];
+
+fn shown(r: &RobustResult) -> Vec<String> {
+    let names = r
+        .designs
+        .first()
+        .map(|d| d.metrics.keys().cloned().collect::<Vec<_>>());
+    let names = names.unwrap_or_default();
+    SHOWN
+        .iter()
+        .flat_map(|m| {
+            names
+                .iter()
+                .filter(move |n| *n == m || n.strip_prefix(m).is_some_and(|s| s.starts_with('_')))
+                .cloned()
+        })
+        .collect()
+}
+
+fn summary(r: &RobustResult) -> String {
+    let mut s = format!("{}: {} samples (seed {})", r.problem, r.samples, r.seed);
+    for d in &r.designs {
+        let _ = write!(
+            s,
+            "\n  {:<28} objective mean {:.4e}, 95 % {:.4e}; all constraints hold on {:.1} %",
+            d.name,
+            d.objective.mean,
+            d.objective.q95,
+            100.0 * d.all_constraints_probability
+        );
+    }
+    s
+}
+
+fn markdown(r: &RobustResult) -> String {
+    let mut s = format!(
+        "# slewgear robustness — {}\n\nMonte Carlo over {} samples ({}, seed {}) of: {}. Problem hash `{}`.\n\n",
+        r.problem,
+        r.samples,
+        r.sequence,
+        r.seed,
+        r.parameters
+            .iter()
+            .map(|p| format!("`{p}`"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        r.problem_hash
+    );
+    let _ = writeln!(
+        s,
+        "Convergence of the estimate: the standard error of each mean, and the 95 % quantile over \
+         the first half of the samples beside the one over all.\n"
+    );
+    for d in &r.designs {
+        let _ = writeln!(s, "## {}\n", d.name);
+        let _ = writeln!(
+            s,
+            "All constraints hold on **{:.1} %** of the samples; {} sample(s) could not be evaluated.\n",
+            100.0 * d.all_constraints_probability,
+            d.failed_samples
+        );
+        let _ = writeln!(
+            s,
+            "| quantity | mean | std | std. error | 5 % | 50 % | 95 % | 95 % (first half) |\n|---|---|---|---|---|---|---|---|"
+        );
+        let mut row = |name: &str, st: &slewgear::robust::Stats| {
+            let _ = writeln!(
+                s,
+                "| {name} | {:.4e} | {:.3e} | {:.2e} | {:.4e} | {:.4e} | {:.4e} | {:.4e} |",
+                st.mean, st.std, st.standard_error, st.q05, st.q50, st.q95, st.q95_half
+            );
+        };
+        row("objective", &d.objective);
+        for m in shown(r) {
+            if let Some(st) = d.metrics.get(&m) {
+                row(&m, st);
+            }
+        }
+        let _ = writeln!(s, "\n| constraint | holds on |\n|---|---|");
+        for (c, prob) in &d.constraint_probability {
+            let _ = writeln!(s, "| {c} | {:.1} % |", 100.0 * prob);
+        }
+        let _ = writeln!(
+            s,
+            "\nWorst sample (largest objective): #{} with {}.\n",
+            d.worst_sample,
+            r.parameters
+                .iter()
+                .zip(&d.worst_parameters)
+                .map(|(p, v)| format!("{p} = {v:.5e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    let _ = writeln!(
+        s,
+        "Figures: `cdf_<metric>.svg`, the empirical distribution of each design's tip_ise and residual_tip."
+    );
+    s
+}
+
+/// Empirical CDFs of tip_ise and residual_tip, one curve per design.
+fn write_cdfs(r: &RobustResult, dir: &Path) -> std::io::Result<()> {
+    for m in shown(r)
+        .into_iter()
+        .filter(|m| m.starts_with("tip_ise") || m.starts_with("residual_tip"))
+    {
+        let series: Vec<Series> = r
+            .designs
+            .iter()
+            .enumerate()
+            .map(|(k, d)| {
+                let mut v: Vec<f64> = d
+                    .per_sample
+                    .iter()
+                    .filter_map(|x| x.get(&m).copied())
+                    .collect();
+                v.sort_by(f64::total_cmp);
+                let n = v.len().max(1) as f64;
+                Series {
+                    label: d.name.clone(),
+                    points: v
+                        .iter()
+                        .enumerate()
+                        .map(|(i, x)| (*x, (i + 1) as f64 / n))
+                        .collect(),
+                    color: k,
+                    dashed: d.name.contains("circular"),
+                }
+            })
+            .collect();
+        let svg = chart_svg(&Chart {
+            title: &format!(
+                "{} — distribution of {m} over {} samples",
+                r.problem, r.samples
+            ),
+            x_label: &m,
+            y_label: "fraction of samples ≤ x",
+            series: &series,
+            y_range: Some((0.0, 1.0)),
+            ..Chart::default()
+        })
+        .map_err(std::io::Error::other)?;
+        write_atomic(&dir.join(format!("cdf_{m}.svg")), svg.as_bytes())?;
+    }
+    Ok(())
+}

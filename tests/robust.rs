@@ -1,0 +1,159 @@
+//! `slewgear robust`: the sampling is right, the run is deterministic for
+//! any thread count, bad input is refused by name.
+
+use serde_json::Value;
+use slewgear::problem::{DistributionSpec, ProblemSpec, UncertainSpec};
+use slewgear::robust::sample_parameters;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("slewgear_robust_{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn problem() -> ProblemSpec {
+    slewgear::problem::load(Path::new("problems/one_beam_uncertain.json")).unwrap()
+}
+
+/// The one_beam optimum as a design file for the uncertain problem (the
+/// nominal plants are the same: zero payload, zero damping).
+fn design_file(dir: &Path) -> PathBuf {
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string("results/one_beam/result.json").unwrap())
+            .unwrap();
+    let mut d = r["design"].clone();
+    d["problem"] = "one_beam_uncertain".into();
+    let p = dir.join("design.json");
+    std::fs::write(&p, serde_json::to_string(&d).unwrap()).unwrap();
+    p
+}
+
+fn robust(args: &[&str], threads: &str) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .arg("robust")
+        .args(args)
+        .env("RAYON_NUM_THREADS", threads)
+        .output()
+        .unwrap()
+}
+
+/// Quasi-random samples integrate smoothly: the sample mean of a uniform
+/// on [2, 4] and of a normal N(1, 0.1) truncated to [0.9, 1.3] over 1024
+/// scrambled Sobol points are within 2e-3 of the exact means (the
+/// truncated normal's: μ + σ(φ(α) − φ(β))/(Φ(β) − Φ(α)), α = −1, β = 3),
+/// and every value lies in its bounds.
+#[test]
+fn samples_follow_their_distributions() {
+    let mut p = problem();
+    p.uncertainty = vec![
+        UncertainSpec {
+            path: "plant.one_beam.payload.mass_kg".into(),
+            distribution: DistributionSpec::Uniform { lo: 2.0, hi: 4.0 },
+            relative: false,
+        },
+        UncertainSpec {
+            path: "plant.one_beam.hub_inertia_kg_m2".into(),
+            distribution: DistributionSpec::Normal {
+                mean: 1.0,
+                std: 0.1,
+                lo: 0.9,
+                hi: 1.3,
+            },
+            relative: true,
+        },
+    ];
+    let s = sample_parameters(&p, 1024, 7);
+    let mean = |k: usize| s.iter().map(|v| v[k]).sum::<f64>() / s.len() as f64;
+    assert!((mean(0) - 3.0).abs() < 2e-3, "{}", mean(0));
+    let phi = |x: f64| (-x * x / 2.0).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    let cdf = |x: f64| 0.5 * libm::erfc(-x / std::f64::consts::SQRT_2);
+    let exact = 1.0 + 0.1 * (phi(-1.0) - phi(3.0)) / (cdf(3.0) - cdf(-1.0));
+    assert!((mean(1) - exact).abs() < 2e-3, "{} vs {exact}", mean(1));
+    assert!(s
+        .iter()
+        .all(|v| (2.0..=4.0).contains(&v[0]) && (0.9..=1.3).contains(&v[1])));
+    // Another seed is another (scrambled) point set.
+    assert_ne!(sample_parameters(&p, 4, 8), sample_parameters(&p, 4, 7));
+}
+
+#[test]
+fn a_robust_run_is_the_same_on_one_and_two_threads() {
+    let dir = tmp("threads");
+    let d = design_file(&dir);
+    let run = |threads: &str| {
+        let out = dir.join(format!("t{threads}"));
+        let o = robust(
+            &[
+                "problems/one_beam_uncertain.json",
+                "--design",
+                d.to_str().unwrap(),
+                "--samples",
+                "48",
+                "--out",
+                out.to_str().unwrap(),
+                "--quiet",
+            ],
+            threads,
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read(out.join("robust.json")).unwrap()
+    };
+    let (a, b) = (run("1"), run("2"));
+    assert_eq!(a, b);
+    let v: Value = serde_json::from_slice(&a).unwrap();
+    let d0 = &v["designs"][0];
+    assert_eq!(v["samples"], 48);
+    assert_eq!(d0["failed_samples"], 0);
+    // A payload of up to 0.5 kg and softer beams spread the tip ISE: the
+    // quantiles are ordered and the mean lies between them.
+    let s = &d0["metrics"]["tip_ise"];
+    let (q05, q50, q95, mean) = (
+        s["q05"].as_f64().unwrap(),
+        s["q50"].as_f64().unwrap(),
+        s["q95"].as_f64().unwrap(),
+        s["mean"].as_f64().unwrap(),
+    );
+    assert!(q05 < q50 && q50 < q95 && q05 < mean && mean < q95, "{s}");
+    let p = d0["constraint_probability"]["residual_tip"]
+        .as_f64()
+        .unwrap();
+    assert!((0.0..=1.0).contains(&p));
+}
+
+#[test]
+fn bad_robust_input_is_refused_by_name() {
+    let dir = tmp("bad");
+    let d = design_file(&dir);
+    let ds = d.to_str().unwrap();
+    let o = robust(
+        &[
+            "problems/one_beam_uncertain.json",
+            "--design",
+            ds,
+            "--samples",
+            "0",
+        ],
+        "1",
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--samples"));
+    // No uncertainty in the problem.
+    let o = robust(&["problems/one_beam.json", "--design", ds], "1");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("uncertainty"));
+    // A design for another problem.
+    let o = robust(
+        &[
+            "problems/one_beam_uncertain.json",
+            "--design",
+            "results/one_beam/result.json",
+        ],
+        "1",
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("problem") && err.contains("one_beam"), "{err}");
+}
