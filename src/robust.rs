@@ -22,6 +22,21 @@ pub struct Candidate {
     pub name: String,
     pub design: DesignFileSpec,
     pub shaper: Option<Shaper>,
+    /// At an optimum of a design run: the multiplier of each constraint
+    /// (scaled units) and case 1's objective, for the envelope theorem.
+    pub optimum: Option<(Vec<f64>, f64)>,
+}
+
+/// ∂f*/∂p of an optimum for one plant parameter (envelope theorem: the
+/// derivative of the Lagrangian f + f₁Σλₖgₖ at the fixed optimum).
+#[derive(Clone, Debug, Serialize)]
+pub struct Sensitivity {
+    pub parameter: String,
+    pub nominal: f64,
+    /// Objective units per parameter unit.
+    pub derivative: f64,
+    /// % of the objective per 1 % of the parameter (0 for a zero nominal).
+    pub elasticity: f64,
 }
 
 /// Statistics of one quantity over the samples that could be evaluated.
@@ -75,6 +90,9 @@ pub struct RobustResult {
     /// The uncertain parameters' paths, in sample-vector order.
     pub parameters: Vec<String>,
     pub designs: Vec<DesignStats>,
+    /// Per optimised design (those with multipliers), ∂f*/∂p for every
+    /// uncertain parameter.
+    pub sensitivities: BTreeMap<String, Vec<Sensitivity>>,
 }
 
 /// Inverse of the standard normal CDF (Acklam's rational approximation,
@@ -282,6 +300,122 @@ fn stats(values: &[f64]) -> Stats {
     }
 }
 
+/// The Lagrangian f + f₁·Σλₖgₖ of a design on a problem (tight slews),
+/// at the optimiser's fixed point: its gain variables are multiples of
+/// |G₀|, so each gain moves with G₀ of the perturbed plant (the box of the
+/// gains at a bound moves with it; in those variables the bounds are
+/// constant and the envelope theorem needs no bound term).
+fn lagrangian(
+    q: &ProblemSpec,
+    c: &Candidate,
+    lambda: &[f64],
+    f_ref: f64,
+    g0_nominal: &nalgebra::DMatrix<f64>,
+) -> Result<f64, String> {
+    let study = Study::new(q).map_err(|e| e.to_string())?;
+    let spec = q.design.as_ref().ok_or("no design section")?;
+    let g0 = &study.lqr().g0;
+    let mut design = c.design.clone();
+    for (i, row) in design.gains.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            let n = g0_nominal[(i, j)].abs();
+            if n > 0.0 {
+                *v *= g0[(i, j)].abs() / n;
+            }
+        }
+    }
+    let (plant, g) = study.apply_design(&design).map_err(|e| e.to_string())?;
+    let plant = match &c.shaper {
+        Some(s) => plant.with_shaper(s.clone()),
+        None => plant,
+    };
+    let tight = crate::sim::SimSettings {
+        integrator: crate::sim::integrator::Method::Dop853,
+        rtol: 1e-11,
+        atol: 1e-13,
+        samples_per_step: 8,
+        ..study.settings().clone()
+    };
+    let pe = evaluate_point(
+        &study,
+        &plant,
+        &g,
+        &spec.objective,
+        &spec.constraints,
+        1.0,
+        None,
+        TimeMaxima::Peaks,
+        Some(&tight),
+        false,
+    )
+    .map_err(|e| e.to_string())?;
+    let penalty: f64 = pe
+        .constraints
+        .iter()
+        .zip(lambda)
+        .map(|(c, l)| l * c.g)
+        .sum();
+    Ok(pe.objective + f_ref * penalty)
+}
+
+/// ∂f*/∂p of an optimum for each uncertain parameter of `p`, by central
+/// differences of the Lagrangian at the fixed optimum: a step of 1 % of
+/// the parameter's range (the distribution's, in the parameter's units),
+/// slews at rtol 1e-11 so the difference is far above integration noise.
+/// A shaped case keeps its shaper (as built): its ZVD is not re-tuned to
+/// the perturbed plant.
+pub fn sensitivities(p: &ProblemSpec, c: &Candidate) -> Result<Vec<Sensitivity>, String> {
+    let Some((lambda, f_ref)) = &c.optimum else {
+        return Ok(Vec::new());
+    };
+    let g0_nominal = Study::new(p).map_err(|e| e.to_string())?.lqr().g0.clone();
+    let mut plain = p.clone();
+    plain.uncertainty.clear();
+    let value = serde_json::to_value(&plain).map_err(|e| e.to_string())?;
+    let mut out = Vec::new();
+    for (k, u) in p.uncertainty.iter().enumerate() {
+        let nominal = problem::number_at(&value, &u.path).ok_or("bad path")?;
+        let (lo, hi) = match u.distribution {
+            DistributionSpec::Uniform { lo, hi } | DistributionSpec::Normal { lo, hi, .. } => {
+                (lo, hi)
+            }
+        };
+        let scale = if u.relative { nominal.abs() } else { 1.0 };
+        let h = 0.01 * (hi - lo) * scale;
+        // Values relative to the nominal problem: a one-parameter problem
+        // whose only uncertainty is this one, given absolutely.
+        let at = |x: f64| -> Result<f64, String> {
+            let mut q = p.clone();
+            q.uncertainty = vec![crate::problem::UncertainSpec {
+                relative: false,
+                ..p.uncertainty[k].clone()
+            }];
+            let q = perturbed(&q, &[x])?;
+            lagrangian(&q, c, lambda, *f_ref, &g0_nominal)
+        };
+        // Forward at a nominal of zero that cannot go negative (a zero
+        // payload, zero damping), else central.
+        let (a, b) = if nominal >= 0.0 && nominal - h < 0.0 {
+            (nominal, nominal + h)
+        } else {
+            (nominal - h, nominal + h)
+        };
+        let derivative = (at(b)? - at(a)?) / (b - a);
+        let f0 = at(nominal)?;
+        out.push(Sensitivity {
+            parameter: u.path.clone(),
+            nominal,
+            derivative,
+            elasticity: if nominal != 0.0 {
+                derivative * nominal / f0
+            } else {
+                0.0
+            },
+        });
+    }
+    Ok(out)
+}
+
 /// Evaluates `designs` on `n` samples of `p`'s uncertainty; `progress` is
 /// called once per finished sample (from worker threads). The samples run
 /// in parallel and are gathered in sample order, so the result is the same
@@ -348,7 +482,15 @@ pub fn evaluate(
             }
         })
         .collect();
+    let sensitivities = designs
+        .par_iter()
+        .filter(|c| c.optimum.is_some())
+        .map(|c| (c.name.clone(), sensitivities(p, c).unwrap_or_default()))
+        .collect::<Vec<_>>()
+        .into_iter()
+        .collect();
     RobustResult {
+        sensitivities,
         format: "slewgear-robust-1".into(),
         problem: p.name.clone(),
         problem_hash: crate::design::run::problem_hash(p),

@@ -39,9 +39,11 @@ fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
             name: "design".into(),
             design,
             shaper: None,
+            optimum: None,
         }]);
     }
     let name = v["problem"].as_str().unwrap_or_default().to_string();
+    let f_ref = v["cases"][0]["objective"].as_f64();
     let cases = v["cases"]
         .as_array()
         .ok_or_else(|| bad(path, "cases", "missing"))?;
@@ -75,6 +77,13 @@ fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
                 gains,
             },
             shaper,
+            // The multipliers of a converged optimum only: the envelope
+            // theorem holds at a KKT point.
+            optimum: c["optimiser"]["constraint_multipliers"]
+                .as_array()
+                .filter(|_| c["optimiser"]["status"] == "converged")
+                .map(|l| l.iter().filter_map(|x| x.as_f64()).collect())
+                .zip(f_ref),
         });
     }
     if out.is_empty() {
@@ -257,6 +266,24 @@ fn markdown(r: &RobustResult) -> String {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
+    }
+    if !r.sensitivities.is_empty() {
+        let _ = writeln!(
+            s,
+            "## Sensitivities of the optima\n\nEnvelope theorem: ∂f*/∂p is the derivative of the Lagrangian at the \
+             fixed optimum (central differences, 1 % of each parameter's range, slews at rtol 1e-11).\n\n\
+             | design | parameter | nominal | ∂f*/∂p | % per 1 % |\n|---|---|---|---|---|"
+        );
+        for (d, list) in &r.sensitivities {
+            for x in list {
+                let _ = writeln!(
+                    s,
+                    "| {d} | `{}` | {:.4e} | {:.4e} | {:.3} |",
+                    x.parameter, x.nominal, x.derivative, x.elasticity
+                );
+            }
+        }
+        let _ = writeln!(s);
     }
     let _ = writeln!(
         s,

@@ -157,3 +157,98 @@ fn bad_robust_input_is_refused_by_name() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("problem") && err.contains("one_beam"), "{err}");
 }
+
+/// ∂f*/∂p by the envelope theorem against re-optimising with p moved, for
+/// two parameters on the committed one_beam_uncertain optimum: a 5 g tip
+/// payload (measured: +4.9e-2 of f* re-optimised, the prediction 1–2 %
+/// apart) and the hub inertia +2 % (+9e-4; 3–8 % apart). The band, 15 %
+/// of the predicted change, covers the second-order term and the
+/// re-optimised optimum's own tolerance.
+#[test]
+fn sensitivities_predict_re_optimisation() {
+    let dir = tmp("sensitivity");
+    let mut p: Value =
+        serde_json::from_str(&std::fs::read_to_string("problems/one_beam_uncertain.json").unwrap())
+            .unwrap();
+    p["uncertainty"] = serde_json::json!([
+        {"path": "plant.one_beam.payload.mass_kg", "distribution": {"uniform": {"lo": 0.0, "hi": 0.5}}},
+        {"path": "plant.one_beam.hub_inertia_kg_m2", "distribution": {"uniform": {"lo": 0.9, "hi": 1.1}}, "relative": true}
+    ]);
+    let base = dir.join("base.json");
+    std::fs::write(&base, serde_json::to_string(&p).unwrap()).unwrap();
+    let out = dir.join("robust");
+    let o = robust(
+        &[
+            base.to_str().unwrap(),
+            "--design",
+            "results/one_beam_uncertain/result.json",
+            "--samples",
+            "4",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ],
+        "2",
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: Value =
+        serde_json::from_slice(&std::fs::read(out.join("robust.json")).unwrap()).unwrap();
+    let nominal: Value = serde_json::from_str(
+        &std::fs::read_to_string("results/one_beam_uncertain/result.json").unwrap(),
+    )
+    .unwrap();
+    let moves: [(&str, &str, f64); 2] = [
+        ("payload.mass_kg", "mass", 0.005),
+        ("hub_inertia_kg_m2", "hub", 0.02 * 0.02),
+    ];
+    for (field, tag, dp) in moves {
+        let mut q = p.clone();
+        match tag {
+            "mass" => q["plant"]["one_beam"]["payload"]["mass_kg"] = dp.into(),
+            _ => {
+                let h = q["plant"]["one_beam"]["hub_inertia_kg_m2"]
+                    .as_f64()
+                    .unwrap();
+                q["plant"]["one_beam"]["hub_inertia_kg_m2"] = (h * 1.02).into();
+            }
+        }
+        let f = dir.join(format!("{tag}.json"));
+        std::fs::write(&f, serde_json::to_string(&q).unwrap()).unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+            .args([
+                "design",
+                f.to_str().unwrap(),
+                "--out",
+                dir.join(tag).to_str().unwrap(),
+                "--quiet",
+            ])
+            .output()
+            .unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let moved: Value =
+            serde_json::from_slice(&std::fs::read(dir.join(tag).join("result.json")).unwrap())
+                .unwrap();
+        for (case, name) in [(2, "case 3 circular_optimised"), (3, "case 4 design")] {
+            let d = r["sensitivities"][name]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|s| s["parameter"].as_str().unwrap().ends_with(field))
+                .unwrap()["derivative"]
+                .as_f64()
+                .unwrap();
+            let predicted = d * dp;
+            let actual = moved["cases"][case]["objective"].as_f64().unwrap()
+                - nominal["cases"][case]["objective"].as_f64().unwrap();
+            assert!(
+                (actual - predicted).abs() <= 0.15 * predicted.abs(),
+                "{name}, {field} moved by {dp}: f* changed {actual:e}, the envelope theorem says {predicted:e}"
+            );
+        }
+    }
+}
