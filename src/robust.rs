@@ -225,24 +225,7 @@ fn run_sample(p: &ProblemSpec, values: &[f64], designs: &[Candidate]) -> Vec<Sam
     designs
         .iter()
         .map(|c| {
-            let (plant, g) = study.apply_design(&c.design).ok()?;
-            let plant = match &c.shaper {
-                Some(s) => plant.with_shaper(s.clone()),
-                None => plant,
-            };
-            let pe = evaluate_point(
-                &study,
-                &plant,
-                &g,
-                &spec.objective,
-                &spec.constraints,
-                1.0,
-                None,
-                TimeMaxima::Peaks,
-                None,
-                false,
-            )
-            .ok()?;
+            let pe = evaluate_design(&study, spec, &c.design, c.shaper.as_ref(), None).ok()?;
             let joints = pe.outcome.metrics.joints.len();
             let mut metrics = BTreeMap::new();
             for (j, m) in pe.outcome.metrics.joints.iter().enumerate() {
@@ -268,6 +251,36 @@ fn run_sample(p: &ProblemSpec, values: &[f64], designs: &[Candidate]) -> Vec<Sam
             Some((pe.objective, metrics, held))
         })
         .collect()
+}
+
+/// A design (with its shaper) on a study: the exact metrics and the
+/// constraints of the problem's design section, at `settings` or the
+/// study's own.
+fn evaluate_design(
+    study: &Study,
+    spec: &crate::problem::DesignSpec,
+    design: &DesignFileSpec,
+    shaper: Option<&Shaper>,
+    settings: Option<&crate::sim::SimSettings>,
+) -> Result<crate::design::problem::PointEvaluation, String> {
+    let (plant, g) = study.apply_design(design).map_err(|e| e.to_string())?;
+    let plant = match shaper {
+        Some(s) => plant.with_shaper(s.clone()),
+        None => plant,
+    };
+    evaluate_point(
+        study,
+        &plant,
+        &g,
+        &spec.objective,
+        &spec.constraints,
+        1.0,
+        None,
+        TimeMaxima::Peaks,
+        settings,
+        false,
+    )
+    .map_err(|e| e.to_string())
 }
 
 /// Quantile q of sorted values (linear interpolation).
@@ -324,11 +337,6 @@ fn lagrangian(
             }
         }
     }
-    let (plant, g) = study.apply_design(&design).map_err(|e| e.to_string())?;
-    let plant = match &c.shaper {
-        Some(s) => plant.with_shaper(s.clone()),
-        None => plant,
-    };
     let tight = crate::sim::SimSettings {
         integrator: crate::sim::integrator::Method::Dop853,
         rtol: 1e-11,
@@ -336,19 +344,7 @@ fn lagrangian(
         samples_per_step: 8,
         ..study.settings().clone()
     };
-    let pe = evaluate_point(
-        &study,
-        &plant,
-        &g,
-        &spec.objective,
-        &spec.constraints,
-        1.0,
-        None,
-        TimeMaxima::Peaks,
-        Some(&tight),
-        false,
-    )
-    .map_err(|e| e.to_string())?;
+    let pe = evaluate_design(&study, spec, &design, c.shaper.as_ref(), Some(&tight))?;
     let penalty: f64 = pe
         .constraints
         .iter()

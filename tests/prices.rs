@@ -1,29 +1,11 @@
 //! The prices of binding limits (multipliers as sensitivities) against
 //! re-optimising with the limit moved.
 
+mod common;
+
+use common::design_run as design;
 use serde_json::{json, Value};
 use std::path::Path;
-use std::process::Command;
-
-fn design(problem: &Path, out: &Path) -> Value {
-    let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
-        .args([
-            "design",
-            problem.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&std::fs::read(out.join("result.json")).unwrap()).unwrap()
-}
 
 /// Case 3 of the weak-motor variant presses against residual_tip; relaxing
 /// that limit by 2 % and re-optimising lowers the objective by what the

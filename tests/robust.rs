@@ -1,6 +1,8 @@
 //! `slewgear robust`: the sampling is right, the run is deterministic for
 //! any thread count, bad input is refused by name.
 
+mod common;
+
 use serde_json::Value;
 use slewgear::problem::{DistributionSpec, ProblemSpec, UncertainSpec};
 use slewgear::robust::sample_parameters;
@@ -214,25 +216,7 @@ fn sensitivities_predict_re_optimisation() {
         }
         let f = dir.join(format!("{tag}.json"));
         std::fs::write(&f, serde_json::to_string(&q).unwrap()).unwrap();
-        let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
-            .args([
-                "design",
-                f.to_str().unwrap(),
-                "--out",
-                dir.join(tag).to_str().unwrap(),
-                "--quiet",
-            ])
-            .output()
-            .unwrap();
-        assert_eq!(
-            o.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        let moved: Value =
-            serde_json::from_slice(&std::fs::read(dir.join(tag).join("result.json")).unwrap())
-                .unwrap();
+        let moved = common::design_run(&f, &dir.join(tag));
         for (case, name) in [(2, "case 3 circular_optimised"), (3, "case 4 design")] {
             let d = r["sensitivities"][name]
                 .as_array()
