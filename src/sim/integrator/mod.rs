@@ -176,6 +176,10 @@ impl<const N: usize> Step<'_, N> {
     pub fn state_rows<const M: usize>(&self, th: f64, at: usize) -> SVector<f64, M> {
         let th1 = 1.0 - th;
         let r = |k: usize| self.rc[k].fixed_rows::<M>(at);
+        if self.rc.len() == 5 {
+            // DOPRI5's five coefficients, unrolled (the same operations).
+            return r(0) + (r(1) + (r(2) + (r(3) + r(4) * th1) * th) * th1) * th;
+        }
         let last = self.rc.len() - 1;
         let mut acc = r(last).into_owned();
         for k in (0..last).rev() {
@@ -215,16 +219,15 @@ impl<const N: usize> Step<'_, N> {
 /// Σⱼ kⱼ wⱼ over the nonzero weights, accumulated in stage order.
 #[inline]
 fn combine<const N: usize>(k: &[SVector<f64, N>], w: &[f64]) -> SVector<f64, N> {
-    let mut acc: Option<SVector<f64, N>> = None;
-    for (kj, &wj) in k.iter().zip(w) {
-        if wj != 0.0 {
-            acc = Some(match acc {
-                None => kj * wj,
-                Some(a) => a + kj * wj,
-            });
-        }
+    let mut terms = k.iter().zip(w).filter(|(_, &wj)| wj != 0.0);
+    let Some((k0, &w0)) = terms.next() else {
+        return SVector::zeros();
+    };
+    let mut acc = k0 * w0;
+    for (kj, &wj) in terms {
+        acc += kj * wj;
     }
-    acc.unwrap_or_else(SVector::zeros)
+    acc
 }
 
 /// The input of a stage: y + h Σⱼ aⱼ kⱼ.
