@@ -26,7 +26,7 @@ use nalgebra::SVector;
 use std::ops::Range;
 
 /// The compute kernel of a structure with D generalised coordinates and J
-/// actuated joints; joint j's angle is ξ[j].
+/// actuated joints; joint j's angle is `ξ[j]`.
 pub trait Structure<const D: usize, const J: usize> {
     /// ξ̈, the applied voltages and the total ratios (n, dn/dθ) per joint
     /// at a state, with the feedback following the current reference.
