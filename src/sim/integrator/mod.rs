@@ -176,10 +176,6 @@ impl<const N: usize> Step<'_, N> {
     pub fn state_rows<const M: usize>(&self, th: f64, at: usize) -> SVector<f64, M> {
         let th1 = 1.0 - th;
         let r = |k: usize| self.rc[k].fixed_rows::<M>(at);
-        if self.rc.len() == 5 {
-            // DOPRI5's five coefficients, unrolled (the same operations).
-            return r(0) + (r(1) + (r(2) + (r(3) + r(4) * th1) * th) * th1) * th;
-        }
         let last = self.rc.len() - 1;
         let mut acc = r(last).into_owned();
         for k in (0..last).rev() {
