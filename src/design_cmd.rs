@@ -26,7 +26,7 @@ pub fn max_threads() -> usize {
 /// iteration, after writing its checkpoint, and exits 3. A second signal
 /// ends the process at once (the last checkpoint stays valid: it is
 /// written atomically).
-fn interrupt_on_signals() -> Result<Arc<AtomicBool>, Failure> {
+pub(crate) fn interrupt_on_signals() -> Result<Arc<AtomicBool>, Failure> {
     let flag = Arc::new(AtomicBool::new(false));
     let f = flag.clone();
     ctrlc::set_handler(move || {
@@ -44,6 +44,28 @@ fn interrupt_on_signals() -> Result<Arc<AtomicBool>, Failure> {
     Ok(flag)
 }
 
+/// The worker pool of `--threads` (default: all cores), checked.
+pub(crate) fn set_threads(threads: Option<usize>) -> Result<(), Failure> {
+    let Some(n) = threads else { return Ok(()) };
+    let max = max_threads();
+    if n == 0 || n > max {
+        return Err(Failure {
+            code: 2,
+            msg: format!(
+                "--threads {n}: give 1 to {max} ({THREADS_PER_CORE} per core of this machine's {})",
+                max / THREADS_PER_CORE
+            ),
+        });
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build_global()
+        .map_err(|e| Failure {
+            code: 1,
+            msg: format!("threads: {e}"),
+        })
+}
+
 pub fn run(
     path: &Path,
     out: Option<PathBuf>,
@@ -54,25 +76,7 @@ pub fn run(
     force: bool,
 ) -> Result<(), Failure> {
     let p = problem::load(path)?;
-    if let Some(n) = threads {
-        let max = max_threads();
-        if n == 0 || n > max {
-            return Err(Failure {
-                code: 2,
-                msg: format!(
-                    "--threads {n}: give 1 to {max} ({THREADS_PER_CORE} per core of this machine's {})",
-                    max / THREADS_PER_CORE
-                ),
-            });
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .map_err(|e| Failure {
-                code: 1,
-                msg: format!("threads: {e}"),
-            })?;
-    }
+    set_threads(threads)?;
     // The default folder is the problem file's stem: a copied file with an
     // unchanged `name` does not land on the original's results.
     let stem = path

@@ -1,7 +1,8 @@
 //! slewgear: design of noncircular gear pairs and feedback gains for slewing
 //! flexible structures. The pipeline (each a module, arrows downhill):
 //! problem file → gear law → plant model → gains → simulation → metrics →
-//! optimiser → design run → report. The specification is `MODEL.md`
+//! optimiser → design run → report; studies over many runs (Monte Carlo in
+//! `robust`, grids of design runs in `sweep`) sit on top. The specification is `MODEL.md`
 //! (shared with the project); equation references in the code point there.
 
 // Checks are written `!(x <= limit)` on purpose throughout: a NaN must fail
@@ -21,3 +22,4 @@ pub mod report;
 pub mod robust;
 pub mod sim;
 pub mod study;
+pub mod sweep;

@@ -99,6 +99,65 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
     },
+    /// A design run at every point of a grid over one or two problem fields
+    /// (MODEL.md §9): a Pareto front when the field is a limit, a design
+    /// chart when it is a plant parameter.
+    ///
+    /// Every point starts from the base problem's optimum (designed first
+    /// into OUT/base, or given with --start) and, if it does not converge
+    /// there, from its own start. Points are checkpointed: an interrupted
+    /// sweep continues with --resume. Without --shard the sweep is merged
+    /// at the end (sweep.json, sweep.md, figures); with --shard K/N it
+    /// writes OUT/shard-K-of-N for `slewgear merge`. Exit codes as for
+    /// design (4: a point did not converge or verify).
+    ///
+    /// Example: slewgear sweep problems/one_beam.json --vary slew.required_time_s=4:8:9
+    ///
+    /// Example: slewgear sweep problems/one_beam.json --vary slew.joints[0].target.deg=60:120:4 --shard 2/4 --out /tmp/sw
+    Sweep {
+        problem: PathBuf,
+        /// FIELD=LO:HI:N — a field path as in error messages (an angle with
+        /// its unit: `slew.joints[0].target.deg`); once or twice.
+        #[arg(long, required = true)]
+        vary: Vec<String>,
+        /// Run only shard K of N (points i with i mod N = K − 1).
+        #[arg(long)]
+        shard: Option<String>,
+        /// Sweep folder (default: results/<problem stem>-sweep-<field>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The base problem's result.json to start the points from (else the
+        /// base is designed into the shard's folder first).
+        #[arg(long)]
+        start: Option<PathBuf>,
+        /// Continue a sweep in its folder (finished points are kept).
+        #[arg(long)]
+        resume: bool,
+        /// Worker threads of each design run (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+        /// Stop after this many points, as if killed (testing).
+        #[arg(long, hide = true)]
+        stop_after_points: Option<usize>,
+    },
+    /// Merge shard folders of a sweep into sweep.json, sweep.md and figures.
+    ///
+    /// Refuses shards of different sweeps, missing or duplicated points and
+    /// points computed from another problem. The output is the same bytes
+    /// however the sweep was sharded.
+    ///
+    /// Example: slewgear merge /tmp/sw/shard-*-of-4 --out /tmp/sw
+    Merge {
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where the merged sweep goes (default: the shards' common parent,
+        /// or the one folder given).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Simulate the reference slew (MODEL.md §6).
     ///
     /// Example: slewgear simulate problems/one_beam.json --design results/one_beam/design.json --both --out /tmp/slew
@@ -125,6 +184,7 @@ enum Cmd {
 mod design_cmd;
 mod robust_cmd;
 mod simulate_cmd;
+mod sweep_cmd;
 
 /// A failure with its exit code.
 pub(crate) struct Failure {
@@ -193,6 +253,28 @@ fn main() -> ExitCode {
             out,
             quiet,
         } => robust_cmd::run(&problem, &design, samples, seed, out, quiet),
+        Cmd::Sweep {
+            problem,
+            vary,
+            shard,
+            out,
+            start,
+            resume,
+            threads,
+            quiet,
+            stop_after_points,
+        } => sweep_cmd::run(sweep_cmd::SweepArgs {
+            problem,
+            vary,
+            shard,
+            out,
+            start,
+            resume,
+            threads,
+            quiet,
+            stop_after_points,
+        }),
+        Cmd::Merge { dirs, out } => sweep_cmd::merge_cmd(&dirs, out),
         Cmd::Simulate {
             problem,
             design,

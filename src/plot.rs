@@ -105,6 +105,12 @@ pub struct Chart<'a> {
     pub x_range: Option<(f64, f64)>,
     pub y_range: Option<(f64, f64)>,
     pub integer_x: bool,
+    /// A dot at every point of the curves (a sweep's points, which are
+    /// the data; the lines only guide the eye).
+    pub markers: bool,
+    /// Points drawn as crosses only, no line (a sweep's points that did
+    /// not converge or verify: shown, never joined to the curve).
+    pub scatter: &'a [Series],
 }
 
 /// A line chart written as SVG text.
@@ -130,7 +136,8 @@ pub fn chart_svg(c: &Chart<'_>) -> Result<String, String> {
     {
         let root = SVGBackend::with_string(&mut out, (820, 480)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let (mut x0, mut x1, mut y0, mut y1) = bounds(c.series, 0.05);
+        let all: Vec<Series> = c.series.iter().chain(c.scatter).cloned().collect();
+        let (mut x0, mut x1, mut y0, mut y1) = bounds(&all, 0.05);
         // Limit lines inside the view: widen the range to show them.
         for (y, _) in &c.hlines {
             if y.is_finite() {
@@ -215,7 +222,38 @@ pub fn chart_svg(c: &Chart<'_>) -> Result<String, String> {
             })
             .collect();
         draw_series(&mut chart, &clipped)?;
-        if c.series.iter().any(|s| !s.label.is_empty()) {
+        let inside = |p: &(f64, f64)| {
+            p.0.is_finite() && p.1.is_finite() && p.0 >= x0 && p.0 <= x1 && p.1 >= y0 && p.1 <= y1
+        };
+        if c.markers {
+            for s in c.series {
+                let color = PALETTE[s.color % PALETTE.len()];
+                chart
+                    .draw_series(
+                        s.points
+                            .iter()
+                            .filter(|p| inside(p))
+                            .map(|&p| Circle::new(p, 3, color.filled())),
+                    )
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        for s in c.scatter {
+            let color = PALETTE[s.color % PALETTE.len()];
+            let anno = chart
+                .draw_series(
+                    s.points
+                        .iter()
+                        .filter(|p| inside(p))
+                        .map(|&p| Cross::new(p, 5, color.stroke_width(2))),
+                )
+                .map_err(|e| e.to_string())?;
+            if !s.label.is_empty() {
+                anno.label(s.label.clone())
+                    .legend(move |(x, y)| Cross::new((x + 10, y), 5, color.stroke_width(2)));
+            }
+        }
+        if all.iter().any(|s| !s.label.is_empty()) {
             chart
                 .configure_series_labels()
                 .position(SeriesLabelPosition::UpperRight)

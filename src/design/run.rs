@@ -34,6 +34,21 @@ pub struct DesignOptions {
     pub optimiser: SqpSettings,
     /// Integrator settings of the verification runs.
     pub verify: SimSettings,
+    /// Starting points of cases 3 and 4 from another run (a sweep's base
+    /// optimum), tried first; see [`WarmStart`].
+    pub warm_start: Option<WarmStart>,
+}
+
+/// Optimal points of another run of a problem of the same shape (a sweep's
+/// base problem), in the variables of case 3 (n0 per pair, gains) and
+/// case 4 (c1, c2 per pair, gains). A case starts from its point, clamped
+/// to this problem's bounds; if it does not converge and verify from there,
+/// it runs again from the problem's own start (and its multistart) and
+/// the better result is kept. A point of the wrong length is not used.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct WarmStart {
+    pub case3: Option<Vec<f64>>,
+    pub case4: Option<Vec<f64>>,
 }
 
 impl DesignOptions {
@@ -81,6 +96,7 @@ impl DesignOptions {
                 samples_per_step: 8,
                 ..SimSettings::default()
             },
+            warm_start: None,
         }
     }
 }
@@ -800,6 +816,75 @@ fn optimise_verified(
     Ok((r, refine, agree))
 }
 
+/// Converged, feasible and every constraint held in a verification slew:
+/// how the final report judges an optimised case.
+fn judged_ok(dp: &SlewDesign<'_>, r: &OptResult, tol: f64, verify: &SimSettings) -> bool {
+    r.status.is_converged()
+        && r.is_feasible(tol)
+        && verify_point(dp, &r.x, verify).is_ok_and(|pe| pe.constraints.iter().all(|c| c.satisfied))
+}
+
+/// [`optimise_verified`] from a warm start when one fits (`key`), then,
+/// unless that converged and verified, from the problem's own start `x0`
+/// (`key_cold`); the better is kept and `dp` left in its form.
+#[allow(clippy::too_many_arguments)] // the run's context
+fn optimise_started(
+    key: &str,
+    dp: &mut SlewDesign<'_>,
+    grg: &Sqp,
+    ck: &mut Checkpoint,
+    ck_path: &Path,
+    opts: &DesignOptions,
+    multistarts: usize,
+    observer: &mut dyn FnMut(&str, &IterRecord),
+    x0: &[f64],
+    warm: Option<&Vec<f64>>,
+) -> Result<(OptResult, usize, usize), DesignError> {
+    let Some(w) = warm.filter(|w| w.len() == x0.len() && w.iter().all(|v| v.is_finite())) else {
+        return optimise_verified(key, dp, grg, ck, ck_path, opts, multistarts, observer, x0);
+    };
+    let (lo, hi) = dp.bounds();
+    let xw: Vec<f64> = w
+        .iter()
+        .zip(lo.iter().zip(&hi))
+        .map(|(&v, (&l, &h))| v.clamp(l, h))
+        .collect();
+    let tol = grg.settings().feasibility_tolerance;
+    let fresh = dp.extra_backoff.clone();
+    let warm_run = optimise_verified(key, dp, grg, ck, ck_path, opts, 1, observer, &xw)?;
+    if judged_ok(dp, &warm_run.0, tol, &opts.verify) {
+        return Ok(warm_run);
+    }
+    let warm_state = (dp.form, dp.extra_backoff.clone());
+    dp.extra_backoff = fresh;
+    let cold = optimise_verified(
+        &format!("{key}_cold"),
+        dp,
+        grg,
+        ck,
+        ck_path,
+        opts,
+        multistarts,
+        observer,
+        x0,
+    )?;
+    let cold_ok = judged_ok(dp, &cold.0, tol, &opts.verify);
+    let (it, ev) = (
+        warm_run.0.iterations + cold.0.iterations,
+        warm_run.0.evaluations + cold.0.evaluations,
+    );
+    let (mut r, refine, agree) = if cold_ok || rank(&cold.0, tol) < rank(&warm_run.0, tol) {
+        cold
+    } else {
+        dp.set_form(warm_state.0);
+        dp.extra_backoff = warm_state.1;
+        warm_run
+    };
+    // The case's cost is both starts'.
+    (r.iterations, r.evaluations) = (it, ev);
+    Ok((r, refine, agree))
+}
+
 fn agreement(ck: &Checkpoint, key: &str) -> usize {
     ck.agreement.get(key).copied().unwrap_or(1)
 }
@@ -961,8 +1046,18 @@ pub fn run_design(
     let mut dp3 =
         SlewDesign::new(&study, GearVariables::Ratio, f_ref).ok_or(DesignError::NoDesign)?;
     let x3 = dp3.start_point();
-    let (r3, refine3, agree3) = optimise_verified(
-        "case3", &mut dp3, &solver, &mut ck, &ck_path, opts, starts, observer, &x3,
+    let warm = opts.warm_start.clone().unwrap_or_default();
+    let (r3, refine3, agree3) = optimise_started(
+        "case3",
+        &mut dp3,
+        &solver,
+        &mut ck,
+        &ck_path,
+        opts,
+        starts,
+        observer,
+        &x3,
+        warm.case3.as_ref(),
     )?;
     // Case 4 from the problem's laws with G₀; if that optimum loses to case
     // 3, again from a nearly circular hyperbolic pair at case 3's ratio (c1
@@ -973,8 +1068,17 @@ pub fn run_design(
     let mut dp4 =
         SlewDesign::new(&study, GearVariables::Hyperbolic, f_ref).ok_or(DesignError::NoDesign)?;
     let x4a = dp4.start_point();
-    let (r4a, refine4a, agree4a) = optimise_verified(
-        "case4", &mut dp4, &solver, &mut ck, &ck_path, opts, starts, observer, &x4a,
+    let (r4a, refine4a, agree4a) = optimise_started(
+        "case4",
+        &mut dp4,
+        &solver,
+        &mut ck,
+        &ck_path,
+        opts,
+        starts,
+        observer,
+        &x4a,
+        warm.case4.as_ref(),
     )?;
     let tol = opts.optimiser.feasibility_tolerance;
     let better = |a: &OptResult, b: &OptResult| {

@@ -3,6 +3,7 @@
 //! results; they never run simulations.
 
 pub mod design;
+pub mod sweep;
 
 use crate::fsutil::write_atomic;
 use crate::plot::{chart_svg, Chart, Series};

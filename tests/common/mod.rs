@@ -38,3 +38,27 @@ pub fn design_run(problem: &Path, out: &Path) -> serde_json::Value {
     );
     serde_json::from_slice(&std::fs::read(out.join("result.json")).unwrap()).unwrap()
 }
+
+/// A design problem that runs in ~2 s: one_beam with one mode, one strain
+/// gauge and the peaks form only (for tests of studies of many design runs).
+pub fn tiny_problem(dir: &Path) -> std::path::PathBuf {
+    let mut p: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap();
+    p["name"] = serde_json::json!("tiny");
+    p["plant"]["one_beam"]["beam"]["modes"] = serde_json::json!(1);
+    p["plant"]["one_beam"]["sensors"]["gauge_positions_m"] = serde_json::json!([0.05]);
+    p["control"]["lqr"]["q_diag"] = serde_json::json!([1, 100, 1, 1]);
+    p["design"]["time_maxima"] = serde_json::json!("peaks");
+    std::fs::create_dir_all(dir).unwrap();
+    let f = dir.join("tiny.json");
+    std::fs::write(&f, serde_json::to_string_pretty(&p).unwrap()).unwrap();
+    f
+}
+
+/// Runs the slewgear binary with `args`.
+pub fn slewgear(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .args(args)
+        .output()
+        .unwrap()
+}

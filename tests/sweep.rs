@@ -1,0 +1,315 @@
+//! Sweeps (MODEL.md §9): a sharded sweep merged is the same bytes as the
+//! whole one, an interrupted sweep resumed is the same as an uninterrupted
+//! one, the merge refuses missing, duplicated and foreign points, and bad
+//! `--vary`/`--shard` options are clear errors (exit 2).
+
+mod common;
+
+use common::{slewgear, tiny_problem};
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("slewgear_sweep_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Exit 0 or 4 (a point that does not converge is written and reported,
+/// not an error of the sweep).
+fn finished(o: &Output) {
+    assert!(
+        matches!(o.status.code(), Some(0 | 4)),
+        "exit {:?}: {}",
+        o.status.code(),
+        stderr(o)
+    );
+}
+
+/// The merged outputs, which must be the same bytes however the sweep ran.
+const MERGED: [&str; 5] = [
+    "sweep.json",
+    "sweep.md",
+    "objective.svg",
+    "gears.svg",
+    "gains.svg",
+];
+
+fn assert_same_outputs(a: &Path, b: &Path) {
+    for f in MERGED {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert!(
+            x == y,
+            "{f} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
+const VARY: &str = "slew.required_time_s=5:7:3";
+
+#[test]
+fn sharded_and_resumed_sweeps_equal_the_whole_one_and_merge_refuses_bad_sets() {
+    let dir = tmp("shards");
+    let prob = tiny_problem(&dir);
+    // The whole sweep, 2 threads: base design, 3 points, merged.
+    let whole = dir.join("whole");
+    let o = slewgear(&[
+        "sweep",
+        s(&prob),
+        "--vary",
+        VARY,
+        "--out",
+        s(&whole),
+        "--quiet",
+    ]);
+    finished(&o);
+    let sweep: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(whole.join("sweep.json")).unwrap()).unwrap();
+    let pts = sweep["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 3);
+    for (k, p) in pts.iter().enumerate() {
+        assert_eq!(p["index"], k);
+        assert_eq!(p["values"][0], [5.0, 6.0, 7.0][k]);
+        // Every point is a design run with its cases (or says why not).
+        assert!(p["outcome"]["designed"]["cases"].as_array().unwrap().len() == 3);
+    }
+    // Point 1 is the base problem itself (T_req 6 s): the same optimum as
+    // the base run, which it started from.
+    let base: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(whole.join("base/result.json")).unwrap()).unwrap();
+    assert_eq!(
+        pts[1]["problem_hash"], base["problem_hash"],
+        "point 1 is the base problem"
+    );
+    // Two shards on one thread each, from the base result, merged.
+    let sharded = dir.join("sharded");
+    for k in ["2/2", "1/2"] {
+        let o = slewgear(&[
+            "sweep",
+            s(&prob),
+            "--vary",
+            VARY,
+            "--shard",
+            k,
+            "--out",
+            s(&sharded),
+            "--start",
+            s(&whole.join("base/result.json")),
+            "--threads",
+            "1",
+            "--quiet",
+        ]);
+        finished(&o);
+    }
+    let shard1 = sharded.join("shard-1-of-2");
+    let shard2 = sharded.join("shard-2-of-2");
+    finished(&slewgear(&["merge", s(&shard1), s(&shard2)]));
+    assert_same_outputs(&whole, &sharded);
+    // Interrupted after one point (as if killed), then resumed.
+    let resumed = dir.join("resumed");
+    let args = [
+        "sweep",
+        s(&prob),
+        "--vary",
+        VARY,
+        "--out",
+        s(&resumed),
+        "--quiet",
+    ];
+    let o = slewgear(&[&args[..], &["--stop-after-points", "1"]].concat());
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(!resumed.join("sweep.json").exists());
+    // Without --resume the folder is refused, not overwritten.
+    let o = slewgear(&args);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
+    finished(&slewgear(&[&args[..], &["--resume"]].concat()));
+    assert_same_outputs(&whole, &resumed);
+    // Another sweep into the same folder is refused.
+    let o = slewgear(&[
+        "sweep",
+        s(&prob),
+        "--vary",
+        "slew.required_time_s=5:7:2",
+        "--out",
+        s(&resumed),
+        "--resume",
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("another sweep"), "{}", stderr(&o));
+
+    // The merge refuses: a missing shard ...
+    let o = slewgear(&["merge", s(&shard1), "--out", s(&dir.join("m1"))]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("1 of 3 points missing: 1 (slew.required_time_s = 6)"),
+        "{}",
+        stderr(&o)
+    );
+    // ... a point given twice ...
+    let o = slewgear(&[
+        "merge",
+        s(&shard1),
+        s(&shard2),
+        s(&shard1),
+        "--out",
+        s(&dir.join("m2")),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("is in two places"), "{}", stderr(&o));
+    // ... a point computed from another problem (its hash edited) ...
+    let bad = dir.join("bad");
+    copy_dir(&shard2, &bad.join("shard-2-of-2"));
+    let rec = bad.join("shard-2-of-2/points/p0001/point.json");
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&rec).unwrap()).unwrap();
+    v["problem_hash"] = serde_json::json!("0123456789abcdef");
+    std::fs::write(&rec, serde_json::to_vec(&v).unwrap()).unwrap();
+    let o = slewgear(&[
+        "merge",
+        s(&shard1),
+        s(&bad.join("shard-2-of-2")),
+        "--out",
+        s(&dir.join("m3")),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("computed from another problem"),
+        "{}",
+        stderr(&o)
+    );
+    // ... a shard of another sweep, and a damaged point record.
+    let foreign = dir.join("foreign/shard-2-of-2");
+    copy_dir(&shard2, &foreign);
+    let man = foreign.join("shard.json");
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&man).unwrap()).unwrap();
+    v["sweep_hash"] = serde_json::json!("ffffffffffffffff");
+    std::fs::write(&man, serde_json::to_vec(&v).unwrap()).unwrap();
+    let o = slewgear(&[
+        "merge",
+        s(&shard1),
+        s(&foreign),
+        "--out",
+        s(&dir.join("m4")),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("another sweep"), "{}", stderr(&o));
+    std::fs::write(&rec, b"{\"format\": 3").unwrap();
+    let o = slewgear(&[
+        "merge",
+        s(&shard1),
+        s(&bad.join("shard-2-of-2")),
+        "--out",
+        s(&dir.join("m5")),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("p0001/point.json"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let t = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &t);
+        } else {
+            std::fs::copy(e.path(), t).unwrap();
+        }
+    }
+}
+
+#[test]
+fn bad_sweep_options_are_clear_errors() {
+    let dir = tmp("options");
+    let prob = tiny_problem(&dir);
+    let out = dir.join("out");
+    let cases: [(&[&str], &str); 9] = [
+        (&["--vary", "slew.required_time_s=5:7"], "--vary[0]"),
+        (&["--vary", "slew.nothing_here=1:2:3"], "names no number"),
+        (
+            &["--vary", "slew.joints[0].target=1:2:3"],
+            "an angle: name its unit",
+        ),
+        (
+            &["--vary", "plant.one_beam.beam.modes=1:2:3"],
+            "whole number",
+        ),
+        (
+            &["--vary", "plant.one_beam.beam.length_m=-1:1:3"],
+            "at point 0",
+        ),
+        (
+            &["--vary", "slew.required_time_s=5:7:3", "--shard", "3/2"],
+            "--shard",
+        ),
+        (
+            &["--vary", "slew.required_time_s=5:7:3", "--shard", "x"],
+            "--shard",
+        ),
+        (
+            &[
+                "--vary",
+                "slew.required_time_s=5:7:3",
+                "--vary",
+                "slew.required_time_s=1:2:2",
+            ],
+            "varied twice",
+        ),
+        (
+            &[
+                "--vary",
+                "slew.required_time_s=5:7:3",
+                "--start",
+                "/nonexistent/result.json",
+            ],
+            "cannot read",
+        ),
+    ];
+    for (extra, needle) in cases {
+        let o = slewgear(&[&["sweep", s(&prob), "--out", s(&out), "--quiet"], extra].concat());
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{extra:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+    }
+    // A result of another problem as the start.
+    let other = dir.join("other.json");
+    std::fs::write(
+        &other,
+        r#"{"format": "slewgear-result-1", "problem_hash": "0000000000000000", "cases": []}"#,
+    )
+    .unwrap();
+    let o = slewgear(&[
+        "sweep",
+        s(&prob),
+        "--vary",
+        VARY,
+        "--start",
+        s(&other),
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("another problem"), "{}", stderr(&o));
+    // A folder that is no shard.
+    let o = slewgear(&["merge", s(&dir.join("nothing"))]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("shard.json"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
