@@ -197,7 +197,26 @@ pub fn run(
         code: 1,
         msg: format!("{}: {e}", dir.display()),
     })?;
-    write_design_report(&result, &dir).map_err(|e| Failure {
+    // The robust design's check: cases 4 and 6 by a Monte Carlo of fresh
+    // samples (the scenario set's seed + 1), written to robust_check/.
+    let check = match p.design.as_ref().and_then(|d| d.robust.as_ref()) {
+        Some(rs) if rs.check_samples >= 2 && result.cases.iter().any(|c| c.id == 6) => {
+            let designs: Vec<_> = crate::robust_cmd::candidates(&result_path)?
+                .into_iter()
+                .filter(|c| c.name.starts_with("case 4 ") || c.name.starts_with("case 6 "))
+                .collect();
+            Some(crate::robust_cmd::evaluate_into(
+                &p,
+                &designs,
+                rs.check_samples,
+                rs.seed.wrapping_add(1),
+                &dir.join("robust_check"),
+                quiet,
+            )?)
+        }
+        _ => None,
+    };
+    write_design_report(&result, check.as_ref(), &dir).map_err(|e| Failure {
         code: 1,
         msg: format!("{}: report: {e}", dir.display()),
     })?;

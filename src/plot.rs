@@ -321,3 +321,78 @@ pub fn equal_aspect_svg(
     }
     Ok(out)
 }
+
+/// A grouped bar chart, bars horizontal: one group per category down the
+/// y axis (labels at the left, readable), one bar per series in each group
+/// (values in `values[series][category]`, from 0 to `x_max`); the legend
+/// sits right of `x_max`, where no bar reaches. Written as SVG text.
+pub fn bar_chart_svg(
+    title: &str,
+    x_label: &str,
+    categories: &[String],
+    series: &[String],
+    values: &[Vec<f64>],
+    x_max: f64,
+) -> Result<String, String> {
+    let mut out = String::new();
+    {
+        let n = categories.len().max(1);
+        let height = (120 + 26 * n * series.len().max(1)).clamp(360, 1400) as u32;
+        let root = SVGBackend::with_string(&mut out, (820, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(160)
+            .build_cartesian_2d(0.0..1.45 * x_max, 0.0..n as f64)
+            .map_err(|e| e.to_string())?;
+        let cats = categories.to_vec();
+        // The first category at the top; ticks fall at group centres.
+        let label = move |y: &f64| {
+            let k = y.floor() as usize;
+            if (y - (k as f64 + 0.5)).abs() < 1e-6 && k < cats.len() {
+                cats[cats.len() - 1 - k].clone()
+            } else {
+                String::new()
+            }
+        };
+        chart
+            .configure_mesh()
+            .disable_y_mesh()
+            .y_labels(2 * n + 1)
+            .y_label_formatter(&label)
+            .x_desc(x_label)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let m = series.len().max(1) as f64;
+        let width = 0.8 / m;
+        for (s, name) in series.iter().enumerate() {
+            let color = PALETTE[s % PALETTE.len()];
+            let bars = values.get(s).cloned().unwrap_or_default();
+            chart
+                .draw_series(bars.iter().enumerate().map(|(k, &v)| {
+                    let row = (n - 1 - k) as f64;
+                    let y1 = row + 0.9 - s as f64 * width;
+                    Rectangle::new(
+                        [(0.0, y1 - 0.9 * width), (v.clamp(0.0, x_max), y1)],
+                        color.filled(),
+                    )
+                }))
+                .map_err(|e| e.to_string())?
+                .label(name.clone())
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 14, y + 5)], color.filled())
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(out)
+}

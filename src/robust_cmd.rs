@@ -26,7 +26,7 @@ fn bad(file: &Path, path: &str, reason: impl Into<String>) -> Failure {
 
 /// The designs to evaluate: a result.json's optimised cases (3, 4, 5), or
 /// the one design of a design file.
-fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
+pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
     let text = std::fs::read_to_string(path).map_err(|e| Failure {
         code: 2,
         msg: format!("{}: cannot read: {e}", path.display()),
@@ -78,10 +78,12 @@ fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
             },
             shaper,
             // The multipliers of a converged optimum only: the envelope
-            // theorem holds at a KKT point.
+            // theorem holds at a KKT point. Not for the robust design: its
+            // Lagrangian is over its scenario set, not the nominal plant.
             optimum: c["optimiser"]["constraint_multipliers"]
                 .as_array()
                 .filter(|_| c["optimiser"]["status"] == "converged")
+                .filter(|_| c.get("scenarios").is_none_or(|s| s.is_null()))
                 .map(|l| l.iter().filter_map(|x| x.as_f64()).collect())
                 .zip(f_ref),
         });
@@ -138,7 +140,24 @@ pub fn run(
         .file_stem()
         .map_or_else(|| p.name.clone(), |s| s.to_string_lossy().into_owned());
     let dir = out.unwrap_or_else(|| PathBuf::from("results").join(stem).join("robust"));
-    std::fs::create_dir_all(&dir).map_err(|e| Failure {
+    let r = evaluate_into(&p, &designs, samples, seed, &dir, quiet)?;
+    println!("{}", summary(&r));
+    println!("written to {}", dir.display());
+    Ok(())
+}
+
+/// Evaluates `designs` on `samples` samples of `p`'s uncertainty (seed)
+/// with a progress bar and writes robust.json, robust.md and the CDFs
+/// into `dir`.
+pub(crate) fn evaluate_into(
+    p: &problem::ProblemSpec,
+    designs: &[Candidate],
+    samples: usize,
+    seed: u32,
+    dir: &Path,
+    quiet: bool,
+) -> Result<RobustResult, Failure> {
+    std::fs::create_dir_all(dir).map_err(|e| Failure {
         code: 1,
         msg: format!("{}: {e}", dir.display()),
     })?;
@@ -151,7 +170,7 @@ pub fn run(
         ProgressStyle::with_template("{bar:40} {pos}/{len} samples [{elapsed_precise}, eta {eta}]")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let r = evaluate(&p, &designs, samples, seed, &|| bar.inc(1));
+    let r = evaluate(p, designs, samples, seed, &|| bar.inc(1));
     bar.finish_and_clear();
     let json = serde_json::to_string_pretty(&r).map_err(|e| Failure {
         code: 1,
@@ -159,10 +178,9 @@ pub fn run(
     })?;
     write_atomic(&dir.join("robust.json"), json.as_bytes()).map_err(io_fail)?;
     write_atomic(&dir.join("robust.md"), markdown(&r).as_bytes()).map_err(io_fail)?;
-    write_cdfs(&r, &dir).map_err(io_fail)?;
-    println!("{}", summary(&r));
-    println!("written to {}", dir.display());
-    Ok(())
+    write_cdfs(&r, dir).map_err(io_fail)?;
+    write_constraint_bars(&r, dir).map_err(io_fail)?;
+    Ok(r)
 }
 
 /// Metrics shown in the tables (those the structure has).
@@ -287,9 +305,50 @@ fn markdown(r: &RobustResult) -> String {
     }
     let _ = writeln!(
         s,
-        "Figures: `cdf_<metric>.svg`, the empirical distribution of each design's tip_ise and residual_tip."
+        "Figures: `cdf_<metric>.svg`, the empirical distribution of each design's tip_ise and residual_tip; `constraints.svg`, the probability that each constraint holds, a bar per design."
     );
     s
+}
+
+/// The probability of each constraint holding (and of all at once), a
+/// bar per design: `constraints.svg`.
+fn write_constraint_bars(r: &RobustResult, dir: &Path) -> std::io::Result<()> {
+    let mut names: Vec<String> = r
+        .designs
+        .first()
+        .map(|d| d.constraint_probability.keys().cloned().collect())
+        .unwrap_or_default();
+    names.push("all constraints".into());
+    let values: Vec<Vec<f64>> = r
+        .designs
+        .iter()
+        .map(|d| {
+            names
+                .iter()
+                .map(|n| {
+                    100.0
+                        * d.constraint_probability
+                            .get(n)
+                            .copied()
+                            .unwrap_or(d.all_constraints_probability)
+                })
+                .collect()
+        })
+        .collect();
+    let designs: Vec<String> = r.designs.iter().map(|d| d.name.clone()).collect();
+    let svg = slewgear::plot::bar_chart_svg(
+        &format!(
+            "{} — probability that each constraint holds ({} samples)",
+            r.problem, r.samples
+        ),
+        "samples on which it holds (%)",
+        &names,
+        &designs,
+        &values,
+        100.0,
+    )
+    .map_err(std::io::Error::other)?;
+    write_atomic(&dir.join("constraints.svg"), svg.as_bytes())
 }
 
 /// Empirical CDFs of tip_ise and residual_tip, one curve per design.

@@ -162,16 +162,15 @@ fn bad_robust_input_is_refused_by_name() {
 
 /// ∂f*/∂p by the envelope theorem against re-optimising with p moved, for
 /// two parameters on the committed one_beam_uncertain optimum: a 5 g tip
-/// payload (measured: +4.9e-2 of f* re-optimised, the prediction 1–2 %
-/// apart) and the hub inertia +2 % (+9e-4; 3–8 % apart). The band, 15 %
-/// of the predicted change, covers the second-order term and the
-/// re-optimised optimum's own tolerance.
+/// payload (+4.9e-2 of f* re-optimised) and the hub inertia +2 % (+9e-4).
 #[test]
 fn sensitivities_predict_re_optimisation() {
     let dir = tmp("sensitivity");
     let mut p: Value =
         serde_json::from_str(&std::fs::read_to_string("problems/one_beam_uncertain.json").unwrap())
             .unwrap();
+    // The plain design problem: the re-optimisations need cases 3 and 4 only.
+    p["design"].as_object_mut().unwrap().remove("robust");
     p["uncertainty"] = serde_json::json!([
         {"path": "plant.one_beam.payload.mass_kg", "distribution": {"uniform": {"lo": 0.0, "hi": 0.5}}},
         {"path": "plant.one_beam.hub_inertia_kg_m2", "distribution": {"uniform": {"lo": 0.9, "hi": 1.1}}, "relative": true}
@@ -199,11 +198,16 @@ fn sensitivities_predict_re_optimisation() {
         &std::fs::read_to_string("results/one_beam_uncertain/result.json").unwrap(),
     )
     .unwrap();
-    let moves: [(&str, &str, f64); 2] = [
-        ("payload.mass_kg", "mass", 0.005),
-        ("hub_inertia_kg_m2", "hub", 0.02 * 0.02),
+    // (field, tag, step, tolerance as a fraction of the predicted change):
+    // the payload within 2 % (measured 0.6 % and 1.9 %; the run is
+    // deterministic, so the margin is the model's, not noise); the hub
+    // inertia's change is 50× smaller, so the re-optimised optimum's own
+    // tolerance weighs more: 15 % (measured 3.3 % and 8.8 %).
+    let moves: [(&str, &str, f64, f64); 2] = [
+        ("payload.mass_kg", "mass", 0.005, 0.02),
+        ("hub_inertia_kg_m2", "hub", 0.02 * 0.02, 0.15),
     ];
-    for (field, tag, dp) in moves {
+    for (field, tag, dp, tol) in moves {
         let mut q = p.clone();
         match tag {
             "mass" => q["plant"]["one_beam"]["payload"]["mass_kg"] = dp.into(),
@@ -229,10 +233,191 @@ fn sensitivities_predict_re_optimisation() {
             let predicted = d * dp;
             let actual = moved["cases"][case]["objective"].as_f64().unwrap()
                 - nominal["cases"][case]["objective"].as_f64().unwrap();
+            eprintln!(
+                "{name}, {field} +{dp}: re-optimised {actual:e}, envelope {predicted:e} ({:.2} % apart)",
+                100.0 * (actual - predicted).abs() / predicted.abs()
+            );
             assert!(
-                (actual - predicted).abs() <= 0.15 * predicted.abs(),
+                (actual - predicted).abs() <= tol * predicted.abs(),
                 "{name}, {field} moved by {dp}: f* changed {actual:e}, the envelope theorem says {predicted:e}"
             );
         }
     }
+}
+
+/// The tiny problem with an uncertain EI (±10 %) and Kt (±5 %) and a
+/// robust design over 3 samples (κ = 1).
+fn tiny_robust(dir: &Path) -> PathBuf {
+    let f = common::tiny_problem(dir);
+    let mut p: Value = serde_json::from_str(&std::fs::read_to_string(&f).unwrap()).unwrap();
+    p["name"] = "tiny_robust".into();
+    p["uncertainty"] = serde_json::json!([
+        {"path": "plant.one_beam.beam.youngs_modulus_pa",
+         "distribution": {"uniform": {"lo": 0.9, "hi": 1.1}}, "relative": true},
+        {"path": "plant.one_beam.drive.motor.torque_constant_n_m_per_a",
+         "distribution": {"uniform": {"lo": 0.95, "hi": 1.05}}, "relative": true}
+    ]);
+    p["design"]["robust"] = serde_json::json!({"scenarios": 3, "kappa": 1.0, "check_samples": 200});
+    let g = dir.join("tiny_robust.json");
+    std::fs::write(&g, serde_json::to_string_pretty(&p).unwrap()).unwrap();
+    g
+}
+
+/// Case 6 holds every constraint on every scenario of its set, checked by
+/// independent verification slews of each scenario's own problem, and its
+/// reported objective is mean + κ·std over them; the Monte Carlo check of
+/// cases 4 and 6 is written beside it.
+#[test]
+fn the_robust_design_holds_on_every_scenario() {
+    use slewgear::design::problem::{evaluate_point, weighted_objective};
+    use slewgear::problem::uncertainty::{perturbed, sample_parameters};
+    let dir = tmp("robust_design");
+    let prob = tiny_robust(&dir);
+    let out = dir.join("out");
+    let r = common::design_run(&prob, &out);
+    let c6 = &r["cases"][5];
+    assert_eq!(c6["id"], 6);
+    assert_eq!(c6["optimiser"]["status"], "converged");
+    assert_eq!(c6["scenarios"]["count"], 4);
+    assert!(out.join("design_robust.json").exists());
+    assert!(out.join("robust_check/robust.json").exists());
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("## Robust design (case 6)"), "{md}");
+    let p = slewgear::problem::load(&prob).unwrap();
+    let design = slewgear::problem::load_design(&out.join("design_robust.json")).unwrap();
+    let verify = slewgear::design::DesignOptions::new(dir.clone()).verify;
+    let d = p.design.clone().unwrap();
+    let mut problems = vec![{
+        let mut q = p.clone();
+        q.uncertainty.clear();
+        q.design.as_mut().unwrap().robust = None;
+        q
+    }];
+    for v in sample_parameters(&p, 3, 2) {
+        problems.push(perturbed(&p, &v).unwrap());
+    }
+    let mut objectives = Vec::new();
+    for (k, q) in problems.iter().enumerate() {
+        let study = slewgear::study::Study::new(q).unwrap();
+        let (plant, g) = study.apply_design(&design).unwrap();
+        let pe = evaluate_point(
+            &study,
+            &plant,
+            &g,
+            &d.objective,
+            &d.constraints,
+            1.0,
+            None,
+            slewgear::problem::TimeMaxima::Peaks,
+            Some(&verify),
+            false,
+        )
+        .unwrap();
+        for c in &pe.constraints {
+            assert!(
+                c.satisfied,
+                "scenario {k}: {} = {} (limit {})",
+                c.name, c.value, c.limit
+            );
+        }
+        objectives.push(weighted_objective(&d.objective, &pe.outcome.metrics));
+    }
+    let n = objectives.len() as f64;
+    let mean = objectives.iter().sum::<f64>() / n;
+    let std = (objectives.iter().map(|o| (o - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let reported = c6["scenarios"]["robust_objective"].as_f64().unwrap();
+    // The same slews as the run's verification (same settings): agreement
+    // to round-off of the design file's decimal round trip.
+    assert!(
+        ((mean + std) - reported).abs() <= 1e-9 * reported,
+        "mean + std {} against reported {reported}",
+        mean + std
+    );
+    // Without uncertainty a robust design is refused by name.
+    let mut v: Value = serde_json::from_str(&std::fs::read_to_string(&prob).unwrap()).unwrap();
+    v["uncertainty"] = serde_json::json!([]);
+    v["design"]["robust"]["scenarios"] = 0.into();
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, serde_json::to_string(&v).unwrap()).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .args(["check", bad.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        err.contains("design.robust: a robust design needs uncertain parameters"),
+        "{err}"
+    );
+    assert!(err.contains("design.robust.scenarios"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A metric linear in an uncertain parameter has the closed-form mean: with
+/// circular gears and G₀, the peak drive voltage is the initial step's
+/// G_θ·k_pot·Δθ (the error only shrinks afterwards), linear in the
+/// potentiometer gain k_pot ~ U[0.9, 1.1]. The Monte Carlo mean must equal
+/// |G_θ|·Δθ times the mean of the sampled k_pot (1e-9: the same samples,
+/// round-off only), and that mean lies within 1e-3 of E[k_pot] = 1 (256
+/// scrambled Sobol points of a linear function integrate far closer).
+#[test]
+fn a_metric_linear_in_a_parameter_has_the_closed_form_mean() {
+    let dir = tmp("linear");
+    let mut p: Value =
+        serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap();
+    p["uncertainty"] = serde_json::json!([
+        {"path": "plant.one_beam.sensors.potentiometer_v_per_rad",
+         "distribution": {"uniform": {"lo": 0.9, "hi": 1.1}}}
+    ]);
+    let prob = dir.join("linear.json");
+    std::fs::write(&prob, serde_json::to_string(&p).unwrap()).unwrap();
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string("results/one_beam/result.json").unwrap())
+            .unwrap();
+    let g0 = r["cases"][0]["gains"].clone();
+    let design = dir.join("circular.json");
+    std::fs::write(
+        &design,
+        serde_json::to_string(&serde_json::json!({
+            "problem": "one_beam",
+            "laws": [{"constant": {"ratio": 1.0}}],
+            "gains": g0
+        }))
+        .unwrap(),
+    )
+    .unwrap();
+    let out = dir.join("mc");
+    let o = robust(
+        &[
+            prob.to_str().unwrap(),
+            "--design",
+            design.to_str().unwrap(),
+            "--samples",
+            "256",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ],
+        "2",
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let m: Value =
+        serde_json::from_slice(&std::fs::read(out.join("robust.json")).unwrap()).unwrap();
+    let mc = m["designs"][0]["metrics"]["peak_voltage"]["mean"]
+        .as_f64()
+        .unwrap();
+    let spec = slewgear::problem::load(&prob).unwrap();
+    let k: Vec<f64> = sample_parameters(&spec, 256, 1)
+        .iter()
+        .map(|s| s[0])
+        .collect();
+    let k_mean = k.iter().sum::<f64>() / k.len() as f64;
+    let g_theta = g0[0][0].as_f64().unwrap().abs();
+    let closed = g_theta * std::f64::consts::FRAC_PI_2 * k_mean;
+    assert!(
+        (mc - closed).abs() <= 1e-9 * closed,
+        "Monte Carlo {mc} against {closed}"
+    );
+    assert!((k_mean - 1.0).abs() < 1e-3, "sample mean of k_pot {k_mean}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

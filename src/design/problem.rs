@@ -23,6 +23,8 @@ use crate::sim::{RunOptions, SimSettings, StepPlan};
 pub struct Frozen {
     pub plan: StepPlan,
     pub probes: Vec<JointProbes>,
+    /// The scenarios' own discretisations (case 6), in scenario order.
+    pub scenarios: Vec<Frozen>,
 }
 use crate::study::{Metrics, Outcome, Plant, Study};
 use nalgebra::DMatrix;
@@ -141,6 +143,11 @@ pub struct PointEvaluation {
     pub rows: Vec<Vec<f64>>,
     pub objective: f64,
     pub max_real_eig: f64,
+    /// Case 6: every scenario's own evaluation (the nominal is this one's
+    /// outcome), and the objective's mean and standard deviation over the
+    /// nominal and the scenarios (normalised); empty and `None` otherwise.
+    pub scenarios: Vec<PointEvaluation>,
+    pub spread: Option<(f64, f64)>,
 }
 
 /// The design problem of one case: the gains and the gear variables.
@@ -173,6 +180,10 @@ pub struct SlewDesign<'a> {
     pub form: TimeMaxima,
     /// The scoring slews' integrator settings (for the current form).
     pub scoring: SimSettings,
+    /// Case 6 (robust design): the scenario set besides the nominal plant —
+    /// each sample's study and its base plant — and κ; empty otherwise.
+    pub scenarios: Vec<(&'a Study, Plant)>,
+    pub kappa: f64,
 }
 
 /// Optimiser rows per constraint of a plant (in the order of
@@ -263,7 +274,35 @@ impl<'a> SlewDesign<'a> {
             row_counts,
             form,
             scoring: super::accuracy::for_form(study, form),
+            scenarios: Vec::new(),
+            kappa: 0.0,
         })
+    }
+
+    /// The robust design (case 6): c1, c2 and the gains for mean + κ·std of
+    /// the objective over the nominal plant and `scenarios`, every
+    /// constraint's rows on every scenario. The gains stay multiples of
+    /// the nominal |G₀|: one gain matrix for every plant.
+    pub fn robust(
+        study: &'a Study,
+        scenarios: &'a [Study],
+        kappa: f64,
+        f_ref: f64,
+    ) -> Option<Self> {
+        let mut d = SlewDesign::new(study, GearVariables::Hyperbolic, f_ref)?;
+        d.scenarios = scenarios.iter().map(|s| (s, s.noncircular())).collect();
+        d.kappa = kappa;
+        d.row_counts = d.rows_for(d.form);
+        Some(d)
+    }
+
+    /// Rows per constraint in `form`: every scenario's rows (nominal first).
+    fn rows_for(&self, form: TimeMaxima) -> Vec<usize> {
+        let per = 1 + self.scenarios.len();
+        row_counts(&self.base, form)
+            .into_iter()
+            .map(|n| n * per)
+            .collect()
     }
 
     /// The design of the gains alone on `base` (its pairs fixed), with the
@@ -293,7 +332,7 @@ impl<'a> SlewDesign<'a> {
     pub fn set_form(&mut self, form: TimeMaxima) {
         self.form = form;
         self.scoring = super::accuracy::for_form(self.study, form);
-        self.row_counts = row_counts(&self.base, form);
+        self.row_counts = self.rows_for(form);
         if let Ok(mut c) = self.cache.lock() {
             *c = None;
         }
@@ -410,7 +449,22 @@ impl<'a> SlewDesign<'a> {
         g: &DMatrix<f64>,
         replay: Option<&Frozen>,
     ) -> Result<PointEvaluation, EvalError> {
-        evaluate_point(
+        self.evaluate_with(plant, g, replay, self.form, Some(&self.scoring), false)
+    }
+
+    /// Evaluation of a point in `form` at `settings` (None: the study's):
+    /// the nominal plant and, for case 6, every scenario with the same
+    /// laws and gains, combined by [`combine_scenarios`].
+    pub fn evaluate_with(
+        &self,
+        plant: &Plant,
+        g: &DMatrix<f64>,
+        replay: Option<&Frozen>,
+        form: TimeMaxima,
+        settings: Option<&SimSettings>,
+        history: bool,
+    ) -> Result<PointEvaluation, EvalError> {
+        let nominal = evaluate_point(
             self.study,
             plant,
             g,
@@ -418,10 +472,80 @@ impl<'a> SlewDesign<'a> {
             &self.limits,
             self.f_ref,
             replay,
-            self.form,
-            Some(&self.scoring),
-            false,
-        )
+            form,
+            settings,
+            history,
+        )?;
+        if self.scenarios.is_empty() {
+            return Ok(nominal);
+        }
+        let laws: Vec<Law> = plant.gears().iter().map(|x| x.pair.law.clone()).collect();
+        let mut each = Vec::with_capacity(self.scenarios.len());
+        for (k, (study, base)) in self.scenarios.iter().enumerate() {
+            let pe = evaluate_point(
+                study,
+                &base.with_laws(&laws),
+                g,
+                &self.weights,
+                &self.limits,
+                self.f_ref,
+                replay.and_then(|r| r.scenarios.get(k)),
+                form,
+                settings,
+                false,
+            )
+            .map_err(|e| EvalError(format!("scenario {}: {}", k + 1, e.0)))?;
+            each.push(pe);
+        }
+        Ok(combine_scenarios(nominal, each, self.kappa))
+    }
+}
+
+/// One evaluation of the scenario set: the objective is the mean plus κ
+/// population standard deviations over the nominal and the scenarios;
+/// each constraint is reported at its worst scenario (the largest g, the
+/// nominal first on ties) and gives the optimiser every scenario's rows.
+pub fn combine_scenarios(
+    nominal: PointEvaluation,
+    scenarios: Vec<PointEvaluation>,
+    kappa: f64,
+) -> PointEvaluation {
+    let all: Vec<&PointEvaluation> = std::iter::once(&nominal).chain(&scenarios).collect();
+    let n = all.len() as f64;
+    let mean = all.iter().map(|p| p.objective).sum::<f64>() / n;
+    let var = all
+        .iter()
+        .map(|p| (p.objective - mean).powi(2))
+        .sum::<f64>()
+        / n;
+    let std = var.sqrt();
+    let constraints = (0..nominal.constraints.len())
+        .map(|c| {
+            all.iter()
+                .map(|p| &p.constraints[c])
+                .fold(None::<&ConstraintValue>, |w, x| match w {
+                    Some(w) if !(x.g > w.g) => Some(w),
+                    _ => Some(x),
+                })
+                .cloned()
+                .unwrap_or_else(|| nominal.constraints[c].clone())
+        })
+        .collect();
+    let rows = (0..nominal.rows.len())
+        .map(|c| all.iter().flat_map(|p| p.rows[c].iter().copied()).collect())
+        .collect();
+    let max_real_eig = all
+        .iter()
+        .map(|p| p.max_real_eig)
+        .fold(f64::NEG_INFINITY, f64::max);
+    PointEvaluation {
+        constraints,
+        rows,
+        objective: mean + kappa * std,
+        max_real_eig,
+        spread: Some((mean, std)),
+        outcome: nominal.outcome,
+        scenarios,
     }
 }
 
@@ -569,6 +693,8 @@ pub fn evaluate_point(
         rows: opt_rows,
         objective,
         max_real_eig: eig,
+        scenarios: Vec::new(),
+        spread: None,
     })
 }
 
@@ -698,5 +824,6 @@ fn frozen(pe: &PointEvaluation) -> Frozen {
             .iter()
             .map(|j| j.windows.probes.clone())
             .collect(),
+        scenarios: pe.scenarios.iter().map(frozen).collect(),
     }
 }

@@ -3,7 +3,7 @@
 //! tolerance, and the result written atomically.
 
 use super::problem::{
-    evaluate_point, weighted_objective, ConstraintValue, GearVariables, PointEvaluation, SlewDesign,
+    weighted_objective, ConstraintValue, GearVariables, PointEvaluation, SlewDesign,
 };
 use crate::fsutil::write_atomic;
 use crate::gear::{GearReport, Law};
@@ -220,7 +220,23 @@ pub struct CaseResult {
     /// The input shaper of the reference (case 5), absent for the step.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub shaper: Option<crate::model::Shaper>,
+    /// Case 6: the objective over its scenario set (verification slews).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scenarios: Option<ScenarioSummary>,
     pub optimiser: Option<OptSummary>,
+}
+
+/// The objective of the robust design over its scenario set (the nominal
+/// plant and the samples), in the objective's units.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScenarioSummary {
+    /// Scenarios including the nominal plant.
+    pub count: usize,
+    pub kappa: f64,
+    pub objective_mean: f64,
+    pub objective_std: f64,
+    /// mean + κ·std: what case 6 minimised.
+    pub robust_objective: f64,
 }
 
 /// What the gears and the gains buy, as ratios of the objective.
@@ -346,7 +362,21 @@ pub struct DesignResult {
 }
 
 /// The checkpoint format this build writes and reads.
-pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-2";
+pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-3";
+
+/// The checksum of a checkpoint: FNV-1a of its JSON value (`checksum`
+/// empty), so a fuzzer can sign an edited one and reach the validation
+/// behind the checksum.
+pub fn checkpoint_digest(value: &serde_json::Value) -> String {
+    let mut v = value.clone();
+    if let Some(c) = v.get_mut("checksum") {
+        *c = serde_json::Value::String(String::new());
+    }
+    format!(
+        "{:016x}",
+        fnv1a(serde_json::to_string(&v).unwrap_or_default().as_bytes())
+    )
+}
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct Checkpoint {
@@ -429,8 +459,7 @@ impl Checkpoint {
     fn digest(&self) -> String {
         let mut plain = self.clone();
         plain.checksum.clear();
-        let text = serde_json::to_string(&plain).unwrap_or_default();
-        format!("{:016x}", fnv1a(text.as_bytes()))
+        checkpoint_digest(&serde_json::to_value(&plain).unwrap_or_default())
     }
 
     /// The checkpoint's bytes, checksum filled in.
@@ -738,18 +767,7 @@ fn verify_point(
     verify: &SimSettings,
 ) -> Result<PointEvaluation, crate::opt::EvalError> {
     let (plant, g) = dp.point(x);
-    evaluate_point(
-        dp.study,
-        &plant,
-        &g,
-        &dp.weights,
-        &dp.limits,
-        1.0,
-        None,
-        TimeMaxima::Peaks,
-        Some(verify),
-        false,
-    )
+    dp.evaluate_with(&plant, &g, None, TimeMaxima::Peaks, Some(verify), false)
 }
 
 /// Optimises a case in every form of the problem's `time_maxima` (the
@@ -951,7 +969,6 @@ fn summary(
 /// Verifies one case by a fresh simulation at the verification settings.
 #[allow(clippy::too_many_arguments)] // a case and what it is judged by
 fn verify_case(
-    study: &Study,
     dp: &SlewDesign<'_>,
     id: u8,
     name: &str,
@@ -961,19 +978,18 @@ fn verify_case(
     opt: Option<OptSummary>,
     verify: &SimSettings,
 ) -> Result<(CaseResult, Vec<Vec<HistoryRow>>), DesignError> {
-    let pe: PointEvaluation = evaluate_point(
-        study,
-        plant,
-        g,
-        &dp.weights,
-        &dp.limits,
-        1.0,
-        None,
-        TimeMaxima::Peaks,
-        Some(verify),
-        true,
-    )
-    .map_err(|e| DesignError::Failed(format!("case {id} verification: {e}")))?;
+    // Cases 1–5 on the nominal plant; case 6 on its whole scenario set
+    // (constraints at their worst scenario, metrics of the nominal plant).
+    let pe: PointEvaluation = dp
+        .evaluate_with(plant, g, None, TimeMaxima::Peaks, Some(verify), true)
+        .map_err(|e| DesignError::Failed(format!("case {id} verification: {e}")))?;
+    let scenarios = pe.spread.map(|(mean, std)| ScenarioSummary {
+        count: 1 + dp.scenarios.len(),
+        kappa: dp.kappa,
+        objective_mean: mean * dp.f_ref,
+        objective_std: std * dp.f_ref,
+        robust_objective: (mean + dp.kappa * std) * dp.f_ref,
+    });
     let feasible = pe.constraints.iter().all(|c| c.satisfied);
     let gears = plant.gears();
     let objective = weighted_objective(&dp.weights, &pe.outcome.metrics);
@@ -996,10 +1012,48 @@ fn verify_case(
             max_real_eigenvalue: pe.max_real_eig,
             gears: gears.iter().map(|g| g.check()).collect(),
             shaper: (!plant.shaper().is_step()).then(|| plant.shaper().clone()),
+            scenarios,
             optimiser: opt,
         },
         pe.outcome.histories,
     ))
+}
+
+/// The studies of the robust design's scenario set: the problem with each
+/// of `scenarios` Sobol samples of its uncertainty in place, on the
+/// nominal study's integrator.
+fn scenario_studies(
+    problem: &ProblemSpec,
+    rs: &crate::problem::RobustDesignSpec,
+    method: crate::sim::integrator::Method,
+) -> Result<Vec<Study>, DesignError> {
+    let names: Vec<&str> = problem
+        .uncertainty
+        .iter()
+        .map(|u| u.path.as_str())
+        .collect();
+    crate::problem::uncertainty::sample_parameters(problem, rs.scenarios, rs.seed)
+        .iter()
+        .enumerate()
+        .map(|(k, v)| {
+            let at = || {
+                names
+                    .iter()
+                    .zip(v)
+                    .map(|(n, x)| format!("{n} = {x:.6}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            let q = crate::problem::uncertainty::perturbed(problem, v).map_err(|e| {
+                DesignError::Failed(format!("robust scenario {} ({}): {e}", k + 1, at()))
+            })?;
+            let mut s = Study::new(&q).map_err(|e| {
+                DesignError::Failed(format!("robust scenario {} ({}): {e}", k + 1, at()))
+            })?;
+            s.set_integrator(method);
+            Ok(s)
+        })
+        .collect()
 }
 
 /// Runs the design of a problem; `observer` sees every iteration of the
@@ -1135,6 +1189,32 @@ pub fn run_design(
         "case5", &mut dp5, &solver, &mut ck, &ck_path, opts, starts, observer, &x5,
     )?;
     let (plant5, g5) = dp5.point(&r5.x);
+    // Case 6, the robust design (MODEL.md §9), from case 4's optimum.
+    let scenario_studies = match &design.robust {
+        Some(rs) => scenario_studies(problem, rs, study.settings().integrator)?,
+        None => Vec::new(),
+    };
+    let case6 = match &design.robust {
+        None => None,
+        Some(rs) => {
+            let mut dp6 = SlewDesign::robust(&study, &scenario_studies, rs.kappa, f_ref)
+                .ok_or(DesignError::NoDesign)?;
+            let x6 = dp6.start_point();
+            let (r6, refine6, agree6) = optimise_started(
+                "case6",
+                &mut dp6,
+                &solver,
+                &mut ck,
+                &ck_path,
+                opts,
+                1,
+                observer,
+                &x6,
+                Some(&r4.x),
+            )?;
+            Some((dp6, r6, refine6, agree6))
+        }
+    };
     let optimisation_seconds = opt_start.elapsed().as_secs_f64();
     let v = &opts.verify;
     let cases = [
@@ -1182,7 +1262,22 @@ pub fn run_design(
     let mut results = Vec::new();
     let mut histories = Vec::new();
     for (id, name, desc, plant, g, opt) in cases {
-        let (c, h) = verify_case(&study, &dp4, id, name, desc, plant, g, opt, v)?;
+        let (c, h) = verify_case(&dp4, id, name, desc, plant, g, opt, v)?;
+        results.push(c);
+        histories.push(h);
+    }
+    if let Some((dp6, r6, refine6, agree6)) = &case6 {
+        let (plant6, g6) = dp6.point(&r6.x);
+        let (c, h) = verify_case(
+            dp6,
+            6,
+            "robust_design",
+            "noncircular pairs and gains for mean + κ·std over the scenario set, every constraint on every scenario",
+            &plant6,
+            &g6,
+            Some(summary(r6, 1, *agree6, *refine6, dp6)),
+            v,
+        )?;
         results.push(c);
         histories.push(h);
     }
@@ -1255,6 +1350,15 @@ pub fn write_result(result: &DesignResult, dir: &Path) -> Result<(), DesignError
     };
     let text = serde_json::to_string_pretty(&design).map_err(std::io::Error::other)?;
     write_atomic(&dir.join("design.json"), text.as_bytes())?;
+    if let Some(c6) = result.cases.iter().find(|c| c.id == 6) {
+        let robust = DesignFileSpec {
+            laws: c6.laws.clone(),
+            gains: c6.gains.clone(),
+            ..design
+        };
+        let text = serde_json::to_string_pretty(&robust).map_err(std::io::Error::other)?;
+        write_atomic(&dir.join("design_robust.json"), text.as_bytes())?;
+    }
     let ck = dir.join("checkpoint.json");
     if ck.exists() {
         std::fs::remove_file(&ck)

@@ -4,6 +4,7 @@
 //! lengths, uncrossed bounds, sizes that match), so the models can assume it.
 
 pub mod schema;
+pub mod uncertainty;
 
 pub use schema::*;
 
@@ -224,6 +225,9 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
             c.fail("design", "a design needs a control section (LQR weights)");
         }
         check_design(&mut c, d, &p.pairs);
+        if let Some(r) = &d.robust {
+            check_robust(&mut c, r, p.uncertainty.is_empty());
+        }
     }
     check_uncertainty(&mut c, p);
     let s = &p.simulation;
@@ -416,6 +420,37 @@ pub fn pointer(path: &str) -> Option<String> {
         }
     }
     Some(out)
+}
+
+/// Scenario sets of 1 to this many samples: each costs a slew per
+/// evaluation of case 6.
+pub const MAX_SCENARIOS: usize = 64;
+
+fn check_robust(c: &mut Checker, r: &RobustDesignSpec, no_uncertainty: bool) {
+    if no_uncertainty {
+        c.fail(
+            "design.robust",
+            "a robust design needs uncertain parameters: give `uncertainty`",
+        );
+    }
+    if r.scenarios == 0 || r.scenarios > MAX_SCENARIOS {
+        c.fail(
+            "design.robust.scenarios",
+            format!("give 1 to {MAX_SCENARIOS} scenarios, got {}", r.scenarios),
+        );
+    }
+    if !(r.kappa.is_finite() && (0.0..=10.0).contains(&r.kappa)) {
+        c.fail(
+            "design.robust.kappa",
+            format!("must lie in [0, 10], got {}", r.kappa),
+        );
+    }
+    if r.check_samples > uncertainty::MAX_SAMPLES {
+        c.fail(
+            "design.robust.check_samples",
+            format!("at most {}", uncertainty::MAX_SAMPLES),
+        );
+    }
 }
 
 /// Uncertain parameters name numbers of this problem (with a plant) and

@@ -431,6 +431,41 @@ pub struct DesignSpec {
     /// (default), `"peaks"` or `{"ks": {"rho": 100}}` (see the README).
     #[serde(default)]
     pub time_maxima: TimeMaxima,
+    /// Robust design (MODEL.md §9): adds case 6, the design optimised over
+    /// a fixed scenario set of the problem's `uncertainty`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robust: Option<RobustDesignSpec>,
+}
+
+/// Case 6 (MODEL.md §9): c1, c2 and the gains optimised for the mean plus
+/// κ standard deviations of the objective over the nominal plant and
+/// `scenarios` samples of `uncertainty`, every constraint on every
+/// scenario; then checked, with case 4, by a Monte Carlo of
+/// `check_samples` fresh samples.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RobustDesignSpec {
+    /// Samples in the scenario set besides the nominal plant (1 to 64).
+    pub scenarios: usize,
+    /// Weight of the standard deviation (default 0: the mean).
+    #[serde(default)]
+    pub kappa: f64,
+    /// Seed of the scenario set's Sobol sequence (default 2; the Monte
+    /// Carlo check uses another stream, so its samples are fresh).
+    #[serde(default = "default_scenario_seed")]
+    pub seed: u32,
+    /// Samples of the Monte Carlo check of cases 4 and 6 (default 1000;
+    /// 0 skips it).
+    #[serde(default = "default_check_samples")]
+    pub check_samples: usize,
+}
+
+fn default_scenario_seed() -> u32 {
+    2
+}
+
+fn default_check_samples() -> usize {
+    1000
 }
 
 /// The smooth form of the max-over-time constraints (MODEL.md §7): per

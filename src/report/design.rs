@@ -332,10 +332,81 @@ pub fn report_markdown(r: &DesignResult) -> String {
     s
 }
 
+/// The robust design's section (case 6, MODEL.md §9): its scenario set,
+/// and the Monte Carlo check of cases 4 and 6 on fresh samples; empty
+/// without case 6.
+pub fn robust_markdown(r: &DesignResult, check: Option<&crate::robust::RobustResult>) -> String {
+    let mut s = String::new();
+    let Some(c6) = r.cases.iter().find(|c| c.id == 6) else {
+        return s;
+    };
+    let _ = writeln!(s, "\n## Robust design (case 6)\n");
+    if let Some(sc) = &c6.scenarios {
+        let _ = writeln!(
+            s,
+            "Case 6 minimised mean + κ·std of the objective over {} scenarios (the nominal plant and {} \
+             samples of `uncertainty`), κ = {}, with every constraint held on every scenario: on that set \
+             mean {:.4e}, std {:.4e}, mean + κ·std {:.4e}. Its design file is `design_robust.json` \
+             (`slewgear gear PROBLEM --design design_robust.json --out DIR` draws its cams).\n",
+            sc.count,
+            sc.count - 1,
+            sc.kappa,
+            sc.objective_mean,
+            sc.objective_std,
+            sc.robust_objective
+        );
+    }
+    let Some(m) = check else {
+        return s;
+    };
+    let _ = writeln!(
+        s,
+        "Checked on {} fresh samples (Sobol seed {}, not the scenario set's), both designs on the same \
+         samples (`robust_check/robust.md`):\n",
+        m.samples, m.seed
+    );
+    let _ = writeln!(
+        s,
+        "| design | objective mean | objective 95 % | tip_ise 95 % (m²·s) | residual_tip holds | all constraints hold | failed samples |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for d in &m.designs {
+        let tip = d
+            .metrics
+            .iter()
+            .filter(|(k, _)| k.starts_with("tip_ise"))
+            .map(|(_, v)| format!("{:.4e}", v.q95))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let res: Vec<String> = d
+            .constraint_probability
+            .iter()
+            .filter(|(k, _)| k.starts_with("residual_tip"))
+            .map(|(_, p)| format!("{:.1} %", 100.0 * p))
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {} | {:.4e} | {:.4e} | {tip} | {} | {:.1} % | {} |",
+            d.name,
+            d.objective.mean,
+            d.objective.q95,
+            res.join(", "),
+            100.0 * d.all_constraints_probability,
+            d.failed_samples
+        );
+    }
+    s
+}
+
 /// Writes report.md, every figure of a design run and report.html (the
 /// same text with every figure inline) into `dir`.
-pub fn write_design_report(r: &DesignResult, dir: &Path) -> std::io::Result<()> {
-    let md = report_markdown(r);
+pub fn write_design_report(
+    r: &DesignResult,
+    check: Option<&crate::robust::RobustResult>,
+    dir: &Path,
+) -> std::io::Result<()> {
+    let mut md = report_markdown(r);
+    md.push_str(&robust_markdown(r, check));
     write_atomic(&dir.join("report.md"), md.as_bytes())?;
     write_figures(r, dir)?;
     write_atomic(

@@ -221,7 +221,7 @@ fn write_figures(r: &SweepResult, dir: &Path) -> std::io::Result<()> {
         &dir.join("gains.svg"),
         svg(Chart {
             title: &format!(
-                "{} — case 4 gains against {x_label} (converged, verified points)",
+                "{} — case 4 gains, normalised, against {x_label}",
                 r.problem
             ),
             x_label,
@@ -392,7 +392,13 @@ pub fn sweep_markdown(r: &SweepResult) -> String {
         let n0 = p.case(3).map_or("—".into(), |k| {
             gear_values(&k.laws)
                 .iter()
-                .map(|(_, v)| format!("{v:.4}"))
+                .map(|(name, v)| {
+                    let at = k
+                        .at_bounds
+                        .iter()
+                        .any(|b| *b == name.replace(" pair ", "_"));
+                    format!("{v:.4}{}", if at { " (at its bound)" } else { "" })
+                })
                 .collect::<Vec<_>>()
                 .join(", ")
         });

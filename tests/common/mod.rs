@@ -1,6 +1,8 @@
 //! Shared fixtures: the shipped reference problems.
 #![allow(dead_code)]
 
+pub mod fuzz;
+
 use slewgear::problem::{self, ProblemSpec};
 use slewgear::study::OneBeamStudy;
 use std::path::Path;

@@ -1,0 +1,211 @@
+//! The structure-aware fuzzer (tests/common/fuzz.rs) on the files a run
+//! reads back: checkpoints (`design --resume`) and a sweep's shard and
+//! point records (`merge`). Mutated checkpoints are fed both as they are
+//! (the checksum refuses them) and signed again, so the validation behind
+//! the checksum is reached. Whatever the file, the command exits with a
+//! code it documents — never a panic (101), never a hang.
+//!
+//! In `cargo test` it runs 64 cases per target with a fixed seed; the long
+//! run is `PROPTEST_CASES=2000 PROPTEST_RNG_SEED=<n> cargo test --release
+//! --test fuzz_run_files`.
+
+mod common;
+
+use common::fuzz::{config, mutate};
+use common::tiny_problem;
+use proptest::prelude::*;
+use serde_json::Value;
+use slewgear::design::run::checkpoint_digest;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+/// A run that takes longer than this is a hang (the cases stop after two
+/// iterations or merge a few files: seconds).
+const HANG: Duration = Duration::from_secs(120);
+
+fn run_bounded(args: &[&str]) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            return child.wait_with_output().unwrap();
+        }
+        if t.elapsed() > HANG {
+            let _ = child.kill();
+            panic!("slewgear {args:?} hung for {HANG:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+struct Fixture {
+    dir: PathBuf,
+    problem: PathBuf,
+    /// (checkpoint JSON, the iteration count the run stopped at).
+    checkpoints: Vec<(Value, usize)>,
+    /// A finished two-point sweep folder.
+    sweep: PathBuf,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let dir = std::env::temp_dir().join(format!("slewgear_fuzzrun_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let problem = tiny_problem(&dir);
+        let p = problem.to_str().unwrap();
+        let mut checkpoints = Vec::new();
+        // Early in case 3, and later with finished cases in `completed`.
+        for stop in [2usize, 90] {
+            let out = dir.join(format!("stop{stop}"));
+            let o = run_bounded(&[
+                "design",
+                p,
+                "--out",
+                out.to_str().unwrap(),
+                "--quiet",
+                "--stop-after",
+                &stop.to_string(),
+            ]);
+            assert_eq!(
+                o.status.code(),
+                Some(3),
+                "{}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            let ck: Value =
+                serde_json::from_slice(&std::fs::read(out.join("checkpoint.json")).unwrap())
+                    .unwrap();
+            checkpoints.push((ck, stop));
+        }
+        let sweep = dir.join("sweep");
+        let o = run_bounded(&[
+            "sweep",
+            p,
+            "--vary",
+            "slew.required_time_s=5:6:2",
+            "--out",
+            sweep.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert!(
+            matches!(o.status.code(), Some(0 | 4)),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        Fixture {
+            dir,
+            problem,
+            checkpoints,
+            sweep,
+        }
+    })
+}
+
+fn case_dir(tag: &str) -> PathBuf {
+    static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let k = N.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let d = fixture().dir.join(format!("{tag}{k}"));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let t = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &t);
+        } else {
+            std::fs::copy(e.path(), t).unwrap();
+        }
+    }
+}
+
+fn no_panic(o: &Output, allowed: &[i32]) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        o.status.code().is_some_and(|c| allowed.contains(&c)),
+        "exit {:?}: {err}",
+        o.status.code()
+    );
+}
+
+proptest! {
+    #![proptest_config(config())]
+
+    /// Resuming from a mutated checkpoint: refused by name (2), or resumed
+    /// and stopped again (3), or finished (0, 4).
+    #[test]
+    fn mutated_checkpoints_are_refused_or_resumed(
+        which in 0usize..2,
+        picks in proptest::collection::vec((0usize..100_000, 0usize..100), 1..4),
+        resign in any::<bool>(),
+    ) {
+        let f = fixture();
+        let (ck, stop) = &f.checkpoints[which];
+        let mut v = mutate(ck, &picks);
+        if resign {
+            let sum = checkpoint_digest(&v);
+            if let Some(c) = v.get_mut("checksum") {
+                *c = Value::String(sum);
+            }
+        }
+        let out = case_dir("ck");
+        std::fs::write(out.join("checkpoint.json"), serde_json::to_vec(&v).unwrap()).unwrap();
+        let o = run_bounded(&[
+            "design",
+            f.problem.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--resume",
+            "--quiet",
+            "--stop-after",
+            &(stop + 2).to_string(),
+        ]);
+        no_panic(&o, &[0, 2, 3, 4]);
+        if std::env::var_os("FUZZ_REPORT").is_some() {
+            // For the long run's account: what each case came to.
+            let err = String::from_utf8_lossy(&o.stderr);
+            let why = err.split(": ").nth(2).unwrap_or("").chars().take(50).collect::<String>();
+            eprintln!("fuzz-outcome resign={resign} exit={:?} {why}", o.status.code());
+        }
+        if o.status.code() == Some(2) {
+            let err = String::from_utf8_lossy(&o.stderr);
+            prop_assert!(err.contains("checkpoint"), "{}", err);
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    /// Merging a sweep whose shard manifest or a point record is mutated:
+    /// merged (0, 4) or refused by name (2).
+    #[test]
+    fn mutated_sweep_records_are_merged_or_refused(
+        which in 0usize..3,
+        picks in proptest::collection::vec((0usize..100_000, 0usize..100), 1..4),
+    ) {
+        let f = fixture();
+        let d = case_dir("sw");
+        copy_dir(&f.sweep, &d);
+        let file = match which {
+            0 => d.join("shard.json"),
+            1 => d.join("points/p0000/point.json"),
+            _ => d.join("points/p0001/point.json"),
+        };
+        let v: Value = serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+        std::fs::write(&file, serde_json::to_vec(&mutate(&v, &picks)).unwrap()).unwrap();
+        let o = run_bounded(&["merge", d.to_str().unwrap()]);
+        no_panic(&o, &[0, 2, 4]);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
