@@ -169,7 +169,12 @@ pub fn run(
     }
     // A result or report of an earlier run would be stale beside a run that
     // fails or is interrupted: remove them before this one starts.
-    for name in ["result.json", "design.json", "report.md"] {
+    for name in [
+        "result.json",
+        "design.json",
+        "design_robust.json",
+        "report.md",
+    ] {
         let f = dir.join(name);
         if f.exists() {
             std::fs::remove_file(&f).map_err(|e| {
@@ -180,10 +185,23 @@ pub fn run(
             })?;
         }
     }
+    // The robust check of an earlier run is stale too.
+    let check_dir = dir.join("robust_check");
+    if check_dir.exists() {
+        std::fs::remove_dir_all(&check_dir).map_err(|e| {
+            io_fail(std::io::Error::new(
+                e.kind(),
+                format!("{}: {e}", check_dir.display()),
+            ))
+        })?;
+    }
     let result = run_design(&p, &opts, &mut observer).map_err(|e| {
         bar.finish_and_clear();
         let code = match e {
-            DesignError::Study(_) | DesignError::NoDesign | DesignError::BadCheckpoint(_) => 2,
+            DesignError::Study(_)
+            | DesignError::NoDesign
+            | DesignError::BadCheckpoint(_)
+            | DesignError::Scenario(_) => 2,
             DesignError::Interrupted { .. } => 3,
             _ => 1,
         };

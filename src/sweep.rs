@@ -103,20 +103,38 @@ pub struct Grid {
 
 impl Grid {
     pub fn new(axes: Vec<Axis>) -> Result<Self, String> {
+        let g = Grid { axes };
+        g.check()?;
+        Ok(g)
+    }
+
+    /// The limits [`Axis`] parsing and [`Grid::new`] hold, checked again
+    /// for a grid read from a file (a shard manifest).
+    pub fn check(&self) -> Result<(), String> {
+        let axes = &self.axes;
         if axes.is_empty() || axes.len() > 2 {
             return Err("give one or two --vary fields".into());
         }
         if axes.len() == 2 && axes[0].path == axes[1].path {
             return Err(format!("`{}` is varied twice", axes[0].path));
         }
-        let g = Grid { axes };
-        if g.len() > MAX_POINTS {
-            return Err(format!(
-                "{} points: a sweep has at most {MAX_POINTS}",
-                g.len()
-            ));
+        let mut total: usize = 1;
+        for a in axes {
+            if a.n == 0 || a.n > MAX_AXIS_POINTS {
+                return Err(format!("`{}`: N must be 1 to {MAX_AXIS_POINTS}", a.path));
+            }
+            if !(a.lo.is_finite() && a.hi.is_finite()) || (a.n == 1) != (a.lo == a.hi) {
+                return Err(format!(
+                    "`{}`: LO and HI must be finite, equal exactly when N = 1",
+                    a.path
+                ));
+            }
+            total = total.saturating_mul(a.n);
         }
-        Ok(g)
+        if total > MAX_POINTS {
+            return Err(format!("{total} points: a sweep has at most {MAX_POINTS}"));
+        }
+        Ok(())
     }
     pub fn len(&self) -> usize {
         self.axes.iter().map(|a| a.n).product()
@@ -255,6 +273,19 @@ impl Points {
                     reason: format!("`{}` {reason}", a.path),
                 }),
             }
+        }
+        // `….deg` and `….rad` of one angle are one field.
+        let pointers: Vec<&str> = slots
+            .iter()
+            .map(|s| match s {
+                Slot::Number { pointer, .. } | Slot::Angle { pointer, .. } => pointer.as_str(),
+            })
+            .collect();
+        if pointers.len() == 2 && pointers[0] == pointers[1] {
+            errors.push(FieldError {
+                path: "--vary[1]".into(),
+                reason: "names the same field as --vary[0]".into(),
+            });
         }
         if !errors.is_empty() {
             return Err(errors);
@@ -578,11 +609,23 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, MergeErro
 /// Reads a shard folder: `shard.json` and every `points/*/point.json`.
 pub fn read_shard(dir: &Path) -> Result<ShardOutput, MergeError> {
     let manifest: ShardManifest = read_json(&dir.join("shard.json"))?;
+    let bad = |reason: String| MergeError::Bad {
+        file: dir.join("shard.json").display().to_string(),
+        reason,
+    };
     if manifest.format != SHARD_FORMAT {
-        return Err(MergeError::Bad {
-            file: dir.join("shard.json").display().to_string(),
-            reason: format!("format: `{}` is not `{SHARD_FORMAT}`", manifest.format),
-        });
+        return Err(bad(format!(
+            "format: `{}` is not `{SHARD_FORMAT}`",
+            manifest.format
+        )));
+    }
+    manifest
+        .grid
+        .check()
+        .map_err(|e| bad(format!("grid: {e}")))?;
+    let s = manifest.shard;
+    if s.n == 0 || s.k == 0 || s.k > s.n || s.n > MAX_POINTS {
+        return Err(bad(format!("shard: {}/{} is not 1 ≤ K ≤ N", s.k, s.n)));
     }
     let mut points = Vec::new();
     let pdir = dir.join("points");

@@ -274,6 +274,12 @@ fn base_run(
             code: 1,
             msg: e.to_string(),
         }),
+        // Bad input of the base run is bad input of the sweep: every shard
+        // must start from the same base optimum, never silently without it.
+        Err(e @ (DesignError::BadCheckpoint(_) | DesignError::Scenario(_))) => Err(Failure {
+            code: 2,
+            msg: format!("{}: base run: {e}", dir.display()),
+        }),
         Err(e) => {
             eprintln!(
                 "{}: the base problem could not be designed ({e}); every point starts from its own problem",

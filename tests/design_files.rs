@@ -121,6 +121,32 @@ fn cam_dxf_round_trips_the_pitch_curves_and_closes_the_outline() {
         dir.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The same cams a second later (and in another time zone) are the same
+    // bytes: the header dates are fixed, not the clock's.
+    std::thread::sleep(std::time::Duration::from_millis(1100));
+    let again = dir.join("again");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .args([
+            "gear",
+            "problems/one_beam.json",
+            "--design",
+            "results/one_beam/result.json",
+            "--out",
+            again.to_str().unwrap(),
+        ])
+        .env("TZ", "Asia/Kolkata")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for cam in ["driving", "driven"] {
+        let f = format!("pitch_{cam}.dxf");
+        let (a, b) = (
+            std::fs::read(dir.join(&f)).unwrap(),
+            std::fs::read(again.join(&f)).unwrap(),
+        );
+        assert!(a == b, "{f} differs between two runs");
+        assert!(String::from_utf8_lossy(&a).contains("$TDUCREATE\r\n 40\r\n2451544.5\r\n"));
+    }
     for cam in ["driving", "driven"] {
         let csv = std::fs::read_to_string(dir.join(format!("pitch_{cam}.csv"))).unwrap();
         let pts: Vec<(f64, f64)> = csv

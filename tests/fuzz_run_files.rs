@@ -6,17 +6,17 @@
 //! code it documents — never a panic (101), never a hang.
 //!
 //! In `cargo test` it runs 64 cases per target with a fixed seed; the long
-//! run is `PROPTEST_CASES=2000 PROPTEST_RNG_SEED=<n> cargo test --release
+//! run is `PROPTEST_CASES=8000 PROPTEST_RNG_SEED=<n> cargo test --release
 //! --test fuzz_run_files`.
 
 mod common;
 
 use common::fuzz::{config, mutate};
-use common::tiny_problem;
+use common::{copy_dir, tiny_problem};
 use proptest::prelude::*;
 use serde_json::Value;
 use slewgear::design::run::checkpoint_digest;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
@@ -116,19 +116,6 @@ fn case_dir(tag: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let t = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_dir(&e.path(), &t);
-        } else {
-            std::fs::copy(e.path(), t).unwrap();
-        }
-    }
 }
 
 fn no_panic(o: &Output, allowed: &[i32]) {

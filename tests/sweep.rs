@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{slewgear, tiny_problem};
+use common::{copy_dir, slewgear, tiny_problem};
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
@@ -219,19 +219,6 @@ fn sharded_and_resumed_sweeps_equal_the_whole_one_and_merge_refuses_bad_sets() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("p0001/point.json"), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let t = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_dir(&e.path(), &t);
-        } else {
-            std::fs::copy(e.path(), t).unwrap();
-        }
-    }
 }
 
 #[test]

@@ -94,9 +94,7 @@ start() {
     configure
     start_munge
     export SLURM_CONF="$conf"
-    pkill -x slurmctld 2>/dev/null || true
-    pkill -x slurmd 2>/dev/null || true
-    sleep 0.5
+    stop
     /usr/sbin/slurmctld -f "$conf"
     /usr/sbin/slurmd -f "$conf"
     for _ in $(seq 150); do
@@ -112,9 +110,21 @@ start() {
     return 1
 }
 
+# Only this cluster's daemons, by their pid files: never another slurmd
+# or slurmctld on the machine.
 stop() {
-    pkill -x slurmd 2>/dev/null || true
-    pkill -x slurmctld 2>/dev/null || true
+    local pid f
+    for f in "$state/slurmd.pid" "$state/slurmctld.pid"; do
+        [ -s "$f" ] || continue
+        pid="$(cat "$f")"
+        if kill "$pid" 2>/dev/null; then
+            for _ in $(seq 50); do
+                kill -0 "$pid" 2>/dev/null || break
+                sleep 0.1
+            done
+        fi
+        rm -f "$f"
+    done
 }
 
 case "${1:-}" in

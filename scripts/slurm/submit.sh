@@ -15,7 +15,7 @@
 # (0: every point converged and verified, 4: some did not, 2: refused).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-if [ $# -lt 5 ]; then
+if [ $# -lt 4 ]; then
     sed -n '2,16p' "$0" >&2
     exit 2
 fi
@@ -62,5 +62,14 @@ while :; do
     esac
     sleep 0.5
 done
-code="$(sed -n 's/.* ExitCode=\([0-9]*\):.*/\1/p' <<<"$info" | head -n 1)"
-exit "${code:-1}"
+# Only a merge that ran to its end has an exit code worth passing on; a
+# cancelled, timed-out or lost one reports 0:0 or 0:15 and is a failure.
+case "$info" in
+    *JobState=COMPLETED*|*JobState=FAILED*)
+        code="$(sed -n 's/.* ExitCode=\([0-9]*\):.*/\1/p' <<<"$info" | head -n 1)"
+        exit "${code:-1}" ;;
+    *)
+        state="$(grep -o 'JobState=[A-Z_]*' <<<"$info" | head -n 1)"
+        echo "merge job $merge did not run to its end ($state)" >&2
+        exit 1 ;;
+esac

@@ -827,3 +827,63 @@ fn frozen(pe: &PointEvaluation) -> Frozen {
         scenarios: pe.scenarios.iter().map(frozen).collect(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn evaluation(objective: f64, gs: &[f64], rows: &[&[f64]]) -> PointEvaluation {
+        PointEvaluation {
+            outcome: Outcome {
+                metrics: Metrics {
+                    joints: Vec::new(),
+                    quadratic_index: 0.0,
+                    steps: 0,
+                    rejected_steps: 0,
+                    evaluations: 0,
+                },
+                plan: StepPlan { legs: Vec::new() },
+                histories: Vec::new(),
+            },
+            constraints: gs
+                .iter()
+                .enumerate()
+                .map(|(k, &g)| ConstraintValue {
+                    name: format!("c{k}"),
+                    value: g,
+                    limit: 0.0,
+                    kind: Sense::Max,
+                    g,
+                    scale: 1.0,
+                    satisfied: g <= 0.0,
+                    active: false,
+                })
+                .collect(),
+            rows: rows.iter().map(|r| r.to_vec()).collect(),
+            objective,
+            max_real_eig: -objective,
+            scenarios: Vec::new(),
+            spread: None,
+        }
+    }
+
+    /// Mean + κ·(population) std of the objective; each constraint at its
+    /// worst scenario (the nominal on a tie); every scenario's rows, the
+    /// nominal's first; the largest eigenvalue real part.
+    #[test]
+    fn scenarios_combine_to_mean_plus_kappa_std_and_worst_constraints() {
+        let nominal = evaluation(1.0, &[-0.5, 0.1], &[&[-0.5], &[0.1, 0.0]]);
+        let s1 = evaluation(2.0, &[-0.2, 0.1], &[&[-0.2], &[0.1, -1.0]]);
+        let s2 = evaluation(3.0, &[-0.9, -0.3], &[&[-0.9], &[-0.3, -0.4]]);
+        let c = combine_scenarios(nominal, vec![s1, s2], 2.0);
+        let std = (2.0f64 / 3.0).sqrt();
+        assert!((c.objective - (2.0 + 2.0 * std)).abs() < 1e-15);
+        assert_eq!(c.spread, Some((2.0, std)));
+        assert_eq!(c.constraints[0].g, -0.2);
+        assert_eq!(c.constraints[1].g, 0.1);
+        assert_eq!(c.rows[0], [-0.5, -0.2, -0.9]);
+        assert_eq!(c.rows[1], [0.1, 0.0, 0.1, -1.0, -0.3, -0.4]);
+        assert_eq!(c.max_real_eig, -1.0);
+        assert_eq!(c.scenarios.len(), 2);
+    }
+}

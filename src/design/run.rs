@@ -117,6 +117,10 @@ pub enum DesignError {
     /// A checkpoint that does not fit the problem or the solver (bad input).
     #[error("{0}")]
     BadCheckpoint(String),
+    /// A sample of the robust design's scenario set that is no plant a
+    /// design can be run on (bad input: `uncertainty`, `design.robust`).
+    #[error("{0} (design.robust: narrow `uncertainty` or choose another seed)")]
+    Scenario(String),
     #[error("writing results: {0}")]
     Io(#[from] std::io::Error),
 }
@@ -362,7 +366,7 @@ pub struct DesignResult {
 }
 
 /// The checkpoint format this build writes and reads.
-pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-3";
+pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-4";
 
 /// The checksum of a checkpoint: FNV-1a of its JSON value (`checksum`
 /// empty), so a fuzzer can sign an edited one and reach the validation
@@ -654,6 +658,62 @@ fn optimise_case(
     Ok(best)
 }
 
+/// Restarts after a stall at most this many times per optimisation.
+const RESTARTS: usize = 2;
+
+/// [`optimise_case`], restarted from its own end point while it ends
+/// `stalled` or `stalled_infeasible` (no acceptable step) and the restart
+/// ranks better (converged and feasible first, then the objective): a fresh start resets the
+/// quasi-Newton matrix and the trust region and freezes a new step
+/// sequence there, which is what a stall near an optimum usually lacks.
+/// Each restart is its own checkpointed key (`key_restartK`); the cost is
+/// every run's.
+#[allow(clippy::too_many_arguments)] // the run's context
+fn optimise_case_restarting(
+    key: &str,
+    dp: &SlewDesign<'_>,
+    x0: &[f64],
+    grg: &Sqp,
+    ck: &mut Checkpoint,
+    ck_path: &Path,
+    stop: &Stop<'_>,
+    multistarts: usize,
+    observer: &mut dyn FnMut(&str, &IterRecord),
+) -> Result<OptResult, DesignError> {
+    let mut r = optimise_case(key, dp, x0, grg, ck, ck_path, stop, multistarts, observer)?;
+    let tol = grg.settings().feasibility_tolerance;
+    for k in 1..=RESTARTS {
+        if !matches!(r.status, Status::Stalled | Status::StalledInfeasible) {
+            break;
+        }
+        let x = r.x.clone();
+        let next = optimise_case(
+            &format!("{key}_restart{k}"),
+            dp,
+            &x,
+            grg,
+            ck,
+            ck_path,
+            stop,
+            1,
+            observer,
+        )?;
+        let (it, ev) = (
+            r.iterations + next.iterations,
+            r.evaluations + next.evaluations,
+        );
+        let improved = rank(&next, tol) < rank(&r, tol);
+        if improved {
+            r = next;
+        }
+        (r.iterations, r.evaluations) = (it, ev);
+        if !improved {
+            break;
+        }
+    }
+    Ok(r)
+}
+
 /// Starting points of a multistart: `x0` first, then Halton points with
 /// the gear variables spread over their bounds and each gain at 0.5–1.5
 /// times its value in `x0` (a gain drawn across its whole ±20·|G₀ᵢ| box
@@ -707,7 +767,7 @@ fn optimise_verified_form(
     x0: &[f64],
 ) -> Result<(OptResult, usize, usize), DesignError> {
     let x0 = x0.to_vec();
-    let mut r = optimise_case(
+    let mut r = optimise_case_restarting(
         key,
         dp,
         &x0,
@@ -741,7 +801,7 @@ fn optimise_verified_form(
         }
         let x = r.x.clone();
         let (spent_i, spent_e) = (r.iterations, r.evaluations);
-        r = optimise_case(
+        r = optimise_case_restarting(
             &format!("{key}_refine{round}"),
             dp,
             &x,
@@ -869,7 +929,26 @@ fn optimise_started(
         .collect();
     let tol = grg.settings().feasibility_tolerance;
     let fresh = dp.extra_backoff.clone();
-    let warm_run = optimise_verified(key, dp, grg, ck, ck_path, opts, 1, observer, &xw)?;
+    // A warm start this problem cannot evaluate (a slew that fails there)
+    // is no start: the problem's own start runs instead.
+    let warm_run = match optimise_verified(key, dp, grg, ck, ck_path, opts, 1, observer, &xw) {
+        Ok(r) => r,
+        Err(DesignError::Failed(_)) => {
+            dp.extra_backoff = fresh;
+            return optimise_verified(
+                &format!("{key}_cold"),
+                dp,
+                grg,
+                ck,
+                ck_path,
+                opts,
+                multistarts,
+                observer,
+                x0,
+            );
+        }
+        Err(e) => return Err(e),
+    };
     if judged_ok(dp, &warm_run.0, tol, &opts.verify) {
         return Ok(warm_run);
     }
@@ -1045,10 +1124,10 @@ fn scenario_studies(
                     .join(", ")
             };
             let q = crate::problem::uncertainty::perturbed(problem, v).map_err(|e| {
-                DesignError::Failed(format!("robust scenario {} ({}): {e}", k + 1, at()))
+                DesignError::Scenario(format!("robust scenario {} ({}): {e}", k + 1, at()))
             })?;
             let mut s = Study::new(&q).map_err(|e| {
-                DesignError::Failed(format!("robust scenario {} ({}): {e}", k + 1, at()))
+                DesignError::Scenario(format!("robust scenario {} ({}): {e}", k + 1, at()))
             })?;
             s.set_integrator(method);
             Ok(s)
@@ -1091,6 +1170,13 @@ pub fn run_design(
              objective cannot be normalised (give a metric that the slew makes positive)"
         )));
     }
+    // The robust design's scenarios are built first: one that cannot be
+    // (no stabilising LQR there, an invalid sample) is bad input, found
+    // before any optimisation.
+    let scenario_studies = match &design.robust {
+        Some(rs) => scenario_studies(problem, rs, study.settings().integrator)?,
+        None => Vec::new(),
+    };
     let solver = Sqp::new(opts.optimiser.clone())
         .map_err(|e| DesignError::Failed(format!("optimiser settings: {e}")))?;
     let opt_start = Instant::now();
@@ -1190,10 +1276,6 @@ pub fn run_design(
     )?;
     let (plant5, g5) = dp5.point(&r5.x);
     // Case 6, the robust design (MODEL.md §9), from case 4's optimum.
-    let scenario_studies = match &design.robust {
-        Some(rs) => scenario_studies(problem, rs, study.settings().integrator)?,
-        None => Vec::new(),
-    };
     let case6 = match &design.robust {
         None => None,
         Some(rs) => {

@@ -117,12 +117,51 @@ pub fn cam_dxf(g: &SlewGear, driving: bool) -> dxf::Drawing {
     drawing
 }
 
-/// A drawing's DXF bytes (ASCII).
+/// The header dates a drawing is written with: 2000-01-01 00:00 as a
+/// Julian date. The dxf crate stamps the clock (and the local time zone)
+/// there, and random GUIDs; a drawing of the same cam must be the same
+/// bytes, every run.
+const DXF_DATE: &str = "2451544.5";
+const DXF_DATE_VARIABLES: [&str; 4] = ["$TDCREATE", "$TDUCREATE", "$TDUPDATE", "$TDUUPDATE"];
+const DXF_GUID_VARIABLES: [&str; 2] = ["$FINGERPRINTGUID", "$VERSIONGUID"];
+
+/// A drawing's DXF bytes (ASCII), its dates fixed to [`DXF_DATE`].
 fn dxf_bytes(d: &dxf::Drawing) -> std::io::Result<Vec<u8>> {
     let mut buf = Vec::new();
     d.save(&mut buf)
         .map_err(|e| std::io::Error::other(format!("DXF: {e}")))?;
-    Ok(buf)
+    let text = String::from_utf8(buf).map_err(std::io::Error::other)?;
+    // Group pairs: a `9` code line, the variable's name, its value's code
+    // line, the value.
+    let mut lines: Vec<String> = text.split("\r\n").map(str::to_string).collect();
+    let mut guids = Vec::new();
+    for k in 0..lines.len().saturating_sub(2) {
+        let name = lines[k].trim().to_string();
+        let name = name.as_str();
+        if DXF_DATE_VARIABLES.contains(&name) && lines[k + 1].trim() == "40" {
+            lines[k + 2] = DXF_DATE.into();
+        }
+        if DXF_GUID_VARIABLES.contains(&name) && lines[k + 1].trim() == "2" {
+            lines[k + 2].clear();
+            guids.push(k + 2);
+        }
+    }
+    // The GUIDs (random in the crate) become a hash of the drawing itself:
+    // the same cam, the same GUID; another cam, another.
+    let h = crate::design::run::fnv1a(lines.join("\r\n").as_bytes());
+    for (i, &k) in guids.iter().enumerate() {
+        let g = h ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        let hi = crate::design::run::fnv1a(&g.to_le_bytes());
+        lines[k] = format!(
+            "{:08x}-{:04x}-{:04x}-{:04x}-{:012x}",
+            g >> 32,
+            (g >> 16) & 0xffff,
+            g & 0xffff,
+            hi >> 48,
+            hi & 0xffff_ffff_ffff
+        );
+    }
+    Ok(lines.join("\r\n").into_bytes())
 }
 
 /// Writes both pitch curves of `g` as CSV and DXF: `<prefix>pitch_driving`

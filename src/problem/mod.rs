@@ -445,10 +445,14 @@ fn check_robust(c: &mut Checker, r: &RobustDesignSpec, no_uncertainty: bool) {
             format!("must lie in [0, 10], got {}", r.kappa),
         );
     }
-    if r.check_samples > uncertainty::MAX_SAMPLES {
+    if r.check_samples == 1 || r.check_samples > uncertainty::MAX_SAMPLES {
         c.fail(
             "design.robust.check_samples",
-            format!("at most {}", uncertainty::MAX_SAMPLES),
+            format!(
+                "give 0 (no check) or 2 to {}, got {}",
+                uncertainty::MAX_SAMPLES,
+                r.check_samples
+            ),
         );
     }
 }

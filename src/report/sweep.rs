@@ -12,12 +12,23 @@ use crate::sweep::{PointOutcome, PointRecord, SweepResult};
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The optimised cases a sweep reports, with their short names.
-const CASES: [(u8, &str); 3] = [
+/// The optimised cases a sweep reports, with their short names (case 6
+/// only where the problem asks for a robust design).
+const CASES: [(u8, &str); 4] = [
     (3, "case 3 best circular"),
     (4, "case 4 design"),
     (5, "case 5 shaped circular"),
+    (6, "case 6 robust design"),
 ];
+
+fn cases_of(r: &SweepResult) -> Vec<(u8, &'static str)> {
+    let robust = r.points.iter().any(|p| p.case(6).is_some());
+    CASES
+        .iter()
+        .copied()
+        .filter(|&(id, _)| id != 6 || robust)
+        .collect()
+}
 
 /// A field that is a limit of the design problem: varying it traces a
 /// Pareto front (the objective against what the limit allows).
@@ -85,7 +96,7 @@ fn write_figures(r: &SweepResult, dir: &Path) -> std::io::Result<()> {
     // the others as crosses.
     let (mut lines, mut crosses) = (Vec::new(), Vec::new());
     for (g, (sfx, pts)) in groups.iter().enumerate() {
-        for (c, (id, name)) in CASES.iter().enumerate() {
+        for (c, (id, name)) in cases_of(r).iter().enumerate() {
             let color = if groups.len() > 1 { g } else { c };
             let of = |ok: bool| {
                 pts.iter()
@@ -188,7 +199,7 @@ fn write_figures(r: &SweepResult, dir: &Path) -> std::io::Result<()> {
     )?;
     // Case 4's gains, each over its largest magnitude along the sweep (the
     // outputs differ in units by orders of magnitude).
-    let outputs = outputs(r);
+    let labels = gain_labels(r, true);
     let mut gains = Vec::new();
     for (g, (sfx, pts)) in groups.iter().enumerate() {
         let flat = |p: &PointRecord| -> Option<Vec<f64>> {
@@ -202,7 +213,7 @@ fn write_figures(r: &SweepResult, dir: &Path) -> std::io::Result<()> {
                 .filter_map(|p| Some((p.values[0], *flat(p)?.get(i)?)))
                 .collect();
             let scale = pts_i.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
-            let label = outputs
+            let label = labels
                 .get(i)
                 .cloned()
                 .unwrap_or_else(|| format!("G{}", i + 1));
@@ -233,6 +244,32 @@ fn write_figures(r: &SweepResult, dir: &Path) -> std::io::Result<()> {
         .as_bytes(),
     )?;
     Ok(())
+}
+
+/// Labels of the flattened gains (row-major G) for the table: `G[output]`,
+/// with the motor's row in front when there are several motors; for the
+/// figure, a single motor's are the outputs' names alone.
+fn gain_labels(r: &SweepResult, figure: bool) -> Vec<String> {
+    let outputs = outputs(r);
+    let n = r
+        .points
+        .iter()
+        .find_map(|p| p.case(4))
+        .map_or(0, |k| k.gains.iter().map(Vec::len).sum::<usize>());
+    let cols = outputs.len().max(1);
+    (0..n)
+        .map(|i| {
+            let out = outputs
+                .get(i % cols)
+                .cloned()
+                .unwrap_or_else(|| format!("output {}", i % cols + 1));
+            match (n > cols, figure) {
+                (true, _) => format!("G[{}][{out}]", i / cols),
+                (false, true) => out,
+                (false, false) => format!("G[{out}]"),
+            }
+        })
+        .collect()
 }
 
 fn outputs(r: &SweepResult) -> Vec<String> {
@@ -342,12 +379,19 @@ pub fn sweep_markdown(r: &SweepResult) -> String {
         .map(|a| format!("`{}`", a.path))
         .collect();
     let _ = writeln!(s, "## Objective\n");
+    let robust = cases_of(r).len() > 3;
+    let _ =
+        writeln!(
+        s,
+        "| {} | case 3 best circular | case 4 design | case 5 shaped circular | 4 / 3 | 4 / 5 |{}",
+        head.join(" | "),
+        if robust { " case 6 robust design |" } else { "" }
+    );
     let _ = writeln!(
         s,
-        "| {} | case 3 best circular | case 4 design | case 5 shaped circular | 4 / 3 | 4 / 5 |",
-        head.join(" | ")
+        "|{}",
+        "---|".repeat(head.len() + 5 + usize::from(robust))
     );
-    let _ = writeln!(s, "|{}", "---|".repeat(head.len() + 5));
     for p in &r.points {
         let vals: Vec<String> = p.values.iter().map(|v| format!("{v}")).collect();
         let ratio = |a: u8, b: u8| match (p.case(a), p.case(b)) {
@@ -358,13 +402,18 @@ pub fn sweep_markdown(r: &SweepResult) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} |{}",
             vals.join(" | "),
             cell(p, 3),
             cell(p, 4),
             cell(p, 5),
             ratio(4, 3),
-            ratio(4, 5)
+            ratio(4, 5),
+            if robust {
+                format!(" {} |", cell(p, 6))
+            } else {
+                String::new()
+            }
         );
     }
     let _ = writeln!(s, "\n![objective](objective.svg)\n");
@@ -420,19 +469,10 @@ pub fn sweep_markdown(r: &SweepResult) -> String {
         );
     }
     let _ = writeln!(s, "\n![gears](gears.svg)\n");
-    let outputs = outputs(r);
+    let labels = gain_labels(r, false);
     let _ = writeln!(s, "## Gains of case 4\n");
-    let _ = writeln!(
-        s,
-        "| {} | {} |",
-        head.join(" | "),
-        outputs
-            .iter()
-            .map(|o| format!("G[{o}]"))
-            .collect::<Vec<_>>()
-            .join(" | ")
-    );
-    let _ = writeln!(s, "|{}", "---|".repeat(head.len() + outputs.len().max(1)));
+    let _ = writeln!(s, "| {} | {} |", head.join(" | "), labels.join(" | "));
+    let _ = writeln!(s, "|{}", "---|".repeat(head.len() + labels.len().max(1)));
     for p in &r.points {
         let vals: Vec<String> = p.values.iter().map(|v| format!("{v}")).collect();
         let g = p.case(4).map_or("—".into(), |k| {

@@ -64,3 +64,17 @@ pub fn slewgear(args: &[&str]) -> std::process::Output {
         .output()
         .unwrap()
 }
+
+/// Copies a folder tree (a sweep's shard, to damage a copy of it).
+pub fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let t = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &t);
+        } else {
+            std::fs::copy(e.path(), t).unwrap();
+        }
+    }
+}
