@@ -66,6 +66,23 @@ pub(crate) fn set_threads(threads: Option<usize>) -> Result<(), Failure> {
         })
 }
 
+/// One run per output folder: its lock (a folder held by a live run is
+/// refused, exit 2), and what a killed run left there cleared.
+pub(crate) fn claim_output(dir: &Path) -> Result<OutputLock, Failure> {
+    let lock = OutputLock::claim(dir).map_err(|e| Failure {
+        code: match e {
+            LockError::Held { .. } => 2,
+            LockError::Io(_) => 1,
+        },
+        msg: format!("cannot use the output folder: {e}"),
+    })?;
+    remove_temporaries(dir).map_err(|e| Failure {
+        code: 1,
+        msg: e.to_string(),
+    })?;
+    Ok(lock)
+}
+
 pub fn run(
     path: &Path,
     out: Option<PathBuf>,
@@ -103,18 +120,7 @@ pub fn run(
         ));
         bar.tick();
     };
-    // One run per folder; what a killed run left is cleared first.
-    let _lock = OutputLock::claim(&dir).map_err(|e| Failure {
-        code: match e {
-            LockError::Held { .. } => 2,
-            LockError::Io(_) => 1,
-        },
-        msg: format!("cannot use the output folder: {e}"),
-    })?;
-    remove_temporaries(&dir).map_err(|e| Failure {
-        code: 1,
-        msg: e.to_string(),
-    })?;
+    let _lock = claim_output(&dir)?;
     let io_fail = |e: std::io::Error| Failure {
         code: 1,
         msg: e.to_string(),

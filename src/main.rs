@@ -114,35 +114,7 @@ enum Cmd {
     /// Example: slewgear sweep problems/one_beam.json --vary slew.required_time_s=4:8:9
     ///
     /// Example: slewgear sweep problems/one_beam.json --vary slew.joints[0].target.deg=60:120:4 --shard 2/4 --out /tmp/sw
-    Sweep {
-        problem: PathBuf,
-        /// FIELD=LO:HI:N — a field path as in error messages (an angle with
-        /// its unit: `slew.joints[0].target.deg`); once or twice.
-        #[arg(long, required = true)]
-        vary: Vec<String>,
-        /// Run only shard K of N (points i with i mod N = K − 1).
-        #[arg(long)]
-        shard: Option<String>,
-        /// Sweep folder (default: results/<problem stem>-sweep-<field>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// The base problem's result.json to start the points from (else the
-        /// base is designed into the shard's folder first).
-        #[arg(long)]
-        start: Option<PathBuf>,
-        /// Continue a sweep in its folder (finished points are kept).
-        #[arg(long)]
-        resume: bool,
-        /// Worker threads of each design run (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-        /// Stop after this many points, as if killed (testing).
-        #[arg(long, hide = true)]
-        stop_after_points: Option<usize>,
-    },
+    Sweep(sweep_cmd::SweepArgs),
     /// Merge shard folders of a sweep into sweep.json, sweep.md and figures.
     ///
     /// Refuses shards of different sweeps, missing or duplicated points and
@@ -253,27 +225,7 @@ fn main() -> ExitCode {
             out,
             quiet,
         } => robust_cmd::run(&problem, &design, samples, seed, out, quiet),
-        Cmd::Sweep {
-            problem,
-            vary,
-            shard,
-            out,
-            start,
-            resume,
-            threads,
-            quiet,
-            stop_after_points,
-        } => sweep_cmd::run(sweep_cmd::SweepArgs {
-            problem,
-            vary,
-            shard,
-            out,
-            start,
-            resume,
-            threads,
-            quiet,
-            stop_after_points,
-        }),
+        Cmd::Sweep(args) => sweep_cmd::run(args),
         Cmd::Merge { dirs, out } => sweep_cmd::merge_cmd(&dirs, out),
         Cmd::Simulate {
             problem,

@@ -3,12 +3,12 @@
 //! point, with a progress bar over points; and the merge of shard folders
 //! into `sweep.json`, `sweep.md` and the figures.
 
-use crate::design_cmd::{interrupt_on_signals, set_threads};
+use crate::design_cmd::{claim_output, interrupt_on_signals, set_threads};
 use crate::Failure;
 use indicatif::{ProgressBar, ProgressStyle};
 use slewgear::design::run::{problem_hash, write_result, WarmStart};
 use slewgear::design::{run_design, DesignError, DesignOptions};
-use slewgear::fsutil::{remove_temporaries, write_atomic, LockError, OutputLock};
+use slewgear::fsutil::write_atomic;
 use slewgear::problem::{self, FieldError};
 use slewgear::report::sweep::write_sweep;
 use slewgear::sweep::{
@@ -19,16 +19,35 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-/// What `slewgear sweep` was asked.
+/// What `slewgear sweep` was asked (its command-line options).
+#[derive(clap::Args)]
 pub struct SweepArgs {
     pub problem: PathBuf,
+    /// FIELD=LO:HI:N — a field path as in error messages (an angle with
+    /// its unit: `slew.joints[0].target.deg`); once or twice.
+    #[arg(long, required = true)]
     pub vary: Vec<String>,
+    /// Run only shard K of N (points i with i mod N = K − 1).
+    #[arg(long)]
     pub shard: Option<String>,
+    /// Sweep folder (default: results/<problem stem>-sweep-<field>).
+    #[arg(long)]
     pub out: Option<PathBuf>,
+    /// The base problem's result.json to start the points from (else the
+    /// base is designed into the shard's folder first).
+    #[arg(long)]
     pub start: Option<PathBuf>,
+    /// Continue a sweep in its folder (finished points are kept).
+    #[arg(long)]
     pub resume: bool,
+    /// Worker threads of each design run (default: all cores).
+    #[arg(long)]
     pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
     pub quiet: bool,
+    /// Stop after this many points, as if killed (testing).
+    #[arg(long, hide = true)]
     pub stop_after_points: Option<usize>,
 }
 
@@ -105,14 +124,7 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
         .unwrap_or_else(|| PathBuf::from("results").join(format!("{stem}-sweep-{last}")));
     let dir = shard_dir(&out, shard);
     std::fs::create_dir_all(&dir).map_err(io_at(&dir))?;
-    let _lock = OutputLock::claim(&dir).map_err(|e| Failure {
-        code: match e {
-            LockError::Held { .. } => 2,
-            LockError::Io(_) => 1,
-        },
-        msg: format!("cannot use the output folder: {e}"),
-    })?;
-    remove_temporaries(&dir).map_err(io_at(&dir))?;
+    let _lock = claim_output(&dir)?;
     let interrupt = interrupt_on_signals()?;
     // A folder holding another sweep, or this one without --resume, is
     // refused before anything runs.
