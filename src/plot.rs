@@ -4,6 +4,7 @@
 //! pitch curves in mesh.
 
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// One curve of a figure.
 #[derive(Clone, Debug)]
@@ -278,35 +279,171 @@ pub fn chart_svg(c: &Chart<'_>) -> Result<String, String> {
     Ok(out)
 }
 
+/// A curve of an x–y drawing ([`equal_aspect_svg`]), styled beyond a
+/// [`Series`]: wide and translucent (a band lying on a pitch curve), thin
+/// and dashed (a margin), or closed and filled (a hub).
+#[derive(Clone, Debug)]
+pub struct Stroke {
+    /// Shown in the legend when not empty; the first stroke of a label
+    /// gives its entry.
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    /// Index into the palette.
+    pub color: usize,
+    /// Pixels.
+    pub width: u32,
+    /// 1 opaque; below 1 the curves underneath show through.
+    pub opacity: f64,
+    pub dashed: bool,
+    /// The points close a polygon filled at `opacity`, outlined opaque.
+    pub filled: bool,
+    /// Drawn before every stroke without it, whatever the order (a band
+    /// beneath the curve it lies on; the legend keeps the given order).
+    pub under: bool,
+}
+
+impl Stroke {
+    /// An opaque solid line of width 2, the look of a [`Series`].
+    pub fn line(label: &str, points: Vec<(f64, f64)>, color: usize) -> Self {
+        Stroke {
+            label: label.into(),
+            points,
+            color,
+            width: 2,
+            opacity: 1.0,
+            dashed: false,
+            filled: false,
+            under: false,
+        }
+    }
+
+    fn style(&self) -> ShapeStyle {
+        let color = PALETTE[self.color % PALETTE.len()];
+        ShapeStyle::from(&color.mix(self.opacity)).stroke_width(self.width)
+    }
+
+    fn outline(&self) -> ShapeStyle {
+        ShapeStyle::from(&PALETTE[self.color % PALETTE.len()]).stroke_width(1)
+    }
+}
+
+/// Plotting area of an [`equal_aspect_svg`]: the longer side, the shortest
+/// side (a row of pairs is wide and flat), the margin and label areas.
+const EQ_PX: f64 = 900.0;
+const EQ_MIN_PX: f64 = 160.0;
+const EQ_MARGIN: u32 = 12;
+const EQ_Y_LABELS: u32 = 60;
+const EQ_X_LABELS: u32 = 40;
+const EQ_TITLE: u32 = 34;
+const EQ_LEGEND_ROW: u32 = 22;
+
+/// Crude width of a legend entry at 13 px sans-serif: the SVG backend has
+/// no font metrics, so 7 px a character, generously.
+fn legend_entry_width(label: &str) -> u32 {
+    34 + (7.0 * label.chars().count() as f64).ceil() as u32 + 20
+}
+
 /// An x–y drawing with equal scales on both axes (square pixels), for
-/// pitch curves.
+/// pitch curves: strokes drawn in order (those `under` first), then
+/// `markers` (black dots). The
+/// legend is a strip of its own between the title and the plot, so it can
+/// cover no curve and no pivot however many entries it has; the view is
+/// widened along one axis so that a metre is as many pixels across as up.
 pub fn equal_aspect_svg(
     title: &str,
-    series: &[Series],
+    strokes: &[Stroke],
     markers: &[(f64, f64)],
 ) -> Result<String, String> {
+    let pts: Vec<(f64, f64)> = strokes
+        .iter()
+        .flat_map(|s| s.points.iter().copied())
+        .chain(markers.iter().copied())
+        .collect();
+    let (x0, x1, y0, y1) = bounds(
+        &[Series {
+            label: String::new(),
+            points: pts,
+            color: 0,
+            dashed: false,
+        }],
+        0.06,
+    );
+    let (w, h) = (x1 - x0, y1 - y0);
+    let (pw, ph) = if w >= h {
+        (EQ_PX, (EQ_PX * h / w).max(EQ_MIN_PX))
+    } else {
+        ((EQ_PX * w / h).max(EQ_MIN_PX), EQ_PX)
+    };
+    let (pw, ph) = (pw.round(), ph.round());
+    // One scale for both axes: the smaller, the other range widened.
+    let scale = (pw / w).min(ph / h);
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let (hw, hh) = (0.5 * pw / scale, 0.5 * ph / scale);
+    let (x0, x1, y0, y1) = (cx - hw, cx + hw, cy - hh, cy + hh);
+
+    let width = pw as u32 + EQ_Y_LABELS + 2 * EQ_MARGIN;
+    // Legend entries in rows that wrap at the figure's width.
+    let mut entries: Vec<&Stroke> = Vec::new();
+    for s in strokes {
+        if !s.label.is_empty() && !entries.iter().any(|e| e.label == s.label) {
+            entries.push(s);
+        }
+    }
+    let mut rows: Vec<Vec<&Stroke>> = Vec::new();
+    let mut used = 0;
+    for e in entries {
+        let ew = legend_entry_width(&e.label);
+        if rows.is_empty() || used + ew > width - 2 * EQ_MARGIN {
+            rows.push(Vec::new());
+            used = 0;
+        }
+        used += ew;
+        rows.last_mut().expect("a row was pushed").push(e);
+    }
+    let legend_h = rows.len() as u32 * EQ_LEGEND_ROW;
+    let height = EQ_TITLE + legend_h + ph as u32 + EQ_X_LABELS + 2 * EQ_MARGIN;
+
     let mut out = String::new();
     {
-        let (x0, x1, y0, y1) = bounds(series, 0.06);
-        // A band above the drawing for the legend, so it covers no curve
-        // and no pivot.
-        let y1 = y1 + 0.3 * (y1 - y0);
-        let (w, h) = (x1 - x0, y1 - y0);
-        let px = 900.0;
-        let (pw, ph) = if w >= h {
-            (px, px * h / w)
-        } else {
-            (px * w / h, px)
-        };
-        let (lx, ly) = (60u32, 40u32);
-        let root = SVGBackend::with_string(&mut out, (pw as u32 + lx + 24, ph as u32 + ly + 60))
-            .into_drawing_area();
+        let root = SVGBackend::with_string(&mut out, (width, height)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(ly)
-            .y_label_area_size(lx)
+        let (top, plot_area) = root.split_vertically(EQ_TITLE + legend_h);
+        top.draw(&Text::new(
+            title.to_string(),
+            (width as i32 / 2, 10),
+            TextStyle::from(("sans-serif", 18).into_font()).pos(Pos::new(HPos::Center, VPos::Top)),
+        ))
+        .map_err(|e| e.to_string())?;
+        let font =
+            TextStyle::from(("sans-serif", 13).into_font()).pos(Pos::new(HPos::Left, VPos::Center));
+        for (i, row) in rows.iter().enumerate() {
+            let y = (EQ_TITLE + i as u32 * EQ_LEGEND_ROW + EQ_LEGEND_ROW / 2) as i32;
+            let mut x = EQ_MARGIN as i32;
+            for e in row {
+                if e.filled {
+                    top.draw(&Circle::new((x + 14, y), 6, e.style().filled()))
+                        .map_err(|e| e.to_string())?;
+                    top.draw(&Circle::new((x + 14, y), 6, e.outline()))
+                        .map_err(|e| e.to_string())?;
+                } else if e.dashed {
+                    for k in 0..3 {
+                        let a = x + 2 + 10 * k;
+                        top.draw(&PathElement::new(vec![(a, y), (a + 6, y)], e.style()))
+                            .map_err(|e| e.to_string())?;
+                    }
+                } else {
+                    top.draw(&PathElement::new(vec![(x, y), (x + 28, y)], e.style()))
+                        .map_err(|e| e.to_string())?;
+                }
+                top.draw(&Text::new(e.label.clone(), (x + 34, y), font.clone()))
+                    .map_err(|e| e.to_string())?;
+                x += legend_entry_width(&e.label) as i32;
+            }
+        }
+        let mut chart = ChartBuilder::on(&plot_area)
+            .margin(EQ_MARGIN)
+            .x_label_area_size(EQ_X_LABELS)
+            .y_label_area_size(EQ_Y_LABELS)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|e| e.to_string())?;
         chart
@@ -315,13 +452,36 @@ pub fn equal_aspect_svg(
             .y_desc("y (m)")
             .draw()
             .map_err(|e| e.to_string())?;
-        draw_series(&mut chart, series)?;
+        let (under, over): (Vec<&Stroke>, Vec<&Stroke>) = strokes.iter().partition(|s| s.under);
+        for s in under.into_iter().chain(over) {
+            let pts = s
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite());
+            if s.filled {
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        pts.clone().collect::<Vec<_>>(),
+                        s.style().filled(),
+                    )))
+                    .map_err(|e| e.to_string())?;
+                chart
+                    .draw_series(LineSeries::new(pts, s.outline()))
+                    .map_err(|e| e.to_string())?;
+            } else if s.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(pts, 4, 3, s.style()))
+                    .map_err(|e| e.to_string())?;
+            } else {
+                chart
+                    .draw_series(LineSeries::new(pts, s.style()))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
         chart
             .draw_series(markers.iter().map(|&p| Circle::new(p, 4, BLACK.filled())))
             .map_err(|e| e.to_string())?;
-        if series.iter().any(|s| !s.label.is_empty()) {
-            draw_legend(&mut chart)?;
-        }
         root.present().map_err(|e| e.to_string())?;
     }
     Ok(out)

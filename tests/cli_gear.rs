@@ -31,6 +31,19 @@ fn gear_json_reports_the_example_infeasible_and_writes_files() {
         let meta = std::fs::metadata(dir.join(f)).unwrap();
         assert!(meta.len() > 1000, "{f} is too small");
     }
+    // The cams as cut: hubs and both bands in the legend (the geometry is
+    // tested in gear::export).
+    let mesh = std::fs::read_to_string(dir.join("pitch_mesh.svg")).unwrap();
+    for label in [
+        "hub",
+        "band (wrapped), drives θ1↑",
+        "band (wrapped), drives θ1↓",
+    ] {
+        assert!(
+            mesh.lines().any(|l| l.trim() == label),
+            "pitch_mesh.svg lacks {label}"
+        );
+    }
     let csv = std::fs::read_to_string(dir.join("pitch_driving.csv")).unwrap();
     assert!(csv.starts_with("theta1_rad,r1_m,x_m,y_m"));
 }

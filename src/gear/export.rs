@@ -4,7 +4,7 @@
 
 use super::SlewGear;
 use crate::fsutil::write_atomic;
-use crate::plot::{equal_aspect_svg, line_chart_svg, Series};
+use crate::plot::{equal_aspect_svg, line_chart_svg, Series, Stroke};
 use std::path::Path;
 
 /// Samples along the design range used for export.
@@ -181,63 +181,217 @@ pub fn write_pitch_files(g: &SlewGear, dir: &Path, prefix: &str) -> std::io::Res
     Ok(())
 }
 
+/// Hub radius as a fraction of its cam's minimum pitch radius: a boss
+/// around the shaft that stays well inside the pitch curve everywhere. Each
+/// cam gets its own (the two may differ by orders of magnitude, as in
+/// `gear_example`, where one shared radius would vanish on the large cam).
+const HUB_FRACTION: f64 = 0.25;
+
+/// Gear `cam` of the pair: 0 the driving one, 1 the driven.
+type Cam = usize;
+
+/// One mesh position of the pair in world coordinates, O1 at (dx, 0) and
+/// O2 at (dx + C, 0), the contact point on O1O2.
+///
+/// The bands (MODEL.md §1: "convex cams wrapped by thin bands", no
+/// backlash). A band is inextensible and the curves roll without slip, so
+/// the band on one cam from its anchor to the contact point plus the band
+/// on the other cam from the contact point to its anchor must keep their
+/// length. As θ grows the contact point moves along both curves towards
+/// their high end (body angle θ1 on the driving cam, θ2 on the driven), so
+/// a band that lengthens on one cam must shorten on the other: every band
+/// is anchored at the low end of one cam and the high end of the other.
+/// Without backlash the pair needs one band per direction of torque, which
+/// makes a crossed pair (they cross at the contact point):
+/// * band 0, anchored at the driving cam's low end (θ1 at −m) and the driven
+///   cam's high end (θ2 at span + m): turning the driving cam to increase
+///   θ1 winds it onto the driving cam and off the driven one — it is the
+///   band in tension that drives θ1↑;
+/// * band 1, the driving cam's high end and the driven cam's low end: the
+///   band that drives θ1↓.
+///
+/// The anchors sit at the ends of the design range, the ends of the plate
+/// the cam is cut to ([`cam_dxf`]).
+#[derive(Clone, Debug)]
+pub struct MeshView {
+    /// The law's parameter (driven progress θ) at this position.
+    pub theta: f64,
+    pub pivots: [(f64, f64); 2],
+    pub contact: (f64, f64),
+    /// Per cam, the pitch curve the slew sweeps, θ ∈ [0, span].
+    pub used: [Vec<(f64, f64)>; 2],
+    /// Per cam, the design margins [−m, 0] and [span, span + m] (a single
+    /// point each when m = 0).
+    pub margins: [[Vec<(f64, f64)>; 2]; 2],
+    /// `bands[b][cam]`: band b on a cam, from its anchor to the contact
+    /// point (the last point).
+    pub bands: [[Vec<(f64, f64)>; 2]; 2],
+    /// Per cam, the hub: a closed circle about the pivot.
+    pub hubs: [Vec<(f64, f64)>; 2],
+    pub hub_radius: [f64; 2],
+}
+
+/// The pair at driven progress `theta` (see [`MeshView`]), drawn `dx` to
+/// the right.
+pub fn mesh_view(g: &SlewGear, theta: f64, dx: f64) -> MeshView {
+    let c = g.pair.c;
+    let (lo, hi) = (-g.margin, g.span() + g.margin);
+    let at = g.pair.point(theta);
+    // Body point at parameter s of a cam, in the world: the driving body
+    // angle φ1 sits at φ1 − θ1*, the driven φ2 (turning the other way) at
+    // π − (φ2 − θ2*), so the contact is on O1O2.
+    let world = |cam: Cam, s: f64| {
+        let p = g.pair.point(s);
+        if cam == 0 {
+            let a = p.theta1 - at.theta1;
+            (dx + p.r1 * a.cos(), p.r1 * a.sin())
+        } else {
+            let a = std::f64::consts::PI - (p.theta2 - at.theta2);
+            (dx + c + p.r2 * a.cos(), p.r2 * a.sin())
+        }
+    };
+    // The curve from parameter `from` to `to`, both ends exact, as densely
+    // sampled as the export.
+    let arc = |cam: Cam, from: f64, to: f64| -> Vec<(f64, f64)> {
+        let n = (((SAMPLES - 1) as f64 * (to - from).abs() / (hi - lo)).ceil() as usize).max(1);
+        (0..=n)
+            .map(|i| {
+                let s = if i == n {
+                    to
+                } else {
+                    from + (to - from) * i as f64 / n as f64
+                };
+                world(cam, s)
+            })
+            .collect()
+    };
+    let pivots = [(dx, 0.0), (dx + c, 0.0)];
+    let r_min = |cam: Cam| {
+        samples(g)
+            .into_iter()
+            .map(|s| {
+                let p = g.pair.point(s);
+                if cam == 0 {
+                    p.r1
+                } else {
+                    p.r2
+                }
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let hub_radius = [HUB_FRACTION * r_min(0), HUB_FRACTION * r_min(1)];
+    let hub = |cam: Cam| -> Vec<(f64, f64)> {
+        let (x, y) = pivots[cam];
+        (0..=72)
+            .map(|i| {
+                let a = std::f64::consts::TAU * i as f64 / 72.0;
+                (x + hub_radius[cam] * a.cos(), y + hub_radius[cam] * a.sin())
+            })
+            .collect()
+    };
+    MeshView {
+        theta,
+        pivots,
+        contact: (dx + at.r1, 0.0),
+        used: [arc(0, 0.0, g.span()), arc(1, 0.0, g.span())],
+        margins: [
+            [arc(0, lo, 0.0), arc(0, g.span(), hi)],
+            [arc(1, lo, 0.0), arc(1, g.span(), hi)],
+        ],
+        bands: [
+            [arc(0, lo, theta), arc(1, hi, theta)],
+            [arc(0, hi, theta), arc(1, lo, theta)],
+        ],
+        hubs: [hub(0), hub(1)],
+        hub_radius,
+    }
+}
+
 /// The pair drawn in mesh at `positions` (fractions of the slew), side by
-/// side: driving pivot O1 at the origin, driven pivot O2 at (C, 0); the
-/// driving body point at angle φ1 sits at world angle φ1 − θ1*, the driven one
-/// (turning the other way) at π − (φ2 − θ2*), so the contact is on O1O2.
+/// side, as the cams a machinist cuts ([`mesh_view`]): each pitch curve
+/// solid over the range the slew sweeps, thin and dashed over the design
+/// margins; a hub at each pivot; both bands of the crossed pair as wide
+/// translucent strokes from their anchors to the contact point; the line
+/// of centres dashed grey, pivots and contact point as dots.
 pub fn mesh_svg(g: &SlewGear, title: &str, positions: &[f64]) -> Result<String, String> {
     let c = g.pair.c;
-    let ss = samples(g);
-    let pts: Vec<_> = ss.iter().map(|&s| g.pair.point(s)).collect();
-    let rmax = pts.iter().map(|p| p.r1.max(p.r2)).fold(0.0, f64::max);
+    let rmax = samples(g)
+        .into_iter()
+        .map(|s| {
+            let p = g.pair.point(s);
+            p.r1.max(p.r2)
+        })
+        .fold(0.0, f64::max);
     let shift = c + 2.2 * rmax;
-    let mut series = Vec::new();
+    const BANDS: [(&str, usize); 2] = [
+        ("band (wrapped), drives θ1↑", 2),
+        ("band (wrapped), drives θ1↓", 4),
+    ];
+    const CAMS: [&str; 2] = ["driving", "driven"];
+    let mut strokes = Vec::new();
     let mut markers = Vec::new();
     for (k, &f) in positions.iter().enumerate() {
-        let at = g.pair.point(f * g.span());
-        let dx = k as f64 * shift;
-        let drv = pts
-            .iter()
-            .map(|p| {
-                let a = p.theta1 - at.theta1;
-                (dx + p.r1 * a.cos(), p.r1 * a.sin())
-            })
-            .collect();
-        let dvn = pts
-            .iter()
-            .map(|p| {
-                let a = std::f64::consts::PI - (p.theta2 - at.theta2);
-                (dx + c + p.r2 * a.cos(), p.r2 * a.sin())
-            })
-            .collect();
-        let label = |w: &str| {
-            if k == 0 {
-                w.to_string()
-            } else {
-                String::new()
+        let v = mesh_view(g, f * g.span(), k as f64 * shift);
+        // Labels on the first position only: one legend entry each.
+        let label = |w: &'static str| if k == 0 { w } else { "" };
+        for (cam, name) in CAMS.iter().enumerate() {
+            strokes.push(Stroke {
+                width: 3,
+                ..Stroke::line(label(name), v.used[cam].clone(), cam)
+            });
+        }
+        // No margin (m = 0): nothing to tell apart from the used range.
+        for cam in (0..2).filter(|_| g.margin > 0.0) {
+            for side in 0..2 {
+                strokes.push(Stroke {
+                    width: 1,
+                    dashed: true,
+                    ..Stroke::line(
+                        if cam == 0 && side == 0 {
+                            label("margin (beyond the slew)")
+                        } else {
+                            ""
+                        },
+                        v.margins[cam][side].clone(),
+                        cam,
+                    )
+                });
             }
-        };
-        series.push(Series {
-            label: label("driving"),
-            points: drv,
-            color: 0,
-            dashed: false,
-        });
-        series.push(Series {
-            label: label("driven"),
-            points: dvn,
-            color: 1,
-            dashed: false,
-        });
-        series.push(Series {
-            label: String::new(),
-            points: vec![(dx, 0.0), (dx + c, 0.0)],
-            color: 5,
+        }
+        for cam in 0..2 {
+            strokes.push(Stroke {
+                width: 1,
+                opacity: 0.3,
+                filled: true,
+                ..Stroke::line(
+                    if cam == 0 { label("hub") } else { "" },
+                    v.hubs[cam].clone(),
+                    5,
+                )
+            });
+        }
+        // Beneath the pitch curves, which stay visible on top of them.
+        for (b, &(name, color)) in BANDS.iter().enumerate() {
+            for cam in 0..2 {
+                strokes.push(Stroke {
+                    width: 9,
+                    opacity: 0.35,
+                    under: true,
+                    ..Stroke::line(
+                        if cam == 0 { label(name) } else { "" },
+                        v.bands[b][cam].clone(),
+                        color,
+                    )
+                });
+            }
+        }
+        strokes.push(Stroke {
+            width: 1,
             dashed: true,
+            ..Stroke::line("", v.pivots.to_vec(), 5)
         });
-        markers.push((dx, 0.0));
-        markers.push((dx + c, 0.0));
-        markers.push((dx + at.r1, 0.0));
+        markers.extend(v.pivots);
+        markers.push(v.contact);
     }
     let pos: Vec<String> = positions
         .iter()
@@ -245,7 +399,7 @@ pub fn mesh_svg(g: &SlewGear, title: &str, positions: &[f64]) -> Result<String, 
         .collect();
     equal_aspect_svg(
         &format!("{title} — in mesh at θ = {}", pos.join(", ")),
-        &series,
+        &strokes,
         &markers,
     )
 }
@@ -286,4 +440,105 @@ pub fn write_gear_files(
     )?;
     let ratio = ratio_svg(g, &format!("{title} — speed ratio")).map_err(io)?;
     write_atomic(&dir.join(format!("{prefix}ratio.svg")), ratio.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gear::{GearLimits, Law};
+
+    /// The one_beam design's pair: C = 0.1 m, 0 → 90°, margin 5°.
+    fn pair() -> SlewGear {
+        SlewGear::new(
+            Law::Hyperbolic {
+                c1: 1.2809,
+                c2: 2.5095,
+            },
+            0.1,
+            0.0,
+            90f64.to_radians(),
+            5f64.to_radians(),
+            GearLimits::default(),
+        )
+    }
+
+    fn dist(a: (f64, f64), b: (f64, f64)) -> f64 {
+        (a.0 - b.0).hypot(a.1 - b.1)
+    }
+
+    fn length(p: &[(f64, f64)]) -> f64 {
+        p.windows(2).map(|w| dist(w[0], w[1])).sum()
+    }
+
+    #[test]
+    fn bands_run_from_their_anchors_to_the_contact_point() {
+        let g = pair();
+        for f in [0.0, 0.3, 1.0] {
+            let v = mesh_view(&g, f * g.span(), 0.25);
+            assert!(dist(v.contact, (0.25 + g.pair.point(f * g.span()).r1, 0.0)) < 1e-15);
+            for b in 0..2 {
+                for cam in 0..2 {
+                    let end = *v.bands[b][cam].last().unwrap();
+                    assert!(dist(end, v.contact) < 1e-9, "band {b} cam {cam}: {end:?}");
+                }
+            }
+            // Anchors: band 0 at the driving cam's low end and the driven
+            // cam's high end, band 1 the other way round.
+            let [[lo1, hi1], [lo2, hi2]] = &v.margins;
+            assert!(dist(v.bands[0][0][0], lo1[0]) < 1e-12);
+            assert!(dist(v.bands[0][1][0], *hi2.last().unwrap()) < 1e-12);
+            assert!(dist(v.bands[1][0][0], *hi1.last().unwrap()) < 1e-12);
+            assert!(dist(v.bands[1][1][0], lo2[0]) < 1e-12);
+            // The used range joins the margins.
+            for cam in 0..2 {
+                assert!(dist(*v.margins[cam][0].last().unwrap(), v.used[cam][0]) < 1e-12);
+                assert!(dist(*v.used[cam].last().unwrap(), v.margins[cam][1][0]) < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn each_band_keeps_its_length_while_the_pair_rolls() {
+        // An inextensible band: what unwraps from one cam wraps onto the
+        // other (this fails if both anchors were at the same end).
+        let g = pair();
+        let views: Vec<MeshView> = (0..=4)
+            .map(|i| mesh_view(&g, g.span() * i as f64 / 4.0, 0.0))
+            .collect();
+        for b in 0..2 {
+            let total: Vec<f64> = views
+                .iter()
+                .map(|v| length(&v.bands[b][0]) + length(&v.bands[b][1]))
+                .collect();
+            for t in &total {
+                assert!((t / total[0] - 1.0).abs() < 1e-5, "band {b}: {total:?}");
+            }
+            // While the share on the driving cam changes by a lot.
+            let on_driving = |v: &MeshView| length(&v.bands[b][0]);
+            assert!((on_driving(&views[4]) - on_driving(&views[0])).abs() > 0.3 * total[0]);
+        }
+    }
+
+    #[test]
+    fn hubs_sit_at_the_pivots_inside_the_pitch_curves() {
+        let g = pair();
+        let v = mesh_view(&g, 0.5 * g.span(), 0.25);
+        assert_eq!(v.pivots, [(0.25, 0.0), (0.35, 0.0)]);
+        for cam in 0..2 {
+            let r_min = v.used[cam]
+                .iter()
+                .chain(&v.margins[cam][0])
+                .chain(&v.margins[cam][1])
+                .map(|&p| dist(p, v.pivots[cam]))
+                .fold(f64::INFINITY, f64::min);
+            let rho = v.hub_radius[cam];
+            assert!(
+                rho > 0.1 * r_min && rho < 0.5 * r_min,
+                "cam {cam}: {rho} vs {r_min}"
+            );
+            for &p in &v.hubs[cam] {
+                assert!((dist(p, v.pivots[cam]) - rho).abs() < 1e-12);
+            }
+        }
+    }
 }
