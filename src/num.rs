@@ -1,6 +1,9 @@
 //! Small numerical kernels shared by the models: Gauss–Legendre quadrature,
 //! safeguarded scalar root finding and minimisation, and monotone cubic
-//! (Fritsch–Carlson PCHIP) interpolation.
+//! (Fritsch–Carlson PCHIP) interpolation, and a fixed-size symmetric
+//! positive definite solve for the kernels' mass matrices.
+
+use nalgebra::{SMatrix, SVector};
 
 /// Gauss–Legendre nodes and weights on [−1, 1] (Newton on Pₙ, Golub-free).
 pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
@@ -242,8 +245,94 @@ impl Pchip {
     }
 }
 
+/// Solves M x = b for a symmetric positive definite M (only its lower
+/// triangle is read) by Cholesky, on fixed-size arrays: no allocation and
+/// loops the compiler unrolls. It is the two-beam kernel's solve at every
+/// evaluation, where nalgebra's generic factorisation and triangular solves
+/// took nearly half of a slew. None when M is not positive definite (or
+/// holds a NaN).
+#[inline]
+#[allow(clippy::needless_range_loop)] // the index form of the textbook recurrences
+pub fn spd_solve<const D: usize>(
+    m: &SMatrix<f64, D, D>,
+    b: &SVector<f64, D>,
+) -> Option<SVector<f64, D>> {
+    // Row-major lower factor and the inverse of its diagonal.
+    let mut l = [[0.0f64; D]; D];
+    let mut inv = [0.0f64; D];
+    for j in 0..D {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if !(d > 0.0) {
+            return None;
+        }
+        let ljj = d.sqrt();
+        l[j][j] = ljj;
+        inv[j] = 1.0 / ljj;
+        for i in j + 1..D {
+            let mut s = m[(i, j)];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s * inv[j];
+        }
+    }
+    let mut y = [0.0f64; D];
+    for i in 0..D {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i][k] * y[k];
+        }
+        y[i] = s * inv[i];
+    }
+    let mut x = SVector::<f64, D>::zeros();
+    for i in (0..D).rev() {
+        let mut s = y[i];
+        for k in i + 1..D {
+            s -= l[k][i] * x[k];
+        }
+        x[i] = s * inv[i];
+    }
+    Some(x)
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn spd_solve_matches_nalgebra_and_refuses_indefinite() {
+        // A deterministic SPD 8×8 (AᵀA + I, entries from a fixed LCG),
+        // conditioned like the two-beam mass matrix (1e-4 … 1).
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let a = nalgebra::SMatrix::<f64, 8, 8>::from_fn(|_, _| rnd());
+        let s = nalgebra::SMatrix::<f64, 8, 8>::from_fn(|i, j| {
+            if i == j {
+                10f64.powi(-(i as i32) / 2)
+            } else {
+                0.0
+            }
+        });
+        let m = s * (a.transpose() * a + nalgebra::SMatrix::identity()) * s;
+        let b = nalgebra::SVector::<f64, 8>::from_fn(|_, _| rnd());
+        let x = spd_solve(&m, &b).unwrap();
+        let reference = m.cholesky().unwrap().solve(&b);
+        // Both are backward stable; cond(M) ~ 1e5, so agreement to ~1e-11.
+        assert!((x - reference).norm() <= 1e-10 * reference.norm());
+        assert!((m * x - b).norm() <= 1e-12 * b.norm().max(1.0));
+        let mut bad = m;
+        bad[(3, 3)] = -1.0;
+        assert!(spd_solve(&bad, &b).is_none());
+        bad[(3, 3)] = f64::NAN;
+        assert!(spd_solve(&bad, &b).is_none());
+    }
+
     use super::*;
 
     #[test]

@@ -8,7 +8,9 @@ use super::problem::{
 use crate::fsutil::write_atomic;
 use crate::gear::{GearReport, Law};
 use crate::opt::multistart::{best_index, halton, rank, PRIMES};
-use crate::opt::{IterRecord, NlpProblem, OptResult, Sqp, SqpSettings, SqpState, Status};
+use crate::opt::{
+    Continuation, IterRecord, NlpProblem, OptResult, Sqp, SqpSettings, SqpState, Status,
+};
 use crate::problem::{Angle, DesignFileSpec, IntegratorSpec, LawSpec, ProblemSpec, TimeMaxima};
 use crate::sim::slew::HistoryRow;
 use crate::sim::SimSettings;
@@ -153,7 +155,13 @@ pub struct OptSummary {
     pub constraint_multipliers: Vec<f64>,
     pub lambda_g: Vec<f64>,
     pub bound_multipliers: Vec<f64>,
+    /// The whole path to the result: the first run's iterations, then each
+    /// restart's and refinement round's that the result went on from,
+    /// numbered on.
     pub history: Vec<IterRecord>,
+    /// Where in `history` a restart or refinement round began.
+    #[serde(default)]
+    pub continuations: Vec<(usize, Continuation)>,
 }
 
 /// The price of a binding limit at an optimum (first-order sensitivity
@@ -687,7 +695,7 @@ fn optimise_case_restarting(
             break;
         }
         let x = r.x.clone();
-        let next = optimise_case(
+        let mut next = optimise_case(
             &format!("{key}_restart{k}"),
             dp,
             &x,
@@ -704,6 +712,7 @@ fn optimise_case_restarting(
         );
         let improved = rank(&next, tol) < rank(&r, tol);
         if improved {
+            next.continue_from(&r, Continuation::Restart);
             r = next;
         }
         (r.iterations, r.evaluations) = (it, ev);
@@ -799,12 +808,11 @@ fn optimise_verified_form(
         if !changed {
             return Ok((r, round - 1, agreement(ck, key)));
         }
-        let x = r.x.clone();
-        let (spent_i, spent_e) = (r.iterations, r.evaluations);
-        r = optimise_case_restarting(
+        let before = r;
+        let mut next = optimise_case_restarting(
             &format!("{key}_refine{round}"),
             dp,
-            &x,
+            &before.x,
             grg,
             ck,
             ck_path,
@@ -812,9 +820,11 @@ fn optimise_verified_form(
             1,
             observer,
         )?;
+        next.continue_from(&before, Continuation::Refinement);
         // The case's cost is every round's.
-        r.iterations += spent_i;
-        r.evaluations += spent_e;
+        next.iterations += before.iterations;
+        next.evaluations += before.evaluations;
+        r = next;
     }
     Ok((r, REFINEMENTS, agreement(ck, key)))
 }
@@ -1042,6 +1052,7 @@ fn summary(
         lambda_g: r.lambda_g.clone(),
         bound_multipliers: r.bound_multipliers.clone(),
         history: r.history.clone(),
+        continuations: r.continuations.clone(),
     }
 }
 

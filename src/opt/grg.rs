@@ -884,6 +884,7 @@ impl Grg {
             seconds: seconds_before + start.elapsed().as_secs_f64(),
             objective_scale: scale,
             history,
+            continuations: vec![],
         }
     }
 

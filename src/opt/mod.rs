@@ -459,9 +459,45 @@ pub struct OptResult {
     /// KKT residual is in those units).
     pub objective_scale: f64,
     pub history: Vec<IterRecord>,
+    /// Where `history` goes on from an earlier run's end point (the
+    /// number its first iteration has in `history`) and how, so the
+    /// history holds the whole path to this result.
+    #[serde(default)]
+    pub continuations: Vec<(usize, Continuation)>,
+}
+
+/// How a run went on from where an earlier one ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Continuation {
+    /// The same problem again with fresh solver state (after a stall).
+    Restart,
+    /// A changed problem from the same point (a design's refinement round:
+    /// new back-offs on its constraints).
+    Refinement,
 }
 
 impl OptResult {
+    /// Prefixes this result's history with `before`'s, the run it went on
+    /// from, numbering its iterations on from there. Costs (iterations,
+    /// evaluations) are the caller's to add up.
+    pub fn continue_from(&mut self, before: &OptResult, how: Continuation) {
+        // A run numbers its iterations from 1: this one's first follows
+        // the last of `before`.
+        let offset = before.history.last().map_or(0, |h| h.iteration);
+        let first = self.history.first().map_or(1, |h| h.iteration) + offset;
+        let mut history = before.history.clone();
+        history.extend(self.history.iter().map(|h| IterRecord {
+            iteration: h.iteration + offset,
+            ..h.clone()
+        }));
+        let mut continuations = before.continuations.clone();
+        continuations.push((first, how));
+        continuations.extend(self.continuations.iter().map(|&(i, k)| (i + offset, k)));
+        self.history = history;
+        self.continuations = continuations;
+    }
+
     /// The result of a start that could not be evaluated.
     pub fn failed(x: Vec<f64>, evaluations: usize, seconds: f64) -> Self {
         OptResult {
@@ -481,6 +517,7 @@ impl OptResult {
             seconds,
             objective_scale: 1.0,
             history: vec![],
+            continuations: vec![],
         }
     }
     /// Every constraint holds within `tol`.
@@ -503,4 +540,47 @@ pub fn max_violation(e: &Evaluation) -> f64 {
         .map(|v| v.max(0.0))
         .chain(e.h.iter().map(|v| v.abs()))
         .fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(iterations: &[usize], f: f64) -> OptResult {
+        let mut r = OptResult::failed(vec![0.0], 0, 0.0);
+        r.history = iterations
+            .iter()
+            .map(|&i| IterRecord {
+                iteration: i,
+                phase: 2,
+                f,
+                infeasibility: 0.0,
+                max_violation: 0.0,
+                kkt: 0.0,
+                step: 0.0,
+                line_search_alpha: 1.0,
+                evaluations: 0,
+            })
+            .collect();
+        r
+    }
+
+    #[test]
+    fn continued_histories_number_on_and_keep_their_marks() {
+        let first = run(&[1, 2, 3], 3.0);
+        let mut second = run(&[1, 2], 2.0);
+        second.continue_from(&first, Continuation::Restart);
+        let mut third = run(&[1, 2, 3, 4], 1.0);
+        third.continue_from(&second, Continuation::Refinement);
+        let its: Vec<usize> = third.history.iter().map(|h| h.iteration).collect();
+        assert_eq!(its, (1..=9).collect::<Vec<_>>());
+        assert_eq!(
+            third.continuations,
+            vec![(4, Continuation::Restart), (6, Continuation::Refinement)]
+        );
+        // Each mark is the first iteration of its run.
+        assert_eq!(third.history[3].f, 2.0);
+        assert_eq!(third.history[5].f, 1.0);
+        assert_eq!(third.history[4].f, 2.0);
+    }
 }

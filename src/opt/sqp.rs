@@ -325,6 +325,7 @@ impl Sqp {
             seconds: seconds_before + clock.elapsed().as_secs_f64(),
             objective_scale: s.scale,
             history: s.history,
+            continuations: vec![],
         }
     }
 
@@ -647,7 +648,32 @@ impl Sqp {
         hc: &[f64],
     ) -> Option<Direction> {
         let n = s.x.len();
-        let (mg, mh) = (s.e.g.len(), s.e.h.len());
+        let mh = s.e.h.len();
+        // The inequality rows some step in the box could violate; a row with
+        // g + Σⱼ|∂g/∂xⱼ|·wⱼ < 0 (wⱼ the box's half-width) holds for every
+        // step, so it is left out with its elastic variable (both would be
+        // zero, as its multiplier is). A design has a row per window of
+        // every time maximum, most far from their limits: the QP keeps the
+        // size of the rows that can bind.
+        let reach: Vec<f64> = (0..n)
+            .map(|j| {
+                let tr = s.trust * s.x[j].abs().max(1.0);
+                let up = (hi[j] - s.x[j]).max(0.0).min(tr);
+                let down = (s.x[j] - lo[j]).max(0.0).min(tr);
+                up.max(down)
+            })
+            .collect();
+        let kept: Vec<usize> = (0..s.e.g.len())
+            .filter(|&i| {
+                let most: f64 = s.jac.dg[i]
+                    .iter()
+                    .zip(&reach)
+                    .map(|(a, w)| if *a == 0.0 { 0.0 } else { a.abs() * w })
+                    .sum();
+                !(gc[i] + most < -REDUNDANT_ROW)
+            })
+            .collect();
+        let mg = kept.len();
         let nv = n + mg + mh;
         // A regularised B (Powell's damping keeps it positive definite; the
         // floor guards round-off).
@@ -661,10 +687,10 @@ impl Sqp {
         }
         let mut rows: Vec<Vec<f64>> = Vec::new();
         let mut rhs: Vec<f64> = Vec::new();
-        for i in 0..mg {
+        for (k, &i) in kept.iter().enumerate() {
             let mut r = vec![0.0; nv];
             r[..n].copy_from_slice(&s.jac.dg[i]);
-            r[n + i] = -1.0;
+            r[n + k] = -1.0;
             rows.push(r);
             rhs.push(-gc[i]);
         }
@@ -717,7 +743,10 @@ impl Sqp {
                 return None;
             }
             let elastic: f64 = qp.d[n..].iter().map(|v| v.max(0.0)).sum();
-            let lambda_g: Vec<f64> = qp.duals[..mg].to_vec();
+            let mut lambda_g = vec![0.0; s.e.g.len()];
+            for (k, &i) in kept.iter().enumerate() {
+                lambda_g[i] = qp.duals[k];
+            }
             let lambda_h: Vec<f64> = (0..mh)
                 .map(|j| qp.duals[mg + 2 * j] - qp.duals[mg + 2 * j + 1])
                 .collect();
@@ -781,6 +810,11 @@ enum Step {
 
 /// Crawling iterations before B is started afresh.
 const SLOW_LIMIT: usize = 10;
+
+/// How far (scaled) below zero a linearised row must stay over the whole
+/// box to be left out of the direction QP: well above round-off in g and
+/// its gradient.
+const REDUNDANT_ROW: f64 = 1e-8;
 
 /// The trust box's relative half-width below which no step is tried.
 const TRUST_MIN: f64 = 1e-12;

@@ -571,11 +571,44 @@ fn write_figures(r: &DesignResult, dir: &Path) -> std::io::Result<()> {
             })
             .collect()
     };
+    // A cross where a restart or a refinement round went on from the run
+    // before (the histories hold the whole path to each optimum).
+    let rounds = |f: &dyn Fn(&crate::opt::IterRecord) -> f64| -> Vec<Series> {
+        let mut first = true;
+        r.cases
+            .iter()
+            .filter_map(|c| c.optimiser.as_ref().map(|o| (c, o)))
+            .filter(|(_, o)| !o.continuations.is_empty())
+            .map(|(c, o)| {
+                let label = if std::mem::take(&mut first) {
+                    "restart / refinement round begins".to_string()
+                } else {
+                    String::new()
+                };
+                let points = o
+                    .continuations
+                    .iter()
+                    .filter_map(|&(i, _)| o.history.iter().find(|h| h.iteration == i))
+                    .map(|h| (h.iteration as f64, f(h)))
+                    .filter(|p| p.1.is_finite())
+                    .collect();
+                Series {
+                    label,
+                    points,
+                    color: style(c).1,
+                    dashed: false,
+                }
+            })
+            .collect()
+    };
+    let objective = |h: &crate::opt::IterRecord| if h.phase == 2 { h.f } else { f64::NAN };
+    let violation = |h: &crate::opt::IterRecord| h.max_violation.max(0.0);
     let svg = chart_svg(&Chart {
         title: &format!("{} — objective per iteration (1 = case 1)", r.problem),
-        x_label: "iteration",
+        x_label: "iteration (restarts and refinement rounds numbered on)",
         y_label: "normalised objective",
-        series: &conv(|h| if h.phase == 2 { h.f } else { f64::NAN }),
+        series: &conv(objective),
+        scatter: &rounds(&objective),
         integer_x: true,
         ..Chart::default()
     })
@@ -587,9 +620,10 @@ fn write_figures(r: &DesignResult, dir: &Path) -> std::io::Result<()> {
     let tol = r.settings.optimiser.feasibility_tolerance;
     let svg = chart_svg(&Chart {
         title: &format!("{} — worst constraint violation per iteration", r.problem),
-        x_label: "iteration",
+        x_label: "iteration (restarts and refinement rounds numbered on)",
         y_label: "max(g⁺), scaled (clipped at 10× tolerance)",
-        series: &conv(|h| h.max_violation.max(0.0)),
+        series: &conv(violation),
+        scatter: &rounds(&|h| h.max_violation.max(0.0).min(10.0 * tol)),
         hlines: vec![(tol, format!("feasibility tolerance {tol:.0e}"))],
         y_range: Some((0.0, 10.0 * tol)),
         integer_x: true,

@@ -120,7 +120,16 @@ impl<const D: usize> Structure<D, 2> for TwoBeamOde<D> {
         let b2 = self.bb.dot(xi);
         let rat = self.ratios(xi);
         let ea = self.voltages(xi, v);
-        let mut m = self.m0 + self.mc * c + self.msw * (s * w1) - self.msb * (s * b2);
+        // Only the lower triangle: the solve reads no more (same sums, in
+        // the same order, as the whole matrix expression).
+        let (sw, sb) = (s * w1, s * b2);
+        let mut m = SMatrix::<f64, D, D>::zeros();
+        for j in 0..D {
+            for i in j..D {
+                m[(i, j)] = self.m0[(i, j)] + self.mc[(i, j)] * c + self.msw[(i, j)] * sw
+                    - self.msb[(i, j)] * sb;
+            }
+        }
         let mcv = self.mc * v;
         let mswv = self.msw * v;
         let msbv = self.msb * v;
@@ -141,10 +150,7 @@ impl<const D: usize> Structure<D, 2> for TwoBeamOde<D> {
             f[j] += mo.im * dn * v[j] * v[j] / (n * n * n);
             f[j] += mo.kt * ea[j] / (mo.ra * n) - mo.damping() * v[j] / (n * n);
         }
-        let acc = match m.cholesky() {
-            Some(ch) => ch.solve(&f),
-            None => SVector::from_element(f64::NAN),
-        };
+        let acc = crate::num::spd_solve(&m, &f).unwrap_or(SVector::from_element(f64::NAN));
         (acc, ea, rat)
     }
 
