@@ -176,7 +176,10 @@ fn an_edited_checkpoint_is_refused_with_the_field() {
         let path = dir.join("checkpoint.json");
         let mut ck: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-        ck["in_progress"][1][field] = value;
+        // The first optimisation under way (cases run side by side).
+        let running = ck["in_progress"].as_object_mut().unwrap();
+        let first = running.keys().next().unwrap().clone();
+        running[&first][field] = value;
         std::fs::write(&path, serde_json::to_string(&ck).unwrap()).unwrap();
         opts.stop_after = None;
         opts.resume = true;
@@ -185,4 +188,33 @@ fn an_edited_checkpoint_is_refused_with_the_field() {
         assert!(err.to_string().contains(expect), "{field}: {err}");
         assert!(err.to_string().contains("checkpoint.json"), "{err}");
     }
+}
+
+/// Cases 3 and 4 (then 4's second start and 5) run side by side and a
+/// case's multistart starts run concurrently: the result must not depend
+/// on the thread count or on what ran beside each optimisation.
+#[test]
+fn concurrent_cases_and_starts_are_bit_identical_for_one_and_two_threads() {
+    let dir = std::env::temp_dir().join(format!("slewgear_concurrent_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let f = common::tiny_problem(&dir);
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&f).unwrap()).unwrap();
+    v["design"]["multistart"] = serde_json::json!(3);
+    std::fs::write(&f, serde_json::to_string(&v).unwrap()).unwrap();
+    let p = slewgear::problem::load(&f).unwrap();
+    let results: Vec<String> = [1, 2]
+        .into_iter()
+        .map(|threads| {
+            let opts = DesignOptions::new(dir.join(format!("t{threads}")));
+            let r = pool(threads)
+                .install(|| run_design(&p, &opts, &mut |_, _| {}))
+                .unwrap();
+            let case3 = r.cases[2].optimiser.as_ref().unwrap();
+            assert_eq!(case3.starts, 3);
+            json_without_timing(&r)
+        })
+        .collect();
+    assert!(results[0] == results[1], "1 and 2 threads differ");
+    let _ = std::fs::remove_dir_all(&dir);
 }

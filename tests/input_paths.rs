@@ -170,8 +170,10 @@ fn damaged_edited_and_random_checkpoints_are_refused() {
     let good = std::fs::read(&ck).unwrap();
     let mut edited: Value = serde_json::from_slice(&good).unwrap();
     // A value inside every range check, but not what the run wrote.
-    let it = edited["in_progress"][1]["trust"].as_f64().unwrap();
-    edited["in_progress"][1]["trust"] = json!(it * 0.5);
+    let running = edited["in_progress"].as_object_mut().unwrap();
+    let first = running.keys().next().unwrap().clone();
+    let it = running[&first]["trust"].as_f64().unwrap();
+    running[&first]["trust"] = json!(it * 0.5);
     let mut old_format: Value = serde_json::from_slice(&good).unwrap();
     old_format["format"] = json!("slewgear-checkpoint-1");
     let random: Vec<u8> = (0..4096u32)
@@ -367,7 +369,10 @@ fn multistart_runs_are_checkpointed_and_resume_to_the_same_result() {
                 let ck: Value =
                     serde_json::from_slice(&std::fs::read(b.join("checkpoint.json")).unwrap())
                         .unwrap();
-                assert!(ck["in_progress"].is_array(), "{ck}");
+                assert!(
+                    ck["in_progress"].as_object().is_some_and(|m| !m.is_empty()),
+                    "{ck}"
+                );
                 stop += 40;
             }
             c => {

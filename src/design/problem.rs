@@ -133,6 +133,10 @@ pub struct ConstraintValue {
 /// back-offs hold simulated ones 0.02–0.06 % inside.
 pub const ACTIVE_WITHIN: f64 = 1e-3;
 
+/// Frozen discretisations kept per design problem (one per concurrent
+/// start is what matters; a few more cost little).
+const CACHED_POINTS: usize = 8;
+
 /// Everything one design point evaluates to.
 #[derive(Clone, Debug)]
 pub struct PointEvaluation {
@@ -170,7 +174,11 @@ pub struct SlewDesign<'a> {
     /// The mode the shaper follows (chosen at the start point's gains).
     pub shaped_mode: Option<crate::model::shaper::ShapedMode>,
     base: Plant,
-    cache: Mutex<Option<(Vec<u64>, Frozen)>>,
+    /// The frozen discretisations of the last points evaluated (by their
+    /// bits), so the difference columns at a point just evaluated need no
+    /// slew of their own; a few, since a case's multistart starts share
+    /// this problem concurrently.
+    cache: Mutex<Vec<(Vec<u64>, Frozen)>>,
     /// Extra back-off per constraint (scaled units), added after a
     /// verification run found the scoring slews optimistic there.
     pub extra_backoff: Vec<f64>,
@@ -269,7 +277,7 @@ impl<'a> SlewDesign<'a> {
             shaped: false,
             shaped_mode: None,
             base,
-            cache: Mutex::new(None),
+            cache: Mutex::new(Vec::new()),
             extra_backoff: vec![0.0; constraint_names(joints).len()],
             row_counts,
             form,
@@ -334,7 +342,7 @@ impl<'a> SlewDesign<'a> {
         self.scoring = super::accuracy::for_form(self.study, form);
         self.row_counts = self.rows_for(form);
         if let Ok(mut c) = self.cache.lock() {
-            *c = None;
+            c.clear();
         }
     }
 
@@ -778,7 +786,10 @@ impl NlpProblem for SlewDesign<'_> {
         let (plant, g) = self.point(x);
         let pe = self.evaluate_design(&plant, &g, None)?;
         if let Ok(mut c) = self.cache.lock() {
-            *c = Some((bits(x), frozen(&pe)));
+            if c.len() >= CACHED_POINTS {
+                c.remove(0);
+            }
+            c.push((bits(x), frozen(&pe)));
         }
         Ok(Evaluation {
             f: pe.objective,
@@ -788,8 +799,10 @@ impl NlpProblem for SlewDesign<'_> {
     }
     fn derivative_context(&self, x: &[f64]) -> Option<DerivativeContext> {
         let cached = self.cache.lock().ok().and_then(|c| {
-            c.as_ref()
-                .filter(|(b, _)| *b == bits(x))
+            let key = bits(x);
+            c.iter()
+                .rev()
+                .find(|(b, _)| *b == key)
                 .map(|(_, f)| f.clone())
         });
         let fz = match cached {

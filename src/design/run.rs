@@ -16,9 +16,12 @@ use crate::sim::slew::HistoryRow;
 use crate::sim::SimSettings;
 use crate::study::{matrix_to_rows, Metrics, Plant, Study, StudyError};
 use nalgebra::DMatrix;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
 use std::time::Instant;
 
 /// Options of a design run.
@@ -374,7 +377,7 @@ pub struct DesignResult {
 }
 
 /// The checkpoint format this build writes and reads.
-pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-4";
+pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-5";
 
 /// The checksum of a checkpoint: FNV-1a of its JSON value (`checksum`
 /// empty), so a fuzzer can sign an edited one and reach the validation
@@ -401,7 +404,10 @@ struct Checkpoint {
     /// Per case key: how many multistart runs reached the best objective.
     #[serde(default)]
     agreement: BTreeMap<String, usize>,
-    in_progress: Option<(String, SqpState)>,
+    /// The optimisations under way (several when cases or starts run side
+    /// by side), by key.
+    in_progress: BTreeMap<String, SqpState>,
+    /// Iterations of the finished optimisations.
     iterations: usize,
 }
 
@@ -463,7 +469,7 @@ impl Checkpoint {
             problem_hash,
             completed: BTreeMap::new(),
             agreement: BTreeMap::new(),
-            in_progress: None,
+            in_progress: BTreeMap::new(),
             iterations: 0,
         }
     }
@@ -553,36 +559,114 @@ impl<'a> Stop<'a> {
     }
 }
 
+/// The progress observer of a design run: told every iteration of every
+/// optimisation (by its key), from whichever thread runs it.
+pub type Observer<'a> = &'a mut (dyn FnMut(&str, &IterRecord) + Send);
+
+/// What every optimisation of a design run shares: the solver, the
+/// checkpoint (behind a lock, since cases and multistart starts run
+/// concurrently), the options and the progress observer. Each case's
+/// arithmetic is its own, so results are the same whatever runs beside
+/// it and for any thread count.
+struct CaseRun<'a> {
+    solver: &'a Sqp,
+    ck: Mutex<Checkpoint>,
+    ck_path: &'a Path,
+    opts: &'a DesignOptions,
+    observer: Mutex<Observer<'a>>,
+    /// Raised when a concurrent optimisation failed: the others stop at
+    /// their next iteration instead of running to their end.
+    abort: AtomicBool,
+}
+
+impl CaseRun<'_> {
+    fn ck(&self) -> std::sync::MutexGuard<'_, Checkpoint> {
+        // A panic elsewhere cannot leave the checkpoint half-written (it is
+        // replaced whole), so a poisoned lock is still usable.
+        self.ck.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn save(&self, ck: &Checkpoint) -> Result<(), DesignError> {
+        Ok(write_atomic(self.ck_path, &ck.to_bytes()?)?)
+    }
+
+    fn feasibility_tolerance(&self) -> f64 {
+        self.solver.settings().feasibility_tolerance
+    }
+
+    /// `f`, raising the abort flag when it fails.
+    fn guarded<T>(&self, f: impl FnOnce() -> Result<T, DesignError>) -> Result<T, DesignError> {
+        let r = f();
+        if r.is_err() {
+            self.abort.store(true, Ordering::SeqCst);
+        }
+        r
+    }
+
+    /// Two optimisations side by side; the first failure is returned, an
+    /// interruption only when neither failed otherwise.
+    fn join<A: Send, B: Send>(
+        &self,
+        a: impl FnOnce() -> Result<A, DesignError> + Send,
+        b: impl FnOnce() -> Result<B, DesignError> + Send,
+    ) -> Result<(A, B), DesignError> {
+        let (ra, rb) = rayon::join(|| self.guarded(a), || self.guarded(b));
+        match (ra, rb) {
+            (Ok(a), Ok(b)) => Ok((a, b)),
+            (Err(e @ DesignError::Interrupted { .. }), Err(other)) => match other {
+                DesignError::Interrupted { .. } => Err(e),
+                other => Err(other),
+            },
+            (Err(e), _) | (_, Err(e)) => Err(e),
+        }
+    }
+}
+
+/// The first failure of several results (an interruption only when none
+/// failed otherwise), else every value in order.
+fn all_or_first_error<T>(results: Vec<Result<T, DesignError>>) -> Result<Vec<T>, DesignError> {
+    let mut out = Vec::with_capacity(results.len());
+    let mut interrupted = None;
+    for r in results {
+        match r {
+            Ok(v) => out.push(v),
+            Err(e @ DesignError::Interrupted { .. }) => interrupted = interrupted.or(Some(e)),
+            Err(e) => return Err(e),
+        }
+    }
+    match interrupted {
+        Some(e) => Err(e),
+        None => Ok(out),
+    }
+}
+
 /// Runs one optimisation case with checkpointing.
-#[allow(clippy::too_many_arguments)] // the run's context
 fn optimise_case(
+    run: &CaseRun<'_>,
     key: &str,
     dp: &SlewDesign<'_>,
     x0: &[f64],
-    grg: &Sqp,
-    ck: &mut Checkpoint,
-    ck_path: &Path,
-    stop: &Stop<'_>,
     multistarts: usize,
-    observer: &mut dyn FnMut(&str, &IterRecord),
 ) -> Result<OptResult, DesignError> {
-    if let Some(done) = ck.completed.get(key) {
+    if let Some(done) = run.ck().completed.get(key) {
         return Ok(done.clone());
     }
     if multistarts > 1 {
-        // The starts run one after another, each checkpointed every
-        // iteration like a single run (an interrupt loses at most one
-        // iteration of one start); each uses both cores through its
-        // difference columns. The same results for any thread count.
+        // The starts run concurrently, each checkpointed every iteration
+        // like a single run (an interrupt loses at most one iteration of
+        // each); they are gathered in start order, so the result is the
+        // same for any thread count.
         let starts = design_starts(dp, x0, multistarts);
-        let mut all = Vec::with_capacity(starts.len());
-        for (k, x) in starts.iter().enumerate() {
-            let sub = format!("{key}_start{k}");
-            all.push(optimise_case(
-                &sub, dp, x, grg, ck, ck_path, stop, 1, observer,
-            )?);
-        }
-        let tol = grg.settings().feasibility_tolerance;
+        let all = all_or_first_error(
+            starts
+                .par_iter()
+                .enumerate()
+                .map(|(k, x)| {
+                    run.guarded(|| optimise_case(run, &format!("{key}_start{k}"), dp, x, 1))
+                })
+                .collect(),
+        )?;
+        let tol = run.feasibility_tolerance();
         let mut best = all[best_index(&all, tol)].clone();
         // Starts that reached the best objective (converged, within 0.1 %).
         let agree = all
@@ -594,76 +678,75 @@ fn optimise_case(
         // The case's cost is every start's.
         best.iterations = all.iter().map(|r| r.iterations).sum();
         best.evaluations = all.iter().map(|r| r.evaluations).sum();
+        let mut ck = run.ck();
         ck.completed.insert(key.to_string(), best.clone());
         ck.agreement.insert(key.to_string(), agree);
-        write_atomic(ck_path, &ck.to_bytes()?)?;
+        run.save(&ck)?;
         return Ok(best);
     }
-    let state = match ck.in_progress.take() {
-        Some((k, s)) if k == key => {
+    let resumed = run.ck().in_progress.remove(key);
+    let state = match resumed {
+        Some(s) => {
             s.validate(dp).map_err(|e| {
                 DesignError::BadCheckpoint(format!(
                     "{}: in_progress ({key}): {e}; remove it or run without --resume",
-                    ck_path.display()
+                    run.ck_path.display()
                 ))
             })?;
             s
         }
-        other => {
-            ck.in_progress = other;
-            grg.start(dp, x0).map_err(|r| {
-                DesignError::Failed(format!(
-                    "{key}: the starting point cannot be evaluated ({:?})",
-                    r.status
-                ))
-            })?
-        }
+        None => run.solver.start(dp, x0).map_err(|r| {
+            DesignError::Failed(format!(
+                "{key}: the starting point cannot be evaluated ({:?})",
+                r.status
+            ))
+        })?,
     };
-    struct Obs<'a>(&'a str, &'a mut dyn FnMut(&str, &IterRecord));
-    impl crate::opt::Observer for Obs<'_> {
+    struct Obs<'a, 'b>(&'a str, &'a CaseRun<'b>);
+    impl crate::opt::Observer for Obs<'_, '_> {
         fn observe(&mut self, r: &IterRecord) {
-            (self.1)(self.0, r)
+            let mut o = self.1.observer.lock().unwrap_or_else(|e| e.into_inner());
+            (*o)(self.0, r)
         }
     }
-    let mut obs = Obs(key, observer);
-    let base_iters = ck.iterations;
+    let mut obs = Obs(key, run);
+    let stop = Stop::of(run.opts);
     let mut write_err = None;
     let mut stopped_at = None;
     let result = {
         let mut checkpoint = |s: &SqpState| {
-            let total = base_iters + s.iteration;
-            let snapshot = Checkpoint {
-                in_progress: Some((key.to_string(), s.clone())),
-                iterations: base_iters,
-                ..ck.clone()
+            let total = {
+                let mut ck = run.ck();
+                ck.in_progress.insert(key.to_string(), s.clone());
+                if let Err(e) = run.save(&ck) {
+                    write_err = Some(e);
+                }
+                ck.iterations + ck.in_progress.values().map(|s| s.iteration).sum::<usize>()
             };
-            if let Err(e) = snapshot.to_bytes().and_then(|b| write_atomic(ck_path, &b)) {
-                write_err = Some(e);
-            }
-            if stop.now(total) {
+            if stop.now(total) || run.abort.load(Ordering::SeqCst) {
                 stopped_at = Some(total);
                 return false;
             }
             true
         };
-        grg.run(dp, state, &mut [&mut obs], &mut checkpoint)
+        run.solver.run(dp, state, &mut [&mut obs], &mut checkpoint)
     };
     if let Some(e) = write_err {
-        return Err(e.into());
+        return Err(e);
     }
     if result.status == Status::Interrupted {
         return Err(DesignError::Interrupted {
             iterations: stopped_at.unwrap_or(0),
-            checkpoint: ck_path.display().to_string(),
+            checkpoint: run.ck_path.display().to_string(),
         });
     }
-    ck.iterations = base_iters + result.iterations;
+    let mut ck = run.ck();
+    ck.iterations += result.iterations;
     ck.completed.insert(key.to_string(), result.clone());
-    ck.in_progress = None;
+    ck.in_progress.remove(key);
     ck.agreement.insert(key.to_string(), 1);
-    let best = result;
-    write_atomic(ck_path, &ck.to_bytes()?)?;
-    Ok(best)
+    run.save(&ck)?;
+    Ok(result)
 }
 
 /// Restarts after a stall at most this many times per optimisation.
@@ -676,36 +759,21 @@ const RESTARTS: usize = 2;
 /// sequence there, which is what a stall near an optimum usually lacks.
 /// Each restart is its own checkpointed key (`key_restartK`); the cost is
 /// every run's.
-#[allow(clippy::too_many_arguments)] // the run's context
 fn optimise_case_restarting(
+    run: &CaseRun<'_>,
     key: &str,
     dp: &SlewDesign<'_>,
     x0: &[f64],
-    grg: &Sqp,
-    ck: &mut Checkpoint,
-    ck_path: &Path,
-    stop: &Stop<'_>,
     multistarts: usize,
-    observer: &mut dyn FnMut(&str, &IterRecord),
 ) -> Result<OptResult, DesignError> {
-    let mut r = optimise_case(key, dp, x0, grg, ck, ck_path, stop, multistarts, observer)?;
-    let tol = grg.settings().feasibility_tolerance;
+    let mut r = optimise_case(run, key, dp, x0, multistarts)?;
+    let tol = run.feasibility_tolerance();
     for k in 1..=RESTARTS {
         if !matches!(r.status, Status::Stalled | Status::StalledInfeasible) {
             break;
         }
         let x = r.x.clone();
-        let mut next = optimise_case(
-            &format!("{key}_restart{k}"),
-            dp,
-            &x,
-            grg,
-            ck,
-            ck_path,
-            stop,
-            1,
-            observer,
-        )?;
+        let mut next = optimise_case(run, &format!("{key}_restart{k}"), dp, &x, 1)?;
         let (it, ev) = (
             r.iterations + next.iterations,
             r.evaluations + next.evaluations,
@@ -763,32 +831,16 @@ const REFINEMENTS: usize = 4;
 /// optimistic by more than the back-off), that constraint's back-off grows
 /// by the measured excess plus the standard margin and the optimisation
 /// continues from the optimum. Returns the result and the rounds used.
-#[allow(clippy::too_many_arguments)] // the run's context
 fn optimise_verified_form(
+    run: &CaseRun<'_>,
     key: &str,
     dp: &mut SlewDesign<'_>,
-    grg: &Sqp,
-    ck: &mut Checkpoint,
-    ck_path: &Path,
-    opts: &DesignOptions,
     multistarts: usize,
-    observer: &mut dyn FnMut(&str, &IterRecord),
     x0: &[f64],
 ) -> Result<(OptResult, usize, usize), DesignError> {
-    let x0 = x0.to_vec();
-    let mut r = optimise_case_restarting(
-        key,
-        dp,
-        &x0,
-        grg,
-        ck,
-        ck_path,
-        &Stop::of(opts),
-        multistarts,
-        observer,
-    )?;
+    let mut r = optimise_case_restarting(run, key, dp, x0, multistarts)?;
     for round in 1..=REFINEMENTS {
-        let pe = verify_point(dp, &r.x, &opts.verify)
+        let pe = verify_point(dp, &r.x, &run.opts.verify)
             .map_err(|e| DesignError::Failed(format!("{key} verification: {e}")))?;
         // Two-sided: a constraint the verification finds violated gets the
         // excess added to its back-off; one that holds with more slack than
@@ -806,27 +858,18 @@ fn optimise_verified_form(
             }
         }
         if !changed {
-            return Ok((r, round - 1, agreement(ck, key)));
+            return Ok((r, round - 1, agreement(run, key)));
         }
         let before = r;
-        let mut next = optimise_case_restarting(
-            &format!("{key}_refine{round}"),
-            dp,
-            &before.x,
-            grg,
-            ck,
-            ck_path,
-            &Stop::of(opts),
-            1,
-            observer,
-        )?;
+        let mut next =
+            optimise_case_restarting(run, &format!("{key}_refine{round}"), dp, &before.x, 1)?;
         next.continue_from(&before, Continuation::Refinement);
         // The case's cost is every round's.
         next.iterations += before.iterations;
         next.evaluations += before.evaluations;
         r = next;
     }
-    Ok((r, REFINEMENTS, agreement(ck, key)))
+    Ok((r, REFINEMENTS, agreement(run, key)))
 }
 
 /// A point of `dp` evaluated by a fresh slew at the verification
@@ -844,16 +887,11 @@ fn verify_point(
 /// candidate peaks under `key`, KS under `key_ks`) and keeps the better:
 /// converged and verified first, then the lower objective. `dp` is left in
 /// the winner's form and back-offs.
-#[allow(clippy::too_many_arguments)] // the run's context
 fn optimise_verified(
+    run: &CaseRun<'_>,
     key: &str,
     dp: &mut SlewDesign<'_>,
-    grg: &Sqp,
-    ck: &mut Checkpoint,
-    ck_path: &Path,
-    opts: &DesignOptions,
     multistarts: usize,
-    observer: &mut dyn FnMut(&str, &IterRecord),
     x0: &[f64],
 ) -> Result<(OptResult, usize, usize), DesignError> {
     let forms = dp
@@ -864,7 +902,7 @@ fn optimise_verified(
         .map_or(TimeMaxima::Peaks, |d| d.time_maxima)
         .forms();
     let fresh = dp.extra_backoff.clone();
-    let tol = grg.settings().feasibility_tolerance;
+    let tol = run.feasibility_tolerance();
     type Found = ((OptResult, usize, usize), TimeMaxima, Vec<f64>, (u8, f64));
     let mut best: Option<Found> = None;
     let mut cost = (0, 0);
@@ -875,13 +913,12 @@ fn optimise_verified(
             TimeMaxima::Ks { .. } => format!("{key}_ks"),
             _ => key.to_string(),
         };
-        let found =
-            optimise_verified_form(&k, dp, grg, ck, ck_path, opts, multistarts, observer, x0)?;
+        let found = optimise_verified_form(run, &k, dp, multistarts, x0)?;
         cost.0 += found.0.iterations;
         cost.1 += found.0.evaluations;
         // Judged as the final report will judge it: converged, and every
         // constraint held in a verification slew.
-        let verified = verify_point(dp, &found.0.x, &opts.verify)
+        let verified = verify_point(dp, &found.0.x, &run.opts.verify)
             .is_ok_and(|pe| pe.constraints.iter().all(|c| c.satisfied));
         let ok = found.0.status.is_converged() && found.0.is_feasible(tol) && verified;
         let score = (u8::from(!ok), found.0.f);
@@ -915,21 +952,16 @@ fn judged_ok(dp: &SlewDesign<'_>, r: &OptResult, tol: f64, verify: &SimSettings)
 /// [`optimise_verified`] from a warm start when one fits (`key`), then,
 /// unless that converged and verified, from the problem's own start `x0`
 /// (`key_cold`); the better is kept and `dp` left in its form.
-#[allow(clippy::too_many_arguments)] // the run's context
 fn optimise_started(
+    run: &CaseRun<'_>,
     key: &str,
     dp: &mut SlewDesign<'_>,
-    grg: &Sqp,
-    ck: &mut Checkpoint,
-    ck_path: &Path,
-    opts: &DesignOptions,
     multistarts: usize,
-    observer: &mut dyn FnMut(&str, &IterRecord),
     x0: &[f64],
     warm: Option<&Vec<f64>>,
 ) -> Result<(OptResult, usize, usize), DesignError> {
     let Some(w) = warm.filter(|w| w.len() == x0.len() && w.iter().all(|v| v.is_finite())) else {
-        return optimise_verified(key, dp, grg, ck, ck_path, opts, multistarts, observer, x0);
+        return optimise_verified(run, key, dp, multistarts, x0);
     };
     let (lo, hi) = dp.bounds();
     let xw: Vec<f64> = w
@@ -937,45 +969,26 @@ fn optimise_started(
         .zip(lo.iter().zip(&hi))
         .map(|(&v, (&l, &h))| v.clamp(l, h))
         .collect();
-    let tol = grg.settings().feasibility_tolerance;
+    let tol = run.feasibility_tolerance();
+    let verify = &run.opts.verify;
     let fresh = dp.extra_backoff.clone();
     // A warm start this problem cannot evaluate (a slew that fails there)
     // is no start: the problem's own start runs instead.
-    let warm_run = match optimise_verified(key, dp, grg, ck, ck_path, opts, 1, observer, &xw) {
+    let warm_run = match optimise_verified(run, key, dp, 1, &xw) {
         Ok(r) => r,
         Err(DesignError::Failed(_)) => {
             dp.extra_backoff = fresh;
-            return optimise_verified(
-                &format!("{key}_cold"),
-                dp,
-                grg,
-                ck,
-                ck_path,
-                opts,
-                multistarts,
-                observer,
-                x0,
-            );
+            return optimise_verified(run, &format!("{key}_cold"), dp, multistarts, x0);
         }
         Err(e) => return Err(e),
     };
-    if judged_ok(dp, &warm_run.0, tol, &opts.verify) {
+    if judged_ok(dp, &warm_run.0, tol, verify) {
         return Ok(warm_run);
     }
     let warm_state = (dp.form, dp.extra_backoff.clone());
     dp.extra_backoff = fresh;
-    let cold = optimise_verified(
-        &format!("{key}_cold"),
-        dp,
-        grg,
-        ck,
-        ck_path,
-        opts,
-        multistarts,
-        observer,
-        x0,
-    )?;
-    let cold_ok = judged_ok(dp, &cold.0, tol, &opts.verify);
+    let cold = optimise_verified(run, &format!("{key}_cold"), dp, multistarts, x0)?;
+    let cold_ok = judged_ok(dp, &cold.0, tol, verify);
     let (it, ev) = (
         warm_run.0.iterations + cold.0.iterations,
         warm_run.0.evaluations + cold.0.evaluations,
@@ -992,8 +1005,8 @@ fn optimise_started(
     Ok((r, refine, agree))
 }
 
-fn agreement(ck: &Checkpoint, key: &str) -> usize {
-    ck.agreement.get(key).copied().unwrap_or(1)
+fn agreement(run: &CaseRun<'_>, key: &str) -> usize {
+    run.ck().agreement.get(key).copied().unwrap_or(1)
 }
 
 fn summary(
@@ -1151,7 +1164,7 @@ fn scenario_studies(
 pub fn run_design(
     problem: &ProblemSpec,
     opts: &DesignOptions,
-    observer: &mut dyn FnMut(&str, &IterRecord),
+    observer: Observer<'_>,
 ) -> Result<DesignResult, DesignError> {
     let wall = Instant::now();
     let design = problem.design.as_ref().ok_or(DesignError::NoDesign)?;
@@ -1190,58 +1203,54 @@ pub fn run_design(
     };
     let solver = Sqp::new(opts.optimiser.clone())
         .map_err(|e| DesignError::Failed(format!("optimiser settings: {e}")))?;
+    let run = CaseRun {
+        solver: &solver,
+        ck: Mutex::new(ck),
+        ck_path: &ck_path,
+        opts,
+        observer: Mutex::new(observer),
+        abort: AtomicBool::new(false),
+    };
     let opt_start = Instant::now();
     let starts = design.multistart;
-    // Case 3 first: the best circular design (n0 and the gains); its
-    // optimum seeds the near-circular start of case 4.
+    let warm = opts.warm_start.clone().unwrap_or_default();
+    let tol = opts.optimiser.feasibility_tolerance;
+    // Case 3, the best circular design (n0 and the gains), and case 4 from
+    // the problem's laws with G₀ run side by side.
     let mut dp3 =
         SlewDesign::new(&study, GearVariables::Ratio, f_ref).ok_or(DesignError::NoDesign)?;
     let x3 = dp3.start_point();
-    let warm = opts.warm_start.clone().unwrap_or_default();
-    let (r3, refine3, agree3) = optimise_started(
-        "case3",
-        &mut dp3,
-        &solver,
-        &mut ck,
-        &ck_path,
-        opts,
-        starts,
-        observer,
-        &x3,
-        warm.case3.as_ref(),
-    )?;
-    // Case 4 from the problem's laws with G₀; if that optimum loses to case
-    // 3, again from a nearly circular hyperbolic pair at case 3's ratio (c1
-    // at the upper bound, c2 = n0·c1: n_g = n0 at the slew start, falling as
-    // 1/(1 + θ/c1)) with case 3's gains; the better one is kept — a local
-    // optimiser should not report gears that lose to the circular design
-    // when a start near it is at hand.
     let mut dp4 =
         SlewDesign::new(&study, GearVariables::Hyperbolic, f_ref).ok_or(DesignError::NoDesign)?;
     let x4a = dp4.start_point();
-    let (r4a, refine4a, agree4a) = optimise_started(
-        "case4",
-        &mut dp4,
-        &solver,
-        &mut ck,
-        &ck_path,
-        opts,
-        starts,
-        observer,
-        &x4a,
-        warm.case4.as_ref(),
+    let ((r3, refine3, agree3), (r4a, refine4a, agree4a)) = run.join(
+        || optimise_started(&run, "case3", &mut dp3, starts, &x3, warm.case3.as_ref()),
+        || optimise_started(&run, "case4", &mut dp4, starts, &x4a, warm.case4.as_ref()),
     )?;
-    let tol = opts.optimiser.feasibility_tolerance;
+    let (plant3, g3) = dp3.point(&r3.x);
+    // Case 5: case 3's circular pairs with the ZVD-shaped reference, the
+    // gains re-optimised from case 3's with the shaper in the loop.
+    let mut dp5 = SlewDesign::gains_only(&study, plant3.clone(), f_ref, Some(&g3))
+        .ok_or(DesignError::NoDesign)?;
+    let x5 = r3.x[dp3.n_gear()..].to_vec();
+    // If case 4's optimum loses to case 3, case 4 again from a nearly
+    // circular hyperbolic pair at case 3's ratio (c1 at the upper bound,
+    // c2 = n0·c1: n_g = n0 at the slew start, falling as 1/(1 + θ/c1)) with
+    // case 3's gains, beside case 5; the better one is kept — a local
+    // optimiser should not report gears that lose to the circular design
+    // when a start near it is at hand.
+    let case4_done = rank(&r4a, tol).0 == 0 && r4a.f <= r3.f;
+    let n3 = dp3.n_gear();
     let better = |a: &OptResult, b: &OptResult| {
         let (ra, rb) = (rank(a, tol), rank(b, tol));
         ra.0 < rb.0 || (ra.0 == rb.0 && ra.1 < rb.1)
     };
-    let (r4, refine4, agree4) = if rank(&r4a, tol).0 == 0 && r4a.f <= r3.f {
-        (r4a, refine4a, agree4a)
-    } else {
+    let case4_again = || -> Result<(OptResult, usize, usize), DesignError> {
+        if case4_done {
+            return Ok((r4a.clone(), refine4a, agree4a));
+        }
         let mut dp4b = SlewDesign::new(&study, GearVariables::Hyperbolic, f_ref)
             .ok_or(DesignError::NoDesign)?;
-        let n3 = dp3.n_gear();
         let (c1_hi, c2_hi) = (dp4b.c_bounds[0].1, dp4b.c_bounds[1].1);
         let mut gear = Vec::new();
         for &n0 in &r3.x[..n3] {
@@ -1249,17 +1258,7 @@ pub fn run_design(
             gear.extend([c1, n0 * c1]);
         }
         let x4b = dp4b.with_gains_of(&gear, &r3.x, n3);
-        let (r4b, refine4b, agree4b) = optimise_verified(
-            "case4_warm",
-            &mut dp4b,
-            &solver,
-            &mut ck,
-            &ck_path,
-            opts,
-            1,
-            observer,
-            &x4b,
-        )?;
+        let (r4b, refine4b, agree4b) = optimise_verified(&run, "case4_warm", &mut dp4b, 1, &x4b)?;
         // The case's cost is both starts'.
         let (it, ev) = (
             r4a.iterations + r4b.iterations,
@@ -1270,21 +1269,15 @@ pub fn run_design(
             dp4.set_form(dp4b.form);
             (r4b, refine4b, agree4b)
         } else {
-            (r4a, refine4a, agree4a)
+            (r4a.clone(), refine4a, agree4a)
         };
         (r.iterations, r.evaluations) = (it, ev);
-        (r, refine, agree)
+        Ok((r, refine, agree))
     };
+    let ((r4, refine4, agree4), (r5, refine5, agree5)) = run.join(case4_again, || {
+        optimise_verified(&run, "case5", &mut dp5, starts, &x5)
+    })?;
     let (plant4, g4) = dp4.point(&r4.x);
-    let (plant3, g3) = dp3.point(&r3.x);
-    // Case 5: case 3's circular pairs with the ZVD-shaped reference, the
-    // gains re-optimised from case 3's with the shaper in the loop.
-    let mut dp5 = SlewDesign::gains_only(&study, plant3.clone(), f_ref, Some(&g3))
-        .ok_or(DesignError::NoDesign)?;
-    let x5 = r3.x[dp3.n_gear()..].to_vec();
-    let (r5, refine5, agree5) = optimise_verified(
-        "case5", &mut dp5, &solver, &mut ck, &ck_path, opts, starts, observer, &x5,
-    )?;
     let (plant5, g5) = dp5.point(&r5.x);
     // Case 6, the robust design (MODEL.md §9), from case 4's optimum.
     let case6 = match &design.robust {
@@ -1293,18 +1286,8 @@ pub fn run_design(
             let mut dp6 = SlewDesign::robust(&study, &scenario_studies, rs.kappa, f_ref)
                 .ok_or(DesignError::NoDesign)?;
             let x6 = dp6.start_point();
-            let (r6, refine6, agree6) = optimise_started(
-                "case6",
-                &mut dp6,
-                &solver,
-                &mut ck,
-                &ck_path,
-                opts,
-                1,
-                observer,
-                &x6,
-                Some(&r4.x),
-            )?;
+            let (r6, refine6, agree6) =
+                optimise_started(&run, "case6", &mut dp6, 1, &x6, Some(&r4.x))?;
             Some((dp6, r6, refine6, agree6))
         }
     };
