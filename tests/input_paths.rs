@@ -369,9 +369,13 @@ fn multistart_runs_are_checkpointed_and_resume_to_the_same_result() {
                 let ck: Value =
                     serde_json::from_slice(&std::fs::read(b.join("checkpoint.json")).unwrap())
                         .unwrap();
+                // Stopped during an optimisation (its state is kept) or
+                // between two (nothing of the next one began yet).
+                let running = ck["in_progress"].as_object().map(|m| m.len());
+                let done = ck["completed"].as_object().map(|m| m.len());
                 assert!(
-                    ck["in_progress"].as_object().is_some_and(|m| !m.is_empty()),
-                    "{ck}"
+                    running.is_some_and(|n| n > 0) || done.is_some_and(|n| n > 0),
+                    "in_progress {running:?}, completed {done:?}"
                 );
                 stop += 40;
             }

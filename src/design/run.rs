@@ -31,10 +31,13 @@ pub struct DesignOptions {
     /// Continue from `checkpoint.json` in `out_dir` if it matches the problem.
     pub resume: bool,
     /// Interrupt after this many optimiser iterations in total (for tests
-    /// of resumption: behaves as a kill between two iterations).
+    /// of resumption: behaves as a kill between two iterations). With
+    /// optimisations side by side, each stops after its current iteration
+    /// and none begins after the total is reached.
     pub stop_after: Option<usize>,
-    /// Interrupt at the next iteration once this is raised (the command
-    /// line raises it on SIGINT/SIGTERM); the checkpoint is written first.
+    /// Interrupt once this is raised (the command line raises it on
+    /// SIGINT/SIGTERM): each optimisation under way stops after its current
+    /// iteration, the checkpoint written first, and none begins.
     pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
     pub optimiser: SqpSettings,
     /// Integrator settings of the verification runs.
@@ -574,9 +577,47 @@ struct CaseRun<'a> {
     ck_path: &'a Path,
     opts: &'a DesignOptions,
     observer: Mutex<Observer<'a>>,
-    /// Raised when a concurrent optimisation failed: the others stop at
-    /// their next iteration instead of running to their end.
+    /// Raised when a concurrent optimisation failed, panicked or was
+    /// interrupted: the others stop at their next iteration (or before
+    /// they begin) instead of running to their end.
     abort: AtomicBool,
+}
+
+impl DesignError {
+    /// Which of two failures of concurrent optimisations to report: bad
+    /// input before a failed write before a failed run, and an
+    /// interruption (which a sibling's failure also causes) last — so the
+    /// reported error does not depend on which branch failed first.
+    fn precedence(&self) -> u8 {
+        match self {
+            DesignError::BadCheckpoint(_) | DesignError::Scenario(_) | DesignError::NoDesign => 0,
+            DesignError::Io(_) => 1,
+            DesignError::Study(_) | DesignError::Failed(_) => 2,
+            DesignError::Interrupted { .. } => 3,
+        }
+    }
+
+    /// The error to report of two.
+    fn first_of(self, other: DesignError) -> DesignError {
+        if other.precedence() < self.precedence() {
+            other
+        } else {
+            self
+        }
+    }
+}
+
+/// Raises a run's abort flag when dropped while its thread unwinds from a
+/// panic, so concurrent optimisations stop instead of running to their end
+/// before the panic surfaces.
+struct AbortOnPanic<'a>(&'a AtomicBool);
+
+impl Drop for AbortOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.store(true, Ordering::SeqCst);
+        }
+    }
 }
 
 impl CaseRun<'_> {
@@ -594,8 +635,9 @@ impl CaseRun<'_> {
         self.solver.settings().feasibility_tolerance
     }
 
-    /// `f`, raising the abort flag when it fails.
+    /// `f`, raising the abort flag when it fails or panics.
     fn guarded<T>(&self, f: impl FnOnce() -> Result<T, DesignError>) -> Result<T, DesignError> {
+        let _panic = AbortOnPanic(&self.abort);
         let r = f();
         if r.is_err() {
             self.abort.store(true, Ordering::SeqCst);
@@ -603,8 +645,8 @@ impl CaseRun<'_> {
         r
     }
 
-    /// Two optimisations side by side; the first failure is returned, an
-    /// interruption only when neither failed otherwise.
+    /// Two optimisations side by side; of two failures the one of higher
+    /// [`DesignError::precedence`] is returned.
     fn join<A: Send, B: Send>(
         &self,
         a: impl FnOnce() -> Result<A, DesignError> + Send,
@@ -613,31 +655,29 @@ impl CaseRun<'_> {
         let (ra, rb) = rayon::join(|| self.guarded(a), || self.guarded(b));
         match (ra, rb) {
             (Ok(a), Ok(b)) => Ok((a, b)),
-            (Err(e @ DesignError::Interrupted { .. }), Err(other)) => match other {
-                DesignError::Interrupted { .. } => Err(e),
-                other => Err(other),
-            },
+            (Err(ea), Err(eb)) => Err(ea.first_of(eb)),
             (Err(e), _) | (_, Err(e)) => Err(e),
         }
     }
 }
 
-/// The first failure of several results (an interruption only when none
-/// failed otherwise), else every value in order.
+/// Every value in order, or the failure of highest
+/// [`DesignError::precedence`] (the first of those in order).
 fn all_or_first_error<T>(results: Vec<Result<T, DesignError>>) -> Result<Vec<T>, DesignError> {
     let mut out = Vec::with_capacity(results.len());
-    let mut interrupted = None;
+    let mut failure: Option<DesignError> = None;
     for r in results {
         match r {
             Ok(v) => out.push(v),
-            Err(e @ DesignError::Interrupted { .. }) => interrupted = interrupted.or(Some(e)),
-            Err(e) => return Err(e),
+            Err(e) => {
+                failure = Some(match failure {
+                    Some(f) => f.first_of(e),
+                    None => e,
+                })
+            }
         }
     }
-    match interrupted {
-        Some(e) => Err(e),
-        None => Ok(out),
-    }
+    failure.map_or(Ok(out), Err)
 }
 
 /// Runs one optimisation case with checkpointing.
@@ -684,7 +724,22 @@ fn optimise_case(
         run.save(&ck)?;
         return Ok(best);
     }
-    let resumed = run.ck().in_progress.remove(key);
+    let stop = Stop::of(run.opts);
+    // Stopped (a signal, `stop_after`, a failed sibling) before this one
+    // began: it stops here, with nothing of it to save.
+    {
+        let ck = run.ck();
+        let total = ck.iterations + ck.in_progress.values().map(|s| s.iteration).sum::<usize>();
+        if stop.now(total) || run.abort.load(Ordering::SeqCst) {
+            return Err(DesignError::Interrupted {
+                iterations: total,
+                checkpoint: run.ck_path.display().to_string(),
+            });
+        }
+    }
+    // The saved state stays in the checkpoint until this run's first
+    // iteration replaces it (a sibling's save in between keeps it).
+    let resumed = run.ck().in_progress.get(key).cloned();
     let state = match resumed {
         Some(s) => {
             s.validate(dp).map_err(|e| {
@@ -710,7 +765,6 @@ fn optimise_case(
         }
     }
     let mut obs = Obs(key, run);
-    let stop = Stop::of(run.opts);
     let mut write_err = None;
     let mut stopped_at = None;
     let result = {
@@ -723,6 +777,12 @@ fn optimise_case(
                 }
                 ck.iterations + ck.in_progress.values().map(|s| s.iteration).sum::<usize>()
             };
+            // A checkpoint that cannot be written ends the run: going on
+            // would make progress an interruption loses.
+            if write_err.is_some() {
+                run.abort.store(true, Ordering::SeqCst);
+                return false;
+            }
             if stop.now(total) || run.abort.load(Ordering::SeqCst) {
                 stopped_at = Some(total);
                 return false;
@@ -1441,4 +1501,46 @@ pub fn write_result(result: &DesignResult, dir: &Path) -> Result<(), DesignError
             .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", ck.display())))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn interrupted() -> DesignError {
+        DesignError::Interrupted {
+            iterations: 3,
+            checkpoint: "ck".into(),
+        }
+    }
+
+    #[test]
+    fn concurrent_failures_report_the_same_error_whichever_came_first() {
+        let bad = || DesignError::BadCheckpoint("bad".into());
+        let failed = || DesignError::Failed("failed".into());
+        for (a, b) in [(bad(), failed()), (failed(), bad())] {
+            assert!(matches!(a.first_of(b), DesignError::BadCheckpoint(_)));
+        }
+        for (a, b) in [(interrupted(), failed()), (failed(), interrupted())] {
+            assert!(matches!(a.first_of(b), DesignError::Failed(_)));
+        }
+        let all = all_or_first_error::<()>(vec![Err(interrupted()), Err(failed()), Err(bad())]);
+        assert!(matches!(all, Err(DesignError::BadCheckpoint(_))));
+        let ok = all_or_first_error(vec![Ok(1), Ok(2)]).unwrap();
+        assert_eq!(ok, vec![1, 2]);
+    }
+
+    #[test]
+    fn a_panic_raises_the_abort_flag() {
+        let flag = AtomicBool::new(false);
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let _guard = AbortOnPanic(&flag);
+            panic!("an optimisation panicked");
+        }));
+        assert!(r.is_err());
+        assert!(flag.load(Ordering::SeqCst));
+        let calm = AtomicBool::new(false);
+        drop(AbortOnPanic(&calm));
+        assert!(!calm.load(Ordering::SeqCst));
+    }
 }

@@ -479,8 +479,10 @@ pub enum Continuation {
 
 impl OptResult {
     /// Prefixes this result's history with `before`'s, the run it went on
-    /// from, numbering its iterations on from there. Costs (iterations,
-    /// evaluations) are the caller's to add up.
+    /// from, numbering its iterations on from there; each record's
+    /// `evaluations` stays its own run's count (it starts again at each
+    /// mark in `continuations`). Costs (iterations, evaluations) are the
+    /// caller's to add up.
     pub fn continue_from(&mut self, before: &OptResult, how: Continuation) {
         // A run numbers its iterations from 1: this one's first follows
         // the last of `before`.
