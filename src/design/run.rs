@@ -133,6 +133,23 @@ pub enum DesignError {
     Io(#[from] std::io::Error),
 }
 
+/// Which side of its box a variable sits on (`"lower"`, `"upper"` in JSON).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoundSide {
+    Lower,
+    Upper,
+}
+
+impl std::fmt::Display for BoundSide {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            BoundSide::Lower => "lower",
+            BoundSide::Upper => "upper",
+        })
+    }
+}
+
 /// The optimiser's account of a case.
 #[derive(Clone, Debug, Serialize)]
 pub struct OptSummary {
@@ -153,8 +170,8 @@ pub struct OptSummary {
     pub extra_backoff: Vec<f64>,
     /// The smooth form of the time maxima this result was found in.
     pub time_maxima: TimeMaxima,
-    /// The variables at a bound of their box (name, value, "lower"/"upper").
-    pub at_bounds: Vec<(String, f64, String)>,
+    /// The variables at a bound of their box (name, value, side).
+    pub at_bounds: Vec<(String, f64, BoundSide)>,
     pub x: Vec<f64>,
     /// Per constraint (in `constraints` order), the sum of its rows'
     /// multipliers (scaled units: objective/case 1 per unit of g).
@@ -1084,17 +1101,13 @@ fn summary(
             .filter_map(|(j, &x)| {
                 let tol = 1e-9 * (hi[j] - lo[j]).abs().max(1.0);
                 let side = if x <= lo[j] + tol {
-                    "lower"
+                    BoundSide::Lower
                 } else if x >= hi[j] - tol {
-                    "upper"
+                    BoundSide::Upper
                 } else {
                     return None;
                 };
-                Some((
-                    names.get(j).cloned().unwrap_or_default(),
-                    x,
-                    side.to_string(),
-                ))
+                Some((names.get(j).cloned().unwrap_or_default(), x, side))
             })
             .collect();
     let mut rows = r.lambda_g.iter();

@@ -677,7 +677,7 @@ fn gains_table(r: &DesignResult) -> String {
             o.at_bounds
                 .iter()
                 .find(|(n, _, _)| *n == format!("G[{i}][{j}]"))
-                .map(|(_, _, side)| side.clone())
+                .map(|(_, _, side)| *side)
         })
     };
     let motors = r.design.gains.len();
