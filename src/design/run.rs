@@ -501,6 +501,17 @@ impl Checkpoint {
     }
 
     /// The checkpoint's bytes, checksum filled in.
+    /// Iterations of the finished optimisations and of those under way:
+    /// what `stop_after` counts.
+    fn total_iterations(&self) -> usize {
+        self.iterations
+            + self
+                .in_progress
+                .values()
+                .map(|s| s.iteration)
+                .sum::<usize>()
+    }
+
     fn to_bytes(&self) -> std::io::Result<Vec<u8>> {
         let mut c = self.clone();
         c.checksum = self.digest();
@@ -648,6 +659,14 @@ impl CaseRun<'_> {
         Ok(write_atomic(self.ck_path, &ck.to_bytes()?)?)
     }
 
+    /// The error of a run stopped after `iterations` in total.
+    fn interrupted(&self, iterations: usize) -> DesignError {
+        DesignError::Interrupted {
+            iterations,
+            checkpoint: self.ck_path.display().to_string(),
+        }
+    }
+
     fn feasibility_tolerance(&self) -> f64 {
         self.solver.settings().feasibility_tolerance
     }
@@ -746,12 +765,9 @@ fn optimise_case(
     // began: it stops here, with nothing of it to save.
     {
         let ck = run.ck();
-        let total = ck.iterations + ck.in_progress.values().map(|s| s.iteration).sum::<usize>();
+        let total = ck.total_iterations();
         if stop.now(total) || run.abort.load(Ordering::SeqCst) {
-            return Err(DesignError::Interrupted {
-                iterations: total,
-                checkpoint: run.ck_path.display().to_string(),
-            });
+            return Err(run.interrupted(total));
         }
     }
     // The saved state stays in the checkpoint until this run's first
@@ -792,7 +808,7 @@ fn optimise_case(
                 if let Err(e) = run.save(&ck) {
                     write_err = Some(e);
                 }
-                ck.iterations + ck.in_progress.values().map(|s| s.iteration).sum::<usize>()
+                ck.total_iterations()
             };
             // A checkpoint that cannot be written ends the run: going on
             // would make progress an interruption loses.
@@ -812,10 +828,7 @@ fn optimise_case(
         return Err(e);
     }
     if result.status == Status::Interrupted {
-        return Err(DesignError::Interrupted {
-            iterations: stopped_at.unwrap_or(0),
-            checkpoint: run.ck_path.display().to_string(),
-        });
+        return Err(run.interrupted(stopped_at.unwrap_or(0)));
     }
     let mut ck = run.ck();
     ck.iterations += result.iterations;
@@ -1314,10 +1327,6 @@ pub fn run_design(
     // when a start near it is at hand.
     let case4_done = rank(&r4a, tol).0 == 0 && r4a.f <= r3.f;
     let n3 = dp3.n_gear();
-    let better = |a: &OptResult, b: &OptResult| {
-        let (ra, rb) = (rank(a, tol), rank(b, tol));
-        ra.0 < rb.0 || (ra.0 == rb.0 && ra.1 < rb.1)
-    };
     let case4_again = || -> Result<(OptResult, usize, usize), DesignError> {
         if case4_done {
             return Ok((r4a.clone(), refine4a, agree4a));
@@ -1337,7 +1346,7 @@ pub fn run_design(
             r4a.iterations + r4b.iterations,
             r4a.evaluations + r4b.evaluations,
         );
-        let (mut r, refine, agree) = if better(&r4b, &r4a) {
+        let (mut r, refine, agree) = if rank(&r4b, tol) < rank(&r4a, tol) {
             dp4.extra_backoff = dp4b.extra_backoff.clone();
             dp4.set_form(dp4b.form);
             (r4b, refine4b, agree4b)
