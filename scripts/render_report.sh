@@ -5,9 +5,18 @@ set -euo pipefail
 html=$(realpath "$1")
 out=$(realpath -m "$2")
 if ! command -v chromium >/dev/null 2>&1; then
-  export DEBIAN_FRONTEND=noninteractive
-  (apt-get install -y --no-install-recommends chromium >/dev/null 2>&1) ||
-    (apt-get update >/dev/null && apt-get install -y --no-install-recommends chromium >/dev/null)
+  # Renders started side by side (the tests run concurrently) install once:
+  # the first holds the lock, the others wait and find Chromium there.
+  # apt's own lock timeout covers any other apt-get on the machine.
+  exec 9>"${TMPDIR:-/tmp}/slewgear-chromium-install.lock"
+  flock 9
+  if ! command -v chromium >/dev/null 2>&1; then
+    export DEBIAN_FRONTEND=noninteractive
+    apt=(apt-get -o DPkg::Lock::Timeout=600 -y --no-install-recommends)
+    ("${apt[@]}" install chromium >/dev/null 2>&1) ||
+      (apt-get -o DPkg::Lock::Timeout=600 update >/dev/null && "${apt[@]}" install chromium >/dev/null)
+  fi
+  exec 9>&-
 fi
 profile=$(mktemp -d)
 trap 'rm -rf "$profile"' EXIT

@@ -3,7 +3,7 @@
 use crate::Failure;
 use indicatif::{ProgressBar, ProgressStyle};
 use slewgear::design::run::{problem_hash, write_result};
-use slewgear::design::{run_design, DesignError, DesignOptions};
+use slewgear::design::{load_result, restore_report_data, run_design, DesignError, DesignOptions};
 use slewgear::fsutil::{remove_temporaries, LockError, OutputLock};
 use slewgear::problem;
 use slewgear::report::design::write_design_report;
@@ -221,6 +221,42 @@ pub fn run(
         code: 1,
         msg: format!("{}: {e}", dir.display()),
     })?;
+    finish(&p, &result, &dir, quiet)
+}
+
+/// `slewgear report`: the report, figures and pitch-curve files of a
+/// finished run drawn again from its result.json (the verification slews
+/// re-run, the robust check too where the problem has one) — what a
+/// newer slewgear draws, or a deleted figure restored, without
+/// optimising again. result.json itself is left as it is.
+pub fn report(path: &Path, dir: Option<PathBuf>, quiet: bool) -> Result<(), Failure> {
+    let p = problem::load(path)?;
+    let stem = path
+        .file_stem()
+        .map_or_else(|| p.name.clone(), |s| s.to_string_lossy().into_owned());
+    let dir = dir.unwrap_or_else(|| PathBuf::from("results").join(stem));
+    let _lock = claim_output(&dir)?;
+    let mut result = load_result(&dir.join("result.json"))?;
+    restore_report_data(&p, &mut result).map_err(|e| Failure {
+        code: match e {
+            DesignError::Failed(_) | DesignError::Io(_) | DesignError::Interrupted { .. } => 1,
+            _ => 2,
+        },
+        msg: format!("{}: {e}", dir.join("result.json").display()),
+    })?;
+    finish(&p, &result, &dir, quiet)
+}
+
+/// The end of a design run, and all of `report`: the robust check, the
+/// report and figures, the summary on the console, and the exit code of
+/// the verdict (4 when an optimised case did not converge or verify).
+fn finish(
+    p: &problem::ProblemSpec,
+    result: &slewgear::design::DesignResult,
+    dir: &Path,
+    quiet: bool,
+) -> Result<(), Failure> {
+    let result_path = dir.join("result.json");
     // The robust design's check: cases 4 and 6 by a Monte Carlo of fresh
     // samples (the scenario set's seed + 1), written to robust_check/.
     let check = match p.design.as_ref().and_then(|d| d.robust.as_ref()) {
@@ -230,7 +266,7 @@ pub fn run(
                 .filter(|c| c.name.starts_with("case 4 ") || c.name.starts_with("case 6 "))
                 .collect();
             Some(crate::robust_cmd::evaluate_into(
-                &p,
+                p,
                 &designs,
                 rs.check_samples,
                 rs.seed.wrapping_add(1),
@@ -240,7 +276,7 @@ pub fn run(
         }
         _ => None,
     };
-    write_design_report(&result, check.as_ref(), &dir).map_err(|e| Failure {
+    write_design_report(result, check.as_ref(), dir).map_err(|e| Failure {
         code: 1,
         msg: format!("{}: report: {e}", dir.display()),
     })?;

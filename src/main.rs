@@ -75,6 +75,24 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
     },
+    /// Draw a finished design run's report again from its result.json.
+    ///
+    /// report.md, report.html, the figures and the pitch-curve files (CSV,
+    /// DXF) are written anew from the cases' laws and gains (their
+    /// verification slews re-run, and the robust check where the problem
+    /// has one); result.json is not touched. The problem file must be the
+    /// run's (its hash is checked). Exit codes as for design.
+    ///
+    /// Example: slewgear report problems/one_beam.json --out results/one_beam
+    Report {
+        problem: PathBuf,
+        /// The run's output directory (default: results/<problem file's stem>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Monte Carlo of a design under the problem's uncertain parameters (MODEL.md §9).
     ///
     /// With a result.json, its optimised cases (3, 4, 5) are evaluated side
@@ -217,6 +235,11 @@ fn main() -> ExitCode {
             quiet,
             force,
         } => design_cmd::run(&problem, out, resume, threads, stop_after, quiet, force),
+        Cmd::Report {
+            problem,
+            out,
+            quiet,
+        } => design_cmd::report(&problem, out, quiet),
         Cmd::Robust {
             problem,
             design,

@@ -69,28 +69,21 @@ fn draw_series<DB: DrawingBackend>(
             .iter()
             .copied()
             .filter(|p| p.0.is_finite() && p.1.is_finite());
-        let anno = if s.dashed {
+        if s.dashed {
             chart
                 .draw_series(DashedLineSeries::new(pts, 6, 4, style))
-                .map_err(|e| e.to_string())?
+                .map_err(|e| e.to_string())?;
         } else {
             chart
                 .draw_series(LineSeries::new(pts, style))
-                .map_err(|e| e.to_string())?
-        };
-        if !s.label.is_empty() {
-            anno.label(s.label.clone()).legend(move |(x, y)| {
-                PathElement::new(
-                    vec![(x, y), (x + 20, y)],
-                    ShapeStyle::from(&color).stroke_width(2),
-                )
-            });
+                .map_err(|e| e.to_string())?;
         }
     }
     Ok(())
 }
 
-/// The legend of a chart's labelled series, boxed at the upper right.
+/// The legend of a bar chart's series, boxed at the upper right (right of
+/// `x_max`, where no bar reaches).
 fn draw_legend<'a, DB: DrawingBackend + 'a>(
     chart: &mut ChartContext<
         'a,
@@ -105,6 +98,98 @@ fn draw_legend<'a, DB: DrawingBackend + 'a>(
         .border_style(BLACK)
         .draw()
         .map_err(|e| e.to_string())
+}
+
+/// How a legend entry shows its curve.
+#[derive(Clone)]
+enum Swatch {
+    Line(ShapeStyle),
+    Dashed(ShapeStyle),
+    /// A filled disc with an outline (a hub).
+    Disc(ShapeStyle, ShapeStyle),
+    Cross(ShapeStyle),
+}
+
+#[derive(Clone)]
+struct LegendEntry {
+    label: String,
+    swatch: Swatch,
+}
+
+/// Height of a row of a legend strip.
+const LEGEND_ROW: u32 = 22;
+
+/// Crude width of a legend entry at 13 px sans-serif: the SVG backend has
+/// no font metrics, so 7 px a character, generously.
+fn legend_entry_width(label: &str) -> u32 {
+    34 + (7.0 * label.chars().count() as f64).ceil() as u32 + 20
+}
+
+/// Legend entries in rows that wrap at `width` pixels (a label given twice
+/// is shown once, where it first came).
+fn legend_rows(entries: Vec<LegendEntry>, width: u32) -> Vec<Vec<LegendEntry>> {
+    let mut rows: Vec<Vec<LegendEntry>> = Vec::new();
+    let mut used = 0;
+    let mut seen: Vec<String> = Vec::new();
+    for e in entries {
+        if e.label.is_empty() || seen.contains(&e.label) {
+            continue;
+        }
+        seen.push(e.label.clone());
+        let ew = legend_entry_width(&e.label);
+        if rows.is_empty() || used + ew > width {
+            rows.push(Vec::new());
+            used = 0;
+        }
+        used += ew;
+        rows.last_mut().expect("a row was pushed").push(e);
+    }
+    rows
+}
+
+/// Draws legend rows on `area` from pixel row `top`, `left` pixels in: a
+/// strip of its own beside the plot, so that no entry can cover a curve
+/// however many there are.
+fn draw_legend_strip<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    rows: &[Vec<LegendEntry>],
+    top: u32,
+    left: u32,
+) -> Result<(), String> {
+    let font =
+        TextStyle::from(("sans-serif", 13).into_font()).pos(Pos::new(HPos::Left, VPos::Center));
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    for (i, row) in rows.iter().enumerate() {
+        let y = (top + i as u32 * LEGEND_ROW + LEGEND_ROW / 2) as i32;
+        let mut x = left as i32;
+        for e in row {
+            match &e.swatch {
+                Swatch::Line(style) => area
+                    .draw(&PathElement::new(vec![(x, y), (x + 28, y)], *style))
+                    .map_err(err)?,
+                Swatch::Dashed(style) => {
+                    for k in 0..3 {
+                        let a = x + 2 + 10 * k;
+                        area.draw(&PathElement::new(vec![(a, y), (a + 6, y)], *style))
+                            .map_err(err)?;
+                    }
+                }
+                Swatch::Disc(fill, outline) => {
+                    area.draw(&Circle::new((x + 14, y), 6, *fill))
+                        .map_err(err)?;
+                    area.draw(&Circle::new((x + 14, y), 6, *outline))
+                        .map_err(err)?;
+                }
+                Swatch::Cross(style) => area
+                    .draw(&Cross::new((x + 14, y), 5, *style))
+                    .map_err(err)?,
+            }
+            area.draw(&Text::new(e.label.clone(), (x + 34, y), font.clone()))
+                .map_err(err)?;
+            x += legend_entry_width(&e.label) as i32;
+        }
+    }
+    Ok(())
 }
 
 /// A line chart with reference marks: horizontal limit lines (a limit, a
@@ -147,13 +232,48 @@ pub fn line_chart_svg(
     })
 }
 
-/// A [`Chart`] written as SVG text; the legend sits at the upper right,
-/// outside the data where the callers' curves settle low.
+/// Size of a [`chart_svg`] without its legend, and its title's height.
+const CHART_SIZE: (u32, u32) = (820, 480);
+const CHART_TITLE: u32 = 34;
+const CHART_MARGIN: u32 = 12;
+
+/// A [`Chart`] written as SVG text. The legend is a strip of its own
+/// between the title and the plot (the figure grows by its rows), so it
+/// can cover no curve and no limit line.
 pub fn chart_svg(c: &Chart<'_>) -> Result<String, String> {
+    let series_style =
+        |s: &Series| ShapeStyle::from(&PALETTE[s.color % PALETTE.len()]).stroke_width(2);
+    let entries = c
+        .series
+        .iter()
+        .map(|s| LegendEntry {
+            label: s.label.clone(),
+            swatch: if s.dashed {
+                Swatch::Dashed(series_style(s))
+            } else {
+                Swatch::Line(series_style(s))
+            },
+        })
+        .chain(c.scatter.iter().map(|s| LegendEntry {
+            label: s.label.clone(),
+            swatch: Swatch::Cross(series_style(s)),
+        }))
+        .collect();
+    let rows = legend_rows(entries, CHART_SIZE.0 - 2 * CHART_MARGIN);
+    let legend_h = rows.len() as u32 * LEGEND_ROW;
     let mut out = String::new();
     {
-        let root = SVGBackend::with_string(&mut out, (820, 480)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut out, (CHART_SIZE.0, CHART_SIZE.1 + legend_h))
+            .into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let (top, plot_area) = root.split_vertically(CHART_TITLE + legend_h);
+        top.draw(&Text::new(
+            c.title.to_string(),
+            (CHART_SIZE.0 as i32 / 2, 10),
+            TextStyle::from(("sans-serif", 20).into_font()).pos(Pos::new(HPos::Center, VPos::Top)),
+        ))
+        .map_err(|e| e.to_string())?;
+        draw_legend_strip(&top, &rows, CHART_TITLE, CHART_MARGIN)?;
         let all: Vec<Series> = c.series.iter().chain(c.scatter).cloned().collect();
         let (mut x0, mut x1, mut y0, mut y1) = bounds(&all, 0.05);
         // Limit lines inside the view: widen the range to show them.
@@ -170,9 +290,8 @@ pub fn chart_svg(c: &Chart<'_>) -> Result<String, String> {
         if let Some((a, b)) = c.y_range {
             (y0, y1) = (a, b);
         }
-        let mut chart = ChartBuilder::on(&root)
-            .caption(c.title, ("sans-serif", 20))
-            .margin(12)
+        let mut chart = ChartBuilder::on(&plot_area)
+            .margin(CHART_MARGIN)
             .x_label_area_size(40)
             .y_label_area_size(80)
             .build_cartesian_2d(x0..x1, y0..y1)
@@ -258,7 +377,7 @@ pub fn chart_svg(c: &Chart<'_>) -> Result<String, String> {
         }
         for s in c.scatter {
             let color = PALETTE[s.color % PALETTE.len()];
-            let anno = chart
+            chart
                 .draw_series(
                     s.points
                         .iter()
@@ -266,13 +385,6 @@ pub fn chart_svg(c: &Chart<'_>) -> Result<String, String> {
                         .map(|&p| Cross::new(p, 5, color.stroke_width(2))),
                 )
                 .map_err(|e| e.to_string())?;
-            if !s.label.is_empty() {
-                anno.label(s.label.clone())
-                    .legend(move |(x, y)| Cross::new((x + 10, y), 5, color.stroke_width(2)));
-            }
-        }
-        if all.iter().any(|s| !s.label.is_empty()) {
-            draw_legend(&mut chart)?;
         }
         root.present().map_err(|e| e.to_string())?;
     }
@@ -335,13 +447,6 @@ const EQ_MARGIN: u32 = 12;
 const EQ_Y_LABELS: u32 = 60;
 const EQ_X_LABELS: u32 = 40;
 const EQ_TITLE: u32 = 34;
-const EQ_LEGEND_ROW: u32 = 22;
-
-/// Crude width of a legend entry at 13 px sans-serif: the SVG backend has
-/// no font metrics, so 7 px a character, generously.
-fn legend_entry_width(label: &str) -> u32 {
-    34 + (7.0 * label.chars().count() as f64).ceil() as u32 + 20
-}
 
 /// An x–y drawing with equal scales on both axes (square pixels), for
 /// pitch curves: strokes drawn in order (those `under` first), then
@@ -382,25 +487,21 @@ pub fn equal_aspect_svg(
     let (x0, x1, y0, y1) = (cx - hw, cx + hw, cy - hh, cy + hh);
 
     let width = pw as u32 + EQ_Y_LABELS + 2 * EQ_MARGIN;
-    // Legend entries in rows that wrap at the figure's width.
-    let mut entries: Vec<&Stroke> = Vec::new();
-    for s in strokes {
-        if !s.label.is_empty() && !entries.iter().any(|e| e.label == s.label) {
-            entries.push(s);
-        }
-    }
-    let mut rows: Vec<Vec<&Stroke>> = Vec::new();
-    let mut used = 0;
-    for e in entries {
-        let ew = legend_entry_width(&e.label);
-        if rows.is_empty() || used + ew > width - 2 * EQ_MARGIN {
-            rows.push(Vec::new());
-            used = 0;
-        }
-        used += ew;
-        rows.last_mut().expect("a row was pushed").push(e);
-    }
-    let legend_h = rows.len() as u32 * EQ_LEGEND_ROW;
+    let entries = strokes
+        .iter()
+        .map(|s| LegendEntry {
+            label: s.label.clone(),
+            swatch: if s.filled {
+                Swatch::Disc(s.style().filled(), s.outline())
+            } else if s.dashed {
+                Swatch::Dashed(s.style())
+            } else {
+                Swatch::Line(s.style())
+            },
+        })
+        .collect();
+    let rows = legend_rows(entries, width - 2 * EQ_MARGIN);
+    let legend_h = rows.len() as u32 * LEGEND_ROW;
     let height = EQ_TITLE + legend_h + ph as u32 + EQ_X_LABELS + 2 * EQ_MARGIN;
 
     let mut out = String::new();
@@ -414,32 +515,7 @@ pub fn equal_aspect_svg(
             TextStyle::from(("sans-serif", 18).into_font()).pos(Pos::new(HPos::Center, VPos::Top)),
         ))
         .map_err(|e| e.to_string())?;
-        let font =
-            TextStyle::from(("sans-serif", 13).into_font()).pos(Pos::new(HPos::Left, VPos::Center));
-        for (i, row) in rows.iter().enumerate() {
-            let y = (EQ_TITLE + i as u32 * EQ_LEGEND_ROW + EQ_LEGEND_ROW / 2) as i32;
-            let mut x = EQ_MARGIN as i32;
-            for e in row {
-                if e.filled {
-                    top.draw(&Circle::new((x + 14, y), 6, e.style().filled()))
-                        .map_err(|e| e.to_string())?;
-                    top.draw(&Circle::new((x + 14, y), 6, e.outline()))
-                        .map_err(|e| e.to_string())?;
-                } else if e.dashed {
-                    for k in 0..3 {
-                        let a = x + 2 + 10 * k;
-                        top.draw(&PathElement::new(vec![(a, y), (a + 6, y)], e.style()))
-                            .map_err(|e| e.to_string())?;
-                    }
-                } else {
-                    top.draw(&PathElement::new(vec![(x, y), (x + 28, y)], e.style()))
-                        .map_err(|e| e.to_string())?;
-                }
-                top.draw(&Text::new(e.label.clone(), (x + 34, y), font.clone()))
-                    .map_err(|e| e.to_string())?;
-                x += legend_entry_width(&e.label) as i32;
-            }
-        }
+        draw_legend_strip(&top, &rows, EQ_TITLE, EQ_MARGIN)?;
         let mut chart = ChartBuilder::on(&plot_area)
             .margin(EQ_MARGIN)
             .x_label_area_size(EQ_X_LABELS)
@@ -554,4 +630,84 @@ pub fn bar_chart_svg(
         root.present().map_err(|e| e.to_string())?;
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The y pixel of every vertex of every `<polyline>` in `svg` of more
+    /// than two vertices (the solid curves; a legend swatch or a dash has
+    /// two).
+    fn polyline_ys(svg: &str) -> Vec<f64> {
+        let mut ys = Vec::new();
+        for part in svg.split("<polyline").skip(1) {
+            let pts = part.split("points=\"").nth(1).expect("a points attribute");
+            let pts: Vec<&str> = pts[..pts.find('"').expect("closed")]
+                .split_whitespace()
+                .collect();
+            if pts.len() > 2 {
+                for xy in pts {
+                    let y = xy.split(',').nth(1).expect("x,y");
+                    ys.push(y.parse().expect("a number"));
+                }
+            }
+        }
+        ys
+    }
+
+    /// The y pixel of the `<text>` element that holds `label` (given once).
+    fn text_y(svg: &str, label: &str) -> f64 {
+        let end = svg.find(label).unwrap_or_else(|| panic!("no text {label}"));
+        let open = svg[..end].rfind("<text").expect("an opening tag");
+        let tag = &svg[open..end];
+        let y = tag.split(" y=\"").nth(1).expect("a y attribute");
+        y[..y.find('"').expect("closed")].parse().expect("a number")
+    }
+
+    /// A curve through the upper right corner (where a boxed legend
+    /// would sit) and many entries: every entry lies above every curve
+    /// vertex, and the figure grows by the legend's rows.
+    #[test]
+    fn chart_legend_covers_no_curve() {
+        let series: Vec<Series> = (0..8)
+            .map(|k| Series {
+                label: format!("case {k} with a long enough label"),
+                points: (0..=50)
+                    .map(|i| (i as f64, (i as f64 / 50.0).powi(k + 1)))
+                    .collect(),
+                color: k as usize,
+                dashed: k % 2 == 1,
+            })
+            .collect();
+        let scatter = [Series {
+            label: "round begins".into(),
+            points: vec![(50.0, 1.0)],
+            color: 0,
+            dashed: false,
+        }];
+        let svg = chart_svg(&Chart {
+            title: "t",
+            x_label: "x",
+            y_label: "y",
+            series: &series,
+            scatter: &scatter,
+            ..Chart::default()
+        })
+        .unwrap();
+        let top_curve = polyline_ys(&svg).into_iter().fold(f64::INFINITY, f64::min);
+        for s in series.iter().chain(&scatter) {
+            let y = text_y(&svg, &s.label);
+            assert!(
+                y < top_curve,
+                "{}: legend at y {y}, a curve at {top_curve}",
+                s.label
+            );
+        }
+        // Eight entries of 271 px wrap two to a row at 796 px, and the
+        // cross's 138 px fits beside the last two: 4 rows.
+        assert!(svg.contains(&format!("height=\"{}\"", CHART_SIZE.1 + 4 * LEGEND_ROW)));
+        let plain = line_chart_svg("t", "x", "y", &series[..1]).unwrap();
+        assert!(plain.contains(&format!("height=\"{}\"", CHART_SIZE.1 + LEGEND_ROW)));
+    }
 }

@@ -1,14 +1,17 @@
 //! A study: the plants, gains and settings one problem file implies, built
 //! once and shared by `simulate` and the design runs. This is where the
 //! problem schema meets the models (MODEL.md §7: the LQR gains G₀ are those
-//! of the circular plant, used for cases 1 and 2).
+//! of the circular plant, used for cases 1 and 2). Everything above it
+//! sees a plant through [`PlantModel`] and a [`Study`] of any structure;
+//! only [`Study::new`] knows which structures exist.
 
 use crate::control::{eigenvalues, lqr_gains, CareError, Eig, LqrGains};
 use crate::gear::{law_from_spec, Law, SlewGear};
-use crate::model::OneBeam;
+use crate::model::actuator::Motor;
+use crate::model::{OneBeam, Shaper, TwoBeam};
 use crate::problem::{DesignFileSpec, FieldError, PlantSpec, ProblemSpec};
 use crate::sim::{simulate_one_beam, RunOptions, RunTrace, SimError, SimSettings, SlewResult};
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
@@ -61,7 +64,7 @@ impl OneBeamStudy {
             OneBeam::new(spec, &problem.slew, SlewGear::from_spec(pair, joint, false));
         let (a, b) = circular.linearise();
         let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)
-            .map_err(|e| diagnose(e, &Plant::One(circular.clone())))?;
+            .map_err(|e| diagnose(e, &circular))?;
         Ok(OneBeamStudy {
             problem: problem.clone(),
             circular,
@@ -104,31 +107,13 @@ const MIN_AUTHORITY: f64 = 1e-3;
 /// orders apart: a huge payload, a rotor reflected through a tiny
 /// reduction) or a drive without authority (a huge reduction); else the
 /// CARE's own error.
-fn diagnose(care: CareError, plant: &Plant) -> StudyError {
-    let (m, k, b, drives, slews, t_req) = match plant {
-        Plant::One(p) => {
-            let (m, _, k, b) = p.linear_parts();
-            (
-                m,
-                k,
-                b,
-                vec![p.drive.motor],
-                vec![p.target - p.start],
-                p.required_time,
-            )
-        }
-        Plant::Two(p) => {
-            let (m, _, k, b) = p.linear_parts();
-            (
-                m,
-                k,
-                b,
-                vec![p.drives[0].motor, p.drives[1].motor],
-                vec![p.target[0] - p.start[0], p.target[1] - p.start[1]],
-                p.required_time,
-            )
-        }
-    };
+fn diagnose(care: CareError, plant: &dyn PlantModel) -> StudyError {
+    let (m, k, b) = plant.linear_parts();
+    let drives = plant.motors();
+    let slews: Vec<f64> = (0..plant.joints())
+        .map(|j| plant.target(j) - plant.start(j))
+        .collect();
+    let t_req = plant.required_time();
     let eig = nalgebra::SymmetricEigen::new(m.clone()).eigenvalues;
     let (lo, hi) = eig.iter().fold((f64::INFINITY, 0.0f64), |(l, h), v| {
         (l.min(v.abs()), h.max(v.abs()))
@@ -240,7 +225,7 @@ impl TwoBeamStudy {
         let noncircular = crate::model::TwoBeam::new(spec, &problem.slew, gears(false));
         let (a, b) = circular.linearise();
         let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)
-            .map_err(|e| diagnose(e, &Plant::Two(circular.clone())))?;
+            .map_err(|e| diagnose(e, &circular))?;
         Ok(TwoBeamStudy {
             problem: problem.clone(),
             circular,
@@ -261,135 +246,279 @@ impl TwoBeamStudy {
     }
 }
 
-/// A plant of either structure (both variants are large and live a whole
-/// run; boxing would only add an indirection).
-#[derive(Clone, Debug)]
-#[allow(clippy::large_enum_variant)]
-pub enum Plant {
-    One(OneBeam),
-    Two(crate::model::TwoBeam),
+/// What the studies, the design problem and the reports need of a
+/// structure's plant model, object safe. The one-beam and two-beam models
+/// implement it below; a third structure (a three-link arm, say) is its
+/// model in `model/`, its kernel in `sim/` (see [`crate::sim::engine`]),
+/// this trait for its model and one arm in [`Study::new`] for its problem
+/// section — nothing else matches on the structure.
+pub trait PlantModel: Send + Sync + std::fmt::Debug {
+    /// Names of the outputs (the columns of G), in C_f's row order.
+    fn output_labels(&self) -> Vec<String>;
+    /// The gear pairs, joint order.
+    fn gears(&self) -> Vec<&SlewGear>;
+    /// Puts `law` on joint j's pair (same C, range and limits).
+    fn set_law(&mut self, j: usize, law: Law);
+    fn joints(&self) -> usize {
+        self.gears().len()
+    }
+    /// Joint j's start and target angles.
+    fn start(&self, j: usize) -> f64;
+    fn target(&self, j: usize) -> f64;
+    /// The motors, joint order.
+    fn motors(&self) -> Vec<Motor>;
+    /// T_req, and the horizon T of the slew.
+    fn required_time(&self) -> f64;
+    fn horizon(&self) -> f64;
+    /// (A, B) of the open loop linearised at the target.
+    fn linearise(&self) -> (DMatrix<f64>, DMatrix<f64>);
+    /// (M, K, B) at the target (for the diagnosis of a degenerate plant).
+    fn linear_parts(&self) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
+    /// C_f: the outputs over the state [ξ; ξ̇].
+    fn cf(&self) -> &DMatrix<f64>;
+    /// The reference it follows.
+    fn shaper(&self) -> &Shaper;
+    fn set_shaper(&mut self, shaper: Shaper);
+    /// Per joint, (its index in ξ, the slew θd − θ0), and the tip
+    /// deflection rows over the state [ξ; ξ̇] of every link.
+    fn slew_and_tips(&self) -> (Vec<(usize, f64)>, Vec<DVector<f64>>);
+    /// One slew with output feedback G (`q_diag` and `r`, per motor,
+    /// weigh the quadratic index).
+    fn simulate(
+        &self,
+        g: &DMatrix<f64>,
+        q_diag: &[f64],
+        r: &[f64],
+        settings: &SimSettings,
+        opts: RunOptions<'_>,
+    ) -> Result<Outcome, SimError>;
+    fn clone_box(&self) -> Box<dyn PlantModel>;
+}
+
+/// A plant of any structure: its model behind [`PlantModel`].
+#[derive(Debug)]
+pub struct Plant(Box<dyn PlantModel>);
+
+impl Clone for Plant {
+    fn clone(&self) -> Self {
+        Plant(self.0.clone_box())
+    }
+}
+
+impl<M: PlantModel + 'static> From<M> for Plant {
+    fn from(m: M) -> Self {
+        Plant(Box::new(m))
+    }
+}
+
+impl std::ops::Deref for Plant {
+    type Target = dyn PlantModel;
+    fn deref(&self) -> &Self::Target {
+        self.0.as_ref()
+    }
 }
 
 impl Plant {
-    /// Names of the outputs (the columns of G), in C_f's row order.
-    pub fn output_labels(&self) -> Vec<String> {
-        match self {
-            Plant::One(p) => p.sensors.labels(""),
-            Plant::Two(p) => [0, 1]
-                .iter()
-                .flat_map(|&j| p.sensors[j].labels(&format!("{}", j + 1)))
-                .collect(),
-        }
-    }
-    /// The gear pairs, joint order.
-    pub fn gears(&self) -> Vec<&SlewGear> {
-        match self {
-            Plant::One(p) => vec![&p.drive.gear],
-            Plant::Two(p) => vec![&p.drives[0].gear, &p.drives[1].gear],
-        }
-    }
-    pub fn joints(&self) -> usize {
-        match self {
-            Plant::One(_) => 1,
-            Plant::Two(_) => 2,
-        }
-    }
     /// The figures' marks of joint j: T_req, its target, its motor's
     /// voltage limit, the residual limit when a design section gives one.
     pub fn marks(&self, j: usize, max_residual_tip: Option<f64>) -> crate::report::Marks {
-        let (target, e_max) = match self {
-            Plant::One(p) => (p.target, p.drive.motor.e_max),
-            Plant::Two(p) => (p.target[j], p.drives[j].motor.e_max),
-        };
         crate::report::Marks {
             required_time: Some(self.times().0),
-            target: Some(target),
-            max_voltage: Some(e_max),
+            target: Some(self.target(j)),
+            max_voltage: Some(self.motors()[j].e_max),
             max_residual_tip,
         }
     }
-    /// (T_req, T) of the slew.
+    /// (T_req, T) of the slew (T_req no later than T).
     pub fn times(&self) -> (f64, f64) {
-        match self {
-            Plant::One(p) => (p.required_time, p.horizon),
-            Plant::Two(p) => (p.required_time.min(p.horizon), p.horizon),
-        }
-    }
-    pub fn linearise(&self) -> (DMatrix<f64>, DMatrix<f64>) {
-        match self {
-            Plant::One(p) => p.linearise(),
-            Plant::Two(p) => p.linearise(),
-        }
-    }
-    pub fn cf(&self) -> &DMatrix<f64> {
-        match self {
-            Plant::One(p) => &p.cf,
-            Plant::Two(p) => &p.cf,
-        }
-    }
-    /// The reference it follows.
-    pub fn shaper(&self) -> &crate::model::Shaper {
-        match self {
-            Plant::One(p) => &p.shaper,
-            Plant::Two(p) => &p.shaper,
-        }
+        let t = self.horizon();
+        (self.required_time().min(t), t)
     }
     /// The same plant following another reference.
-    pub fn with_shaper(&self, shaper: crate::model::Shaper) -> Plant {
-        let mut q = self.clone();
-        match &mut q {
-            Plant::One(p) => p.shaper = shaper,
-            Plant::Two(p) => p.shaper = shaper,
-        }
-        q
-    }
-    /// Per joint, (its index in ξ, the slew θd − θ0), and the tip
-    /// deflection rows over the state [ξ; ξ̇] of every link.
-    fn slew_and_tips(&self) -> (Vec<(usize, f64)>, Vec<nalgebra::DVector<f64>>) {
-        match self {
-            Plant::One(p) => {
-                let n = 2 * p.dof();
-                let row = p.tip_row();
-                let tip = nalgebra::DVector::from_fn(n, |i, _| row.get(i).copied().unwrap_or(0.0));
-                (vec![(0, p.target - p.start)], vec![tip])
-            }
-            Plant::Two(p) => {
-                let n = 2 * p.dof();
-                let (n1, n2) = (p.n1(), p.n2());
-                let mut t1 = nalgebra::DVector::zeros(n);
-                let mut t2 = nalgebra::DVector::zeros(n);
-                for i in 0..n1 {
-                    t1[2 + i] = p.e1[i];
-                }
-                for i in 0..n2 {
-                    t2[2 + n1 + i] = p.e2[i];
-                }
-                let slew = (0..2).map(|j| (j, p.target[j] - p.start[j])).collect();
-                (slew, vec![t1, t2])
-            }
-        }
+    pub fn with_shaper(&self, shaper: Shaper) -> Plant {
+        let mut q = self.0.clone_box();
+        q.set_shaper(shaper);
+        Plant(q)
     }
     /// The same plant with other laws on its pairs (same C, range, limits).
     pub fn with_laws(&self, laws: &[Law]) -> Plant {
-        match self {
-            Plant::One(p) => {
-                let mut q = p.clone();
-                q.drive.gear = p.drive.gear.with_law(laws[0].clone());
-                Plant::One(q)
-            }
-            Plant::Two(p) => {
-                let mut q = p.clone();
-                for (j, law) in laws.iter().enumerate().take(2) {
-                    q.drives[j].gear = p.drives[j].gear.with_law(law.clone());
-                }
-                Plant::Two(q)
-            }
+        let mut q = self.0.clone_box();
+        for (j, law) in laws.iter().enumerate().take(q.joints()) {
+            q.set_law(j, law.clone());
         }
+        Plant(q)
+    }
+}
+
+impl PlantModel for OneBeam {
+    fn output_labels(&self) -> Vec<String> {
+        self.sensors.labels("")
+    }
+    fn gears(&self) -> Vec<&SlewGear> {
+        vec![&self.drive.gear]
+    }
+    fn set_law(&mut self, _j: usize, law: Law) {
+        self.drive.gear = self.drive.gear.with_law(law);
+    }
+    fn start(&self, _j: usize) -> f64 {
+        self.start
+    }
+    fn target(&self, _j: usize) -> f64 {
+        self.target
+    }
+    fn motors(&self) -> Vec<Motor> {
+        vec![self.drive.motor]
+    }
+    fn required_time(&self) -> f64 {
+        self.required_time
+    }
+    fn horizon(&self) -> f64 {
+        self.horizon
+    }
+    fn linearise(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        OneBeam::linearise(self)
+    }
+    fn linear_parts(&self) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+        let (m, _, k, b) = OneBeam::linear_parts(self);
+        (m, k, b)
+    }
+    fn cf(&self) -> &DMatrix<f64> {
+        &self.cf
+    }
+    fn shaper(&self) -> &Shaper {
+        &self.shaper
+    }
+    fn set_shaper(&mut self, shaper: Shaper) {
+        self.shaper = shaper;
+    }
+    fn slew_and_tips(&self) -> (Vec<(usize, f64)>, Vec<DVector<f64>>) {
+        let n = 2 * self.dof();
+        let row = self.tip_row();
+        let tip = DVector::from_fn(n, |i, _| row.get(i).copied().unwrap_or(0.0));
+        (vec![(0, self.target - self.start)], vec![tip])
+    }
+    fn simulate(
+        &self,
+        g: &DMatrix<f64>,
+        q_diag: &[f64],
+        r: &[f64],
+        settings: &SimSettings,
+        opts: RunOptions<'_>,
+    ) -> Result<Outcome, SimError> {
+        let (r, t) = simulate_one_beam(self, g, q_diag, r[0], settings, opts)?;
+        Ok(Outcome {
+            metrics: Metrics {
+                joints: vec![r.joint],
+                quadratic_index: r.quadratic_index,
+                steps: r.steps,
+                rejected_steps: r.rejected_steps,
+                evaluations: r.evaluations,
+            },
+            plan: t.steps,
+            histories: vec![t.history],
+        })
+    }
+    fn clone_box(&self) -> Box<dyn PlantModel> {
+        Box::new(self.clone())
+    }
+}
+
+impl PlantModel for TwoBeam {
+    fn output_labels(&self) -> Vec<String> {
+        [0, 1]
+            .iter()
+            .flat_map(|&j| self.sensors[j].labels(&format!("{}", j + 1)))
+            .collect()
+    }
+    fn gears(&self) -> Vec<&SlewGear> {
+        vec![&self.drives[0].gear, &self.drives[1].gear]
+    }
+    fn set_law(&mut self, j: usize, law: Law) {
+        self.drives[j].gear = self.drives[j].gear.with_law(law);
+    }
+    fn start(&self, j: usize) -> f64 {
+        self.start[j]
+    }
+    fn target(&self, j: usize) -> f64 {
+        self.target[j]
+    }
+    fn motors(&self) -> Vec<Motor> {
+        vec![self.drives[0].motor, self.drives[1].motor]
+    }
+    fn required_time(&self) -> f64 {
+        self.required_time
+    }
+    fn horizon(&self) -> f64 {
+        self.horizon
+    }
+    fn linearise(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        TwoBeam::linearise(self)
+    }
+    fn linear_parts(&self) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+        let (m, _, k, b) = TwoBeam::linear_parts(self);
+        (m, k, b)
+    }
+    fn cf(&self) -> &DMatrix<f64> {
+        &self.cf
+    }
+    fn shaper(&self) -> &Shaper {
+        &self.shaper
+    }
+    fn set_shaper(&mut self, shaper: Shaper) {
+        self.shaper = shaper;
+    }
+    fn slew_and_tips(&self) -> (Vec<(usize, f64)>, Vec<DVector<f64>>) {
+        let n = 2 * self.dof();
+        let (n1, n2) = (self.n1(), self.n2());
+        let mut t1 = DVector::zeros(n);
+        let mut t2 = DVector::zeros(n);
+        for i in 0..n1 {
+            t1[2 + i] = self.e1[i];
+        }
+        for i in 0..n2 {
+            t2[2 + n1 + i] = self.e2[i];
+        }
+        let slew = (0..2)
+            .map(|j| (j, self.target[j] - self.start[j]))
+            .collect();
+        (slew, vec![t1, t2])
+    }
+    fn simulate(
+        &self,
+        g: &DMatrix<f64>,
+        q_diag: &[f64],
+        r: &[f64],
+        settings: &SimSettings,
+        opts: RunOptions<'_>,
+    ) -> Result<Outcome, SimError> {
+        let (res, t) = crate::sim::two_beam::simulate_two_beam_with(
+            self,
+            g,
+            q_diag,
+            [r[0], r[1]],
+            settings,
+            opts,
+        )?;
+        let [h1, h2] = t.histories;
+        Ok(Outcome {
+            metrics: Metrics {
+                joints: res.joints,
+                quadratic_index: res.quadratic_index,
+                steps: res.steps,
+                rejected_steps: res.rejected_steps,
+                evaluations: res.evaluations,
+            },
+            plan: t.steps,
+            histories: vec![h1, h2],
+        })
+    }
+    fn clone_box(&self) -> Box<dyn PlantModel> {
+        Box::new(self.clone())
     }
 }
 
 /// Metrics of a slew of either structure (MODEL.md §6, per joint).
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Metrics {
     pub joints: Vec<crate::sim::JointMetrics>,
     pub quadratic_index: f64,
@@ -406,60 +535,77 @@ pub struct Outcome {
     pub histories: Vec<Vec<crate::sim::slew::HistoryRow>>,
 }
 
-/// The study of a problem of either structure.
+/// The study of a problem, whatever its structure: the plants with the
+/// problem's laws and with the circular baselines, the LQR of the circular
+/// plant and its G₀, the quadratic index's weights and the settings.
 #[derive(Clone, Debug)]
-#[allow(clippy::large_enum_variant)]
-pub enum Study {
-    One(OneBeamStudy),
-    Two(TwoBeamStudy),
+pub struct Study {
+    problem: ProblemSpec,
+    circular: Plant,
+    noncircular: Plant,
+    lqr: LqrGains,
+    q_diag: Vec<f64>,
+    /// R's diagonal, per motor.
+    r: Vec<f64>,
+    settings: SimSettings,
+}
+
+impl From<OneBeamStudy> for Study {
+    fn from(s: OneBeamStudy) -> Self {
+        Study {
+            problem: s.problem,
+            circular: s.circular.into(),
+            noncircular: s.noncircular.into(),
+            lqr: s.lqr,
+            q_diag: s.q_diag,
+            r: vec![s.r],
+            settings: s.settings,
+        }
+    }
+}
+
+impl From<TwoBeamStudy> for Study {
+    fn from(s: TwoBeamStudy) -> Self {
+        Study {
+            problem: s.problem,
+            circular: s.circular.into(),
+            noncircular: s.noncircular.into(),
+            lqr: s.lqr,
+            q_diag: s.q_diag,
+            r: s.r.to_vec(),
+            settings: s.settings,
+        }
+    }
 }
 
 impl Study {
+    /// The study of the structure the problem's plant section names.
     pub fn new(problem: &ProblemSpec) -> Result<Self, StudyError> {
         match &problem.plant {
-            Some(PlantSpec::TwoBeam(_)) => Ok(Study::Two(TwoBeamStudy::new(problem)?)),
-            _ => Ok(Study::One(OneBeamStudy::new(problem)?)),
+            Some(PlantSpec::TwoBeam(_)) => Ok(TwoBeamStudy::new(problem)?.into()),
+            _ => Ok(OneBeamStudy::new(problem)?.into()),
         }
     }
     pub fn problem(&self) -> &ProblemSpec {
-        match self {
-            Study::One(s) => &s.problem,
-            Study::Two(s) => &s.problem,
-        }
+        &self.problem
     }
     pub fn lqr(&self) -> &LqrGains {
-        match self {
-            Study::One(s) => &s.lqr,
-            Study::Two(s) => &s.lqr,
-        }
+        &self.lqr
     }
     pub fn settings(&self) -> &SimSettings {
-        match self {
-            Study::One(s) => &s.settings,
-            Study::Two(s) => &s.settings,
-        }
+        &self.settings
     }
     /// Sets the integrator of the study's slews (a design run's choice),
     /// with its dense sampling.
     pub fn set_integrator(&mut self, method: crate::sim::integrator::Method) {
-        let s = match self {
-            Study::One(s) => &mut s.settings,
-            Study::Two(s) => &mut s.settings,
-        };
-        s.integrator = method;
-        s.samples_per_step = method.samples_per_step();
+        self.settings.integrator = method;
+        self.settings.samples_per_step = method.samples_per_step();
     }
     pub fn circular(&self) -> Plant {
-        match self {
-            Study::One(s) => Plant::One(s.circular.clone()),
-            Study::Two(s) => Plant::Two(s.circular.clone()),
-        }
+        self.circular.clone()
     }
     pub fn noncircular(&self) -> Plant {
-        match self {
-            Study::One(s) => Plant::One(s.noncircular.clone()),
-            Study::Two(s) => Plant::Two(s.noncircular.clone()),
-        }
+        self.noncircular.clone()
     }
     /// One slew of `plant` with gains G; `settings` overrides the study's.
     pub fn run(
@@ -469,40 +615,8 @@ impl Study {
         opts: RunOptions<'_>,
         settings: Option<&SimSettings>,
     ) -> Result<Outcome, SimError> {
-        let set = settings.unwrap_or(self.settings());
-        match (self, plant) {
-            (Study::One(s), Plant::One(p)) => {
-                let (r, t) = simulate_one_beam(p, g, &s.q_diag, s.r, set, opts)?;
-                Ok(Outcome {
-                    metrics: Metrics {
-                        joints: vec![r.joint],
-                        quadratic_index: r.quadratic_index,
-                        steps: r.steps,
-                        rejected_steps: r.rejected_steps,
-                        evaluations: r.evaluations,
-                    },
-                    plan: t.steps,
-                    histories: vec![t.history],
-                })
-            }
-            (Study::Two(s), Plant::Two(p)) => {
-                let (r, t) =
-                    crate::sim::two_beam::simulate_two_beam_with(p, g, &s.q_diag, s.r, set, opts)?;
-                let [h1, h2] = t.histories;
-                Ok(Outcome {
-                    metrics: Metrics {
-                        joints: r.joints,
-                        quadratic_index: r.quadratic_index,
-                        steps: r.steps,
-                        rejected_steps: r.rejected_steps,
-                        evaluations: r.evaluations,
-                    },
-                    plan: t.steps,
-                    histories: vec![h1, h2],
-                })
-            }
-            _ => Err(SimError::GainShape(0, 0, 0)),
-        }
+        let set = settings.unwrap_or(&self.settings);
+        plant.simulate(g, &self.q_diag, &self.r, set, opts)
     }
     /// Closed-loop eigenvalues at the target with output feedback G.
     pub fn closed_loop_eigs(&self, plant: &Plant, g: &DMatrix<f64>) -> Vec<Eig> {

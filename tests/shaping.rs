@@ -40,9 +40,8 @@ fn a_delayed_step_is_the_same_slew_later() {
     let g = study.lqr().g0.clone();
     let base = study.circular();
     let tau = 0.37;
-    let Plant::One(mut later) = base.with_shaper(delayed(tau)) else {
-        unreachable!()
-    };
+    let mut later = common::one_beam_study().circular;
+    later.shaper = delayed(tau);
     later.horizon += tau;
     later.required_time += tau;
     let set = tight();
@@ -50,7 +49,7 @@ fn a_delayed_step_is_the_same_slew_later() {
         .run(&base, &g, RunOptions::default(), Some(&set))
         .unwrap();
     let b = study
-        .run(&Plant::One(later), &g, RunOptions::default(), Some(&set))
+        .run(&Plant::from(later), &g, RunOptions::default(), Some(&set))
         .unwrap();
     let (ja, jb) = (&a.metrics.joints[0], &b.metrics.joints[0]);
     let close = |x: f64, y: f64, what: &str| {

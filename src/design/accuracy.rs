@@ -13,7 +13,7 @@ use crate::sim::integrator::Method;
 use crate::sim::SimSettings;
 use crate::study::{Plant, Study};
 use nalgebra::DMatrix;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// The accuracy the scoring slews need: a tenth of the 1e-3 within which
@@ -47,7 +47,7 @@ pub fn for_form(study: &Study, form: TimeMaxima) -> SimSettings {
 const CANDIDATES: [Method; 2] = [Method::Dopri5, Method::Dop853];
 
 /// One candidate's measurement.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct IntegratorTrial {
     pub method: Method,
     /// Right-hand-side evaluations over the probe slews.
@@ -60,7 +60,7 @@ pub struct IntegratorTrial {
 }
 
 /// What a design run chose, and why.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct IntegratorChoice {
     pub chosen: Method,
     /// `auto` measured the candidates; otherwise the problem named one.

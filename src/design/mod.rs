@@ -10,4 +10,7 @@ pub mod problem;
 pub mod run;
 
 pub use problem::{constraint_names, ConstraintValue, SlewDesign};
-pub use run::{run_design, CaseResult, DesignError, DesignOptions, DesignResult};
+pub use run::{
+    load_result, restore_report_data, run_design, CaseResult, DesignError, DesignOptions,
+    DesignResult,
+};

@@ -151,7 +151,7 @@ impl std::fmt::Display for BoundSide {
 }
 
 /// The optimiser's account of a case.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct OptSummary {
     pub status: Status,
     /// Normalised objective (1 = case 1).
@@ -191,7 +191,7 @@ pub struct OptSummary {
 /// from the multiplier λ of its scaled constraint g = ±(value − limit)/s:
 /// relaxing the limit by δ lowers the objective by λ·f₁·δ/s, f₁ being case
 /// 1's objective).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Price {
     pub constraint: String,
     /// λ of the scaled constraint (summed over its rows).
@@ -230,7 +230,7 @@ fn prices(
 }
 
 /// One case, as verified.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CaseResult {
     pub id: u8,
     pub name: String,
@@ -263,7 +263,7 @@ pub struct CaseResult {
 
 /// The objective of the robust design over its scenario set (the nominal
 /// plant and the samples), in the objective's units.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ScenarioSummary {
     /// Scenarios including the nominal plant.
     pub count: usize,
@@ -275,7 +275,7 @@ pub struct ScenarioSummary {
 }
 
 /// What the gears and the gains buy, as ratios of the objective.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Comparison {
     /// Objective of case 4 over case 3: < 1 means the noncircular design
     /// beats the best circular design.
@@ -299,7 +299,7 @@ pub struct Comparison {
 }
 
 /// The run's honest outcome: did every optimised case converge and verify.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunVerdict {
     /// Every optimised case ended `converged` and holds every constraint in
     /// its verification run (`design` exits 0 only then; else 4).
@@ -346,7 +346,7 @@ impl RunVerdict {
     }
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Settings {
     pub optimiser: SqpSettings,
     pub simulation: SimSettings,
@@ -355,7 +355,7 @@ pub struct Settings {
     pub verification: SimSettings,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Timing {
     pub wall_seconds: f64,
     pub optimisation_seconds: f64,
@@ -363,7 +363,7 @@ pub struct Timing {
 }
 
 /// `result.json`.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct DesignResult {
     pub format: String,
     pub crate_version: String,
@@ -1495,6 +1495,107 @@ pub fn run_design(
         design_gears: plant4.gears().into_iter().cloned().collect(),
     };
     Ok(result)
+}
+
+/// Reads a design run's `result.json` back (for `slewgear report`): a
+/// file that is not JSON, not of this format or not of this version's
+/// fields is bad input, named by file and field path.
+pub fn load_result(path: &Path) -> Result<DesignResult, crate::problem::ProblemError> {
+    use crate::problem::{FieldError, ProblemError, RESULT_FORMAT};
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| ProblemError::Io {
+        file: file.clone(),
+        source,
+    })?;
+    let invalid = |path: String, reason: String| ProblemError::Invalid {
+        file: file.clone(),
+        errors: vec![FieldError { path, reason }],
+    };
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| invalid(String::new(), format!("not JSON: {e}")))?;
+    match value.get("format").and_then(|f| f.as_str()) {
+        Some(RESULT_FORMAT) => {}
+        Some(other) => {
+            return Err(invalid(
+                "format".into(),
+                format!("`{other}` is not a design run's result (`{RESULT_FORMAT}`)"),
+            ))
+        }
+        None => {
+            return Err(invalid(
+                "format".into(),
+                format!("missing: a design run's result.json says `{RESULT_FORMAT}`"),
+            ))
+        }
+    }
+    // From the text, not the Value: the Value would round the floats
+    // through its own representation.
+    let de = &mut serde_json::Deserializer::from_str(&text);
+    serde_path_to_error::deserialize(de)
+        .map_err(|e| invalid(e.path().to_string(), e.into_inner().to_string()))
+}
+
+/// Rebuilds what `result.json` leaves out of a finished run — the
+/// verification slews' histories, the figures' limit marks, the circular
+/// and designed pairs — from `problem` and each case's laws, gains and
+/// shaper: the same slews the run verified, so the report drawn from it is
+/// the one the run wrote. The problem must be the run's (same hash).
+pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Result<(), DesignError> {
+    let hash = problem_hash(problem);
+    if hash != r.problem_hash {
+        return Err(DesignError::BadCheckpoint(format!(
+            "the result is of problem `{}` (hash {}), not of this problem file (hash {hash}): \
+             the problem changed since the run, or it is another problem's result",
+            r.problem, r.problem_hash
+        )));
+    }
+    let design = problem.design.as_ref().ok_or(DesignError::NoDesign)?;
+    let study = Study::new(problem)?;
+    let dp =
+        SlewDesign::new(&study, GearVariables::Hyperbolic, 1.0).ok_or(DesignError::NoDesign)?;
+    let (circular, noncircular) = (study.circular(), study.noncircular());
+    let mut histories = Vec::new();
+    let mut design_gears = Vec::new();
+    for c in &r.cases {
+        let spec = DesignFileSpec {
+            format: None,
+            problem: problem.name.clone(),
+            laws: c.laws.clone(),
+            gains: c.gains.clone(),
+        };
+        // Checked as a design file would be (shapes, laws within the
+        // problem's rules), then built on the base the run used.
+        let (_, g) = study
+            .apply_design(&spec)
+            .map_err(|e| DesignError::BadCheckpoint(format!("case {}: {e}", c.id)))?;
+        let laws: Vec<Law> = c.laws.iter().map(crate::gear::law_from_spec).collect();
+        let base = if c.circular { &circular } else { &noncircular };
+        let mut plant = base.with_laws(&laws);
+        if let Some(shaper) = &c.shaper {
+            plant = plant.with_shaper(shaper.clone());
+        }
+        let pe = dp
+            .evaluate_with(
+                &plant,
+                &g,
+                None,
+                TimeMaxima::Peaks,
+                Some(&r.settings.verification),
+                true,
+            )
+            .map_err(|e| DesignError::Failed(format!("case {} verification slew: {e}", c.id)))?;
+        histories.push(pe.outcome.histories);
+        if c.id == 4 {
+            design_gears = plant.gears().into_iter().cloned().collect();
+        }
+    }
+    r.histories = histories;
+    r.marks = (0..circular.joints())
+        .map(|j| circular.marks(j, Some(design.constraints.max_residual_tip_m)))
+        .collect();
+    r.circular_gears = circular.gears().into_iter().cloned().collect();
+    r.design_gears = design_gears;
+    Ok(())
 }
 
 /// Writes `result.json` and the standalone `design.json` (atomically)

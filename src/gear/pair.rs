@@ -4,7 +4,7 @@
 
 use super::law::{Law, Param, RatioPoint};
 use crate::num::{find_root, minimise_scan, Gl8};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Both curves at one instant; primes are derivatives with respect to each
 /// gear's own angle (r1′ = dr1/dθ1, r2′ = dr2/dθ2).
@@ -180,7 +180,7 @@ fn table_value(t: &AngleTable, gl: &Gl8, rate: &dyn Fn(f64) -> f64, s: f64) -> f
 }
 
 /// A value for each curve of the pair.
-#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Both {
     pub driving: f64,
     pub driven: f64,
@@ -222,7 +222,7 @@ pub struct CheckRange {
 }
 
 /// Every check of MODEL.md §1, each as a number, plus the verdict.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct GearReport {
     /// θ1(θd) − θ1(0), the driving gear's turn for the slew (rad).
     pub driver_travel: f64,

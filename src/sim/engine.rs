@@ -11,8 +11,10 @@
 //! [`super::two_beam::TwoBeamOde`]. A third structure (a three-link arm,
 //! say) needs only its model in `model/`, its kernel implementing
 //! [`Structure`] beside those two, a dispatch over its degrees of freedom
-//! (as `dispatch_modes!`/`dispatch_dof!` do) and its section of the problem
-//! file; the engine is used unchanged.
+//! (as `dispatch_modes!`/`dispatch_dof!` do), its section of the problem
+//! file and the plant face [`crate::study::PlantModel`] for its model (with
+//! one arm in `Study::new`); the engine and everything above the study are
+//! used unchanged.
 //!
 //! Augmented state layout (N = 2D + 4J + 1): ξ (D), ξ̇ (D), then tip ISE per
 //! joint (J), the quadratic index (1), electrical energy (J), motor angles

@@ -10,14 +10,14 @@ use super::metrics::JointMetrics;
 use crate::gear::SlewGear;
 use crate::model::{Motor, OneBeam};
 use nalgebra::{DMatrix, SMatrix, SVector};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Number of augmented integrals: tip ISE, quadratic index, electrical
 /// energy, motor angle θm, driving-gear angle θ1.
 pub const AUG: usize = 5;
 
 /// Integrator settings for a slew.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SimSettings {
     /// The Runge–Kutta pair.
     pub integrator: Method,

@@ -1,0 +1,153 @@
+//! `slewgear report`: a finished run's report drawn again from its
+//! result.json is the report the run wrote, byte for byte; every committed
+//! result.json reads back losslessly; and a result that is damaged, of
+//! another format or of another problem is refused (exit 2) with the file
+//! and the field path.
+
+mod common;
+
+use common::{slewgear, tiny_problem};
+use std::path::{Path, PathBuf};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("slewgear-report-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Every file of `dir` but result.json and design.json, by name.
+fn drawn(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap())
+        .filter(|e| e.file_type().unwrap().is_file())
+        .map(|e| (e.file_name().to_string_lossy().into_owned(), e.path()))
+        .filter(|(n, _)| n != "result.json" && n != "design.json" && !n.starts_with('.'))
+        .map(|(n, p)| (n, std::fs::read(p).unwrap()))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn a_report_drawn_again_is_the_one_the_run_wrote() {
+    let d = tmp("again");
+    let problem = tiny_problem(&d);
+    let out = d.join("run");
+    common::design_run(&problem, &out);
+    let written = drawn(&out);
+    let result = std::fs::read(out.join("result.json")).unwrap();
+    assert!(written.iter().any(|(n, _)| n == "report.md"));
+    assert!(written.iter().any(|(n, _)| n == "tip.svg"));
+    assert!(written.iter().any(|(n, _)| n == "pitch_driving.dxf"));
+    // Everything drawn is deleted, then drawn again.
+    for (n, _) in &written {
+        std::fs::remove_file(out.join(n)).unwrap();
+    }
+    let o = slewgear(&[
+        "report",
+        problem.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let again = drawn(&out);
+    assert_eq!(
+        written.iter().map(|f| &f.0).collect::<Vec<_>>(),
+        again.iter().map(|f| &f.0).collect::<Vec<_>>()
+    );
+    for ((n, a), (_, b)) in written.iter().zip(&again) {
+        assert!(a == b, "{n} differs when drawn again");
+    }
+    assert_eq!(std::fs::read(out.join("result.json")).unwrap(), result);
+}
+
+/// Each committed result.json deserialises into the result type and
+/// serialises back to the same bytes: no field is lost or rounded, so a
+/// report drawn from it can only be the run's.
+#[test]
+fn committed_results_read_back_losslessly() {
+    let mut n = 0;
+    for e in std::fs::read_dir("results").unwrap() {
+        let f = e.unwrap().path().join("result.json");
+        if !f.exists() {
+            continue;
+        }
+        let r = slewgear::design::load_result(&f).unwrap_or_else(|e| panic!("{e}"));
+        let text = serde_json::to_string_pretty(&r).unwrap();
+        assert!(
+            text.as_bytes() == std::fs::read(&f).unwrap(),
+            "{} does not round-trip",
+            f.display()
+        );
+        n += 1;
+    }
+    assert!(n >= 8, "only {n} committed results found");
+}
+
+#[test]
+fn damaged_and_foreign_results_are_refused_with_file_and_field() {
+    let d = tmp("bad");
+    let problem = d.join("one_beam_payload.json");
+    std::fs::copy("problems/one_beam_payload.json", &problem).unwrap();
+    let good: serde_json::Value =
+        serde_json::from_slice(&std::fs::read("results/one_beam_payload/result.json").unwrap())
+            .unwrap();
+    let mut wrong_gains = good.clone();
+    wrong_gains["cases"][3]["gains"][0][1] = serde_json::json!("large");
+    let mut short_gains = good.clone();
+    short_gains["cases"][3]["gains"][0] = serde_json::json!([1.0]);
+    let mut other_format = good.clone();
+    other_format["format"] = serde_json::json!("slewgear-sweep-1");
+    let mut no_cases = good.clone();
+    no_cases.as_object_mut().unwrap().remove("cases");
+    let mut other_hash = good.clone();
+    other_hash["problem_hash"] = serde_json::json!("0123456789abcdef");
+    let cases: Vec<(&str, String, &str)> = vec![
+        ("not JSON", "{\"format\":".into(), "not JSON"),
+        (
+            "a gain that is no number",
+            wrong_gains.to_string(),
+            "cases[3].gains[0][1]",
+        ),
+        ("G of the wrong shape", short_gains.to_string(), "G must be"),
+        ("another format", other_format.to_string(), "format"),
+        ("no cases", no_cases.to_string(), "cases"),
+        ("another problem's hash", other_hash.to_string(), "hash"),
+    ];
+    for (what, text, needle) in cases {
+        let out = d.join("out");
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(out.join("result.json"), text).unwrap();
+        let o = slewgear(&[
+            "report",
+            problem.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+        assert!(err.contains("result.json"), "{what}: no file named: {err}");
+        assert!(err.contains(needle), "{what}: `{needle}` not in: {err}");
+        assert!(!err.contains("panicked"), "{what}: {err}");
+    }
+    // No result at all.
+    let empty = d.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let o = slewgear(&[
+        "report",
+        problem.to_str().unwrap(),
+        "--out",
+        empty.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("result.json"));
+}
