@@ -8,7 +8,8 @@ if ! command -v chromium >/dev/null 2>&1; then
   # Renders started side by side (the tests run concurrently) install once:
   # the first holds the lock, the others wait and find Chromium there.
   # apt's own lock timeout covers any other apt-get on the machine.
-  exec 9>"${TMPDIR:-/tmp}/slewgear-chromium-install.lock"
+  # The lock is this script itself: readable by everyone, never created.
+  exec 9<"$0"
   flock 9
   if ! command -v chromium >/dev/null 2>&1; then
     export DEBIAN_FRONTEND=noninteractive

@@ -221,7 +221,7 @@ pub fn run(
         code: 1,
         msg: format!("{}: {e}", dir.display()),
     })?;
-    finish(&p, &result, &dir, quiet)
+    finish(&p, &result, &dir, quiet, "design written to")
 }
 
 /// `slewgear report`: the report, figures and pitch-curve files of a
@@ -235,8 +235,9 @@ pub fn report(path: &Path, dir: Option<PathBuf>, quiet: bool) -> Result<(), Fail
         .file_stem()
         .map_or_else(|| p.name.clone(), |s| s.to_string_lossy().into_owned());
     let dir = dir.unwrap_or_else(|| PathBuf::from("results").join(stem));
-    let _lock = claim_output(&dir)?;
+    // Read first: a mistyped folder is refused without being created.
     let mut result = load_result(&dir.join("result.json"))?;
+    let _lock = claim_output(&dir)?;
     restore_report_data(&p, &mut result).map_err(|e| Failure {
         code: match e {
             DesignError::Failed(_) | DesignError::Io(_) | DesignError::Interrupted { .. } => 1,
@@ -244,7 +245,7 @@ pub fn report(path: &Path, dir: Option<PathBuf>, quiet: bool) -> Result<(), Fail
         },
         msg: format!("{}: {e}", dir.join("result.json").display()),
     })?;
-    finish(&p, &result, &dir, quiet)
+    finish(&p, &result, &dir, quiet, "report drawn again in")
 }
 
 /// The end of a design run, and all of `report`: the robust check, the
@@ -255,6 +256,7 @@ fn finish(
     result: &slewgear::design::DesignResult,
     dir: &Path,
     quiet: bool,
+    written: &str,
 ) -> Result<(), Failure> {
     let result_path = dir.join("result.json");
     // The robust design's check: cases 4 and 6 by a Monte Carlo of fresh
@@ -291,7 +293,7 @@ fn finish(
             println!("  * {line}");
         }
     }
-    println!("{}: design written to {}", p.name, dir.display());
+    println!("{}: {written} {}", p.name, dir.display());
     println!(
         "  {:<22} {:>12} {:>12} {:>10} {:>9}",
         "case", "tip_ise", "residual_tip", "settling", "feasible"

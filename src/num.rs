@@ -1,7 +1,8 @@
 //! Small numerical kernels shared by the models: Gauss–Legendre quadrature,
 //! safeguarded scalar root finding and minimisation, and monotone cubic
 //! (Fritsch–Carlson PCHIP) interpolation, and a fixed-size symmetric
-//! positive definite solve for the kernels' mass matrices.
+//! positive definite solve for the kernels' mass matrices; a serde reader
+//! for the NaN that JSON holds as `null`.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -296,6 +297,14 @@ pub fn spd_solve<const D: usize>(
         x[i] = s * inv[i];
     }
     Some(x)
+}
+
+/// serde: an `f64` field that serde_json wrote as `null` (as it writes NaN
+/// and ±∞) read back as NaN, so a result holding a failed case's NaN
+/// reads back instead of being refused as damaged.
+pub fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    use serde::Deserialize;
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 #[cfg(test)]

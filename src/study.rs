@@ -3,13 +3,18 @@
 //! problem schema meets the models (MODEL.md §7: the LQR gains G₀ are those
 //! of the circular plant, used for cases 1 and 2). Everything above it
 //! sees a plant through [`PlantModel`] and a [`Study`] of any structure;
-//! only [`Study::new`] knows which structures exist.
+//! of the library above the models, only [`Study::new`] builds by
+//! structure (the problem's validation and the `check` command read its
+//! section too).
 
 use crate::control::{eigenvalues, lqr_gains, CareError, Eig, LqrGains};
 use crate::gear::{law_from_spec, Law, SlewGear};
 use crate::model::actuator::Motor;
 use crate::model::{OneBeam, Shaper, TwoBeam};
-use crate::problem::{DesignFileSpec, FieldError, PlantSpec, ProblemSpec};
+use crate::problem::{
+    DesignFileSpec, FieldError, IntegratorSpec, PlantSpec, ProblemSpec, SimulationSpec,
+};
+use crate::sim::integrator::Method;
 use crate::sim::{simulate_one_beam, RunOptions, RunTrace, SimError, SimSettings, SlewResult};
 use nalgebra::{DMatrix, DVector};
 
@@ -72,7 +77,7 @@ impl OneBeamStudy {
             lqr,
             q_diag: ctrl.lqr.q_diag.clone(),
             r: ctrl.lqr.r_diag[0],
-            settings: SimSettings::from_spec(&problem.simulation),
+            settings: sim_settings(&problem.simulation),
         })
     }
 
@@ -175,6 +180,28 @@ fn diagnose(care: CareError, plant: &dyn PlantModel) -> StudyError {
     }
 }
 
+/// The method of single slews a problem file's `integrator` asks for
+/// (`auto`: DOP853, more accurate than DOPRI5 at the same cost for these
+/// structures; a design run measures both, see `design::accuracy`).
+pub fn integrator_method(spec: IntegratorSpec) -> Method {
+    match spec {
+        IntegratorSpec::Dopri5 => Method::Dopri5,
+        IntegratorSpec::Auto | IntegratorSpec::Dop853 => Method::Dop853,
+    }
+}
+
+/// The slew settings a problem file's `simulation` section gives.
+pub fn sim_settings(s: &SimulationSpec) -> SimSettings {
+    let integrator = integrator_method(s.integrator);
+    SimSettings {
+        integrator,
+        rtol: s.rtol,
+        atol: s.atol,
+        max_steps: s.max_steps,
+        samples_per_step: integrator.samples_per_step(),
+    }
+}
+
 /// Rows of a JSON matrix to a DMatrix.
 pub fn rows_to_matrix(rows: &[Vec<f64>]) -> DMatrix<f64> {
     let r = rows.len();
@@ -233,7 +260,7 @@ impl TwoBeamStudy {
             lqr,
             q_diag: ctrl.lqr.q_diag.clone(),
             r: [ctrl.lqr.r_diag[0], ctrl.lqr.r_diag[1]],
-            settings: SimSettings::from_spec(&problem.simulation),
+            settings: sim_settings(&problem.simulation),
         })
     }
 
@@ -251,7 +278,8 @@ impl TwoBeamStudy {
 /// implement it below; a third structure (a three-link arm, say) is its
 /// model in `model/`, its kernel in `sim/` (see [`crate::sim::engine`]),
 /// this trait for its model and one arm in [`Study::new`] for its problem
-/// section — nothing else matches on the structure.
+/// section (and its validation in `problem`) — nothing above matches on
+/// the structure.
 pub trait PlantModel: Send + Sync + std::fmt::Debug {
     /// Names of the outputs (the columns of G), in C_f's row order.
     fn output_labels(&self) -> Vec<String>;
@@ -616,6 +644,11 @@ impl Study {
         settings: Option<&SimSettings>,
     ) -> Result<Outcome, SimError> {
         let set = settings.unwrap_or(&self.settings);
+        // A plant of another structure than the study's has other weights.
+        let motors = plant.motors().len();
+        if motors != self.r.len() {
+            return Err(SimError::StructureMismatch(motors, self.r.len()));
+        }
         plant.simulate(g, &self.q_diag, &self.r, set, opts)
     }
     /// Closed-loop eigenvalues at the target with output feedback G.

@@ -104,12 +104,31 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     wrong_gains["cases"][3]["gains"][0][1] = serde_json::json!("large");
     let mut short_gains = good.clone();
     short_gains["cases"][3]["gains"][0] = serde_json::json!([1.0]);
+    short_gains["design"]["gains"][0] = serde_json::json!([1.0]);
     let mut other_format = good.clone();
     other_format["format"] = serde_json::json!("slewgear-sweep-1");
     let mut no_cases = good.clone();
     no_cases.as_object_mut().unwrap().remove("cases");
     let mut other_hash = good.clone();
     other_hash["problem_hash"] = serde_json::json!("0123456789abcdef");
+    let mut no_cases_at_all = good.clone();
+    no_cases_at_all["cases"] = serde_json::json!([]);
+    let mut no_case_4 = good.clone();
+    no_case_4["cases"].as_array_mut().unwrap().remove(3);
+    let mut two_laws = good.clone();
+    let law = two_laws["cases"][3]["laws"][0].clone();
+    two_laws["cases"][3]["laws"] = serde_json::json!([law.clone(), law]);
+    // Well-formed gains of another design: the stored metrics are not its.
+    let mut other_gains = good.clone();
+    let g = other_gains["cases"][3]["gains"][0][0].as_f64().unwrap();
+    other_gains["cases"][3]["gains"][0][0] = serde_json::json!(1.01 * g);
+    other_gains["design"]["gains"][0][0] = serde_json::json!(1.01 * g);
+    let mut design_not_case_4 = good.clone();
+    design_not_case_4["design"]["gains"][0][0] = serde_json::json!(0.0);
+    let mut loose_verification = good.clone();
+    loose_verification["settings"]["verification"]["max_steps"] = serde_json::json!(1u64 << 40);
+    let mut lost_optimiser = good.clone();
+    lost_optimiser["cases"][2]["optimiser"] = serde_json::Value::Null;
     let cases: Vec<(&str, String, &str)> = vec![
         ("not JSON", "{\"format\":".into(), "not JSON"),
         (
@@ -117,10 +136,49 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
             wrong_gains.to_string(),
             "cases[3].gains[0][1]",
         ),
-        ("G of the wrong shape", short_gains.to_string(), "G must be"),
+        (
+            "G of the wrong shape",
+            short_gains.to_string(),
+            "cases[3].gains: G must be",
+        ),
         ("another format", other_format.to_string(), "format"),
         ("no cases", no_cases.to_string(), "cases"),
         ("another problem's hash", other_hash.to_string(), "hash"),
+        (
+            "an empty case list",
+            no_cases_at_all.to_string(),
+            "cases: the ids are []",
+        ),
+        (
+            "no case 4",
+            no_case_4.to_string(),
+            "cases: the ids are [1, 2, 3, 5]",
+        ),
+        (
+            "two laws for one pair",
+            two_laws.to_string(),
+            "cases[3].laws",
+        ),
+        (
+            "gains whose slew is not the stored one",
+            other_gains.to_string(),
+            "cases[3].metrics: the case's slew does not reproduce",
+        ),
+        (
+            "a design that is not case 4",
+            design_not_case_4.to_string(),
+            "design: not case 4's laws and gains",
+        ),
+        (
+            "verification settings of no build",
+            loose_verification.to_string(),
+            "settings.verification",
+        ),
+        (
+            "an optimised case without its optimiser",
+            lost_optimiser.to_string(),
+            "cases[2].optimiser: missing",
+        ),
     ];
     for (what, text, needle) in cases {
         let out = d.join("out");
@@ -139,6 +197,16 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
         assert!(err.contains(needle), "{what}: `{needle}` not in: {err}");
         assert!(!err.contains("panicked"), "{what}: {err}");
     }
+    // A mistyped folder is refused and not created.
+    let typo = d.join("no_such_run");
+    let o = slewgear(&[
+        "report",
+        problem.to_str().unwrap(),
+        "--out",
+        typo.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!typo.exists());
     // No result at all.
     let empty = d.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
@@ -150,4 +218,30 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("result.json"));
+}
+
+/// A failed case's NaN (an optimiser that never evaluated: objective,
+/// KKT residual and violation NaN), which JSON holds as null, reads back
+/// as NaN and is written as null again.
+#[test]
+fn a_failed_cases_nan_reads_back() {
+    let mut v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read("results/one_beam_payload/result.json").unwrap())
+            .unwrap();
+    for f in ["objective", "kkt_residual", "max_violation"] {
+        v["cases"][2]["optimiser"][f] = serde_json::Value::Null;
+    }
+    v["cases"][2]["optimiser"]["history"][0]["f"] = serde_json::Value::Null;
+    let d = tmp("nan");
+    let f = d.join("result.json");
+    std::fs::write(&f, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let r = slewgear::design::load_result(&f).unwrap_or_else(|e| panic!("{e}"));
+    let o = r.cases[2].optimiser.as_ref().unwrap();
+    assert!(o.objective.is_nan() && o.kkt_residual.is_nan() && o.max_violation.is_nan());
+    assert!(o.history[0].f.is_nan());
+    // As values (no key order); NaN is null in both.
+    assert!(
+        serde_json::to_value(&r).unwrap() == v,
+        "does not write back the same"
+    );
 }

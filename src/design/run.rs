@@ -131,6 +131,10 @@ pub enum DesignError {
     Scenario(String),
     #[error("writing results: {0}")]
     Io(#[from] std::io::Error),
+    /// A result.json that is not a finished run of this problem by this
+    /// build (bad input: the file and the field path).
+    #[error("{0}")]
+    BadResult(String),
 }
 
 /// Which side of its box a variable sits on (`"lower"`, `"upper"` in JSON).
@@ -155,8 +159,11 @@ impl std::fmt::Display for BoundSide {
 pub struct OptSummary {
     pub status: Status,
     /// Normalised objective (1 = case 1).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub objective: f64,
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub kkt_residual: f64,
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub max_violation: f64,
     pub iterations: usize,
     pub phase1_iterations: usize,
@@ -195,11 +202,14 @@ pub struct OptSummary {
 pub struct Price {
     pub constraint: String,
     /// λ of the scaled constraint (summed over its rows).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub multiplier: f64,
     /// Objective fall per unit of the limit relaxed (objective units per
     /// the constraint's unit).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub per_unit: f64,
     /// Objective fall in % per 1 % of the limit relaxed.
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub percent_per_percent: f64,
 }
 
@@ -279,19 +289,25 @@ pub struct ScenarioSummary {
 pub struct Comparison {
     /// Objective of case 4 over case 3: < 1 means the noncircular design
     /// beats the best circular design.
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub design_over_circular_optimised: f64,
     /// Case 2 over case 1 (gears alone, LQR gains).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub gears_with_lqr_gains: f64,
     /// Case 3 over case 1 (gains alone, circular gears).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub gains_with_circular_gears: f64,
     /// Case 4 over case 2 (gains on top of the noncircular pair).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub gains_with_noncircular_gears: f64,
     /// Whether case 4 beats case 3 on the objective — `None` (no verdict)
     /// unless both converged and both verified feasible.
     pub noncircular_beats_circular_optimised: Option<bool>,
     /// Case 5 over case 3 (what input shaping buys the circular design).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub shaped_over_circular_optimised: f64,
     /// Case 4 over case 5: < 1 means the noncircular design beats shaping.
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub design_over_shaped: f64,
     /// Whether case 4 beats case 5 — `None` unless both converged and
     /// verified.
@@ -439,14 +455,14 @@ fn choose_integrator(
 ) -> Result<super::accuracy::IntegratorChoice, DesignError> {
     let spec = study.problem().simulation.integrator;
     if spec != IntegratorSpec::Auto {
-        study.set_integrator(spec.method());
+        study.set_integrator(crate::study::integrator_method(spec));
         return Ok(super::accuracy::IntegratorChoice {
-            chosen: spec.method(),
+            chosen: crate::study::integrator_method(spec),
             measured: false,
             accuracy: super::accuracy::SCORING_ACCURACY,
             reference: study.settings().clone(),
             trials: Vec::new(),
-            peaks_form: spec.method(),
+            peaks_form: crate::study::integrator_method(spec),
         });
     }
     let (weights, limits) = {
@@ -618,7 +634,10 @@ impl DesignError {
     /// reported error does not depend on which branch failed first.
     fn precedence(&self) -> u8 {
         match self {
-            DesignError::BadCheckpoint(_) | DesignError::Scenario(_) | DesignError::NoDesign => 0,
+            DesignError::BadCheckpoint(_)
+            | DesignError::BadResult(_)
+            | DesignError::Scenario(_)
+            | DesignError::NoDesign => 0,
             DesignError::Io(_) => 1,
             DesignError::Study(_) | DesignError::Failed(_) => 2,
             DesignError::Interrupted { .. } => 3,
@@ -1497,6 +1516,68 @@ pub fn run_design(
     Ok(result)
 }
 
+/// The cases a report reads by position: ids 1 to 5 in order (and 6, the
+/// robust design, exactly when the problem has one), an optimiser summary
+/// on the optimised ones, and per joint one law, one gear check and one
+/// set of metrics, every case with case 1's constraints.
+fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(), DesignError> {
+    let bad = |m: String| Err(DesignError::BadResult(m));
+    let ids: Vec<u8> = r.cases.iter().map(|c| c.id).collect();
+    let want: Vec<u8> = if robust {
+        (1..=6).collect()
+    } else {
+        (1..=5).collect()
+    };
+    if ids != want {
+        return bad(format!(
+            "cases: the ids are {ids:?}, a run of this problem writes {want:?}"
+        ));
+    }
+    let names: Vec<&str> = r.cases[0]
+        .constraints
+        .iter()
+        .map(|c| c.name.as_str())
+        .collect();
+    for (i, c) in r.cases.iter().enumerate() {
+        let optimised = c.id >= 3;
+        if c.optimiser.is_some() != optimised {
+            return bad(format!(
+                "cases[{i}].optimiser: {} for case {}",
+                if optimised { "missing" } else { "present" },
+                c.id
+            ));
+        }
+        for (field, n) in [
+            ("laws", c.laws.len()),
+            ("gears", c.gears.len()),
+            ("metrics.joints", c.metrics.joints.len()),
+        ] {
+            if n != joints {
+                return bad(format!(
+                    "cases[{i}].{field}: {n} entries for {joints} joint(s)"
+                ));
+            }
+        }
+        if !c
+            .constraints
+            .iter()
+            .map(|c| c.name.as_str())
+            .eq(names.iter().copied())
+        {
+            return bad(format!(
+                "cases[{i}].constraints: not the constraints of case 1 ({})",
+                names.join(", ")
+            ));
+        }
+    }
+    // Laws compared as they are written (LawSpec has no equality).
+    let laws = |l: &[LawSpec]| serde_json::to_string(l).ok();
+    if laws(&r.design.laws) != laws(&r.cases[3].laws) || r.design.gains != r.cases[3].gains {
+        return bad("design: not case 4's laws and gains".into());
+    }
+    Ok(())
+}
+
 /// Reads a design run's `result.json` back (for `slewgear report`): a
 /// file that is not JSON, not of this format or not of this version's
 /// fields is bad input, named by file and field path.
@@ -1528,8 +1609,7 @@ pub fn load_result(path: &Path) -> Result<DesignResult, crate::problem::ProblemE
             ))
         }
     }
-    // From the text, not the Value: the Value would round the floats
-    // through its own representation.
+    // The typed read from the text, so that errors carry line and column.
     let de = &mut serde_json::Deserializer::from_str(&text);
     serde_path_to_error::deserialize(de)
         .map_err(|e| invalid(e.path().to_string(), e.into_inner().to_string()))
@@ -1543,7 +1623,7 @@ pub fn load_result(path: &Path) -> Result<DesignResult, crate::problem::ProblemE
 pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Result<(), DesignError> {
     let hash = problem_hash(problem);
     if hash != r.problem_hash {
-        return Err(DesignError::BadCheckpoint(format!(
+        return Err(DesignError::BadResult(format!(
             "the result is of problem `{}` (hash {}), not of this problem file (hash {hash}): \
              the problem changed since the run, or it is another problem's result",
             r.problem, r.problem_hash
@@ -1554,9 +1634,20 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
     let dp =
         SlewDesign::new(&study, GearVariables::Hyperbolic, 1.0).ok_or(DesignError::NoDesign)?;
     let (circular, noncircular) = (study.circular(), study.noncircular());
+    check_result_shape(r, circular.joints(), design.robust.is_some())?;
+    // Only what `design` writes: another setting would be a result of
+    // another build (or an edited one), and could make the slews run for
+    // ever.
+    let verify = DesignOptions::new(PathBuf::new()).verify;
+    if r.settings.verification != verify {
+        return Err(DesignError::BadResult(format!(
+            "settings.verification: {:?} is not what this build verifies with ({verify:?})",
+            r.settings.verification
+        )));
+    }
     let mut histories = Vec::new();
     let mut design_gears = Vec::new();
-    for c in &r.cases {
+    for (i, c) in r.cases.iter().enumerate() {
         let spec = DesignFileSpec {
             format: None,
             problem: problem.name.clone(),
@@ -1565,9 +1656,15 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
         };
         // Checked as a design file would be (shapes, laws within the
         // problem's rules), then built on the base the run used.
-        let (_, g) = study
-            .apply_design(&spec)
-            .map_err(|e| DesignError::BadCheckpoint(format!("case {}: {e}", c.id)))?;
+        let (_, g) = study.apply_design(&spec).map_err(|e| match e {
+            StudyError::Invalid(errs) => DesignError::BadResult(
+                errs.iter()
+                    .map(|f| format!("cases[{i}].{}: {}", f.path, f.reason))
+                    .collect::<Vec<_>>()
+                    .join("; "),
+            ),
+            e => DesignError::BadResult(format!("cases[{i}]: {e}")),
+        })?;
         let laws: Vec<Law> = c.laws.iter().map(crate::gear::law_from_spec).collect();
         let base = if c.circular { &circular } else { &noncircular };
         let mut plant = base.with_laws(&laws);
@@ -1575,15 +1672,23 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
             plant = plant.with_shaper(shaper.clone());
         }
         let pe = dp
-            .evaluate_with(
-                &plant,
-                &g,
-                None,
-                TimeMaxima::Peaks,
-                Some(&r.settings.verification),
-                true,
-            )
-            .map_err(|e| DesignError::Failed(format!("case {} verification slew: {e}", c.id)))?;
+            .evaluate_with(&plant, &g, None, TimeMaxima::Peaks, Some(&verify), true)
+            .map_err(|e| {
+                DesignError::BadResult(format!(
+                    "cases[{i}]: its verification slew fails with this build ({e})"
+                ))
+            })?;
+        // The figures must show the slew the tables describe: the same
+        // metrics to the last bit (serialised: NaN compares as null).
+        let same = serde_json::to_string(&pe.outcome.metrics).ok()
+            == serde_json::to_string(&c.metrics).ok();
+        if !same {
+            return Err(DesignError::BadResult(format!(
+                "cases[{i}].metrics: the case's slew does not reproduce with this build \
+                 (written by slewgear {}, or edited): run `design` again",
+                r.crate_version
+            )));
+        }
         histories.push(pe.outcome.histories);
         if c.id == 4 {
             design_gears = plant.gears().into_iter().cloned().collect();

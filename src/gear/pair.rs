@@ -182,7 +182,9 @@ fn table_value(t: &AngleTable, gl: &Gl8, rate: &dyn Fn(f64) -> f64, s: f64) -> f
 /// A value for each curve of the pair.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Both {
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub driving: f64,
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub driven: f64,
 }
 
@@ -225,10 +227,13 @@ pub struct CheckRange {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct GearReport {
     /// θ1(θd) − θ1(0), the driving gear's turn for the slew (rad).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub driver_travel: f64,
     /// The driving cam's turn over the whole design range (rad).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub cam_extent: f64,
     /// The driven gear's turn over the design range (rad).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub driven_extent: f64,
     /// min κ · r_max of each curve (dimensionless, ≥ 0 when convex).
     pub convexity_margin: Both,
@@ -240,13 +245,16 @@ pub struct GearReport {
     /// Arc lengths a (driving) and b (driven) over the design range (m).
     pub arc_length: Both,
     /// |a − b|/a.
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub arc_length_mismatch: f64,
     /// max |atan(r′/r)| of each curve (rad).
     pub max_transmission_angle: Both,
     /// |θ2(θ1 + 2π) − θ2(θ1) − 2πk| for full-revolution gears (rad).
     pub closure_error: Option<f64>,
     /// Gear ratio range over the design range (min, max of n).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub ratio_min: f64,
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub ratio_max: f64,
     pub feasible: bool,
     /// One line per failed check, starting with the check's name.

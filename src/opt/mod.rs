@@ -400,14 +400,20 @@ pub struct IterRecord {
     pub iteration: usize,
     /// 1 (minimising infeasibility) or 2 (minimising f).
     pub phase: u8,
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub f: f64,
     /// Phase-1 objective: the sum of elastic variables.
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub infeasibility: f64,
     /// Largest constraint violation max(gᵢ⁺, |hⱼ|).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub max_violation: f64,
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub kkt: f64,
     /// Step length ‖Δx‖∞.
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub step: f64,
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub line_search_alpha: f64,
     pub evaluations: usize,
 }

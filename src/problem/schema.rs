@@ -587,18 +587,6 @@ pub enum IntegratorSpec {
     Dop853,
 }
 
-impl IntegratorSpec {
-    /// The method of single slews (`auto`: DOP853, more accurate than
-    /// DOPRI5 at the same cost for these structures).
-    pub fn method(self) -> crate::sim::integrator::Method {
-        use crate::sim::integrator::Method;
-        match self {
-            IntegratorSpec::Dopri5 => Method::Dopri5,
-            IntegratorSpec::Auto | IntegratorSpec::Dop853 => Method::Dop853,
-        }
-    }
-}
-
 impl Default for SimulationSpec {
     fn default() -> Self {
         SimulationSpec {

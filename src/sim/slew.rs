@@ -30,19 +30,6 @@ pub struct SimSettings {
     pub samples_per_step: usize,
 }
 
-impl SimSettings {
-    /// The settings a problem file's `simulation` section gives.
-    pub fn from_spec(s: &crate::problem::SimulationSpec) -> Self {
-        SimSettings {
-            integrator: s.integrator.method(),
-            rtol: s.rtol,
-            atol: s.atol,
-            max_steps: s.max_steps,
-            samples_per_step: s.integrator.method().samples_per_step(),
-        }
-    }
-}
-
 impl Default for SimSettings {
     fn default() -> Self {
         SimSettings {
@@ -92,6 +79,8 @@ pub enum SimError {
     BadRatio(f64),
     #[error("a frozen step sequence of {0} legs cannot replay a slew of {1} legs")]
     PlanMismatch(usize, usize),
+    #[error("a plant of {0} motor(s) cannot run in a study of {1}")]
+    StructureMismatch(usize, usize),
 }
 
 /// The one-beam closed loop (the kernel of [`super::engine`]): D = 1 + modes
