@@ -81,7 +81,9 @@ enum Cmd {
     /// DXF) are written anew from the cases' laws and gains (their
     /// verification slews re-run, and the robust check where the problem
     /// has one); result.json is not touched. The problem file must be the
-    /// run's (its hash is checked). Exit codes as for design.
+    /// run's (its hash is checked) and every case's slew must reproduce its
+    /// stored metrics with this build, else exit 2 (run design again).
+    /// Exit codes otherwise as for design.
     ///
     /// Example: slewgear report problems/one_beam.json --out results/one_beam
     Report {

@@ -265,3 +265,25 @@ fn reference_two_beam_slew_with_lqr_gains_settles() {
         assert!(j.gear_range_exit.is_none());
     }
 }
+
+/// A study runs only plants of its own structure: a two-beam plant in a
+/// one-beam study (other weights, other gain shape) is a typed error, not
+/// a panic or a slew with the wrong weights — and the other way round.
+#[test]
+fn a_study_refuses_a_plant_of_another_structure() {
+    use slewgear::sim::{RunOptions, SimError};
+    use slewgear::study::Study;
+    let one = Study::new(&common::one_beam_problem()).unwrap();
+    let two = Study::new(&common::two_beam_problem()).unwrap();
+    for (study, plant, g) in [
+        (&one, two.circular(), two.lqr().g0.clone()),
+        (&two, one.circular(), one.lqr().g0.clone()),
+    ] {
+        let r = study.run(&plant, &g, RunOptions::default(), None);
+        assert!(
+            matches!(r, Err(SimError::StructureMismatch(..))),
+            "{:?}",
+            r.err()
+        );
+    }
+}
