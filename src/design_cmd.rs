@@ -94,12 +94,7 @@ pub fn run(
 ) -> Result<(), Failure> {
     let p = problem::load(path)?;
     set_threads(threads)?;
-    // The default folder is the problem file's stem: a copied file with an
-    // unchanged `name` does not land on the original's results.
-    let stem = path
-        .file_stem()
-        .map_or_else(|| p.name.clone(), |s| s.to_string_lossy().into_owned());
-    let dir = out.unwrap_or_else(|| PathBuf::from("results").join(stem));
+    let dir = out.unwrap_or_else(|| default_dir(path, &p));
     let mut opts = DesignOptions::new(dir.clone());
     opts.resume = resume;
     opts.stop_after = stop_after;
@@ -224,6 +219,16 @@ pub fn run(
     finish(&p, &result, &dir, quiet, "design written to")
 }
 
+/// A run's default folder: `results/<problem file's stem>`, so that a
+/// copied file with an unchanged `name` does not land on the original's
+/// results.
+fn default_dir(path: &Path, p: &problem::ProblemSpec) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map_or_else(|| p.name.clone(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from("results").join(stem)
+}
+
 /// `slewgear report`: the report, figures and pitch-curve files of a
 /// finished run drawn again from its result.json (the verification slews
 /// re-run, the robust check too where the problem has one) — what a
@@ -231,10 +236,7 @@ pub fn run(
 /// optimising again. result.json itself is left as it is.
 pub fn report(path: &Path, dir: Option<PathBuf>, quiet: bool) -> Result<(), Failure> {
     let p = problem::load(path)?;
-    let stem = path
-        .file_stem()
-        .map_or_else(|| p.name.clone(), |s| s.to_string_lossy().into_owned());
-    let dir = dir.unwrap_or_else(|| PathBuf::from("results").join(stem));
+    let dir = dir.unwrap_or_else(|| default_dir(path, &p));
     // Read first: a mistyped folder is refused without being created.
     let mut result = load_result(&dir.join("result.json"))?;
     let _lock = claim_output(&dir)?;
