@@ -319,6 +319,14 @@ fn finish(
             );
         }
     }
+    for c in &result.cases {
+        if let Some(o) = c.optimiser.as_ref().filter(|o| o.starts > 1) {
+            println!(
+                "  case {}: {} of {} starts reached the best objective",
+                c.id, o.starts_at_best, o.starts
+            );
+        }
+    }
     let cmp = &result.comparison;
     println!(
         "  design / circular-optimised objective: {:.4} ({}); verified: {}; wall time {:.2} s on {} thread(s)",

@@ -13,6 +13,25 @@ fn at(path: &Path, e: std::io::Error) -> std::io::Error {
     std::io::Error::new(e.kind(), format!("{}: {e}", path.display()))
 }
 
+/// An `--out` option's value, checked when the command line is read (a
+/// bad option, exit 2): the path and every existing ancestor must be a
+/// folder, so a run is not refused only after its work.
+pub fn output_folder(arg: &str) -> Result<PathBuf, String> {
+    if arg.is_empty() {
+        return Err("an empty path".into());
+    }
+    let path = PathBuf::from(arg);
+    for p in path.ancestors().filter(|p| !p.as_os_str().is_empty()) {
+        match std::fs::metadata(p) {
+            Ok(m) if m.is_dir() => break,
+            Ok(_) => return Err(format!("{} is a file, not a folder", p.display())),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+            Err(e) => return Err(format!("{}: {e}", p.display())),
+        }
+    }
+    Ok(path)
+}
+
 /// Writes `bytes` to `path` atomically (temporary file + rename); on
 /// failure the temporary file is removed and the error names the path.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {

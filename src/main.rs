@@ -43,7 +43,7 @@ enum Cmd {
         #[arg(long)]
         json: bool,
         /// Write pitch curves (CSV, and DXF in mm for CAD) and pictures (SVG) here.
-        #[arg(long)]
+        #[arg(long, value_parser = slewgear::fsutil::output_folder)]
         out: Option<PathBuf>,
     },
     /// Design the gear pair and gains (MODEL.md §7) and write the report.
@@ -57,7 +57,7 @@ enum Cmd {
     Design {
         problem: PathBuf,
         /// Output directory (default: results/<problem file's stem>).
-        #[arg(long)]
+        #[arg(long, value_parser = slewgear::fsutil::output_folder)]
         out: Option<PathBuf>,
         /// Replace a result of another problem in the output directory.
         #[arg(long)]
@@ -89,7 +89,7 @@ enum Cmd {
     Report {
         problem: PathBuf,
         /// The run's output directory (default: results/<problem file's stem>).
-        #[arg(long)]
+        #[arg(long, value_parser = slewgear::fsutil::output_folder)]
         out: Option<PathBuf>,
         /// No progress bar.
         #[arg(long)]
@@ -113,7 +113,7 @@ enum Cmd {
         #[arg(long, default_value_t = 1)]
         seed: u32,
         /// Output directory (default: results/<problem file's stem>/robust).
-        #[arg(long)]
+        #[arg(long, value_parser = slewgear::fsutil::output_folder)]
         out: Option<PathBuf>,
         /// No progress bar.
         #[arg(long)]
@@ -147,7 +147,7 @@ enum Cmd {
         dirs: Vec<PathBuf>,
         /// Where the merged sweep goes (default: the shards' common parent,
         /// or the one folder given).
-        #[arg(long)]
+        #[arg(long, value_parser = slewgear::fsutil::output_folder)]
         out: Option<PathBuf>,
     },
     /// Simulate the reference slew (MODEL.md §6).
@@ -168,7 +168,7 @@ enum Cmd {
         #[arg(long)]
         json: bool,
         /// Write time histories (CSV) and figures (SVG) here.
-        #[arg(long)]
+        #[arg(long, value_parser = slewgear::fsutil::output_folder)]
         out: Option<PathBuf>,
     },
 }

@@ -13,14 +13,16 @@ use slewgear::sim::RunOptions;
 use slewgear::study::{matrix_to_rows, Outcome, Plant, Study, StudyError};
 use std::path::Path;
 
-fn study_fail(e: StudyError) -> Failure {
-    let code = match e {
-        StudyError::Invalid(_) | StudyError::NoPlant(_) | StudyError::Degenerate { .. } => 2,
-        StudyError::Lqr(_) => 1,
+/// A study the problem file cannot make is bad input (exit 2), the LQR's
+/// failure included: it is the file's plant and weights that fail it.
+fn study_fail(path: &Path, e: StudyError) -> Failure {
+    let field = match e {
+        StudyError::Lqr(_) => "control.lqr: ",
+        StudyError::Degenerate { .. } | StudyError::Invalid(_) | StudyError::NoPlant(_) => "",
     };
     Failure {
-        code,
-        msg: e.to_string(),
+        code: 2,
+        msg: format!("{}: {field}{e}", path.display()),
     }
 }
 
@@ -42,7 +44,7 @@ pub fn run(
     out: Option<&Path>,
 ) -> Result<(), Failure> {
     let p = problem::load(path)?;
-    let study = Study::new(&p).map_err(study_fail)?;
+    let study = Study::new(&p).map_err(|e| study_fail(path, e))?;
     let (nc_plant, nc_gains, source) = match design {
         Some(d) => {
             let spec = problem::load_design(d)?;

@@ -18,6 +18,9 @@ use crate::sim::integrator::Method;
 use crate::sim::{simulate_one_beam, RunOptions, RunTrace, SimError, SimSettings, SlewResult};
 use nalgebra::{DMatrix, DVector};
 
+/// A design's gains may be at most this many times the largest LQR gain.
+pub const MAX_GAIN_OVER_G0: f64 = 1e6;
+
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
     #[error("this problem has no plant: {0}")]
@@ -119,7 +122,15 @@ fn diagnose(care: CareError, plant: &dyn PlantModel) -> StudyError {
         .map(|j| plant.target(j) - plant.start(j))
         .collect();
     let t_req = plant.required_time();
-    let eig = nalgebra::SymmetricEigen::new(m.clone()).eigenvalues;
+    // Bounded iterations: this diagnoses plants whose numbers may be absurd.
+    let sym_eig = |m: DMatrix<f64>| {
+        nalgebra::SymmetricEigen::try_new(m.clone(), f64::EPSILON, 1000 * m.nrows().max(1))
+            .map_or_else(
+                || DVector::from_element(m.nrows(), f64::NAN),
+                |e| e.eigenvalues,
+            )
+    };
+    let eig = sym_eig(m.clone());
     let (lo, hi) = eig.iter().fold((f64::INFINITY, 0.0f64), |(l, h), v| {
         (l.min(v.abs()), h.max(v.abs()))
     });
@@ -137,7 +148,7 @@ fn diagnose(care: CareError, plant: &dyn PlantModel) -> StudyError {
     if let Some(ch) = m.clone().cholesky() {
         let linv = ch.l().try_inverse().unwrap_or_else(|| m.clone() * f64::NAN);
         let kk = &linv * &k * linv.transpose();
-        let w2 = nalgebra::SymmetricEigen::new((&kk + kk.transpose()) * 0.5).eigenvalues;
+        let w2 = sym_eig((&kk + kk.transpose()) * 0.5);
         let top = w2.iter().fold(0.0f64, |a, v| a.max(*v));
         let flex: Vec<f64> = w2
             .iter()
@@ -705,7 +716,8 @@ impl Study {
         }
     }
 
-    /// Applies a design file: the plant with its laws and its gains.
+    /// Applies a design file: the plant with its laws and its gains (each
+    /// finite and at most [`MAX_GAIN_OVER_G0`] × the largest |G₀ᵢⱼ|).
     pub fn apply_design(&self, d: &DesignFileSpec) -> Result<(Plant, DMatrix<f64>), StudyError> {
         let p = self.problem();
         let base = self.noncircular();
@@ -745,12 +757,23 @@ impl Study {
                 span,
             ));
         }
+        // Beyond a million times the largest LQR gain a loop is no design
+        // (its poles leave the integrator nothing but step-size underflow).
+        let g0 = &self.lqr().g0;
+        let most = MAX_GAIN_OVER_G0 * g0.iter().fold(1.0f64, |a, v| a.max(v.abs()));
         for (i, row) in d.gains.iter().enumerate() {
             for (j, v) in row.iter().enumerate() {
                 if !v.is_finite() {
                     errs.push(FieldError {
                         path: format!("gains[{i}][{j}]"),
                         reason: format!("must be finite, got {v}"),
+                    });
+                } else if v.abs() > most {
+                    errs.push(FieldError {
+                        path: format!("gains[{i}][{j}]"),
+                        reason: format!(
+                            "{v:e} is beyond {most:.3e} ({MAX_GAIN_OVER_G0:e} × the largest LQR gain)"
+                        ),
                     });
                 }
             }

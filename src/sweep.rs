@@ -274,11 +274,13 @@ impl Points {
                 }),
             }
         }
-        // `….deg` and `….rad` of one angle are one field.
+        // `….deg` and `….rad` of one angle are one field (`….rad` names the
+        // canonical file's number itself, `….deg` the angle holding it).
         let pointers: Vec<&str> = slots
             .iter()
             .map(|s| match s {
-                Slot::Number { pointer, .. } | Slot::Angle { pointer, .. } => pointer.as_str(),
+                Slot::Number { pointer, .. } => pointer.strip_suffix("/rad").unwrap_or(pointer),
+                Slot::Angle { pointer, .. } => pointer.as_str(),
             })
             .collect();
         if pointers.len() == 2 && pointers[0] == pointers[1] {
@@ -599,11 +601,7 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, MergeErro
         reason,
     };
     let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
-    let mut de = serde_json::Deserializer::from_str(&text);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        let at = e.path().to_string();
-        bad(format!("{at}: {}", e.into_inner()))
-    })
+    crate::problem::read_object(&text).map_err(|e| bad(format!("{}: {}", e.path, e.reason)))
 }
 
 /// Reads a shard folder: `shard.json` and every `points/*/point.json`.

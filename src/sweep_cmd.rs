@@ -31,7 +31,7 @@ pub struct SweepArgs {
     #[arg(long)]
     pub shard: Option<String>,
     /// Sweep folder (default: results/<problem stem>-sweep-<field>).
-    #[arg(long)]
+    #[arg(long, value_parser = slewgear::fsutil::output_folder)]
     pub out: Option<PathBuf>,
     /// The base problem's result.json to start the points from (else the
     /// base is designed into the shard's folder first).

@@ -268,7 +268,7 @@ fn design_options_are_checked_before_any_work() {
     let (code, err) = run(&["design", "problems/one_beam.json", "--threads", "100000000"]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--threads"), "{err}");
-    // An output folder under a file: the path is named.
+    // An output folder under a file: a bad option, the path named.
     let file = std::env::temp_dir().join(format!("slewgear_file_{}", std::process::id()));
     std::fs::write(&file, "x").unwrap();
     let under = file.join("sub");
@@ -279,7 +279,7 @@ fn design_options_are_checked_before_any_work() {
         "--out",
         under.to_str().unwrap(),
     ]);
-    assert_eq!(code, 1, "{err}");
+    assert_eq!(code, 2, "{err}");
     assert!(err.contains(under.to_str().unwrap()), "{err}");
 }
 
@@ -311,4 +311,129 @@ fn every_time_maxima_form_is_accepted() {
         "design.time_maxima",
         "unknown variant",
     );
+}
+
+/// Values a schema admits but no slew can be run with: a horizon of 1e308 s
+/// panicked building its windows (capacity overflow), 1e9 s aborted on a
+/// 192 GB allocation, a multistart of 10¹² ran out of memory, an rtol of
+/// 1e-300 asks for digits below round-off.
+#[test]
+fn absurd_sizes_are_refused() {
+    for (name, pointer, value, reason) in [
+        (
+            "huge_horizon",
+            "/slew/duration_s",
+            json!(1e308),
+            "outside [0.001, 900] s",
+        ),
+        (
+            "long_horizon",
+            "/slew/duration_s",
+            json!(1e9),
+            "outside [0.001, 900] s",
+        ),
+        (
+            "tiny_required",
+            "/slew/required_time_s",
+            json!(1e-300),
+            "outside [0.001, 900] s",
+        ),
+        (
+            "huge_multistart",
+            "/design/multistart",
+            json!(1_000_000_000_000u64),
+            "must be 1 to 1024",
+        ),
+        (
+            "tiny_rtol",
+            "/simulation/rtol",
+            json!(1e-300),
+            "must be in [1e-14, 0.1]",
+        ),
+    ] {
+        let mut v = base();
+        set(&mut v, pointer, value);
+        let path = pointer[1..].replace('/', ".");
+        rejected(name, v, &path, reason);
+    }
+}
+
+/// `--out` naming a file (or a path under one) is a bad option, refused
+/// before any work (exit 2), for every command that writes.
+#[test]
+fn an_output_folder_that_is_a_file_is_a_bad_option() {
+    let dir = std::env::temp_dir().join(format!("slewgear_out_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("afile");
+    std::fs::write(&file, "x").unwrap();
+    let under = file.join("sub");
+    for args in [
+        vec!["design", "problems/one_beam.json", "--out"],
+        vec!["simulate", "problems/one_beam.json", "--out"],
+        vec!["gear", "problems/gear_example.json", "--out"],
+        vec!["report", "problems/one_beam.json", "--out"],
+    ] {
+        for out in [&file, &under] {
+            let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+                .args(&args)
+                .arg(out)
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(
+                o.status.code(),
+                Some(2),
+                "{args:?} {}: {err}",
+                out.display()
+            );
+            assert!(err.contains("--out"), "{args:?}: {err}");
+        }
+    }
+}
+
+/// An LQR the problem's plant and weights cannot have (Q = 0 leaves the
+/// undamped modes on the imaginary axis) is the file's fault: exit 2, the
+/// file and the field named (it was exit 1 without either).
+#[test]
+fn an_lqr_the_weights_cannot_give_is_bad_input() {
+    let mut v = base();
+    let n = v
+        .pointer("/control/lqr/q_diag")
+        .unwrap()
+        .as_array()
+        .unwrap()
+        .len();
+    set(&mut v, "/control/lqr/q_diag", json!(vec![0.0; n]));
+    let dir = std::env::temp_dir().join(format!("slewgear_lqr_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("q_zero.json");
+    std::fs::write(&f, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .arg("simulate")
+        .arg(&f)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("q_zero.json") && err.contains("control.lqr"),
+        "{err}"
+    );
+}
+
+/// A file holds one JSON object: text after it was read past, and an array
+/// of the fields in order was taken for the object. An editor's byte-order
+/// mark is no error.
+#[test]
+fn one_json_object_per_file() {
+    let text = serde_json::to_string_pretty(&base()).unwrap();
+    let (code, err) = check_text("trailing", &format!("{text}\n{{\"x\": 1}}"));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("text after the object"), "{err}");
+    let fields: Vec<Value> = base().as_object().unwrap().values().cloned().collect();
+    let (code, err) = check_text("array", &serde_json::to_string(&fields).unwrap());
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not a JSON object"), "{err}");
+    let (code, err) = check_text("bom", &format!("\u{feff}{text}"));
+    assert_eq!(code, 0, "{err}");
 }

@@ -196,3 +196,68 @@ proptest! {
         let _ = std::fs::remove_dir_all(&d);
     }
 }
+
+/// A signed checkpoint whose finished run (`completed`) has the wrong
+/// number of variables, or one outside its bounds, is refused by name: the
+/// short x panicked in `SlewDesign::decode` and the out-of-bounds one was
+/// reported as a converged design.
+#[test]
+fn a_finished_run_in_a_checkpoint_is_checked_against_its_problem() {
+    let f = fixture();
+    // The first stop (in steps of 20 iterations) whose checkpoint holds a
+    // finished case.
+    let (ck, stop, key) = (100..400)
+        .step_by(20)
+        .find_map(|stop| {
+            let out = case_dir("stop");
+            let o = run_bounded(&[
+                "design",
+                f.problem.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--quiet",
+                "--stop-after",
+                &stop.to_string(),
+            ]);
+            if o.status.code() != Some(3) {
+                return None;
+            }
+            let ck: Value =
+                serde_json::from_slice(&std::fs::read(out.join("checkpoint.json")).ok()?).ok()?;
+            let key = ck["completed"].as_object()?.keys().next()?.clone();
+            Some((ck, stop, key))
+        })
+        .expect("some stop of the tiny run holds a finished case");
+    let (ck, stop) = (&ck, &stop);
+    type Edit = fn(&mut Value);
+    let edits: [(&str, Edit); 2] = [
+        ("short x", |x| {
+            x.as_array_mut().unwrap().truncate(1);
+        }),
+        ("x out of bounds", |x| x[0] = Value::from(1e6)),
+    ];
+    for (what, edit) in edits {
+        let mut v = ck.clone();
+        edit(&mut v["completed"][&key]["x"]);
+        let sum = checkpoint_digest(&v);
+        v["checksum"] = Value::String(sum);
+        let out = case_dir("done");
+        std::fs::write(out.join("checkpoint.json"), serde_json::to_vec(&v).unwrap()).unwrap();
+        let o = run_bounded(&[
+            "design",
+            f.problem.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--resume",
+            "--quiet",
+            "--stop-after",
+            &(stop + 2).to_string(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+        assert!(
+            err.contains("checkpoint") && err.contains(&key),
+            "{what}: {err}"
+        );
+    }
+}

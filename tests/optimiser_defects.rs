@@ -234,3 +234,126 @@ fn a_resumed_state_is_range_checked_field_by_field() {
         assert!(err.contains(expect), "{expect}: {err}");
     }
 }
+
+/// A Hock–Schittkowski problem given by closures (held out of the suite in
+/// `hock_schittkowski.rs`; data from the collection, g ≤ 0 = −c).
+struct Held {
+    f: fn(&[f64]) -> f64,
+    g: fn(&[f64]) -> Vec<f64>,
+    h: fn(&[f64]) -> Vec<f64>,
+    mg: usize,
+    mh: usize,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+impl NlpProblem for Held {
+    fn num_vars(&self) -> usize {
+        self.lo.len()
+    }
+    fn num_ineq(&self) -> usize {
+        self.mg
+    }
+    fn num_eq(&self) -> usize {
+        self.mh
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (self.lo.clone(), self.hi.clone())
+    }
+    fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        Ok(Evaluation {
+            f: (self.f)(x),
+            g: (self.g)(x),
+            h: (self.h)(x),
+        })
+    }
+}
+
+fn hs074_075_f(x: &[f64]) -> f64 {
+    3.0 * x[0] + 1e-6 * x[0].powi(3) + 2.0 * x[1] + 2e-6 / 3.0 * x[1].powi(3)
+}
+
+fn hs074_075_h(x: &[f64]) -> Vec<f64> {
+    vec![
+        1000.0 * (-x[2] - 0.25).sin() + 1000.0 * (-x[3] - 0.25).sin() + 894.8 - x[0],
+        1000.0 * (x[2] - 0.25).sin() + 1000.0 * (x[2] - x[3] - 0.25).sin() + 894.8 - x[1],
+        1000.0 * (x[3] - 0.25).sin() + 1000.0 * (x[3] - x[2] - 0.25).sin() + 1294.8,
+    ]
+}
+
+/// HS074 (a = 0.55) or HS075 (a = 0.48): the objective's scale makes the
+/// cost of moving x1 equal the starting penalty ρ = 1, so the QP stood
+/// still far from feasible.
+fn hs074_075(a: f64) -> Held {
+    let g: fn(&[f64]) -> Vec<f64> = if a == 0.55 {
+        |x| vec![x[2] - x[3] - 0.55, x[3] - x[2] - 0.55]
+    } else {
+        |x| vec![x[2] - x[3] - 0.48, x[3] - x[2] - 0.48]
+    };
+    Held {
+        f: hs074_075_f,
+        g,
+        h: hs074_075_h,
+        mg: 2,
+        mh: 3,
+        lo: vec![0.0, 0.0, -a, -a],
+        hi: vec![1200.0, 1200.0, a, a],
+    }
+}
+
+fn hs080() -> Held {
+    Held {
+        f: |x| (x[0] * x[1] * x[2] * x[3] * x[4]).exp(),
+        g: |_| vec![],
+        h: |x| {
+            vec![
+                x.iter().map(|v| v * v).sum::<f64>() - 10.0,
+                x[1] * x[2] - 5.0 * x[3] * x[4],
+                x[0].powi(3) + x[1].powi(3) + 1.0,
+            ]
+        },
+        mg: 0,
+        mh: 3,
+        lo: vec![-2.3, -2.3, -3.2, -3.2, -3.2],
+        hi: vec![2.3, 2.3, 3.2, 3.2, 3.2],
+    }
+}
+
+/// SQP ended HS074 `stalled_infeasible` and HS075 and HS080 `infeasible`
+/// ("a local minimum of the violation") at points where the violation
+/// could still fall (HS075's h1 = 283.9 − x1 is met by moving x1 alone):
+/// ρ had stayed at 1 because a probe with a larger ρ could not meet the
+/// linearised constraints inside the trust box either. Now an infeasible
+/// end first asks a QP with ρ at its maximum whether the violation can fall,
+/// and raises ρ when it can. Each reaches its published optimum (1e-6
+/// relative: the data's own precision) feasible to 1e-6; no run may claim
+/// `infeasible`.
+#[test]
+fn sqp_raises_the_penalty_instead_of_claiming_infeasibility() {
+    let cases = [
+        ("HS074", hs074_075(0.55), vec![0.0; 4], 5126.4981),
+        ("HS075", hs074_075(0.48), vec![0.0; 4], 5174.4129),
+        (
+            "HS080",
+            hs080(),
+            vec![-2.0, 2.0, 2.0, -1.0, -1.0],
+            0.0539498478,
+        ),
+    ];
+    let sqp = Sqp::new(SqpSettings::default()).unwrap();
+    for (name, p, x0, fstar) in cases {
+        let r = sqp.minimize(&p, &x0, &mut []);
+        assert_ne!(r.status, Status::Infeasible, "{name}: {r:?}");
+        assert!(
+            r.max_violation <= 1e-6,
+            "{name}: violation {}",
+            r.max_violation
+        );
+        assert!(
+            ((r.f - fstar) / fstar).abs() < 1e-6,
+            "{name}: f = {} against {fstar} ({:?})",
+            r.f,
+            r.status
+        );
+    }
+}

@@ -129,7 +129,41 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     loose_verification["settings"]["verification"]["max_steps"] = serde_json::json!(1u64 << 40);
     let mut lost_optimiser = good.clone();
     lost_optimiser["cases"][2]["optimiser"] = serde_json::Value::Null;
+    // A gain of 1e308 spun nalgebra's unbounded Schur iteration for ever.
+    let mut huge_gain = good.clone();
+    huge_gain["cases"][2]["gains"][0][0] = serde_json::json!(1e308);
+    // Numbers that follow from the slews, edited: the report would draw them.
+    let mut edited_objective = good.clone();
+    edited_objective["cases"][3]["objective"] = serde_json::json!(-5.0);
+    let mut edited_constraint = good.clone();
+    edited_constraint["cases"][3]["constraints"][0]["value"] = serde_json::json!(123.0);
+    let mut edited_comparison = good.clone();
+    edited_comparison["comparison"]["design_over_circular_optimised"] = serde_json::json!(1e308);
+    let mut edited_verdict = good.clone();
+    edited_verdict["verdict"]["all_converged_and_verified"] = serde_json::json!(false);
+    edited_verdict["verdict"]["problems"] = serde_json::json!(["invented"]);
     let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "a gain of 1e308",
+            huge_gain.to_string(),
+            "cases[2].gains[0][0]",
+        ),
+        (
+            "an edited objective",
+            edited_objective.to_string(),
+            "cases[3].objective",
+        ),
+        (
+            "an edited constraint",
+            edited_constraint.to_string(),
+            "cases[3].constraints",
+        ),
+        (
+            "an edited comparison",
+            edited_comparison.to_string(),
+            "comparison",
+        ),
+        ("an edited verdict", edited_verdict.to_string(), "verdict"),
         ("not JSON", "{\"format\":".into(), "not JSON"),
         (
             "a gain that is no number",

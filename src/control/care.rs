@@ -79,13 +79,12 @@ pub fn lyapunov(a: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     Some((&x + x.transpose()) * 0.5)
 }
 
-/// Max real part of the eigenvalues of a square matrix.
+/// Max real part of the eigenvalues of a square matrix (NaN when they
+/// cannot be computed, see [`super::complex_eigenvalues`]).
 pub fn max_real_eig(m: &DMatrix<f64>) -> f64 {
-    m.clone()
-        .complex_eigenvalues()
-        .iter()
-        .map(|z| z.re)
-        .fold(f64::NEG_INFINITY, f64::max)
+    super::complex_eigenvalues(m).map_or(f64::NAN, |e| {
+        e.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max)
+    })
 }
 
 /// Solves the CARE for (A, B, Q, R); see the module doc.

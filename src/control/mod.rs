@@ -30,16 +30,41 @@ pub struct LqrGains {
     pub eig_output: Vec<Eig>,
 }
 
-/// Eigenvalues sorted by (real, imaginary) so reports are reproducible.
+/// Eigenvalues sorted by (real, imaginary) so reports are reproducible;
+/// all NaN when the matrix is not finite or its Schur iteration does not
+/// converge (nalgebra's unbounded iteration spins forever on a matrix with
+/// entries near 1e308, e.g. from a gain of 1e308 in a damaged file).
 pub fn eigenvalues(m: &DMatrix<f64>) -> Vec<Eig> {
-    let mut v: Vec<Eig> = m
-        .clone()
-        .complex_eigenvalues()
-        .iter()
-        .map(|z| Eig { re: z.re, im: z.im })
-        .collect();
+    let nan = || {
+        vec![
+            Eig {
+                re: f64::NAN,
+                im: f64::NAN
+            };
+            m.nrows()
+        ]
+    };
+    let Some(eig) = complex_eigenvalues(m) else {
+        return nan();
+    };
+    let mut v: Vec<Eig> = eig.iter().map(|z| Eig { re: z.re, im: z.im }).collect();
     v.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
     v
+}
+
+/// The eigenvalues of a square matrix by a Schur decomposition with a
+/// bounded iteration: `None` for a matrix that is not finite or whose
+/// iteration does not converge.
+pub fn complex_eigenvalues(m: &DMatrix<f64>) -> Option<nalgebra::DVector<nalgebra::Complex<f64>>> {
+    if !m.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    // Far more sweeps than any finite, sanely scaled matrix needs.
+    let schur = m.clone().try_schur(f64::EPSILON, 1000 * m.nrows().max(1))?;
+    let eig = schur.complex_eigenvalues();
+    eig.iter()
+        .all(|z| z.re.is_finite() && z.im.is_finite())
+        .then_some(eig)
 }
 
 /// G₀ = K C_f⁺ (the minimum-norm least-squares solution of G C_f = K).

@@ -581,11 +581,19 @@ pub fn evaluate_point(
             ));
         }
     }
-    let eig = study
-        .closed_loop_eigs(plant, g)
-        .iter()
-        .map(|e| e.re)
-        .fold(f64::NEG_INFINITY, f64::max);
+    // NaN (eigenvalues that cannot be computed) stays NaN: never a margin.
+    let eig =
+        study
+            .closed_loop_eigs(plant, g)
+            .iter()
+            .map(|e| e.re)
+            .fold(f64::NEG_INFINITY, |a, v| {
+                if a.is_nan() || v.is_nan() {
+                    f64::NAN
+                } else {
+                    a.max(v)
+                }
+            });
     // KS sharpness per unit of each signal: ρ over its constraint's scale.
     let ks: Vec<JointKs> = match form {
         TimeMaxima::Peaks | TimeMaxima::Both => Vec::new(),

@@ -325,6 +325,32 @@ pub struct RunVerdict {
     pub problems: Vec<String>,
 }
 
+impl Comparison {
+    /// The comparisons of a run's cases (1–5 by position); a verdict only
+    /// between cases that converged and hold every constraint.
+    fn of(results: &[CaseResult]) -> Self {
+        let obj: Vec<f64> = results.iter().map(|c| c.objective).collect();
+        let counts = |c: &CaseResult| {
+            c.feasible
+                && c.optimiser
+                    .as_ref()
+                    .is_some_and(|o| o.status.is_converged())
+        };
+        Comparison {
+            design_over_circular_optimised: obj[3] / obj[2],
+            gears_with_lqr_gains: obj[1] / obj[0],
+            gains_with_circular_gears: obj[2] / obj[0],
+            gains_with_noncircular_gears: obj[3] / obj[1],
+            noncircular_beats_circular_optimised: (counts(&results[2]) && counts(&results[3]))
+                .then(|| obj[3] < obj[2]),
+            shaped_over_circular_optimised: obj[4] / obj[2],
+            design_over_shaped: obj[3] / obj[4],
+            noncircular_beats_shaped: (counts(&results[3]) && counts(&results[4]))
+                .then(|| obj[3] < obj[4]),
+        }
+    }
+}
+
 impl RunVerdict {
     fn of(cases: &[CaseResult], verify_rtol: f64) -> Self {
         let mut problems = Vec::new();
@@ -744,6 +770,12 @@ fn optimise_case(
     multistarts: usize,
 ) -> Result<OptResult, DesignError> {
     if let Some(done) = run.ck().completed.get(key) {
+        done.validate(dp).map_err(|e| {
+            DesignError::BadCheckpoint(format!(
+                "{}: completed ({key}): {e}; remove it or run without --resume",
+                run.ck_path.display()
+            ))
+        })?;
         return Ok(done.clone());
     }
     if multistarts > 1 {
@@ -1458,25 +1490,7 @@ pub fn run_design(
         results.push(c);
         histories.push(h);
     }
-    let obj: Vec<f64> = results.iter().map(|c| c.objective).collect();
-    let counts = |c: &CaseResult| {
-        c.feasible
-            && c.optimiser
-                .as_ref()
-                .is_some_and(|o| o.status.is_converged())
-    };
-    let comparison = Comparison {
-        design_over_circular_optimised: obj[3] / obj[2],
-        gears_with_lqr_gains: obj[1] / obj[0],
-        gains_with_circular_gears: obj[2] / obj[0],
-        gains_with_noncircular_gears: obj[3] / obj[1],
-        noncircular_beats_circular_optimised: (counts(&results[2]) && counts(&results[3]))
-            .then(|| obj[3] < obj[2]),
-        shaped_over_circular_optimised: obj[4] / obj[2],
-        design_over_shaped: obj[3] / obj[4],
-        noncircular_beats_shaped: (counts(&results[3]) && counts(&results[4]))
-            .then(|| obj[3] < obj[4]),
-    };
+    let comparison = Comparison::of(&results);
     let verdict = RunVerdict::of(&results, v.rtol);
     let verified = results[3].feasible;
     let result = DesignResult {
@@ -1610,9 +1624,7 @@ pub fn load_result(path: &Path) -> Result<DesignResult, crate::problem::ProblemE
         }
     }
     // The typed read from the text, so that errors carry line and column.
-    let de = &mut serde_json::Deserializer::from_str(&text);
-    serde_path_to_error::deserialize(de)
-        .map_err(|e| invalid(e.path().to_string(), e.into_inner().to_string()))
+    crate::problem::read_object(&text).map_err(|e| invalid(e.path, e.reason))
 }
 
 /// Rebuilds what `result.json` leaves out of a finished run — the
@@ -1689,9 +1701,50 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
                 r.crate_version
             )));
         }
+        // What follows from the slew must be what the file says: the
+        // objective, and (on the nominal plant, cases 1–5) the constraints
+        // and feasibility; case 6 is judged on its scenarios.
+        fn json<T: Serialize + ?Sized>(v: &T) -> Option<String> {
+            serde_json::to_string(v).ok()
+        }
+        let objective = weighted_objective(&dp.weights, &pe.outcome.metrics);
+        let mut derived = vec![("objective", json(&objective) == json(&c.objective))];
+        if c.id != 6 {
+            let feasible = pe.constraints.iter().all(|k| k.satisfied);
+            derived.push(("constraints", json(&pe.constraints) == json(&c.constraints)));
+            derived.push(("feasible", feasible == c.feasible));
+            derived.push((
+                "max_real_eigenvalue",
+                json(&pe.max_real_eig) == json(&c.max_real_eigenvalue),
+            ));
+        }
+        if let Some((field, _)) = derived.iter().find(|(_, ok)| !ok) {
+            return Err(DesignError::BadResult(format!(
+                "cases[{i}].{field}: does not follow from the case's slew (edited?): run `design` again"
+            )));
+        }
         histories.push(pe.outcome.histories);
         if c.id == 4 {
             design_gears = plant.gears().into_iter().cloned().collect();
+        }
+    }
+    for (field, ok) in [
+        (
+            "comparison",
+            serde_json::to_string(&Comparison::of(&r.cases)).ok()
+                == serde_json::to_string(&r.comparison).ok(),
+        ),
+        (
+            "verdict",
+            serde_json::to_string(&RunVerdict::of(&r.cases, verify.rtol)).ok()
+                == serde_json::to_string(&r.verdict).ok(),
+        ),
+        ("verified", r.verified == r.cases[3].feasible),
+    ] {
+        if !ok {
+            return Err(DesignError::BadResult(format!(
+                "{field}: does not follow from the cases (edited?): run `design` again"
+            )));
         }
     }
     r.histories = histories;

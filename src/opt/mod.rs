@@ -472,6 +472,33 @@ pub struct OptResult {
     pub continuations: Vec<(usize, Continuation)>,
 }
 
+impl OptResult {
+    /// Checks a result read back (a checkpoint's finished run) against the
+    /// problem it claims to solve: lengths, x finite and within the bounds.
+    pub fn validate<P: NlpProblem + ?Sized>(&self, p: &P) -> Result<(), String> {
+        let (n, mg, mh) = (p.num_vars(), p.num_ineq(), p.num_eq());
+        for (name, got, want) in [
+            ("x", self.x.len(), n),
+            ("g", self.g.len(), mg),
+            ("h", self.h.len(), mh),
+            ("lambda_g", self.lambda_g.len(), mg),
+            ("lambda_h", self.lambda_h.len(), mh),
+            ("bound_multipliers", self.bound_multipliers.len(), n),
+        ] {
+            if got != want {
+                return Err(format!("{name}: length {got}, expected {want}"));
+            }
+        }
+        let (lo, hi) = p.bounds();
+        for (j, v) in self.x.iter().enumerate() {
+            if !v.is_finite() || *v < lo[j] || *v > hi[j] {
+                return Err(format!("x[{j}] = {v} is outside its bounds"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// How a run went on from where an earlier one ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

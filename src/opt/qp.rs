@@ -47,30 +47,36 @@ pub fn solve_qp(h: &[Vec<f64>], r: &[f64], a: &[Vec<f64>], b: &[f64]) -> QpSolut
         duals: vec![0.0; m],
         solved: false,
     };
-    let Ok(settings) = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .presolve_enable(false)
-        .tol_gap_abs(1e-12)
-        .tol_gap_rel(1e-12)
-        .tol_feas(1e-12)
-        .max_iter(200)
-        .build()
-    else {
-        return fail;
-    };
-    let Ok(mut solver) = DefaultSolver::new(&p, r, &amat, b, &cones, settings) else {
-        return fail;
-    };
-    solver.solve();
-    let s = &solver.solution;
-    let solved = matches!(s.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
-        && s.x.iter().all(|v| v.is_finite());
-    if !solved {
-        return fail;
+    // Tight tolerances first (the KKT test reads the duals); a QP that
+    // cannot make progress to them (badly scaled rows: Clarabel's
+    // `InsufficientProgress`) is solved again to 1e-8, which is still far
+    // below the outer iteration's tolerances.
+    for tol in [1e-12, 1e-8] {
+        let Ok(settings) = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .tol_gap_abs(tol)
+            .tol_gap_rel(tol)
+            .tol_feas(tol)
+            .max_iter(200)
+            .build()
+        else {
+            return fail;
+        };
+        let Ok(mut solver) = DefaultSolver::new(&p, r, &amat, b, &cones, settings) else {
+            return fail;
+        };
+        solver.solve();
+        let s = &solver.solution;
+        if matches!(s.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+            && s.x.iter().all(|v| v.is_finite())
+        {
+            return QpSolution {
+                d: s.x.clone(),
+                duals: s.z.clone(),
+                solved: true,
+            };
+        }
     }
-    QpSolution {
-        d: s.x.clone(),
-        duals: s.z.clone(),
-        solved,
-    }
+    fail
 }

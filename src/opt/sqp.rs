@@ -350,6 +350,9 @@ impl Sqp {
                     reset_b(s);
                     continue;
                 }
+                if viol > tol && self.raise_penalty_for_feasibility(s, lo, hi) {
+                    continue;
+                }
                 return Step::Stop(stall(viol, tol));
             };
             // The KKT test needs multipliers of the problem, not of the trust
@@ -419,7 +422,11 @@ impl Sqp {
             let pred = predicted_reduction(s, &dir.d);
             if dnorm <= 1e-15 || !(pred > 0.0) {
                 if viol > tol && dir.elastic > 0.0 && !dir.at_trust {
-                    // The linearised violation cannot be reduced: a local
+                    if self.raise_penalty_for_feasibility(s, lo, hi) {
+                        continue;
+                    }
+                    // The linearised violation cannot be reduced (not even
+                    // by a QP that weighs it above everything): a local
                     // minimum of infeasibility.
                     return Step::Stop(Status::Infeasible);
                 }
@@ -428,6 +435,10 @@ impl Sqp {
                     if remedies_left || !s.b_fresh {
                         continue;
                     }
+                }
+                if viol > tol && self.raise_penalty_for_feasibility(s, lo, hi) {
+                    remedies_left = true;
+                    continue;
                 }
                 return Step::Stop(stall(viol, tol));
             }
@@ -513,9 +524,45 @@ impl Sqp {
                             rejections = 0;
                             continue;
                         }
+                        if viol > tol && self.raise_penalty_for_feasibility(s, lo, hi) {
+                            remedies_left = true;
+                            rejections = 0;
+                            continue;
+                        }
                         return Step::Stop(stall(viol, tol));
                     }
                 }
+            }
+        }
+    }
+
+    /// Before an iteration ends at an infeasible point (stalled, or a
+    /// claimed local minimum of the violation): a QP that weighs the
+    /// violation far above the objective (ρ at its maximum) tells whether
+    /// the linearised violation can still fall. If it can (by 1 % or more),
+    /// ρ was too small — the objective outweighed the violation, so the
+    /// step stood still — and it grows tenfold, the box opens again and the
+    /// iteration goes on; ρ never falls, so this ends. Only paths that
+    /// would otherwise stop infeasible pass here.
+    fn raise_penalty_for_feasibility(&self, s: &mut SqpState, lo: &[f64], hi: &[f64]) -> bool {
+        if s.rho >= RHO_MAX {
+            return false;
+        }
+        let now: f64 = s.e.g.iter().map(|g| g.max(0.0)).sum::<f64>()
+            + s.e.h.iter().map(|h| h.abs()).sum::<f64>();
+        let (rho, trust) = (s.rho, s.trust);
+        s.rho = RHO_MAX;
+        s.trust = self.settings.initial_trust;
+        let probe = self.direction(s, lo, hi);
+        s.rho = rho;
+        match probe {
+            Some(p) if p.elastic < 0.99 * now => {
+                s.rho = (10.0 * rho).min(RHO_MAX);
+                true
+            }
+            _ => {
+                s.trust = trust;
+                false
             }
         }
     }

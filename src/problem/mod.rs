@@ -53,6 +53,30 @@ impl ProblemError {
     }
 }
 
+/// Reads the JSON text of a slewgear file: an optional UTF-8 byte-order
+/// mark, one JSON object and nothing after it (serde alone would take a
+/// struct from an array of its fields in order, and a `Deserializer`
+/// stops at the end of the first value); errors carry the field path.
+pub fn read_object<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, FieldError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    if !text.trim_start().starts_with('{') {
+        return Err(FieldError {
+            path: String::new(),
+            reason: "not a JSON object (the file holds one `{…}`)".into(),
+        });
+    }
+    let de = &mut serde_json::Deserializer::from_str(text);
+    let value = serde_path_to_error::deserialize(&mut *de).map_err(|e| FieldError {
+        path: e.path().to_string(),
+        reason: e.into_inner().to_string(),
+    })?;
+    de.end().map_err(|e| FieldError {
+        path: String::new(),
+        reason: format!("text after the object: {e}"),
+    })?;
+    Ok(value)
+}
+
 /// Reads and validates a problem file.
 pub fn load(path: &Path) -> Result<ProblemSpec, ProblemError> {
     let file = path.display().to_string();
@@ -67,6 +91,14 @@ pub fn load(path: &Path) -> Result<ProblemSpec, ProblemError> {
 pub const DESIGN_FORMAT: &str = "slewgear-design-1";
 /// The format tag of a design run's `result.json`.
 pub const RESULT_FORMAT: &str = "slewgear-result-1";
+
+/// The slew's horizon and required time (s): from a millisecond to a
+/// quarter of an hour.
+pub const MIN_SLEW_TIME: f64 = 1e-3;
+pub const MAX_SLEW_TIME: f64 = 900.0;
+
+/// Multistart points at most.
+pub const MAX_MULTISTART: usize = 1024;
 
 /// Reads a design (laws and gains) from a design file — `design.json` as a
 /// design run writes it, or a hand-written one without `format` — or from
@@ -85,6 +117,12 @@ pub fn load_design(path: &Path) -> Result<DesignFileSpec, ProblemError> {
     };
     let value: serde_json::Value = serde_json::from_str(&text)
         .map_err(|e| invalid(String::new(), format!("not JSON: {e}")))?;
+    if !value.is_object() {
+        return Err(invalid(
+            String::new(),
+            "not a JSON object (the file holds one `{…}`)".into(),
+        ));
+    }
     let (value, prefix) = match value.get("format").and_then(|f| f.as_str()) {
         Some(RESULT_FORMAT) => match value.get("design") {
             Some(d) => (d.clone(), "design."),
@@ -117,15 +155,7 @@ pub fn load_design(path: &Path) -> Result<DesignFileSpec, ProblemError> {
 
 /// Parses and validates problem JSON text.
 pub fn parse(text: &str) -> Result<ProblemSpec, Vec<FieldError>> {
-    let de = &mut serde_json::Deserializer::from_str(text);
-    let spec: ProblemSpec = serde_path_to_error::deserialize(de).map_err(|e| {
-        let path = e.path().to_string();
-        let inner = e.into_inner();
-        vec![FieldError {
-            path,
-            reason: inner.to_string(),
-        }]
-    })?;
+    let spec: ProblemSpec = read_object(text).map_err(|e| vec![e])?;
     let errors = validate(&spec);
     if errors.is_empty() {
         Ok(spec)
@@ -197,7 +227,14 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
             ] {
                 match v {
                     None => c.fail(field, "required for a problem with a plant"),
-                    Some(v) => c.positive(field, v),
+                    Some(v) if !(MIN_SLEW_TIME..=MAX_SLEW_TIME).contains(&v) => c.fail(
+                        field,
+                        format!(
+                            "{v} s is outside [{MIN_SLEW_TIME}, {MAX_SLEW_TIME}] s (a slew's windows, \
+                             samples and steps grow with its time)"
+                        ),
+                    ),
+                    Some(_) => {}
                 }
             }
             if let (Some(t), Some(tr)) = (p.slew.duration_s, p.slew.required_time_s) {
@@ -231,10 +268,13 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
     }
     check_uncertainty(&mut c, p);
     let s = &p.simulation;
-    if !(s.rtol > 0.0 && s.rtol < 1.0) {
+    if !(1e-14..=0.1).contains(&s.rtol) {
         c.fail(
             "simulation.rtol",
-            format!("must be in (0, 1), got {}", s.rtol),
+            format!(
+                "must be in [1e-14, 0.1] (tighter is below round-off), got {}",
+                s.rtol
+            ),
         );
     }
     c.positive("simulation.atol", s.atol);
@@ -789,7 +829,13 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
         "design.constraints.min_stability_margin_per_s",
         k.min_stability_margin_per_s,
     );
-    if d.multistart == 0 {
-        c.fail("design.multistart", "must be at least 1");
+    if !(1..=MAX_MULTISTART).contains(&d.multistart) {
+        c.fail(
+            "design.multistart",
+            format!(
+                "must be 1 to {MAX_MULTISTART} (each start is a whole optimisation), got {}",
+                d.multistart
+            ),
+        );
     }
 }

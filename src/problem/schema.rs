@@ -489,6 +489,15 @@ pub enum TimeMaxima {
 pub const KS_RHO: f64 = 100.0;
 
 impl TimeMaxima {
+    /// How a report names the form.
+    pub fn describe(self) -> String {
+        match self {
+            TimeMaxima::Both => "both".into(),
+            TimeMaxima::Peaks => "candidate peaks".into(),
+            TimeMaxima::Ks { rho } => format!("KS ρ = {rho}"),
+        }
+    }
+
     /// The single forms a choice runs, in order.
     pub fn forms(self) -> Vec<TimeMaxima> {
         match self {

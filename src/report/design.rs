@@ -27,7 +27,19 @@ fn fmt_opt(v: Option<f64>, unit: &str) -> String {
 /// report.md text.
 pub fn report_markdown(r: &DesignResult) -> String {
     let mut s = String::new();
-    let c = &r.cases;
+    outcome_section(&mut s, r);
+    design_section(&mut s, r);
+    cases_section(&mut s, r);
+    buys_section(&mut s, r);
+    s.push_str(&prices_section(r));
+    optimiser_section(&mut s, r);
+    files_section(&mut s, r);
+    s
+}
+
+/// The title, the outcome first (what did not converge or verify), and
+/// where the numbers come from.
+fn outcome_section(s: &mut String, r: &DesignResult) {
     let _ = writeln!(s, "# slewgear design report — {}\n", r.problem);
     if r.verdict.all_converged_and_verified {
         let _ = writeln!(
@@ -59,6 +71,12 @@ pub fn report_markdown(r: &DesignResult) -> String {
         "{}\n",
         integrator_line(&r.settings.integrator, &r.settings.simulation)
     );
+}
+
+/// The design: each pair's law, the gains, the gear checks, the
+/// verification and the shapers.
+fn design_section(s: &mut String, r: &DesignResult) {
+    let c = &r.cases;
     let _ = writeln!(s, "## The design\n");
     for (k, law) in r.design.laws.iter().enumerate() {
         if let crate::problem::LawSpec::Hyperbolic { c1, c2 } = law {
@@ -127,6 +145,11 @@ pub fn report_markdown(r: &DesignResult) -> String {
             );
         }
     }
+}
+
+/// Every case's metrics and constraints.
+fn cases_section(s: &mut String, r: &DesignResult) {
+    let c = &r.cases;
     let _ = writeln!(s, "## The cases\n");
     let _ = writeln!(
         s,
@@ -195,6 +218,11 @@ pub fn report_markdown(r: &DesignResult) -> String {
         }
         let _ = writeln!(s);
     }
+}
+
+/// What the gears and the gains buy: the comparisons and their verdicts.
+fn buys_section(s: &mut String, r: &DesignResult) {
+    let c = &r.cases;
     let cmp = &r.comparison;
     let _ = writeln!(s, "\n## What the gears buy, what the gains buy\n");
     let pct = |x: f64| 100.0 * (1.0 - x);
@@ -271,24 +299,50 @@ pub fn report_markdown(r: &DesignResult) -> String {
         s,
         "\n● active: within 0.1 % of its limit at an optimised case's optimum; ✗ violated."
     );
-    s.push_str(&prices_section(r));
+}
+
+/// The optimiser's account of each optimised case, and the variables at a
+/// bound.
+fn optimiser_section(s: &mut String, r: &DesignResult) {
+    let c = &r.cases;
     let _ = writeln!(s, "\n## Optimiser\n");
-    let _ = writeln!(s, "| case | status | iterations (phase 1) | evaluations | KKT residual | max violation (scaled) |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    let _ = writeln!(s, "| case | status | time maxima | starts (at the best) | iterations (phase 1) | evaluations | KKT residual | max violation (scaled) |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     for k in c.iter().filter(|k| k.optimiser.is_some()) {
         if let Some(o) = &k.optimiser {
             let _ = writeln!(
                 s,
-                "| {} {} | {} | {} ({}) | {} | {:.2e} | {:.2e} |",
+                "| {} {} | {} | {} | {} ({}) | {} ({}) | {} | {:.2e} | {:.2e} |",
                 k.id,
                 k.name,
                 o.status.describe(),
+                o.time_maxima.describe(),
+                o.starts,
+                o.starts_at_best,
                 o.iterations,
                 o.phase1_iterations,
                 o.evaluations,
                 o.kkt_residual,
                 o.max_violation
             );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\nTime maxima: the smooth form of the max-over-time constraints the result was found in (with \
+         `time_maxima: both`, the better of the two). Starts: the case's deterministic starting points \
+         (the problem's start, then Halton points); at the best: how many of them ended converged \
+         within 0.1 % of the best objective."
+    );
+    for k in c.iter() {
+        if let Some(o) = &k.optimiser {
+            if o.starts > 1 && o.starts_at_best < o.starts {
+                let _ = writeln!(
+                    s,
+                    "\nCase {}: {} of {} starts reached the best objective; the others ended at other local optima or did not converge.",
+                    k.id, o.starts_at_best, o.starts
+                );
+            }
         }
     }
     for k in c.iter() {
@@ -308,6 +362,10 @@ pub fn report_markdown(r: &DesignResult) -> String {
             }
         }
     }
+}
+
+/// The files the run wrote beside the report.
+fn files_section(s: &mut String, r: &DesignResult) {
     let joints = r.cases[0].metrics.joints.len();
     let (jp, pp) = if joints > 1 {
         ("joint<j>_", "pair<k>_")
@@ -329,7 +387,6 @@ pub fn report_markdown(r: &DesignResult) -> String {
          (circular dashed, noncircular solid; T_req, the target and ±e_max drawn in), \
          `convergence_objective.svg`, `convergence_violation.svg`."
     );
-    s
 }
 
 /// The robust design's section (case 6, MODEL.md §9): its scenario set,
