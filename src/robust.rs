@@ -183,7 +183,12 @@ fn quantile_sorted(v: &[f64], q: f64) -> f64 {
 
 fn stats(values: &[f64]) -> Stats {
     let n = values.len();
-    let mean = values.iter().sum::<f64>() / n.max(1) as f64;
+    // No value (every sample failed): no statistic, rather than a mean of 0.
+    let mean = if n == 0 {
+        f64::NAN
+    } else {
+        values.iter().sum::<f64>() / n as f64
+    };
     let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n.max(2) - 1) as f64;
     let mut sorted = values.to_vec();
     sorted.sort_by(f64::total_cmp);
@@ -396,5 +401,12 @@ mod tests {
         assert_eq!(quantile_sorted(&v, 0.5), 50.0);
         let s = stats(&v);
         assert!((s.mean - 50.0).abs() < 1e-12 && (s.q95 - 95.0).abs() < 1e-12);
+    }
+
+    /// Every sample failed: no mean (it was reported as −0).
+    #[test]
+    fn no_values_give_no_statistics() {
+        let s = stats(&[]);
+        assert!(s.mean.is_nan() && s.q95.is_nan(), "{s:?}");
     }
 }

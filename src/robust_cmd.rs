@@ -212,6 +212,15 @@ fn shown(r: &RobustResult) -> Vec<String> {
 
 fn summary(r: &RobustResult) -> String {
     let mut s = format!("{}: {} samples (seed {})", r.problem, r.samples, r.seed);
+    // Failed slews first: the statistics below are of the others only.
+    for d in r.designs.iter().filter(|d| d.failed_samples > 0) {
+        let _ = write!(
+            s,
+            "\n  {}: {} of {} samples could not be simulated (the statistics are of the rest; \
+             a failed sample counts as a violation)",
+            d.name, d.failed_samples, r.samples
+        );
+    }
     for d in &r.designs {
         let _ = write!(
             s,

@@ -437,3 +437,21 @@ fn one_json_object_per_file() {
     let (code, err) = check_text("bom", &format!("\u{feff}{text}"));
     assert_eq!(code, 0, "{err}");
 }
+
+/// A pair's ratio must stay within [1e-3, 1e3] over its range: c2 = 1e300
+/// rad gave `gear` an arc length of NaN and exit 0.
+#[test]
+fn a_ratio_no_gear_can_have_is_refused() {
+    let mut v = base();
+    set(
+        &mut v,
+        "/pairs/0/law",
+        json!({"hyperbolic": {"c1": {"rad": 1.0}, "c2": {"rad": 1e300}}}),
+    );
+    rejected(
+        "huge_ratio",
+        v,
+        "pairs[0].law.hyperbolic",
+        "outside [0.001, 1000]",
+    );
+}

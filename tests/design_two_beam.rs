@@ -11,7 +11,11 @@ use std::process::Command;
 
 #[test]
 fn two_beam_design_problem_has_both_pairs_and_all_gains() {
-    let p = common::two_beam_problem();
+    let mut p = common::two_beam_problem();
+    // Rows counted in the candidate-peaks form (the shipped file uses KS).
+    if let Some(d) = p.design.as_mut() {
+        d.time_maxima = slewgear::problem::TimeMaxima::Peaks;
+    }
     let study = Study::new(&p).unwrap();
     let dp = SlewDesign::new(&study, GearVariables::Hyperbolic, 1.0).unwrap();
     // c1, c2 of two pairs and the 2 × 10 gains.

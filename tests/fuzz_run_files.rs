@@ -118,6 +118,22 @@ fn case_dir(tag: &str) -> PathBuf {
     d
 }
 
+/// `design --resume` of the fixture's problem from checkpoint `ck` in
+/// `out`, stopped again after `stop` iterations.
+fn resume_from(ck: &Value, out: &std::path::Path, stop: usize) -> Output {
+    std::fs::write(out.join("checkpoint.json"), serde_json::to_vec(ck).unwrap()).unwrap();
+    run_bounded(&[
+        "design",
+        fixture().problem.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--resume",
+        "--quiet",
+        "--stop-after",
+        &stop.to_string(),
+    ])
+}
+
 fn no_panic(o: &Output, allowed: &[i32]) {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!err.contains("panicked"), "{err}");
@@ -149,17 +165,7 @@ proptest! {
             }
         }
         let out = case_dir("ck");
-        std::fs::write(out.join("checkpoint.json"), serde_json::to_vec(&v).unwrap()).unwrap();
-        let o = run_bounded(&[
-            "design",
-            f.problem.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--resume",
-            "--quiet",
-            "--stop-after",
-            &(stop + 2).to_string(),
-        ]);
+        let o = resume_from(&v, &out, stop + 2);
         no_panic(&o, &[0, 2, 3, 4]);
         if std::env::var_os("FUZZ_REPORT").is_some() {
             // For the long run's account: what each case came to.
@@ -241,18 +247,7 @@ fn a_finished_run_in_a_checkpoint_is_checked_against_its_problem() {
         edit(&mut v["completed"][&key]["x"]);
         let sum = checkpoint_digest(&v);
         v["checksum"] = Value::String(sum);
-        let out = case_dir("done");
-        std::fs::write(out.join("checkpoint.json"), serde_json::to_vec(&v).unwrap()).unwrap();
-        let o = run_bounded(&[
-            "design",
-            f.problem.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--resume",
-            "--quiet",
-            "--stop-after",
-            &(stop + 2).to_string(),
-        ]);
+        let o = resume_from(&v, &case_dir("done"), stop + 2);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{what}: {err}");
         assert!(

@@ -3,49 +3,13 @@
 //! Tolerance: f to 1e-6 relative (absolute where f* = 0) and violation
 //! ≤ 1e-6 on every regular problem.
 
+mod common;
+
 use slewgear::opt::{
     EvalError, Evaluation, Grg, GrgSettings, NlpProblem, OptResult, Sqp, SqpSettings, Status,
 };
 
-type F = fn(&[f64]) -> f64;
-type V = fn(&[f64]) -> Vec<f64>;
-
-pub struct Hs {
-    pub name: &'static str,
-    pub n: usize,
-    pub f: F,
-    /// Inequalities in the g(x) ≤ 0 form (HS states c(x) ≥ 0: g = −c).
-    pub g: V,
-    pub mg: usize,
-    pub h: V,
-    pub mh: usize,
-    pub lo: Vec<f64>,
-    pub hi: Vec<f64>,
-    pub x0: Vec<f64>,
-    pub fstar: f64,
-}
-
-impl NlpProblem for Hs {
-    fn num_vars(&self) -> usize {
-        self.n
-    }
-    fn num_ineq(&self) -> usize {
-        self.mg
-    }
-    fn num_eq(&self) -> usize {
-        self.mh
-    }
-    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        (self.lo.clone(), self.hi.clone())
-    }
-    fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
-        Ok(Evaluation {
-            f: (self.f)(x),
-            g: (self.g)(x),
-            h: (self.h)(x),
-        })
-    }
-}
+use common::hs::Hs;
 
 const INF: f64 = f64::INFINITY;
 

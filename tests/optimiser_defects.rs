@@ -5,6 +5,9 @@
 //! scale-invariance defect is tested on the whole HS suite in
 //! `hock_schittkowski.rs`.
 
+mod common;
+
+use common::hs::Hs;
 use slewgear::opt::fd::jacobian;
 use slewgear::opt::{
     EvalError, Evaluation, FdSettings, Grg, GrgSettings, NlpProblem, SettingsError, Sqp,
@@ -235,40 +238,6 @@ fn a_resumed_state_is_range_checked_field_by_field() {
     }
 }
 
-/// A Hock–Schittkowski problem given by closures (held out of the suite in
-/// `hock_schittkowski.rs`; data from the collection, g ≤ 0 = −c).
-struct Held {
-    f: fn(&[f64]) -> f64,
-    g: fn(&[f64]) -> Vec<f64>,
-    h: fn(&[f64]) -> Vec<f64>,
-    mg: usize,
-    mh: usize,
-    lo: Vec<f64>,
-    hi: Vec<f64>,
-}
-
-impl NlpProblem for Held {
-    fn num_vars(&self) -> usize {
-        self.lo.len()
-    }
-    fn num_ineq(&self) -> usize {
-        self.mg
-    }
-    fn num_eq(&self) -> usize {
-        self.mh
-    }
-    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        (self.lo.clone(), self.hi.clone())
-    }
-    fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
-        Ok(Evaluation {
-            f: (self.f)(x),
-            g: (self.g)(x),
-            h: (self.h)(x),
-        })
-    }
-}
-
 fn hs074_075_f(x: &[f64]) -> f64 {
     3.0 * x[0] + 1e-6 * x[0].powi(3) + 2.0 * x[1] + 2e-6 / 3.0 * x[1].powi(3)
 }
@@ -281,30 +250,37 @@ fn hs074_075_h(x: &[f64]) -> Vec<f64> {
     ]
 }
 
-/// HS074 (a = 0.55) or HS075 (a = 0.48): the objective's scale makes the
-/// cost of moving x1 equal the starting penalty ρ = 1, so the QP stood
-/// still far from feasible.
-fn hs074_075(a: f64) -> Held {
-    let g: fn(&[f64]) -> Vec<f64> = if a == 0.55 {
-        |x| vec![x[2] - x[3] - 0.55, x[3] - x[2] - 0.55]
-    } else {
-        |x| vec![x[2] - x[3] - 0.48, x[3] - x[2] - 0.48]
-    };
-    Held {
+/// HS074 (a = 0.55) and HS075 (a = 0.48), held out of the suite in
+/// `hock_schittkowski.rs`: the objective's scale makes the cost of moving
+/// x1 equal the starting penalty ρ = 1, so the QP stood still far from
+/// feasible.
+fn hs074_075(name: &'static str, a: f64, fstar: f64) -> Hs {
+    Hs {
+        name,
+        n: 4,
         f: hs074_075_f,
-        g,
-        h: hs074_075_h,
+        g: if a == 0.55 {
+            |x| vec![x[2] - x[3] - 0.55, x[3] - x[2] - 0.55]
+        } else {
+            |x| vec![x[2] - x[3] - 0.48, x[3] - x[2] - 0.48]
+        },
         mg: 2,
+        h: hs074_075_h,
         mh: 3,
         lo: vec![0.0, 0.0, -a, -a],
         hi: vec![1200.0, 1200.0, a, a],
+        x0: vec![0.0; 4],
+        fstar,
     }
 }
 
-fn hs080() -> Held {
-    Held {
+fn hs080() -> Hs {
+    Hs {
+        name: "HS080",
+        n: 5,
         f: |x| (x[0] * x[1] * x[2] * x[3] * x[4]).exp(),
         g: |_| vec![],
+        mg: 0,
         h: |x| {
             vec![
                 x.iter().map(|v| v * v).sum::<f64>() - 10.0,
@@ -312,10 +288,11 @@ fn hs080() -> Held {
                 x[0].powi(3) + x[1].powi(3) + 1.0,
             ]
         },
-        mg: 0,
         mh: 3,
         lo: vec![-2.3, -2.3, -3.2, -3.2, -3.2],
         hi: vec![2.3, 2.3, 3.2, 3.2, 3.2],
+        x0: vec![-2.0, 2.0, 2.0, -1.0, -1.0],
+        fstar: 0.0539498478,
     }
 }
 
@@ -330,19 +307,14 @@ fn hs080() -> Held {
 /// `infeasible`.
 #[test]
 fn sqp_raises_the_penalty_instead_of_claiming_infeasibility() {
-    let cases = [
-        ("HS074", hs074_075(0.55), vec![0.0; 4], 5126.4981),
-        ("HS075", hs074_075(0.48), vec![0.0; 4], 5174.4129),
-        (
-            "HS080",
-            hs080(),
-            vec![-2.0, 2.0, 2.0, -1.0, -1.0],
-            0.0539498478,
-        ),
-    ];
     let sqp = Sqp::new(SqpSettings::default()).unwrap();
-    for (name, p, x0, fstar) in cases {
-        let r = sqp.minimize(&p, &x0, &mut []);
+    for p in [
+        hs074_075("HS074", 0.55, 5126.4981),
+        hs074_075("HS075", 0.48, 5174.4129),
+        hs080(),
+    ] {
+        let (name, fstar) = (p.name, p.fstar);
+        let r = sqp.minimize(&p, &p.x0, &mut []);
         assert_ne!(r.status, Status::Infeasible, "{name}: {r:?}");
         assert!(
             r.max_violation <= 1e-6,

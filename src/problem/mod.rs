@@ -97,6 +97,10 @@ pub const RESULT_FORMAT: &str = "slewgear-result-1";
 pub const MIN_SLEW_TIME: f64 = 1e-3;
 pub const MAX_SLEW_TIME: f64 = 900.0;
 
+/// A cam pair's ratio (driven over driving) at least and at most.
+pub const MIN_RATIO: f64 = 1e-3;
+pub const MAX_RATIO: f64 = 1e3;
+
 /// Multistart points at most.
 pub const MAX_MULTISTART: usize = 1024;
 
@@ -175,6 +179,16 @@ impl Checker {
             path: path.into(),
             reason: reason.into(),
         });
+    }
+    /// A pair's ratio within [`MIN_RATIO`, `MAX_RATIO`] (beyond, one cam's
+    /// radius is below a thousandth of the other's: no gear).
+    fn ratio(&mut self, path: &str, n: f64) {
+        if n.is_finite() && n > 0.0 && !(MIN_RATIO..=MAX_RATIO).contains(&n) {
+            self.fail(
+                path,
+                format!("the ratio reaches {n:.4e}, outside [{MIN_RATIO}, {MAX_RATIO}]"),
+            );
+        }
     }
     fn positive(&mut self, path: &str, v: f64) {
         if !(v.is_finite() && v > 0.0) {
@@ -353,9 +367,18 @@ pub fn check_law(path: &str, law: &LawSpec, m: f64, span: Option<f64>) -> Vec<Fi
                         c1.rad()
                     ),
                 );
+            } else {
+                // n falls from c2/(c1 − m) to c2/(c1 + span + m).
+                let end = c1.rad() + span.unwrap_or(0.0) + m;
+                for n in [c2.rad() / (c1.rad() - m), c2.rad() / end] {
+                    c.ratio(&format!("{path}.hyperbolic"), n);
+                }
             }
         }
-        LawSpec::Constant { ratio } => c.positive(&format!("{path}.constant.ratio"), *ratio),
+        LawSpec::Constant { ratio } => {
+            c.positive(&format!("{path}.constant.ratio"), *ratio);
+            c.ratio(&format!("{path}.constant.ratio"), *ratio);
+        }
         LawSpec::RatioTable { points, angle_unit } => {
             let lp = format!("{path}.ratio_table.points");
             if points.len() < 2 {
@@ -367,6 +390,8 @@ pub fn check_law(path: &str, law: &LawSpec, m: f64, span: Option<f64>) -> Vec<Fi
                 }
                 if !(pt[1].is_finite() && pt[1] > 0.0) {
                     c.fail(format!("{lp}[{i}]"), "ratio must be positive");
+                } else {
+                    c.ratio(&format!("{lp}[{i}]"), pt[1]);
                 }
                 if i > 0 && !(pt[0] > points[i - 1][0]) {
                     c.fail(format!("{lp}[{i}]"), "angles must increase strictly");

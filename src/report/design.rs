@@ -336,7 +336,14 @@ fn optimiser_section(s: &mut String, r: &DesignResult) {
     );
     for k in c.iter() {
         if let Some(o) = &k.optimiser {
-            if o.starts > 1 && o.starts_at_best < o.starts {
+            if o.starts > 1 && o.starts_at_best == 0 {
+                let _ = writeln!(
+                    s,
+                    "\nCase {}: none of its {} starts ended converged at the best objective; it was reached by going on \
+                     from the best of them (restarts and refinement rounds).",
+                    k.id, o.starts
+                );
+            } else if o.starts > 1 && o.starts_at_best < o.starts {
                 let _ = writeln!(
                     s,
                     "\nCase {}: {} of {} starts reached the best objective; the others ended at other local optima or did not converge.",

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod fuzz;
+pub mod hs;
 
 use slewgear::problem::{self, ProblemSpec};
 use slewgear::study::OneBeamStudy;
