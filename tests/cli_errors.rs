@@ -455,3 +455,25 @@ fn a_ratio_no_gear_can_have_is_refused() {
         "outside [0.001, 1000]",
     );
 }
+
+/// A key given twice in `design.objective` was taken silently (the last
+/// won); a mode count near 2⁶⁴ added a second error about a state of
+/// dimension 0 (an overflowed 1 + modes).
+#[test]
+fn a_repeated_objective_key_and_an_absurd_mode_count() {
+    let text = std::fs::read_to_string("problems/one_beam.json").unwrap();
+    let twice = text.replacen("\"tip_ise\": 1.0", "\"tip_ise\": 0.0, \"tip_ise\": 1.0", 1);
+    assert_ne!(twice, text);
+    let (code, err) = check_text("objective_twice", &twice);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("design.objective") && err.contains("given twice"),
+        "{err}"
+    );
+    let mut v = base();
+    set(&mut v, "/plant/one_beam/beam/modes", json!(u64::MAX));
+    let (code, err) = check_text("modes_max", &serde_json::to_string(&v).unwrap());
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("plant.one_beam.beam.modes"), "{err}");
+    assert!(!err.contains("q_diag"), "{err}");
+}

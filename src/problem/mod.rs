@@ -663,7 +663,7 @@ fn check_plant(c: &mut Checker, plant: &PlantSpec, pairs: usize) -> (usize, usiz
                     format!("one_beam has one joint; {pairs} pairs given"),
                 );
             }
-            (1 + o.beam.modes, 1, 2 + g)
+            (o.beam.modes.saturating_add(1), 1, 2 + g)
         }
         PlantSpec::TwoBeam(t) => {
             let p = "plant.two_beam";
@@ -696,7 +696,8 @@ fn check_plant(c: &mut Checker, plant: &PlantSpec, pairs: usize) -> (usize, usiz
                 };
                 outputs += 2 + check_sensors(c, &format!("{p}.sensors[{k}]"), s, len);
             }
-            if t.link1.modes + t.link2.modes > crate::model::two_beam::MAX_TOTAL_MODES {
+            if t.link1.modes.saturating_add(t.link2.modes) > crate::model::two_beam::MAX_TOTAL_MODES
+            {
                 c.fail(
                     format!("{p}.link2.modes"),
                     format!(
@@ -711,12 +712,24 @@ fn check_plant(c: &mut Checker, plant: &PlantSpec, pairs: usize) -> (usize, usiz
                     format!("two_beam has two joints; {pairs} pairs given"),
                 );
             }
-            (2 + t.link1.modes + t.link2.modes, 2, outputs)
+            (
+                t.link1
+                    .modes
+                    .saturating_add(t.link2.modes)
+                    .saturating_add(2),
+                2,
+                outputs,
+            )
         }
     }
 }
 
 fn check_control(c: &mut Checker, ctrl: &ControlSpec, dof: usize, motors: usize, outputs: usize) {
+    // A plant of more modes than any model supports has its own error
+    // (`….modes`); sizes measured against it would only repeat it.
+    if dof > 2 + 2 * crate::model::MAX_MODES {
+        return;
+    }
     let q = &ctrl.lqr.q_diag;
     if q.len() != 2 * dof {
         c.fail(

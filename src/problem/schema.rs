@@ -421,6 +421,7 @@ pub struct DesignSpec {
     #[serde(default = "default_gain_factor")]
     pub gain_bound_factor: f64,
     /// Metric name → weight; the objective is the weighted sum.
+    #[serde(deserialize_with = "unique_keys")]
     pub objective: BTreeMap<String, f64>,
     #[serde(default)]
     pub constraints: ConstraintSpec,
@@ -637,4 +638,30 @@ pub struct DesignFileSpec {
     pub laws: Vec<LawSpec>,
     /// Output-feedback gains G (rows = motors, columns = outputs).
     pub gains: Vec<Vec<f64>>,
+}
+
+/// A JSON object of numbers whose keys are unique: serde's map would keep
+/// the last of a key given twice without a word.
+fn unique_keys<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<String, f64>, D::Error> {
+    struct Unique;
+    impl<'de> serde::de::Visitor<'de> for Unique {
+        type Value = BTreeMap<String, f64>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an object of numbers")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(
+            self,
+            mut m: A,
+        ) -> Result<Self::Value, A::Error> {
+            let mut out = BTreeMap::new();
+            while let Some((k, v)) = m.next_entry::<String, f64>()? {
+                if out.contains_key(&k) {
+                    return Err(serde::de::Error::custom(format!("`{k}` is given twice")));
+                }
+                out.insert(k, v);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_map(Unique)
 }
