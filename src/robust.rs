@@ -18,6 +18,9 @@ use std::collections::BTreeMap;
 #[derive(Clone, Debug)]
 pub struct Candidate {
     pub name: String,
+    /// Where the design sits in the file it came from (`cases[3].` in a
+    /// result.json, empty for a design file): the prefix of its field paths.
+    pub at: String,
     pub design: DesignFileSpec,
     pub shaper: Option<Shaper>,
     /// At an optimum of a design run: the multiplier of each constraint

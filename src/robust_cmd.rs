@@ -37,6 +37,7 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
         let design = problem::load_design(path)?;
         return Ok(vec![Candidate {
             name: "design".into(),
+            at: String::new(),
             design,
             shaper: None,
             optimum: None,
@@ -65,6 +66,7 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
             ),
         };
         out.push(Candidate {
+            at: field(""),
             name: format!(
                 "case {} {}",
                 c["id"].as_u64().unwrap_or(0),
@@ -133,7 +135,17 @@ pub fn run(
     for c in &designs {
         nominal.apply_design(&c.design).map_err(|e| Failure {
             code: 2,
-            msg: format!("{}: {e}", design.display()),
+            msg: match e {
+                slewgear::study::StudyError::Invalid(errs) => format!(
+                    "{}: {}",
+                    design.display(),
+                    errs.iter()
+                        .map(|f| format!("{}{}: {}", c.at, f.path, f.reason))
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                ),
+                e => format!("{}: {}{e}", design.display(), c.at),
+            },
         })?;
     }
     let stem = path

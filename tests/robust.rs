@@ -158,6 +158,24 @@ fn bad_robust_input_is_refused_by_name() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("problem") && err.contains("one_beam"), "{err}");
+    // A result.json case whose G has the wrong shape: named by its case.
+    let mut r: Value =
+        serde_json::from_slice(&std::fs::read("results/one_beam_uncertain/result.json").unwrap())
+            .unwrap();
+    r["cases"][3]["gains"] = serde_json::json!([[1.0, 2.0]]);
+    let bad = dir.join("result.json");
+    std::fs::write(&bad, r.to_string()).unwrap();
+    let o = robust(
+        &[
+            "problems/one_beam_uncertain.json",
+            "--design",
+            bad.to_str().unwrap(),
+        ],
+        "1",
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("cases[3].gains: G must be"), "{err}");
 }
 
 /// ∂f*/∂p by the envelope theorem against re-optimising with p moved, for
