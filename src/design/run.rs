@@ -1657,6 +1657,10 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
             r.settings.verification
         )));
     }
+    // Compared as written (NaN is null in JSON, and compares equal there).
+    fn json<T: Serialize + ?Sized>(v: &T) -> Option<String> {
+        serde_json::to_string(v).ok()
+    }
     let mut histories = Vec::new();
     let mut design_gears = Vec::new();
     for (i, c) in r.cases.iter().enumerate() {
@@ -1692,8 +1696,7 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
             })?;
         // The figures must show the slew the tables describe: the same
         // metrics to the last bit (serialised: NaN compares as null).
-        let same = serde_json::to_string(&pe.outcome.metrics).ok()
-            == serde_json::to_string(&c.metrics).ok();
+        let same = json(&pe.outcome.metrics) == json(&c.metrics);
         if !same {
             return Err(DesignError::BadResult(format!(
                 "cases[{i}].metrics: the case's slew does not reproduce with this build \
@@ -1704,9 +1707,6 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
         // What follows from the slew must be what the file says: the
         // objective, and (on the nominal plant, cases 1–5) the constraints
         // and feasibility; case 6 is judged on its scenarios.
-        fn json<T: Serialize + ?Sized>(v: &T) -> Option<String> {
-            serde_json::to_string(v).ok()
-        }
         let objective = weighted_objective(&dp.weights, &pe.outcome.metrics);
         let mut derived = vec![("objective", json(&objective) == json(&c.objective))];
         if c.id != 6 {
@@ -1731,13 +1731,11 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
     for (field, ok) in [
         (
             "comparison",
-            serde_json::to_string(&Comparison::of(&r.cases)).ok()
-                == serde_json::to_string(&r.comparison).ok(),
+            json(&Comparison::of(&r.cases)) == json(&r.comparison),
         ),
         (
             "verdict",
-            serde_json::to_string(&RunVerdict::of(&r.cases, verify.rtol)).ok()
-                == serde_json::to_string(&r.verdict).ok(),
+            json(&RunVerdict::of(&r.cases, verify.rtol)) == json(&r.verdict),
         ),
         ("verified", r.verified == r.cases[3].feasible),
     ] {

@@ -489,14 +489,19 @@ impl OptResult {
                 return Err(format!("{name}: length {got}, expected {want}"));
             }
         }
-        let (lo, hi) = p.bounds();
-        for (j, v) in self.x.iter().enumerate() {
-            if !v.is_finite() || *v < lo[j] || *v > hi[j] {
-                return Err(format!("x[{j}] = {v} is outside its bounds"));
-            }
-        }
-        Ok(())
+        within_bounds(&self.x, p)
     }
+}
+
+/// A point read back is finite and inside the problem's bounds.
+pub(crate) fn within_bounds<P: NlpProblem + ?Sized>(x: &[f64], p: &P) -> Result<(), String> {
+    let (lo, hi) = p.bounds();
+    for (j, v) in x.iter().enumerate() {
+        if !v.is_finite() || *v < lo[j] || *v > hi[j] {
+            return Err(format!("x[{j}] = {v} is outside its bounds"));
+        }
+    }
+    Ok(())
 }
 
 /// How a run went on from where an earlier one ended.

@@ -113,12 +113,7 @@ impl SqpState {
                 self.b.ncols()
             ));
         }
-        let (lo, hi) = p.bounds();
-        for (j, v) in self.x.iter().enumerate() {
-            if !v.is_finite() || *v < lo[j] || *v > hi[j] {
-                return Err(format!("x[{j}] = {v} is outside its bounds"));
-            }
-        }
+        super::within_bounds(&self.x, p)?;
         let finite = |name: &str, v: &[f64]| match v.iter().position(|a| !a.is_finite()) {
             Some(i) => Err(format!("{name}[{i}] is not finite")),
             None => Ok(()),
