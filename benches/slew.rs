@@ -1,8 +1,9 @@
 //! One reference slew (T = 10 s, optimisation accuracy rtol 1e-7) of the
 //! one-beam problem: noncircular pair c1 = 1.2, c2 = 1.2 + π/4 with G₀, and
 //! the scaling with 3, 6 and 12 modes, with each integrator; the
-//! verification slew before (DOPRI5, 1e-9) and now (DOP853, 1e-10); one
-//! two-beam reference slew with each integrator.
+//! verification slew before (DOPRI5, 1e-9) and now (DOP853 or the
+//! exponential Lawson5, 1e-10); one two-beam reference slew with each
+//! integrator.
 
 use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
@@ -70,7 +71,7 @@ fn bench_slew(c: &mut Criterion) {
     let mut group = c.benchmark_group("one_beam_slew");
     for modes in [3, 6, 12] {
         let s = study(modes);
-        for method in [Method::Dopri5, Method::Dop853] {
+        for method in [Method::Dopri5, Method::Dop853, Method::Lawson5] {
             let set = with(&s.settings, method, 1e-7);
             let name = format!("noncircular_{modes}_modes_{}", method.name());
             bench_one(&mut group, name, &s, &set);
@@ -82,7 +83,11 @@ fn bench_slew(c: &mut Criterion) {
         b.iter(|| black_box(s.simulate(&s.circular, &g, RunOptions::default()).unwrap()))
     });
     // Verification slews: DOPRI5 at rtol 1e-9 (before) and DOP853 at 1e-10.
-    for (method, rtol) in [(Method::Dopri5, 1e-9), (Method::Dop853, 1e-10)] {
+    for (method, rtol) in [
+        (Method::Dopri5, 1e-9),
+        (Method::Dop853, 1e-10),
+        (Method::Lawson5, 1e-10),
+    ] {
         let set = with(&s.settings, method, rtol);
         let name = format!("verification_3_modes_{}_{rtol:.0e}", method.name());
         bench_one(&mut group, name, &s, &set);
@@ -117,7 +122,7 @@ fn bench_slew(c: &mut Criterion) {
     let s2 = slewgear::study::TwoBeamStudy::new(&p2).unwrap();
     let mut g2 = c.benchmark_group("two_beam_slew");
     g2.sample_size(20);
-    for method in [Method::Dopri5, Method::Dop853] {
+    for method in [Method::Dopri5, Method::Dop853, Method::Lawson5] {
         let set = with(&s2.settings, method, 1e-7);
         g2.bench_function(
             format!("noncircular_3_plus_3_modes_{}", method.name()),

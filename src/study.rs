@@ -197,6 +197,7 @@ fn diagnose(care: CareError, plant: &dyn PlantModel) -> StudyError {
 pub fn integrator_method(spec: IntegratorSpec) -> Method {
     match spec {
         IntegratorSpec::Dopri5 => Method::Dopri5,
+        IntegratorSpec::Lawson5 => Method::Lawson5,
         IntegratorSpec::Auto | IntegratorSpec::Dop853 => Method::Dop853,
     }
 }

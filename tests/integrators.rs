@@ -94,9 +94,9 @@ fn check_structure(run: Runner<'_>, spans: &[f64], e_max: f64) {
         "quadratic index {q12} vs {q13}"
     );
     // Integrals within 1e-7 relative, maxima and event times within 1e-6
-    // of their scale, for both pairs at rtol 1e-10 with 8 samples a step
-    // (the verification setting).
-    for method in [Method::Dopri5, Method::Dop853] {
+    // of their scale, for every integrator at rtol 1e-10 with 8 samples a
+    // step (the verification setting).
+    for method in [Method::Dopri5, Method::Dop853, Method::Lawson5] {
         let (r, q) = run(&settings(method, 1e-10, 8));
         let (wi, wm) = worst(&r, &r13, spans, e_max);
         assert!(wi.0 < 1e-7, "{method:?} integrals: {wi:?}");

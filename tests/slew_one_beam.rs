@@ -2,20 +2,35 @@
 
 mod common;
 
+use slewgear::sim::integrator::Method;
 use slewgear::sim::{RunOptions, SimSettings};
 
 /// Circular gears, no saturation: the closed loop is LTI, so the state at
 /// every step end must equal expm(A_cl t)·x0 (nalgebra's Padé matrix
 /// exponential) to 1e-8 (absolute, on states of size ≤ π/2), run at
-/// rtol 1e-12 so the integrator's error is well below that.
+/// rtol 1e-12 so the integrator's error is well below that — for every
+/// integrator. The exponential one propagates this loop exactly, so only
+/// its running integrals (quadratic in the state) set its steps: far fewer
+/// than DOPRI5's.
 #[test]
 fn circular_slew_matches_the_matrix_exponential() {
+    let (steps_rk, _) = circular_against_expm(Method::Dopri5);
+    let (steps_exp, _) = circular_against_expm(Method::Lawson5);
+    circular_against_expm(Method::Dop853);
+    assert!(
+        3 * steps_exp < steps_rk,
+        "lawson5 {steps_exp} steps, dopri5 {steps_rk}"
+    );
+}
+
+fn circular_against_expm(method: Method) -> (usize, f64) {
     let s = common::one_beam_study();
     let plant = &s.circular;
     let g = s.lqr.g0.clone();
     let (a, b) = plant.linearise();
     let acl = &a - &b * &g * &plant.cf;
     let settings = SimSettings {
+        integrator: method,
         rtol: 1e-12,
         atol: 1e-14,
         ..SimSettings::default()
@@ -41,7 +56,8 @@ fn circular_slew_matches_the_matrix_exponential() {
             worst = worst.max((yi - x[i]).abs());
         }
     }
-    assert!(worst < 1e-8, "max deviation {worst:e}");
+    assert!(worst < 1e-8, "{method:?}: max deviation {worst:e}");
+    (res.steps, worst)
 }
 
 /// Tightening rtol tenfold (1e-7 → 1e-8) changes each metric by less than

@@ -560,10 +560,10 @@ impl Default for ConstraintSpec {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SimulationSpec {
-    /// The Runge–Kutta pair of the scoring slews: `auto` (default: a
-    /// design run measures both against a tight reference and keeps the
+    /// The integrator of the scoring slews: `auto` (default: a design run
+    /// measures DOPRI5 and DOP853 against a tight reference and keeps the
     /// cheaper one that meets the scoring accuracy; single slews use
-    /// DOP853), `dopri5` or `dop853`.
+    /// DOP853), `dopri5`, `dop853` or `lawson5` (the exponential one).
     #[serde(default)]
     pub integrator: IntegratorSpec,
     /// Relative tolerance of the step control (1e-7).
@@ -595,6 +595,7 @@ pub enum IntegratorSpec {
     Auto,
     Dopri5,
     Dop853,
+    Lawson5,
 }
 
 impl Default for SimulationSpec {

@@ -20,6 +20,7 @@
 //! joint (J), the quadratic index (1), electrical energy (J), motor angles
 //! (J), driving-gear angles (J).
 
+use super::integrator::lawson::SplitSystem;
 use super::integrator::{Control, IntegrateError, OdeSystem, Step};
 use super::metrics::{JointAccumulator, JointMetrics, JointSample};
 use super::slew::{HistoryRow, RunOptions, SimError, SimSettings, StepPlan};
@@ -131,6 +132,20 @@ impl<S: Structure<D, J>, const D: usize, const J: usize, const N: usize> OdeSyst
     }
 }
 
+/// The exponential integrator's linear part: the closed loop at rest at
+/// the target, over [ξ; ξ̇] (M = 2D).
+impl<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, const N: usize>
+    SplitSystem<N, M> for Augmented<'_, S, D, J>
+{
+    fn linearisation_point(&self) -> SVector<f64, N> {
+        let mut y = SVector::<f64, N>::zeros();
+        for j in 0..J {
+            y[j] = self.slew.target[j];
+        }
+        y
+    }
+}
+
 /// Splits y into (ξ, ξ̇).
 #[inline]
 fn split<const D: usize, const N: usize>(
@@ -168,15 +183,16 @@ fn samples<S: Structure<D, J>, const D: usize, const J: usize>(
     })
 }
 
-/// Integrates one slew of `structure` (N must be 2D + 4J + 1) from rest at
-/// the start, or from `init` ([ξ; ξ̇]) when given.
-pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const N: usize>(
+/// Integrates one slew of `structure` (M must be 2D and N 2D + 4J + 1)
+/// from rest at the start, or from `init` ([ξ; ξ̇]) when given.
+pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, const N: usize>(
     structure: &S,
     slew: &Slew<'_, D, J>,
     settings: &SimSettings,
     opts: RunOptions<'_>,
     init: Option<&[f64]>,
 ) -> Result<EngineRun<J>, SimError> {
+    debug_assert_eq!(M, 2 * D);
     debug_assert_eq!(N, 2 * D + 4 * J + 1);
     let sys = Augmented { structure, slew };
     let mut dp = integrator_settings::<D, N>(settings);
@@ -239,9 +255,15 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const N: usize>(
     let mut observe = |st: &Step<'_, N>| {
         for k in 1..=ns {
             let th = k as f64 / ns as f64;
-            let xi = st.state_rows::<D>(th, 0);
-            let v = st.state_rows::<D>(th, D);
-            let acc = std::array::from_fn(|j| st.derivative_at(th, D + j));
+            let (xi, v, acc) = if st.is_exponential() {
+                let (y, acc) = st.sample::<J>(th, D);
+                let (xi, v) = split::<D, N>(&y);
+                (xi, v, std::array::from_fn(|j| acc[j]))
+            } else {
+                let xi = st.state_rows::<D>(th, 0);
+                let v = st.state_rows::<D>(th, D);
+                (xi, v, std::array::from_fn(|j| st.derivative_at(th, D + j)))
+            };
             let s = samples(structure, &xi, &v, acc);
             let t = st.t0 + th * st.h;
             for j in 0..J {
@@ -257,9 +279,10 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const N: usize>(
     };
     let bounds = super::legs::boundaries(t_req, horizon, slew.shaper);
     let enter = |t0: f64| structure.set_reference(slew.reference(t0));
-    let (yt, total, plan) = super::legs::integrate_legs(
+    let (yt, total, plan) = super::legs::integrate_legs::<N, M, _>(
         &sys,
         settings.integrator,
+        ns,
         &mut dp,
         &bounds,
         opts.replay,

@@ -4,9 +4,8 @@
 //! discontinuity of the right-hand side. Per leg the accepted steps are
 //! recorded, or a recorded sequence is replayed (a frozen discretisation).
 
-use super::integrator::{
-    integrate, Control, Dp5, Dp8, IntegrateStats, Method, OdeSystem, Step, StepMode,
-};
+use super::integrator::lawson::{lawson5, LinearPart, Rungs, SplitSystem};
+use super::integrator::{integrate, Control, Dp5, Dp8, IntegrateStats, Method, Step, StepMode};
 use super::slew::{SimError, StepPlan};
 use crate::model::Shaper;
 use nalgebra::SVector;
@@ -27,11 +26,17 @@ pub fn boundaries(t_req: f64, horizon: f64, shaper: &Shaper) -> Vec<f64> {
 /// Integrates leg by leg over `bounds` with `method`; `enter(t0)` is called before each
 /// leg (the kernel sets the reference there), `observe` on every accepted
 /// step. Replays `replay`'s legs when given (which must have as many legs),
-/// records the steps when `record` is set.
+/// records the steps when `record` is set. The exponential method takes its
+/// linear part once, at the system's linearisation point with the last
+/// leg's reference (the one the slew settles on), and keeps its
+/// propagators for every leg (`samples` dense points per step); where that
+/// linear part is singular or ill-conditioned (a loop with no position
+/// feedback), the slew is integrated by DOPRI5 instead.
 #[allow(clippy::too_many_arguments)] // the integration's natural inputs
-pub fn integrate_legs<const N: usize, S: OdeSystem<N>>(
+pub fn integrate_legs<const N: usize, const M: usize, S: SplitSystem<N, M>>(
     sys: &S,
     method: Method,
+    samples: usize,
     dp: &mut Control<N>,
     bounds: &[f64],
     replay: Option<&StepPlan>,
@@ -50,6 +55,15 @@ pub fn integrate_legs<const N: usize, S: OdeSystem<N>>(
         legs: vec![Vec::new(); if record { legs } else { 0 }],
     };
     let mut total = IntegrateStats::default();
+    let linear = match method {
+        Method::Lawson5 if legs > 0 => {
+            enter(bounds[legs - 1]);
+            total.evaluations += LinearPart::<M>::EVALUATIONS;
+            LinearPart::<M>::at(sys, &sys.linearisation_point())
+        }
+        _ => None,
+    };
+    let mut rungs = Rungs::<M>::new(samples);
     let mut y = y0;
     for k in 0..legs {
         let (t0, t1) = (bounds[k], bounds[k + 1]);
@@ -60,8 +74,25 @@ pub fn integrate_legs<const N: usize, S: OdeSystem<N>>(
         };
         let rec = plan.legs.get_mut(k);
         let (y1, s) = match method {
-            Method::Dopri5 => integrate::<N, Dp5, S>(sys, dp, mode, t0, t1, y, rec, &mut *observe),
             Method::Dop853 => integrate::<N, Dp8, S>(sys, dp, mode, t0, t1, y, rec, &mut *observe),
+            Method::Lawson5 if linear.is_some() => {
+                let lin = linear.as_ref().expect("checked");
+                lawson5(
+                    sys,
+                    lin,
+                    &mut rungs,
+                    dp,
+                    mode,
+                    t0,
+                    t1,
+                    y,
+                    rec,
+                    &mut *observe,
+                )
+            }
+            Method::Dopri5 | Method::Lawson5 => {
+                integrate::<N, Dp5, S>(sys, dp, mode, t0, t1, y, rec, &mut *observe)
+            }
         }?;
         if s.h_next > 0.0 {
             dp.h0 = s.h_next;

@@ -222,7 +222,7 @@ pub struct RunTrace {
     pub step_states: Vec<(f64, Vec<f64>)>,
 }
 
-fn run_fixed<const D: usize, const N: usize>(
+fn run_fixed<const D: usize, const M: usize, const N: usize>(
     plant: &OneBeam,
     g: &DMatrix<f64>,
     q_diag: &[f64],
@@ -242,7 +242,7 @@ fn run_fixed<const D: usize, const N: usize>(
         q_vel: SVector::from_fn(|i, _| q_diag[D + i]),
         r: [r],
     };
-    let run = super::engine::run::<_, D, 1, N>(&ode, &slew, settings, opts, None)?;
+    let run = super::engine::run::<_, D, 1, M, N>(&ode, &slew, settings, opts, None)?;
     let [joint] = run.joints;
     let [history] = run.histories;
     Ok((
@@ -265,18 +265,18 @@ fn run_fixed<const D: usize, const N: usize>(
 macro_rules! dispatch_modes {
     ($modes:expr, $f:ident, $($arg:expr),*) => {
         match $modes {
-            1 => $f::<2, { 2 * 2 + AUG }>($($arg),*),
-            2 => $f::<3, { 2 * 3 + AUG }>($($arg),*),
-            3 => $f::<4, { 2 * 4 + AUG }>($($arg),*),
-            4 => $f::<5, { 2 * 5 + AUG }>($($arg),*),
-            5 => $f::<6, { 2 * 6 + AUG }>($($arg),*),
-            6 => $f::<7, { 2 * 7 + AUG }>($($arg),*),
-            7 => $f::<8, { 2 * 8 + AUG }>($($arg),*),
-            8 => $f::<9, { 2 * 9 + AUG }>($($arg),*),
-            9 => $f::<10, { 2 * 10 + AUG }>($($arg),*),
-            10 => $f::<11, { 2 * 11 + AUG }>($($arg),*),
-            11 => $f::<12, { 2 * 12 + AUG }>($($arg),*),
-            12 => $f::<13, { 2 * 13 + AUG }>($($arg),*),
+            1 => $f::<2, { 2 * 2 }, { 2 * 2 + AUG }>($($arg),*),
+            2 => $f::<3, { 2 * 3 }, { 2 * 3 + AUG }>($($arg),*),
+            3 => $f::<4, { 2 * 4 }, { 2 * 4 + AUG }>($($arg),*),
+            4 => $f::<5, { 2 * 5 }, { 2 * 5 + AUG }>($($arg),*),
+            5 => $f::<6, { 2 * 6 }, { 2 * 6 + AUG }>($($arg),*),
+            6 => $f::<7, { 2 * 7 }, { 2 * 7 + AUG }>($($arg),*),
+            7 => $f::<8, { 2 * 8 }, { 2 * 8 + AUG }>($($arg),*),
+            8 => $f::<9, { 2 * 9 }, { 2 * 9 + AUG }>($($arg),*),
+            9 => $f::<10, { 2 * 10 }, { 2 * 10 + AUG }>($($arg),*),
+            10 => $f::<11, { 2 * 11 }, { 2 * 11 + AUG }>($($arg),*),
+            11 => $f::<12, { 2 * 12 }, { 2 * 12 + AUG }>($($arg),*),
+            12 => $f::<13, { 2 * 13 }, { 2 * 13 + AUG }>($($arg),*),
             m => Err(SimError::TooManyModes(m)),
         }
     };

@@ -181,7 +181,7 @@ pub struct TwoBeamTrace {
 /// One run from the rest start (or `init`, a given [ξ; ξ̇]) over the
 /// horizon (or `horizon`).
 #[allow(clippy::too_many_arguments)] // the run's inputs
-fn run_fixed<const D: usize, const N: usize>(
+fn run_fixed<const D: usize, const M: usize, const N: usize>(
     p: &TwoBeam,
     g: &DMatrix<f64>,
     q_diag: &[f64],
@@ -204,7 +204,7 @@ fn run_fixed<const D: usize, const N: usize>(
         q_vel: SVector::from_fn(|i, _| q_diag[D + i]),
         r,
     };
-    let run = super::engine::run::<_, D, 2, N>(&ode, &slew, settings, opts, init)?;
+    let run = super::engine::run::<_, D, 2, M, N>(&ode, &slew, settings, opts, init)?;
     Ok((
         TwoBeamResult {
             joints: run.joints.to_vec(),
@@ -224,17 +224,17 @@ fn run_fixed<const D: usize, const N: usize>(
 macro_rules! dispatch_dof {
     ($dof:expr, $f:ident, $($arg:expr),*) => {
         match $dof {
-            4 => $f::<4, { 2 * 4 + AUG2 }>($($arg),*),
-            5 => $f::<5, { 2 * 5 + AUG2 }>($($arg),*),
-            6 => $f::<6, { 2 * 6 + AUG2 }>($($arg),*),
-            7 => $f::<7, { 2 * 7 + AUG2 }>($($arg),*),
-            8 => $f::<8, { 2 * 8 + AUG2 }>($($arg),*),
-            9 => $f::<9, { 2 * 9 + AUG2 }>($($arg),*),
-            10 => $f::<10, { 2 * 10 + AUG2 }>($($arg),*),
-            11 => $f::<11, { 2 * 11 + AUG2 }>($($arg),*),
-            12 => $f::<12, { 2 * 12 + AUG2 }>($($arg),*),
-            13 => $f::<13, { 2 * 13 + AUG2 }>($($arg),*),
-            14 => $f::<14, { 2 * 14 + AUG2 }>($($arg),*),
+            4 => $f::<4, { 2 * 4 }, { 2 * 4 + AUG2 }>($($arg),*),
+            5 => $f::<5, { 2 * 5 }, { 2 * 5 + AUG2 }>($($arg),*),
+            6 => $f::<6, { 2 * 6 }, { 2 * 6 + AUG2 }>($($arg),*),
+            7 => $f::<7, { 2 * 7 }, { 2 * 7 + AUG2 }>($($arg),*),
+            8 => $f::<8, { 2 * 8 }, { 2 * 8 + AUG2 }>($($arg),*),
+            9 => $f::<9, { 2 * 9 }, { 2 * 9 + AUG2 }>($($arg),*),
+            10 => $f::<10, { 2 * 10 }, { 2 * 10 + AUG2 }>($($arg),*),
+            11 => $f::<11, { 2 * 11 }, { 2 * 11 + AUG2 }>($($arg),*),
+            12 => $f::<12, { 2 * 12 }, { 2 * 12 + AUG2 }>($($arg),*),
+            13 => $f::<13, { 2 * 13 }, { 2 * 13 + AUG2 }>($($arg),*),
+            14 => $f::<14, { 2 * 14 }, { 2 * 14 + AUG2 }>($($arg),*),
             d => Err(SimError::TooManyModes(d - 2)),
         }
     };

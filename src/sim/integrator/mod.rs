@@ -3,12 +3,17 @@
 //! ([`tableau`]), one driver with Hairer's PI step control ([`integrate`])
 //! on fixed-size `SVector`s (no allocation per step): Dormand–Prince 5(4)
 //! with 4th-order dense output and DOP853 with 7th-order dense output; plus
-//! a classic fixed-step RK4 for reference. A "replay" mode re-runs a recorded step
+//! a classic fixed-step RK4 for reference; and an exponential integrator
+//! ([`lawson`]: Lawson–DOPRI5 over a linear part, with its own Padé
+//! exponential in [`expm`]) driven by the same step logic ([`Driver`]).
+//! A "replay" mode re-runs a recorded step
 //! sequence without error control, so that finite differences through a
 //! simulation see a smooth function of the parameters (the adaptive step
 //! choice is otherwise a source of noise: a fresh step sequence moves the
 //! maxima by ~1e-4 of their limits).
 
+pub mod expm;
+pub mod lawson;
 pub mod tableau;
 
 use nalgebra::SVector;
@@ -16,6 +21,15 @@ use nalgebra::SVector;
 /// A first-order system ẏ = f(t, y).
 pub trait OdeSystem<const N: usize> {
     fn rhs(&self, t: f64, y: &SVector<f64, N>) -> SVector<f64, N>;
+}
+
+/// How an exponential step maps its polynomial v(θ) to the state:
+/// y(θ) = Φ(θ) v(θ) (see [`lawson`]).
+pub trait Propagator<const N: usize> {
+    /// y(θ) from v(θ).
+    fn state(&self, th: f64, v: &SVector<f64, N>) -> SVector<f64, N>;
+    /// Component i of dy/dt at θ from v(θ) and dv/dt(θ).
+    fn rate(&self, th: f64, i: usize, v: &SVector<f64, N>, dv: &SVector<f64, N>) -> f64;
 }
 
 /// Why an integration stopped early.
@@ -29,7 +43,8 @@ pub enum IntegrateError {
     MaxSteps(usize),
 }
 
-/// The explicit Runge–Kutta methods available (MODEL.md §6).
+/// The integrators available (MODEL.md §6): two explicit Runge–Kutta
+/// pairs and an exponential one.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
@@ -39,6 +54,10 @@ pub enum Method {
     /// Dormand–Prince 8(5,3), 7th-order dense output: fewer steps at tight
     /// tolerances.
     Dop853,
+    /// Lawson (integrating-factor) DOPRI5 over the closed loop's linear
+    /// part at the target ([`lawson`]): the structural modes exactly, so
+    /// the steps follow the slew, not the highest mode.
+    Lawson5,
 }
 
 impl Method {
@@ -50,6 +69,7 @@ impl Method {
         match self {
             Method::Dopri5 => 4,
             Method::Dop853 => 8,
+            Method::Lawson5 => 4,
         }
     }
 
@@ -57,6 +77,7 @@ impl Method {
         match self {
             Method::Dopri5 => "dopri5",
             Method::Dop853 => "dop853",
+            Method::Lawson5 => "lawson5",
         }
     }
 }
@@ -100,7 +121,7 @@ impl<const N: usize> Control<N> {
     pub fn for_method(method: Method, rtol: f64, atol: SVector<f64, N>) -> Self {
         let c = Control::new(rtol, atol);
         match method {
-            Method::Dopri5 => c,
+            Method::Dopri5 | Method::Lawson5 => c,
             Method::Dop853 => Control {
                 fac_min: 0.333,
                 fac_max: 6.0,
@@ -162,6 +183,8 @@ pub struct Step<'a, const N: usize> {
     pub y0: &'a SVector<f64, N>,
     pub y1: &'a SVector<f64, N>,
     rc: &'a [SVector<f64, N>],
+    /// An exponential step: the polynomial is v(θ), mapped to y(θ) by this.
+    pub(crate) exp: Option<&'a dyn Propagator<N>>,
 }
 
 impl<const N: usize> Step<'_, N> {
@@ -174,6 +197,39 @@ impl<const N: usize> Step<'_, N> {
     /// Components [at, at + M) of y(t0 + θh) (cheaper than the whole state).
     #[inline]
     pub fn state_rows<const M: usize>(&self, th: f64, at: usize) -> SVector<f64, M> {
+        if let Some(p) = self.exp {
+            return p
+                .state(th, &self.poly_rows::<N>(th, 0))
+                .fixed_rows::<M>(at)
+                .into_owned();
+        }
+        self.poly_rows::<M>(th, at)
+    }
+
+    /// Whether this is an exponential step (whose [`Step::sample`] is
+    /// cheaper than separate rows and derivatives).
+    pub fn is_exponential(&self) -> bool {
+        self.exp.is_some()
+    }
+
+    /// The whole state at θ and components [at, at + R) of dy/dt.
+    pub fn sample<const R: usize>(&self, th: f64, at: usize) -> (SVector<f64, N>, SVector<f64, R>) {
+        let v = self.poly_rows::<N>(th, 0);
+        match self.exp {
+            Some(p) => {
+                let dv = SVector::<f64, N>::from_fn(|i, _| self.poly_derivative_at(th, i));
+                let rates = SVector::<f64, R>::from_fn(|r, _| p.rate(th, at + r, &v, &dv));
+                (p.state(th, &v), rates)
+            }
+            None => (
+                v,
+                SVector::from_fn(|r, _| self.poly_derivative_at(th, at + r)),
+            ),
+        }
+    }
+
+    #[inline]
+    fn poly_rows<const M: usize>(&self, th: f64, at: usize) -> SVector<f64, M> {
         let th1 = 1.0 - th;
         let r = |k: usize| self.rc[k].fixed_rows::<M>(at);
         let last = self.rc.len() - 1;
@@ -187,6 +243,16 @@ impl<const N: usize> Step<'_, N> {
     /// Component i of dy/dt of the dense output at θ.
     #[inline]
     pub fn derivative_at(&self, th: f64, i: usize) -> f64 {
+        if let Some(p) = self.exp {
+            let v = self.poly_rows::<N>(th, 0);
+            let dv = SVector::<f64, N>::from_fn(|k, _| self.poly_derivative_at(th, k));
+            return p.rate(th, i, &v, &dv);
+        }
+        self.poly_derivative_at(th, i)
+    }
+
+    #[inline]
+    fn poly_derivative_at(&self, th: f64, i: usize) -> f64 {
         let th1 = 1.0 - th;
         if let [_, b, c, d, e] = self.rc {
             // DOPRI5's form, kept as it always was (results stay bit-identical).
@@ -432,6 +498,130 @@ pub fn dopri5<const N: usize, S: OdeSystem<N>>(
     integrate::<N, Dp5, S>(sys, settings, mode, t0, t1, y0, record, observe)
 }
 
+/// The step-size logic every adaptive method shares: the replayed or
+/// controlled step of each trial, the last step of the span, and Hairer's
+/// PI controller judging a trial's scaled error.
+pub(crate) struct Driver<'a> {
+    mode: StepMode<'a>,
+    replay_idx: usize,
+    replay_scale: f64,
+    facold: f64,
+    expo1: f64,
+    /// This trial ends the span.
+    pub last: bool,
+}
+
+impl<'a> Driver<'a> {
+    /// `order` of the propagated solution, `beta_share` of the PI exponent.
+    pub fn new<const N: usize>(
+        mode: StepMode<'a>,
+        span: f64,
+        order: i32,
+        beta_share: f64,
+        settings: &Control<N>,
+    ) -> Self {
+        // A replayed sequence is stretched to a span that moved (a leg whose
+        // end depends on the design, as the shaped reference's switch times
+        // do), so every step moves smoothly with it; a span equal to the
+        // recorded one to round-off replays the steps as recorded.
+        let replay_scale = match mode {
+            StepMode::Replay(hs) => {
+                let recorded: f64 = hs.iter().sum();
+                if recorded > 0.0 && (recorded - span).abs() > 1e-12 * span.abs().max(1.0) {
+                    span / recorded
+                } else {
+                    1.0
+                }
+            }
+            StepMode::Adaptive => 1.0,
+        };
+        Driver {
+            mode,
+            replay_idx: 0,
+            replay_scale,
+            facold: 1e-4,
+            expo1: 1.0 / order as f64 - settings.beta * beta_share,
+            last: false,
+        }
+    }
+
+    pub fn adaptive(&self) -> bool {
+        matches!(self.mode, StepMode::Adaptive)
+    }
+
+    /// Sets this trial's h (the replayed one, or the last to t1); `false`
+    /// when the span is done.
+    pub fn begin<const N: usize>(
+        &mut self,
+        st: &IntegrateStats,
+        settings: &Control<N>,
+        t: f64,
+        t1: f64,
+        h: &mut f64,
+    ) -> Result<bool, IntegrateError> {
+        if st.accepted + st.rejected >= settings.max_steps {
+            return Err(IntegrateError::MaxSteps(settings.max_steps));
+        }
+        if let StepMode::Replay(hs) = self.mode {
+            *h = hs
+                .get(self.replay_idx)
+                .map_or(t1 - t, |h| h * self.replay_scale);
+            self.replay_idx += 1;
+        }
+        if t + 1.01 * *h >= t1
+            || (matches!(self.mode, StepMode::Replay(hs) if self.replay_idx >= hs.len()))
+        {
+            *h = t1 - t;
+            self.last = true;
+        }
+        if *h <= 1e-14 * t.abs().max(1.0) {
+            if self.last && *h >= 0.0 {
+                return Ok(false);
+            }
+            return Err(IntegrateError::StepUnderflow(t));
+        }
+        Ok(true)
+    }
+
+    /// Judges a trial of size h whose end is `finite`, with scaled error
+    /// `err()`: accepted (`st.h_next` set), or rejected with h shrunk.
+    pub fn judge<const N: usize>(
+        &mut self,
+        st: &mut IntegrateStats,
+        settings: &Control<N>,
+        finite: bool,
+        err: impl FnOnce() -> f64,
+        t: f64,
+        h: &mut f64,
+    ) -> Result<bool, IntegrateError> {
+        if let StepMode::Replay(_) = self.mode {
+            if !finite {
+                return Err(IntegrateError::NonFinite(t + *h));
+            }
+            return Ok(true);
+        }
+        let err = if finite { err() } else { f64::INFINITY };
+        let fac11 = err.powf(self.expo1);
+        if err <= 1.0 {
+            let fac = (fac11 / self.facold.powf(settings.beta) / settings.safety)
+                .clamp(1.0 / settings.fac_max, 1.0 / settings.fac_min);
+            self.facold = err.max(1e-4);
+            st.h_next = (*h / fac).min(settings.h_max);
+            Ok(true)
+        } else {
+            let shrink = if err.is_finite() {
+                (fac11 / settings.safety).min(1.0 / settings.fac_min)
+            } else {
+                10.0
+            };
+            *h /= shrink;
+            self.last = false;
+            st.rejected += 1;
+            Ok(false)
+        }
+    }
+}
+
 /// Integrates from (t0, y0) to t1 with the pair M, calling `observe` on
 /// every accepted step. `record`, when given, receives the accepted step
 /// sizes (for replay). Returns the final state and counters.
@@ -461,82 +651,19 @@ pub fn integrate<const N: usize, M: Pair, S: OdeSystem<N>>(
             initial_step(sys, settings, M::ORDER, t, &y, &k1, span)
         }
     };
-    let mut facold: f64 = 1e-4;
-    let mut replay_idx = 0;
-    // A replayed sequence is stretched to a span that moved (a leg whose
-    // end depends on the design, as the shaped reference's switch times
-    // do), so every step moves smoothly with it; a span equal to the
-    // recorded one to round-off replays the steps as recorded.
-    let replay_scale = match mode {
-        StepMode::Replay(hs) => {
-            let recorded: f64 = hs.iter().sum();
-            if recorded > 0.0 && (recorded - span).abs() > 1e-12 * span.abs().max(1.0) {
-                span / recorded
-            } else {
-                1.0
-            }
-        }
-        StepMode::Adaptive => 1.0,
-    };
-    let expo1 = 1.0 / M::ORDER as f64 - settings.beta * M::BETA_SHARE;
+    let mut drv = Driver::new(mode, span, M::ORDER, M::BETA_SHARE, settings);
     let mut rc = [SVector::<f64, N>::zeros(); 8];
-    let mut last = false;
-    while !last {
-        if st.accepted + st.rejected >= settings.max_steps {
-            return Err(IntegrateError::MaxSteps(settings.max_steps));
-        }
-        if let StepMode::Replay(hs) = mode {
-            h = hs.get(replay_idx).map_or(t1 - t, |h| h * replay_scale);
-            replay_idx += 1;
-        }
-        if t + 1.01 * h >= t1 || (matches!(mode, StepMode::Replay(hs) if replay_idx >= hs.len())) {
-            h = t1 - t;
-            last = true;
-        }
-        if h <= 1e-14 * t.abs().max(1.0) {
-            if last && h >= 0.0 {
-                break;
-            }
-            return Err(IntegrateError::StepUnderflow(t));
+    while !drv.last {
+        if !drv.begin(&st, settings, t, t1, &mut h)? {
+            break;
         }
         k[0] = k1;
         let y1 = trial::<N, M, S>(sys, &mut k, t, &y, h);
         st.evaluations += M::STAGES - 1 + usize::from(M::END_IN_TRIAL);
         let finite = y1.iter().all(|v| v.is_finite());
-        let accept = match mode {
-            StepMode::Replay(_) => {
-                if !finite {
-                    return Err(IntegrateError::NonFinite(t + h));
-                }
-                true
-            }
-            StepMode::Adaptive => {
-                let err = if finite {
-                    M::error(&k, settings, &y, &y1, h)
-                } else {
-                    f64::INFINITY
-                };
-                let fac11 = err.powf(expo1);
-                if err <= 1.0 {
-                    let fac = (fac11 / facold.powf(settings.beta) / settings.safety)
-                        .clamp(1.0 / settings.fac_max, 1.0 / settings.fac_min);
-                    facold = err.max(1e-4);
-                    st.h_next = (h / fac).min(settings.h_max);
-                    true
-                } else {
-                    let shrink = if err.is_finite() {
-                        (fac11 / settings.safety).min(1.0 / settings.fac_min)
-                    } else {
-                        10.0
-                    };
-                    h /= shrink;
-                    last = false;
-                    st.rejected += 1;
-                    false
-                }
-            }
-        };
-        if !accept {
+        let hh = h;
+        let err = || M::error(&k, settings, &y, &y1, hh);
+        if !drv.judge(&mut st, settings, finite, err, t, &mut h)? {
             continue;
         }
         if !M::END_IN_TRIAL {
@@ -552,6 +679,7 @@ pub fn integrate<const N: usize, M: Pair, S: OdeSystem<N>>(
             y0: &y,
             y1: &y1,
             rc: &rc[..M::DENSE],
+            exp: None,
         });
         if let Some(r) = record.as_deref_mut() {
             r.push(h);
@@ -560,7 +688,7 @@ pub fn integrate<const N: usize, M: Pair, S: OdeSystem<N>>(
         t += h;
         y = y1;
         k1 = k_end;
-        if let StepMode::Adaptive = mode {
+        if drv.adaptive() {
             h = st.h_next;
         }
     }
