@@ -210,3 +210,47 @@ fn replay_is_bit_identical() {
     assert_eq!(a.joint, b.joint);
     assert_eq!(a.quadratic_index.to_bits(), b.quadratic_index.to_bits());
 }
+
+/// A heavily damped loop (30× G₀'s tachometer gain: a fast real pole) at
+/// the scoring tolerance: the exponential integrator's steps are capped so
+/// that exp(−τA) of the fast pole stays bounded — uncapped, its stage
+/// values grew as e^{|α|h} and the maxima read on the dense output came
+/// out as 1e19 (found by a design run of one_beam_payload). Its maxima
+/// agree with DOP853 at rtol 1e-10 within 1e-4 of the slew (the scoring
+/// accuracy) and its integrals within 1e-5.
+#[test]
+fn the_exponential_integrator_stays_accurate_on_a_stiff_loop() {
+    let s = common::one_beam_study();
+    let mut g = s.lqr.g0.clone();
+    g[(0, 1)] *= 30.0;
+    let run = |integrator, rtol: f64, samples| {
+        let set = SimSettings {
+            integrator,
+            rtol,
+            atol: rtol * 1e-2,
+            samples_per_step: samples,
+            ..SimSettings::default()
+        };
+        slewgear::sim::simulate_one_beam(
+            &s.noncircular,
+            &g,
+            &s.q_diag,
+            s.r,
+            &set,
+            RunOptions::default(),
+        )
+        .unwrap()
+        .0
+    };
+    let (a, b) = (run(Method::Lawson5, 1e-7, 4), run(Method::Dop853, 1e-10, 8));
+    let span = (s.noncircular.target - s.noncircular.start).abs();
+    assert!(
+        (a.joint.undershoot - b.joint.undershoot).abs() < 1e-4,
+        "{} vs {}",
+        a.joint.undershoot,
+        b.joint.undershoot
+    );
+    assert!((a.joint.theta_max - b.joint.theta_max).abs() < 1e-4 * span);
+    assert!((a.joint.residual_tip - b.joint.residual_tip).abs() < 1e-4 * b.joint.tip_peak);
+    assert!(((a.joint.tip_ise - b.joint.tip_ise) / b.joint.tip_ise).abs() < 1e-5);
+}

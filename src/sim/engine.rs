@@ -253,6 +253,7 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
     }
     let ns = settings.samples_per_step.max(1);
     let mut observe = |st: &Step<'_, N>| {
+        let ns = st.samples(ns);
         for k in 1..=ns {
             let th = k as f64 / ns as f64;
             let (xi, v, acc) = if st.is_exponential() {

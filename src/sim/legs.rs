@@ -29,9 +29,9 @@ pub fn boundaries(t_req: f64, horizon: f64, shaper: &Shaper) -> Vec<f64> {
 /// records the steps when `record` is set. The exponential method takes its
 /// linear part once, at the system's linearisation point with the last
 /// leg's reference (the one the slew settles on), and keeps its
-/// propagators for every leg (`samples` dense points per step); where that
-/// linear part is singular or ill-conditioned (a loop with no position
-/// feedback), the slew is integrated by DOPRI5 instead.
+/// propagators for every leg (at least `samples` dense points per step);
+/// where that linear part is not diagonalisable to working precision, the
+/// slew is integrated by DOPRI5 instead.
 #[allow(clippy::too_many_arguments)] // the integration's natural inputs
 pub fn integrate_legs<const N: usize, const M: usize, S: SplitSystem<N, M>>(
     sys: &S,

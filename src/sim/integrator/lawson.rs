@@ -4,21 +4,25 @@
 //! The first M components of the state (a structure's [ξ; ξ̇]) have a
 //! linear part A — the Jacobian of their right-hand side at a fixed point
 //! (for a slew: the closed loop at rest at the target, [`LinearPart`]).
-//! Each step writes y = y* + exp(τA) v, where y* is the equilibrium of the
-//! step's affine model f(yₙ) + A(y − yₙ), and integrates v with DOPRI5's
-//! tableau: v' = exp(−τA)·(f(y) − A(y − y*)). The undamped structural modes
+//! Each step writes y = yₙ + τφ₁(τA)f(yₙ) + exp(τA) w — the exact solution
+//! of the step's affine model f(yₙ) + A(y − yₙ) plus a deviation w(0) = 0
+//! — and integrates w with DOPRI5's tableau:
+//! w' = exp(−τA)·(f(y) − f(yₙ) − A(y − yₙ)). The undamped structural modes
 //! are then propagated exactly, and the step size follows only what A
 //! leaves out (the gear ratio's change along the slew, saturation, the
 //! quadratic integrands of the running integrals), not the highest mode's
 //! period. The other components (the integrals) have no linear part and
 //! are integrated as DOPRI5 would.
 //!
-//! The propagators exp(±cᵢhA) of DOPRI5's nodes and exp(θₖhA) of the dense
-//! samples are built once per step size ([`Rungs`]); steps are kept on a
-//! ladder of sizes 2^(k/4) s, so a slew builds a dozen sets instead of one
-//! per step. Dense output is DOPRI5's on v, mapped through exp(θhA).
+//! The work is done in A's real modal coordinates ([`super::modal`]):
+//! there exp(τA) is a set of 2×2 scaled rotations, so a stage costs two
+//! products with P and P⁻¹ besides its evaluation. The rotations of
+//! DOPRI5's nodes and of the dense samples are formed once per step size
+//! ([`Rungs`]); steps are kept on a ladder of sizes 2^(k/4) s, so a slew
+//! forms a few dozen sets instead of one per step. Dense output is
+//! DOPRI5's on v, mapped through exp(θhA).
 
-use super::expm::{expm, solve};
+use super::modal::{Blocks, Modal};
 use super::{
     initial_step, tableau, Control, Driver, IntegrateError, IntegrateStats, OdeSystem, Propagator,
     Step, StepMode,
@@ -31,12 +35,22 @@ pub trait SplitSystem<const N: usize, const M: usize>: OdeSystem<N> {
     fn linearisation_point(&self) -> SVector<f64, N>;
 }
 
-/// The linear part A of the first M rows (over the first M components) and
-/// its inverse.
+/// The linear part A of the first M rows (over the first M components),
+/// in modal form.
 pub struct LinearPart<const M: usize> {
-    pub a: SMatrix<f64, M, M>,
-    a_inv: SMatrix<f64, M, M>,
+    modal: Modal<M>,
+    /// The largest oscillation frequency of A (rad/s): sets the dense
+    /// sampling of long steps.
+    omega_max: f64,
+    /// The longest step: exp(−τB) of a fast-decaying mode grows as
+    /// e^{|α|τ}, and Lawson's stage values and dense output carry it (then
+    /// multiplied back by e^{−|α|τ}); at most [`MAX_GROWTH`] keeps the
+    /// rounding that leaves below 1e-12 of the state.
+    h_cap: f64,
 }
+
+/// The largest growth e^{|α|h} a step may carry (see `LinearPart::h_cap`).
+const MAX_GROWTH: f64 = 1e4;
 
 /// Central-difference step of the Jacobian: for a linear part it is exact
 /// to rounding, ε·|f|/δ ≈ 1e-10 relative; a nonlinear one is only
@@ -45,7 +59,7 @@ const JACOBIAN_STEP: f64 = 1e-6;
 
 impl<const M: usize> LinearPart<M> {
     /// A at `point` by central differences (2M evaluations), or `None`
-    /// when it is not finite or singular.
+    /// when it is not finite or not diagonalisable to working precision.
     pub fn at<const N: usize, S: OdeSystem<N>>(sys: &S, point: &SVector<f64, N>) -> Option<Self> {
         let mut a = SMatrix::<f64, M, M>::zeros();
         for c in 0..M {
@@ -58,16 +72,19 @@ impl<const M: usize> LinearPart<M> {
                 a[(r, c)] = (fp[r] - fm[r]) / (2.0 * d);
             }
         }
-        if !a.iter().all(|v| v.is_finite()) {
-            return None;
-        }
-        let a_inv = solve(a, SMatrix::identity())?;
-        // An ill-conditioned A (a loop barely holding its position) would
-        // put y* far out and the step's arithmetic into cancellation.
-        if a.amax() * a_inv.amax() * (M * M) as f64 > 1e12 {
-            return None;
-        }
-        Some(LinearPart { a, a_inv })
+        let modal = Modal::of(&a)?;
+        let omega_max = modal.max_frequency();
+        let decay = modal.max_decay();
+        let h_cap = if decay > 0.0 {
+            MAX_GROWTH.ln() / decay
+        } else {
+            f64::INFINITY
+        };
+        Some(LinearPart {
+            modal,
+            omega_max,
+            h_cap,
+        })
     }
 
     /// Right-hand-side evaluations [`LinearPart::at`] costs.
@@ -78,86 +95,85 @@ impl<const M: usize> LinearPart<M> {
 /// distinct nonzero nodes 1/5, 3/10, 4/5, 8/9, 1.
 const NODE_OF: [usize; 7] = [usize::MAX, 0, 1, 2, 3, 4, 4];
 
-/// The propagators of one step size.
+/// The propagators of one step size at DOPRI5's nodes cᵢ and the dense
+/// samples θₖ = k/s: exp(±τB) and τφ₁(τB) = (exp(τB) − I)B⁻¹.
 struct Rung<const M: usize> {
     h: u64,
-    fwd: [SMatrix<f64, M, M>; 5],
-    back: [SMatrix<f64, M, M>; 5],
-    /// exp(k h A / s) for k = 1..s−1 (s samples per step), and A times
-    /// each (the rates at the samples).
-    dense: Vec<SMatrix<f64, M, M>>,
-    dense_rate: Vec<SMatrix<f64, M, M>>,
-    /// A exp(hA).
-    end_rate: SMatrix<f64, M, M>,
+    fwd: [Blocks<M>; 5],
+    back: [Blocks<M>; 5],
+    phi: [Blocks<M>; 5],
+    /// Dense samples of this step size (see [`Rungs::samples_for`]).
+    samples: usize,
+    /// exp(θₖhB) and θₖhφ₁(θₖhB) for k = 1..s−1.
+    dense: Vec<(Blocks<M>, Blocks<M>)>,
 }
 
-/// The propagators of the step sizes a run has used, for one A. Built on
-/// first use; a run that wanders over more than [`Rungs::CAPACITY`] sizes
-/// starts afresh (the ladder makes that rare).
+/// DOPRI5's distinct nonzero nodes.
+const NODES: [f64; 5] = [1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0];
+
+/// The propagators of the step sizes a run has used, for one A. Formed
+/// on first use; a run that wanders over more than [`Rungs::CAPACITY`]
+/// sizes starts afresh (the ladder makes that rare).
 pub struct Rungs<const M: usize> {
     rungs: Vec<Rung<M>>,
-    samples: usize,
+    min_samples: usize,
 }
+
+/// Dense samples per period of A's fastest mode on long steps: the
+/// maxima and the KS integrals are read at the samples, so a step longer
+/// than the fastest mode's period must still resolve it (with 4 samples a
+/// step, one_beam's circular case 3 took 20× the iterations).
+const SAMPLES_PER_PERIOD: f64 = 16.0;
 
 impl<const M: usize> Rungs<M> {
     const CAPACITY: usize = 48;
 
-    /// For dense output at `samples` points per step (θ = k/samples).
+    /// For dense output at least at `samples` points per step
+    /// (θ = k/s, k = 1..s).
     pub fn new(samples: usize) -> Self {
         Rungs {
             rungs: Vec::new(),
-            samples: samples.max(1),
+            min_samples: samples.max(1),
         }
     }
 
-    /// The rung of step h, built when new; `None` when an exponential
-    /// cannot be formed (A·h not finite).
-    fn get(&mut self, lin: &LinearPart<M>, h: f64) -> Option<usize> {
+    /// Samples of a step h: the minimum, or [`SAMPLES_PER_PERIOD`] per
+    /// period of the fastest mode when that is more (at most 4096).
+    fn samples_for(&self, lin: &LinearPart<M>, h: f64) -> usize {
+        let per_period = h * lin.omega_max / (2.0 * std::f64::consts::PI) * SAMPLES_PER_PERIOD;
+        let s = if per_period.is_finite() {
+            per_period.ceil().min(4096.0) as usize
+        } else {
+            0
+        };
+        s.max(self.min_samples)
+    }
+
+    /// The rung of step h, formed when new.
+    fn get(&mut self, lin: &LinearPart<M>, h: f64) -> usize {
         let bits = h.to_bits();
         if let Some(i) = self.rungs.iter().position(|r| r.h == bits) {
-            return Some(i);
+            return i;
         }
         if self.rungs.len() >= Self::CAPACITY {
             self.rungs.clear();
         }
-        let e = |c: f64| expm(&(lin.a * (c * h)));
-        // DOPRI5's nodes from two exponentials per direction: 1/5, 3/10,
-        // 4/5 and 1 are multiples of 1/10 (products; ~1e-15 relative each),
-        // 8/9 is not.
-        let nodes = |sign: f64| -> Option<[SMatrix<f64, M, M>; 5]> {
-            let tenth = e(sign / 10.0)?;
-            let fifth = tenth * tenth;
-            let two_fifths = fifth * fifth;
-            let four_fifths = two_fifths * two_fifths;
-            Some([
-                fifth,
-                fifth * tenth,
-                four_fifths,
-                e(sign * 8.0 / 9.0)?,
-                four_fifths * fifth,
-            ])
-        };
-        let fwd = nodes(1.0)?;
-        let back = nodes(-1.0)?;
-        let s = self.samples;
-        let mut dense = Vec::with_capacity(s.saturating_sub(1));
-        if s > 1 {
-            let first = e(1.0 / s as f64)?;
-            dense.push(first);
-            for k in 1..s - 1 {
-                dense.push(dense[k - 1] * first);
-            }
-        }
-        let dense_rate = dense.iter().map(|e| lin.a * e).collect();
+        let m = &lin.modal;
+        let s = self.samples_for(lin, h);
         self.rungs.push(Rung {
             h: bits,
-            end_rate: lin.a * fwd[4],
-            fwd,
-            back,
-            dense,
-            dense_rate,
+            fwd: NODES.map(|c| m.exp(c * h)),
+            back: NODES.map(|c| m.exp(-c * h)),
+            phi: NODES.map(|c| m.phi1(c * h)),
+            samples: s,
+            dense: (1..s)
+                .map(|k| {
+                    let tau = k as f64 * h / s as f64;
+                    (m.exp(tau), m.phi1(tau))
+                })
+                .collect(),
         });
-        Some(self.rungs.len() - 1)
+        self.rungs.len() - 1
     }
 }
 
@@ -178,49 +194,43 @@ fn on_ladder(h: f64) -> f64 {
     }
 }
 
-/// y = y* + exp(θhA) v on the first M rows, v elsewhere.
+/// y = yₙ + P(θhφ₁(θhB)g + exp(θhB)w) on the first M rows (w in modal
+/// coordinates, g = P⁻¹f(yₙ)), w elsewhere.
 struct LawsonDense<'a, const N: usize, const M: usize> {
     lin: &'a LinearPart<M>,
     rung: &'a Rung<M>,
     h: f64,
-    samples: usize,
-    shift: SVector<f64, M>,
+    start: SVector<f64, M>,
+    g: SVector<f64, M>,
 }
 
 impl<const N: usize, const M: usize> LawsonDense<'_, N, M> {
-    /// exp(θhA) and A exp(θhA): cached at the dense samples and the
-    /// step's end, formed otherwise (into `scratch`).
-    fn propagators<'s>(
-        &'s self,
-        th: f64,
-        scratch: &'s mut [SMatrix<f64, M, M>; 2],
-    ) -> (&'s SMatrix<f64, M, M>, &'s SMatrix<f64, M, M>) {
-        let k = th * self.samples as f64;
-        if k == k.round() && k >= 1.0 && (k as usize) < self.samples {
-            let k = k as usize - 1;
-            return (&self.rung.dense[k], &self.rung.dense_rate[k]);
+    /// exp(θhB) and θhφ₁(θhB): cached at the dense samples and the step's
+    /// end.
+    fn propagators(&self, th: f64) -> (Blocks<M>, Blocks<M>) {
+        let k = th * self.rung.samples as f64;
+        if k == k.round() && k >= 1.0 && (k as usize) < self.rung.samples {
+            return self.rung.dense[k as usize - 1];
         }
         if th == 1.0 {
-            return (&self.rung.fwd[4], &self.rung.end_rate);
+            return (self.rung.fwd[4], self.rung.phi[4]);
         }
-        let e = if th == 0.0 {
-            SMatrix::identity()
-        } else {
-            expm(&(self.lin.a * (th * self.h))).unwrap_or_else(|| SMatrix::repeat(f64::NAN))
-        };
-        *scratch = [e, self.lin.a * e];
-        let [e, ae] = scratch;
-        (e, ae)
+        let m = &self.lin.modal;
+        (m.exp(th * self.h), m.phi1(th * self.h))
     }
 }
 
 impl<const N: usize, const M: usize> Propagator<N> for LawsonDense<'_, N, M> {
+    fn samples(&self) -> usize {
+        self.rung.samples
+    }
+
     fn state(&self, th: f64, v: &SVector<f64, N>) -> SVector<f64, N> {
-        let mut scratch = [SMatrix::zeros(); 2];
-        let (e, _) = self.propagators(th, &mut scratch);
+        let m = &self.lin.modal;
+        let (e, phi) = self.propagators(th);
+        let u = m.apply(&phi, &self.g) + m.apply(&e, &v.fixed_rows::<M>(0).into_owned());
         let mut y = *v;
-        y.fixed_rows_mut::<M>(0)
-            .copy_from(&(e * v.fixed_rows::<M>(0) + self.shift));
+        y.fixed_rows_mut::<M>(0).copy_from(&(self.start + m.p * u));
         y
     }
 
@@ -228,24 +238,22 @@ impl<const N: usize, const M: usize> Propagator<N> for LawsonDense<'_, N, M> {
         if i >= M {
             return dv[i];
         }
-        let mut scratch = [SMatrix::zeros(); 2];
-        let (e, ae) = self.propagators(th, &mut scratch);
-        // d/dt (y* + E v) = A E v + E v'.
-        ae.row(i).dot(&v.fixed_rows::<M>(0).transpose())
-            + e.row(i).dot(&dv.fixed_rows::<M>(0).transpose())
+        let m = &self.lin.modal;
+        let (e, _) = self.propagators(th);
+        // d/dt (τφ₁(τB)g + E w) = E g + B E w + E w'.
+        let ew = m.apply(&e, &v.fixed_rows::<M>(0).into_owned());
+        let q = m.apply(&e, &(self.g + dv.fixed_rows::<M>(0))) + m.apply(&m.b, &ew);
+        m.p.row(i).dot(&q.transpose())
     }
 }
 
-/// The first M rows of x multiplied by P, the rest kept.
+/// P⁻¹ times the first M rows of x.
 #[inline]
-fn apply<const N: usize, const M: usize>(
-    p: &SMatrix<f64, M, M>,
+fn modal_rows<const N: usize, const M: usize>(
+    p_inv: &SMatrix<f64, M, M>,
     x: &SVector<f64, N>,
-) -> SVector<f64, N> {
-    let mut out = *x;
-    out.fixed_rows_mut::<M>(0)
-        .copy_from(&(p * x.fixed_rows::<M>(0)));
-    out
+) -> SVector<f64, M> {
+    p_inv * x.fixed_rows::<M>(0)
 }
 
 /// Σⱼ kⱼ wⱼ over the nonzero weights, in stage order.
@@ -287,48 +295,52 @@ pub fn lawson5<const N: usize, const M: usize, S: OdeSystem<N>>(
     let span = t1 - t0;
     let mut h = match mode {
         StepMode::Replay(_) => 0.0,
-        StepMode::Adaptive if settings.h0 > 0.0 => on_ladder(settings.h0.min(span)),
+        StepMode::Adaptive if settings.h0 > 0.0 => on_ladder(settings.h0.min(span).min(lin.h_cap)),
         StepMode::Adaptive => {
             st.evaluations += 1;
-            on_ladder(initial_step(sys, settings, 5, t, &y, &f, span))
+            on_ladder(initial_step(sys, settings, 5, t, &y, &f, span).min(lin.h_cap))
         }
     };
     let mut drv = Driver::new(mode, span, 5, 0.75, settings);
     let mut k = [SVector::<f64, N>::zeros(); 7];
     let mut rc = [SVector::<f64, N>::zeros(); 5];
+    // P⁻¹f(yₙ), carried from the last stage of the step before (FSAL).
+    let mut g_start: Option<SVector<f64, M>> = None;
     while !drv.last {
         if !drv.begin(&st, settings, t, t1, &mut h)? {
             break;
         }
-        let Some(ri) = rungs.get(lin, h) else {
-            return Err(IntegrateError::NonFinite(t));
-        };
+        let ri = rungs.get(lin, h);
         let rung = &rungs.rungs[ri];
-        // The equilibrium of this step's affine model: y* = yₙ − A⁻¹f(yₙ).
-        let shift = y.fixed_rows::<M>(0) - lin.a_inv * f.fixed_rows::<M>(0);
-        let remainder = |fy: &SVector<f64, N>, yi: &SVector<f64, N>| {
-            let mut n = *fy;
-            let lin_part = lin.a * (yi.fixed_rows::<M>(0) - shift);
-            n.fixed_rows_mut::<M>(0)
-                .copy_from(&(fy.fixed_rows::<M>(0) - lin_part));
-            n
-        };
-        let mut u = y;
-        u.fixed_rows_mut::<M>(0)
-            .copy_from(&(y.fixed_rows::<M>(0) - shift));
-        k[0] = remainder(&f, &y);
+        let m = &lin.modal;
+        // In modal coordinates, g = P⁻¹f(yₙ); stage i sits at
+        // uᵢ = cᵢhφ₁(cᵢhB)g + exp(cᵢhB)wᵢ, yᵢ = yₙ + P uᵢ, and its value is
+        // K = exp(−cᵢhB)(P⁻¹f(yᵢ) − g − B uᵢ) (zero for an affine loop).
+        let g = *g_start.get_or_insert_with(|| modal_rows(&m.p_inv, &f));
+        let start = y.fixed_rows::<M>(0).into_owned();
+        let mut w0 = y;
+        w0.fixed_rows_mut::<M>(0).fill(0.0);
+        k[0] = f;
+        k[0].fixed_rows_mut::<M>(0).fill(0.0);
         let mut f_end = f;
+        let mut g_end = g;
         let mut y1 = y;
         for i in 1..7 {
-            let vi = u + combine(&k[..i], tb.a[i]) * h;
+            let wi = w0 + combine(&k[..i], tb.a[i]) * h;
             let node = NODE_OF[i];
-            let mut yi = apply(&rung.fwd[node], &vi);
-            let mut top = yi.fixed_rows_mut::<M>(0);
-            top += shift;
+            let ui = m.apply(&rung.phi[node], &g)
+                + m.apply(&rung.fwd[node], &wi.fixed_rows::<M>(0).into_owned());
+            let mut yi = wi;
+            yi.fixed_rows_mut::<M>(0).copy_from(&(start + m.p * ui));
             let fi = sys.rhs(t + tb.c[i] * h, &yi);
-            k[i] = apply(&rung.back[node], &remainder(&fi, &yi));
+            let gi = modal_rows(&m.p_inv, &fi);
+            let n = gi - g - m.apply(&m.b, &ui);
+            k[i] = fi;
+            k[i].fixed_rows_mut::<M>(0)
+                .copy_from(&m.apply(&rung.back[node], &n));
             if i == 6 {
                 f_end = fi;
+                g_end = gi;
                 y1 = yi;
             }
         }
@@ -336,7 +348,9 @@ pub fn lawson5<const N: usize, const M: usize, S: OdeSystem<N>>(
         let finite = y1.iter().all(|v| v.is_finite());
         let hh = h;
         let err = || {
-            let e = apply(&rung.fwd[4], &(combine(&k, tb.e) * hh));
+            let mut e = combine(&k, tb.e) * hh;
+            let ez = m.apply(&rung.fwd[4], &e.fixed_rows::<M>(0).into_owned());
+            e.fixed_rows_mut::<M>(0).copy_from(&(m.p * ez));
             settings.norm(&e, &y, &y1)
         };
         if !drv.judge(&mut st, settings, finite, err, t, &mut h)? {
@@ -345,10 +359,10 @@ pub fn lawson5<const N: usize, const M: usize, S: OdeSystem<N>>(
             }
             continue;
         }
-        // DOPRI5's dense output of v (v₁ = stage 6's input).
-        let v1 = u + combine(&k[..6], tb.b) * h;
-        let dv = v1 - u;
-        rc[0] = u;
+        // DOPRI5's dense output of w (w₁ = stage 6's input).
+        let w1 = w0 + combine(&k[..6], tb.b) * h;
+        let dv = w1 - w0;
+        rc[0] = w0;
         rc[1] = dv;
         rc[2] = k[0] * h - dv;
         rc[3] = dv - k[6] * h - rc[2];
@@ -357,8 +371,8 @@ pub fn lawson5<const N: usize, const M: usize, S: OdeSystem<N>>(
             lin,
             rung,
             h,
-            samples: rungs.samples,
-            shift,
+            start,
+            g,
         };
         observe(&Step {
             t0: t,
@@ -375,8 +389,9 @@ pub fn lawson5<const N: usize, const M: usize, S: OdeSystem<N>>(
         t += h;
         y = y1;
         f = f_end;
+        g_start = Some(g_end);
         if drv.adaptive() {
-            h = on_ladder(st.h_next);
+            h = on_ladder(st.h_next.min(lin.h_cap));
         }
     }
     Ok((y, st))
@@ -465,6 +480,42 @@ mod tests {
         // The integrand oscillates at 2ω, so the integral still sets the
         // steps; the structural rows alone would take one.
         assert!(st.accepted < 2000, "{} steps", st.accepted);
+    }
+
+    /// A free body under drag and a constant force, ẋ = v, v̇ = −cv + a:
+    /// the linear part is singular (eigenvalue 0, no equilibrium), which
+    /// the affine step τφ₁(τA)f takes without an inverse. Exact to 1e-12
+    /// in one step of 3 s.
+    struct Drag;
+    impl OdeSystem<2> for Drag {
+        fn rhs(&self, _t: f64, y: &Vector2<f64>) -> Vector2<f64> {
+            Vector2::new(y[1], -0.5 * y[1] + 2.0)
+        }
+    }
+
+    #[test]
+    fn a_singular_linear_part_is_propagated_exactly() {
+        let lin = LinearPart::<2>::at(&Drag, &Vector2::zeros()).unwrap();
+        let mut rungs = Rungs::new(4);
+        let c = Control::new(1e-10, Vector2::repeat(1e-12));
+        let (y, st) = lawson5(
+            &Drag,
+            &lin,
+            &mut rungs,
+            &c,
+            StepMode::Replay(&[3.0]),
+            0.0,
+            3.0,
+            Vector2::new(0.0, 1.0),
+            None,
+            |_| {},
+        )
+        .unwrap();
+        // v = 4 + (1 − 4)e^{−t/2}, x = 4t − 6(1 − e^{−t/2}).
+        let e = (-1.5f64).exp();
+        assert_eq!(st.accepted, 1);
+        assert!((y[1] - (4.0 - 3.0 * e)).abs() < 1e-12, "{}", y[1]);
+        assert!((y[0] - (12.0 - 6.0 * (1.0 - e))).abs() < 1e-12, "{}", y[0]);
     }
 
     /// Halving the step on a nonlinear problem (Van der Pol, μ = 1, with

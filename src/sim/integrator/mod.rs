@@ -4,16 +4,16 @@
 //! on fixed-size `SVector`s (no allocation per step): Dormand–Prince 5(4)
 //! with 4th-order dense output and DOP853 with 7th-order dense output; plus
 //! a classic fixed-step RK4 for reference; and an exponential integrator
-//! ([`lawson`]: Lawson–DOPRI5 over a linear part, with its own Padé
-//! exponential in [`expm`]) driven by the same step logic ([`Driver`]).
+//! ([`lawson`]: Lawson–DOPRI5 over a linear part, in its real modal form
+//! [`modal`]) driven by the same step logic ([`Driver`]).
 //! A "replay" mode re-runs a recorded step
 //! sequence without error control, so that finite differences through a
 //! simulation see a smooth function of the parameters (the adaptive step
 //! choice is otherwise a source of noise: a fresh step sequence moves the
 //! maxima by ~1e-4 of their limits).
 
-pub mod expm;
 pub mod lawson;
+pub mod modal;
 pub mod tableau;
 
 use nalgebra::SVector;
@@ -26,6 +26,8 @@ pub trait OdeSystem<const N: usize> {
 /// How an exponential step maps its polynomial v(θ) to the state:
 /// y(θ) = Φ(θ) v(θ) (see [`lawson`]).
 pub trait Propagator<const N: usize> {
+    /// The dense samples this step asks for (θ = k/s, k = 1..s).
+    fn samples(&self) -> usize;
     /// y(θ) from v(θ).
     fn state(&self, th: f64, v: &SVector<f64, N>) -> SVector<f64, N>;
     /// Component i of dy/dt at θ from v(θ) and dv/dt(θ).
@@ -210,6 +212,12 @@ impl<const N: usize> Step<'_, N> {
     /// cheaper than separate rows and derivatives).
     pub fn is_exponential(&self) -> bool {
         self.exp.is_some()
+    }
+
+    /// The dense samples an exponential step asks for (its steps can span
+    /// many periods of the fastest mode), else `default`.
+    pub fn samples(&self, default: usize) -> usize {
+        self.exp.map_or(default, |p| p.samples())
     }
 
     /// The whole state at θ and components [at, at + R) of dy/dt.
