@@ -307,8 +307,19 @@ fn summary(p: &ProblemSpec) -> String {
 fn cmd_check(files: &[PathBuf]) -> Result<(), Failure> {
     let mut failed: Vec<Failure> = Vec::new();
     for f in files {
+        // A file every command would refuse is not ok: with a plant, the
+        // study is built too (models, LQR), as `simulate` and `design` do.
+        let study = |p: &ProblemSpec| match p.plant {
+            Some(_) => slewgear::study::Study::new(p)
+                .map(|_| ())
+                .map_err(|e| simulate_cmd::study_fail(f, e)),
+            None => Ok(()),
+        };
         match problem::load(f) {
-            Ok(p) => println!("{}: ok — {}", f.display(), summary(&p)),
+            Ok(p) => match study(&p) {
+                Ok(()) => println!("{}: ok — {}", f.display(), summary(&p)),
+                Err(e) => failed.push(e),
+            },
             Err(e) => failed.push(e.into()),
         }
     }

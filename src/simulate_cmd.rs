@@ -15,7 +15,7 @@ use std::path::Path;
 
 /// A study the problem file cannot make is bad input (exit 2), the LQR's
 /// failure included: it is the file's plant and weights that fail it.
-fn study_fail(path: &Path, e: StudyError) -> Failure {
+pub(crate) fn study_fail(path: &Path, e: StudyError) -> Failure {
     let field = match e {
         StudyError::Lqr(_) => "control.lqr: ",
         StudyError::Degenerate { .. } | StudyError::Invalid(_) | StudyError::NoPlant(_) => "",

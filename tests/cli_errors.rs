@@ -408,17 +408,21 @@ fn an_lqr_the_weights_cannot_give_is_bad_input() {
     std::fs::create_dir_all(&dir).unwrap();
     let f = dir.join("q_zero.json");
     std::fs::write(&f, serde_json::to_string_pretty(&v).unwrap()).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
-        .arg("simulate")
-        .arg(&f)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("q_zero.json") && err.contains("control.lqr"),
-        "{err}"
-    );
+    // `check` builds the study as every command does, so it refuses the
+    // file too (it said "ok" to a file every command refused).
+    for command in ["simulate", "check"] {
+        let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+            .arg(command)
+            .arg(&f)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{command}: {err}");
+        assert!(
+            err.contains("q_zero.json") && err.contains("control.lqr"),
+            "{command}: {err}"
+        );
+    }
 }
 
 /// A file holds one JSON object: text after it was read past, and an array
