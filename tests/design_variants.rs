@@ -94,3 +94,33 @@ fn the_ks_form_converges_on_one_beam() {
     );
     assert!(r.cases[3].optimiser.as_ref().unwrap().evaluations < 1500);
 }
+
+/// The exponential integrator end to end: one_beam in the KS form scored
+/// by lawson5 converges and verifies (DOP853 at rtol 1e-10) in every
+/// optimised case, reaches the case 4 optimum within 0.1 % of the best
+/// known (5.0685e-5), and result.json records the integrator it used.
+#[test]
+fn one_beam_scored_by_the_exponential_integrator_converges() {
+    use slewgear::problem::{IntegratorSpec, TimeMaxima};
+    use slewgear::sim::integrator::Method;
+    let mut p = slewgear::problem::load(std::path::Path::new("problems/one_beam.json")).unwrap();
+    p.simulation.integrator = IntegratorSpec::Lawson5;
+    p.design.as_mut().unwrap().time_maxima = TimeMaxima::Ks { rho: 100.0 };
+    let dir = std::env::temp_dir().join(format!("slewgear_lawson5_{}", std::process::id()));
+    let r = run_design(&p, &DesignOptions::new(dir), &mut |_, _| {}).unwrap();
+    assert_eq!(r.settings.integrator.chosen, Method::Lawson5);
+    assert!(r.verdict.all_converged_and_verified, "{:?}", r.verdict);
+    for id in [3usize, 4, 5] {
+        let o = r.cases[id - 1].optimiser.as_ref().unwrap();
+        assert!(
+            o.status.is_converged() && o.kkt_residual <= 1e-5,
+            "case {id}: {:?}",
+            o.status
+        );
+    }
+    assert!(
+        r.cases[3].objective <= 5.0736e-5,
+        "case 4: {:e}",
+        r.cases[3].objective
+    );
+}
