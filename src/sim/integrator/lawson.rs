@@ -20,7 +20,10 @@
 //! DOPRI5's nodes and of the dense samples are formed once per step size
 //! ([`Rungs`]); steps are kept on a ladder of sizes 2^(k/4) s, so a slew
 //! forms a few dozen sets instead of one per step. Dense output is
-//! DOPRI5's on v, mapped through exp(θhA).
+//! DOPRI5's on w, mapped through the affine solution and exp(θhA); a long
+//! step takes 16 samples per period of A's fastest mode, since the maxima
+//! are read at the samples. Steps are capped where exp(−τA) of a
+//! fast-decaying mode would grow past 1e4 (see `LinearPart::h_cap`).
 
 use super::modal::{Blocks, Modal};
 use super::{
