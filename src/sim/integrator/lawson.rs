@@ -27,8 +27,8 @@
 
 use super::modal::{Blocks, Modal};
 use super::{
-    initial_step, tableau, Control, Driver, IntegrateError, IntegrateStats, OdeSystem, Propagator,
-    Step, StepMode,
+    combine, initial_step, tableau, Control, Driver, IntegrateError, IntegrateStats, OdeSystem,
+    Propagator, Step, StepMode,
 };
 use nalgebra::{SMatrix, SVector};
 
@@ -257,18 +257,6 @@ fn modal_rows<const N: usize, const M: usize>(
     x: &SVector<f64, N>,
 ) -> SVector<f64, M> {
     p_inv * x.fixed_rows::<M>(0)
-}
-
-/// Σⱼ kⱼ wⱼ over the nonzero weights, in stage order.
-#[inline]
-fn combine<const N: usize>(k: &[SVector<f64, N>], w: &[f64]) -> SVector<f64, N> {
-    let mut acc = SVector::<f64, N>::zeros();
-    for (kj, &wj) in k.iter().zip(w) {
-        if wj != 0.0 {
-            acc += kj * wj;
-        }
-    }
-    acc
 }
 
 /// Integrates from (t0, y0) to t1 with Lawson–DOPRI5 over the linear part
