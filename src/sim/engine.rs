@@ -257,8 +257,8 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
         for k in 1..=ns {
             let th = k as f64 / ns as f64;
             let (xi, v, acc) = if st.is_exponential() {
-                let (y, acc) = st.sample::<J>(th, D);
-                let (xi, v) = split::<D, N>(&y);
+                let (y, acc) = st.sample::<M, J>(th, D);
+                let (xi, v) = split::<D, M>(&y);
                 (xi, v, std::array::from_fn(|j| acc[j]))
             } else {
                 let xi = st.state_rows::<D>(th, 0);

@@ -209,10 +209,14 @@ struct LawsonDense<'a, const N: usize, const M: usize> {
 
 impl<const N: usize, const M: usize> LawsonDense<'_, N, M> {
     /// exp(θhB) and θhφ₁(θhB): cached at the dense samples and the step's
-    /// end.
+    /// end. θ = k/s as the caller forms it need not give back k exactly
+    /// (k/s·s rounds off for some k, s ≥ 22), so the sample is matched to
+    /// within rounding.
     fn propagators(&self, th: f64) -> (Blocks<M>, Blocks<M>) {
-        let k = th * self.rung.samples as f64;
-        if k == k.round() && k >= 1.0 && (k as usize) < self.rung.samples {
+        let s = self.rung.samples;
+        let x = th * s as f64;
+        let k = x.round();
+        if (x - k).abs() <= 1e-9 && k >= 1.0 && (k as usize) < s {
             return self.rung.dense[k as usize - 1];
         }
         if th == 1.0 {
@@ -228,25 +232,33 @@ impl<const N: usize, const M: usize> Propagator<N> for LawsonDense<'_, N, M> {
         self.rung.samples
     }
 
-    fn state(&self, th: f64, v: &SVector<f64, N>) -> SVector<f64, N> {
-        let m = &self.lin.modal;
-        let (e, phi) = self.propagators(th);
-        let u = m.apply(&phi, &self.g) + m.apply(&e, &v.fixed_rows::<M>(0).into_owned());
-        let mut y = *v;
-        y.fixed_rows_mut::<M>(0).copy_from(&(self.start + m.p * u));
-        y
+    fn rows(&self) -> usize {
+        M
     }
 
-    fn rate(&self, th: f64, i: usize, v: &SVector<f64, N>, dv: &SVector<f64, N>) -> f64 {
-        if i >= M {
-            return dv[i];
-        }
+    fn map(
+        &self,
+        th: f64,
+        v: &[f64],
+        dv: Option<&[f64]>,
+        y: &mut [f64],
+        at: usize,
+        rates: &mut [f64],
+    ) {
         let m = &self.lin.modal;
-        let (e, _) = self.propagators(th);
-        // d/dt (τφ₁(τB)g + E w) = E g + B E w + E w'.
-        let ew = m.apply(&e, &v.fixed_rows::<M>(0).into_owned());
-        let q = m.apply(&e, &(self.g + dv.fixed_rows::<M>(0))) + m.apply(&m.b, &ew);
-        m.p.row(i).dot(&q.transpose())
+        let (e, phi) = self.propagators(th);
+        let w = SVector::<f64, M>::from_column_slice(v);
+        let ew = m.apply(&e, &w);
+        let u = m.apply(&phi, &self.g) + ew;
+        y.copy_from_slice((self.start + m.p * u).as_slice());
+        if let Some(dv) = dv {
+            // d/dt (τφ₁(τB)g + E w) = E g + B E w + E w'.
+            let q = m.apply(&e, &(self.g + SVector::<f64, M>::from_column_slice(dv)))
+                + m.apply(&m.b, &ew);
+            for (r, out) in rates.iter_mut().enumerate() {
+                *out = m.p.row(at + r).dot(&q.transpose());
+            }
+        }
     }
 }
 

@@ -23,15 +23,26 @@ pub trait OdeSystem<const N: usize> {
     fn rhs(&self, t: f64, y: &SVector<f64, N>) -> SVector<f64, N>;
 }
 
-/// How an exponential step maps its polynomial v(θ) to the state:
-/// y(θ) = Φ(θ) v(θ) (see [`lawson`]).
+/// How an exponential step maps its polynomial v(θ) to the state on the
+/// first M components, the ones its linear part acts on (see [`lawson`]);
+/// the others are v(θ) itself.
 pub trait Propagator<const N: usize> {
     /// The dense samples this step asks for (θ = k/s, k = 1..s).
     fn samples(&self) -> usize;
-    /// y(θ) from v(θ).
-    fn state(&self, th: f64, v: &SVector<f64, N>) -> SVector<f64, N>;
-    /// Component i of dy/dt at θ from v(θ) and dv/dt(θ).
-    fn rate(&self, th: f64, i: usize, v: &SVector<f64, N>, dv: &SVector<f64, N>) -> f64;
+    /// M: the components the linear part acts on.
+    fn rows(&self) -> usize;
+    /// y(θ) on the first M components from v(θ)'s (both slices of length
+    /// M), and, when `dv` (dv/dt(θ) on the first M) is given, components
+    /// [at, at + rates.len()) of dy/dt (all below M) into `rates`.
+    fn map(
+        &self,
+        th: f64,
+        v: &[f64],
+        dv: Option<&[f64]>,
+        y: &mut [f64],
+        at: usize,
+        rates: &mut [f64],
+    );
 }
 
 /// Why an integration stopped early.
@@ -200,10 +211,18 @@ impl<const N: usize> Step<'_, N> {
     #[inline]
     pub fn state_rows<const M: usize>(&self, th: f64, at: usize) -> SVector<f64, M> {
         if let Some(p) = self.exp {
-            return p
-                .state(th, &self.poly_rows::<N>(th, 0))
-                .fixed_rows::<M>(at)
-                .into_owned();
+            let mut y = self.poly_rows::<N>(th, 0);
+            let v = y;
+            let m = p.rows();
+            p.map(
+                th,
+                &v.as_slice()[..m],
+                None,
+                &mut y.as_mut_slice()[..m],
+                0,
+                &mut [],
+            );
+            return y.fixed_rows::<M>(at).into_owned();
         }
         self.poly_rows::<M>(th, at)
     }
@@ -220,41 +239,90 @@ impl<const N: usize> Step<'_, N> {
         self.exp.map_or(default, |p| p.samples())
     }
 
-    /// The whole state at θ and components [at, at + R) of dy/dt.
-    pub fn sample<const R: usize>(&self, th: f64, at: usize) -> (SVector<f64, N>, SVector<f64, R>) {
-        let v = self.poly_rows::<N>(th, 0);
+    /// The first K components of y at θ and components [at, at + R) of
+    /// dy/dt (at + R ≤ K), in one pass; an exponential step needs K equal
+    /// to its linear part's M.
+    pub fn sample<const K: usize, const R: usize>(
+        &self,
+        th: f64,
+        at: usize,
+    ) -> (SVector<f64, K>, SVector<f64, R>) {
+        debug_assert!(at + R <= K);
+        let v = self.poly_rows::<K>(th, 0);
+        let dv = self.poly_derivative_rows::<K>(th);
         match self.exp {
             Some(p) => {
-                let dv = SVector::<f64, N>::from_fn(|i, _| self.poly_derivative_at(th, i));
-                let rates = SVector::<f64, R>::from_fn(|r, _| p.rate(th, at + r, &v, &dv));
-                (p.state(th, &v), rates)
+                debug_assert_eq!(p.rows(), K);
+                let (mut y, mut rates) = (SVector::<f64, K>::zeros(), SVector::<f64, R>::zeros());
+                p.map(
+                    th,
+                    v.as_slice(),
+                    Some(dv.as_slice()),
+                    y.as_mut_slice(),
+                    at,
+                    rates.as_mut_slice(),
+                );
+                (y, rates)
             }
-            None => (
-                v,
-                SVector::from_fn(|r, _| self.poly_derivative_at(th, at + r)),
-            ),
+            None => (v, dv.fixed_rows::<R>(at).into_owned()),
         }
     }
 
     #[inline]
     fn poly_rows<const M: usize>(&self, th: f64, at: usize) -> SVector<f64, M> {
         let th1 = 1.0 - th;
-        let r = |k: usize| self.rc[k].fixed_rows::<M>(at);
         let last = self.rc.len() - 1;
-        let mut acc = r(last).into_owned();
+        let mut acc = SVector::<f64, M>::from_column_slice(&self.rc[last].as_slice()[at..at + M]);
         for k in (0..last).rev() {
-            acc = r(k) + acc * if k % 2 == 0 { th } else { th1 };
+            let m = if k % 2 == 0 { th } else { th1 };
+            let r = &self.rc[k].as_slice()[at..at + M];
+            // In place (no temporaries): the same arithmetic as r + acc·m.
+            for (a, ri) in acc.iter_mut().zip(r) {
+                *a = ri + *a * m;
+            }
         }
         acc
+    }
+
+    /// Components [0, K) of dy/dt of the polynomial at θ (as
+    /// `poly_derivative_at`, row by row).
+    #[inline]
+    fn poly_derivative_rows<const K: usize>(&self, th: f64) -> SVector<f64, K> {
+        let th1 = 1.0 - th;
+        let mut out = SVector::<f64, K>::zeros();
+        if let [_, b, c, d, e] = self.rc {
+            for (i, o) in out.iter_mut().enumerate() {
+                let p = c[i] + (d[i] + e[i] * th1) * th;
+                let dp = d[i] + e[i] * (th1 - th);
+                *o = (b[i] + p * th1 + (dp * th1 - p) * th) / self.h;
+            }
+            return out;
+        }
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.poly_derivative_at(th, i);
+        }
+        out
     }
 
     /// Component i of dy/dt of the dense output at θ.
     #[inline]
     pub fn derivative_at(&self, th: f64, i: usize) -> f64 {
         if let Some(p) = self.exp {
-            let v = self.poly_rows::<N>(th, 0);
-            let dv = SVector::<f64, N>::from_fn(|k, _| self.poly_derivative_at(th, k));
-            return p.rate(th, i, &v, &dv);
+            let m = p.rows();
+            if i < m {
+                let v = self.poly_rows::<N>(th, 0);
+                let dv = self.poly_derivative_rows::<N>(th);
+                let (mut y, mut rate) = (v, [0.0]);
+                p.map(
+                    th,
+                    &v.as_slice()[..m],
+                    Some(&dv.as_slice()[..m]),
+                    &mut y.as_mut_slice()[..m],
+                    i,
+                    &mut rate,
+                );
+                return rate[0];
+            }
         }
         self.poly_derivative_at(th, i)
     }
