@@ -27,8 +27,8 @@
 
 use super::modal::{Blocks, Modal};
 use super::{
-    combine, initial_step, tableau, Control, Driver, IntegrateError, IntegrateStats, OdeSystem,
-    Propagator, Step, StepMode,
+    combine, dense_head, initial_step, tableau, Control, Driver, IntegrateError, IntegrateStats,
+    OdeSystem, Propagator, Step, StepMode,
 };
 use nalgebra::{SMatrix, SVector};
 
@@ -364,11 +364,7 @@ pub fn lawson5<const N: usize, const M: usize, S: OdeSystem<N>>(
         }
         // DOPRI5's dense output of w (w₁ = stage 6's input).
         let w1 = w0 + combine(&k[..6], tb.b) * h;
-        let dv = w1 - w0;
-        rc[0] = w0;
-        rc[1] = dv;
-        rc[2] = k[0] * h - dv;
-        rc[3] = dv - k[6] * h - rc[2];
+        dense_head(&w0, &w1, &k[0], &k[6], h, &mut rc);
         rc[4] = combine(&k, tb.d[0]) * h;
         let dense = LawsonDense::<N, M> {
             lin,

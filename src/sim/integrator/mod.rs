@@ -521,12 +521,27 @@ fn dense<const N: usize, P: Pair, S: OdeSystem<N>>(
         let yi = stage_input(y, &k[..i], tb.a[i], h);
         k[i] = sys.rhs(t + tb.c[i] * h, &yi);
     }
+    dense_head(y, y1, &k[0], &k[P::STAGES], h, rc);
+    P::dense_tail(k, h, &mut rc[4..]);
+}
+
+/// The first four coefficients of a Dormand–Prince dense output, from the
+/// step's ends and their derivatives k₀, k_end (Hermite's part; the pair's
+/// own coefficients follow).
+#[inline]
+pub(crate) fn dense_head<const N: usize>(
+    y: &SVector<f64, N>,
+    y1: &SVector<f64, N>,
+    k0: &SVector<f64, N>,
+    k_end: &SVector<f64, N>,
+    h: f64,
+    rc: &mut [SVector<f64, N>],
+) {
     let dy = y1 - y;
     rc[0] = *y;
     rc[1] = dy;
-    rc[2] = k[0] * h - dy;
-    rc[3] = dy - k[P::STAGES] * h - rc[2];
-    P::dense_tail(k, h, &mut rc[4..]);
+    rc[2] = k0 * h - dy;
+    rc[3] = dy - k_end * h - rc[2];
 }
 
 /// Hairer's starting step estimate for a method of the given order.
