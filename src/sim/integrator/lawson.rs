@@ -481,6 +481,36 @@ mod tests {
         assert!(st.accepted < 2000, "{} steps", st.accepted);
     }
 
+    /// Every dense sample θ = k/s the engine forms finds its cached
+    /// propagators, also where k/s·s rounds off k (first at k = 15,
+    /// s = 22): a miss would recompute exp(θhB) and φ₁ per sample.
+    #[test]
+    fn dense_samples_find_their_cached_propagators() {
+        let lin = LinearPart::<2>::at(&Forced, &Forced.linearisation_point()).unwrap();
+        let mut misses = 0;
+        for s in 1..=64 {
+            let mut rungs = Rungs::new(s);
+            let h = 1e-3; // short: the minimum sets the samples
+            let i = rungs.get(&lin, h);
+            let rung = &rungs.rungs[i];
+            assert_eq!(rung.samples, s);
+            let dense = LawsonDense::<3, 2> {
+                lin: &lin,
+                rung,
+                h,
+                start: SVector::zeros(),
+                g: SVector::zeros(),
+            };
+            for k in 1..s {
+                let th = k as f64 / s as f64;
+                if dense.propagators(th) != rung.dense[k - 1] {
+                    misses += 1;
+                }
+            }
+        }
+        assert_eq!(misses, 0);
+    }
+
     /// A free body under drag and a constant force, ẋ = v, v̇ = −cv + a:
     /// the linear part is singular (eigenvalue 0, no equilibrium), which
     /// the affine step τφ₁(τA)f takes without an inverse. Exact to 1e-12
