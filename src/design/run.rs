@@ -66,9 +66,6 @@ impl DesignOptions {
             resume: false,
             stop_after: None,
             interrupt: None,
-            // Constraints are scaled to O(1); a slew's maxima carry ~1e-6 of
-            // integration error between step sequences, so feasibility and
-            // activity are judged at that level.
             // Objective and constraints are scaled to O(1); a slew's maxima
             // carry ~1e-6 of integration error between step sequences, so
             // feasibility is judged at that level. A unit of scaled
