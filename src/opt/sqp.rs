@@ -17,6 +17,10 @@
 //! * **Step.** Backtracking on the ℓ1 merit φ = f + Σπᵢgᵢ⁺ + Σπⱼ|hⱼ| with
 //!   Powell's penalty update πᵢ = max(|λᵢ|, ½(πᵢ + |λᵢ|)) and Armijo's test
 //!   on its directional derivative; a failed evaluation halves the step.
+//!   A trial that fails it because the constraints curve away from their
+//!   linearisation is corrected with the constraints' values at the trial
+//!   (Fletcher's second-order correction), again from each correction
+//!   while the violation falls (at most six).
 //! * **Hessian.** Damped BFGS (Powell) on the Lagrangian's gradient, the
 //!   first matrix scaled by yᵀy/sᵀy (Shanno–Phua).
 //!
@@ -450,33 +454,12 @@ impl Sqp {
             // constraints' values at the trial point, c(x + d) − J d.
             let ratio = match ratio {
                 Some((r, et)) if r < set.armijo => {
-                    let dot = |row: &[f64]| row.iter().zip(&dir.d).map(|(a, b)| a * b).sum::<f64>();
-                    let gc: Vec<f64> =
-                        et.g.iter()
-                            .zip(&s.jac.dg)
-                            .map(|(g, row)| g - dot(row))
-                            .collect();
-                    let hc: Vec<f64> =
-                        et.h.iter()
-                            .zip(&s.jac.dh)
-                            .map(|(h, row)| h - dot(row))
-                            .collect();
-                    let rho = s.rho;
-                    let soc = self
-                        .direction_with(s, lo, hi, &gc, &hc)
-                        .map(|c| {
-                            (0..s.x.len())
-                                .map(|j| (s.x[j] + c.d[j]).clamp(lo[j], hi[j]))
-                                .collect::<Vec<f64>>()
-                        })
-                        .and_then(|xc| ctx.eval_trial(&xc).ok().map(|ec| (xc, ec)));
-                    s.rho = rho;
-                    match soc {
-                        Some((xc, ec)) if (merit0 - merit(&ec, s.rho)) / pred >= set.armijo => {
+                    match self.correct(s, ctx, lo, hi, &dir.d, &xt, &et, merit0, pred) {
+                        Some((xc, ec, rc)) => {
                             xt = xc;
-                            Some(((merit0 - merit(&ec, s.rho)) / pred, ec))
+                            Some((rc, ec))
                         }
-                        _ => Some((r, et)),
+                        None => Some((r, et)),
                     }
                 }
                 other => other,
@@ -529,6 +512,74 @@ impl Sqp {
                 }
             }
         }
+    }
+
+    /// Second-order corrections (Fletcher) of a rejected trial x + d: a
+    /// step rejected because the constraints curve away from their
+    /// linearisation (the Maratos effect near a solution, or a strongly
+    /// curved active constraint anywhere) is corrected by the QP with the
+    /// constraints' values at the trial point, c(xₜ) − J(xₜ − x). While a
+    /// correction is still rejected but lowers the violation, it is
+    /// corrected again from its own point (at most [`CORRECTIONS`], one
+    /// evaluation each against n + 1 for a shorter iteration). On the
+    /// residual windows just after T_req (one_beam's circular case 3,
+    /// two_beam_payload's) the violation of a first trial grows as |d|²,
+    /// and one correction held the steps to ~2e-2 for hundreds of
+    /// iterations. Returns the accepted point, its evaluation and merit
+    /// ratio.
+    #[allow(clippy::too_many_arguments)] // the step's natural inputs
+    fn correct<P: NlpProblem + ?Sized>(
+        &self,
+        s: &mut SqpState,
+        ctx: &mut Counted<'_, P>,
+        lo: &[f64],
+        hi: &[f64],
+        d: &[f64],
+        xt: &[f64],
+        et: &Evaluation,
+        merit0: f64,
+        pred: f64,
+    ) -> Option<(Vec<f64>, Evaluation, f64)> {
+        let set = &self.settings;
+        let (mut xk, mut ek) = (xt.to_vec(), et.clone());
+        for k in 0..CORRECTIONS {
+            // The first correction uses the QP's step d (the trial may be
+            // clamped to the bounds); later ones their own step from x.
+            let step: Vec<f64> = if k == 0 {
+                d.to_vec()
+            } else {
+                xk.iter().zip(&s.x).map(|(a, b)| a - b).collect()
+            };
+            let dot = |row: &[f64]| row.iter().zip(&step).map(|(a, b)| a * b).sum::<f64>();
+            let gc: Vec<f64> =
+                ek.g.iter()
+                    .zip(&s.jac.dg)
+                    .map(|(g, row)| g - dot(row))
+                    .collect();
+            let hc: Vec<f64> =
+                ek.h.iter()
+                    .zip(&s.jac.dh)
+                    .map(|(h, row)| h - dot(row))
+                    .collect();
+            // The correction's QP may raise ρ; the merit is the step's.
+            let rho = s.rho;
+            let c = self.direction_with(s, lo, hi, &gc, &hc);
+            s.rho = rho;
+            let c = c?;
+            let xc: Vec<f64> = (0..s.x.len())
+                .map(|j| (s.x[j] + c.d[j]).clamp(lo[j], hi[j]))
+                .collect();
+            let ec = ctx.eval_trial(&xc).ok()?;
+            let rc = (merit0 - merit(&ec, s.rho)) / pred;
+            if rc >= set.armijo {
+                return Some((xc, ec, rc));
+            }
+            if !(max_violation(&ec) < max_violation(&ek)) {
+                return None;
+            }
+            (xk, ek) = (xc, ec);
+        }
+        None
     }
 
     /// Before an iteration ends at an infeasible point (stalled, or a
@@ -857,6 +908,15 @@ const SLOW_LIMIT: usize = 10;
 /// box to be left out of the direction QP: well above round-off in g and
 /// its gradient.
 const REDUNDANT_ROW: f64 = 1e-8;
+
+/// Second-order corrections tried on one rejected trial step (see
+/// `Sqp::correct`). Measured on the seven one-beam problems: 1 (Fletcher's
+/// single correction) 43 471 slews over cases 3–5, 6 35 395 (−19 %; in the
+/// KS form 13 300 → 10 470), every run converged and verified with the
+/// same optima; 3, 10 and 20 gave 21 062 (a run wandering), 10 474 and
+/// 10 519 in the KS form — the loop mostly ends where the violation stops
+/// falling.
+const CORRECTIONS: usize = 6;
 
 /// The trust box's relative half-width below which no step is tried.
 const TRUST_MIN: f64 = 1e-12;
