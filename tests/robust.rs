@@ -220,7 +220,10 @@ fn sensitivities_predict_re_optimisation() {
     // the payload within 2 % (measured 0.6 % and 1.9 %; the run is
     // deterministic, so the margin is the model's, not noise); the hub
     // inertia's change is 50× smaller, so the re-optimised optimum's own
-    // tolerance weighs more: 15 % (measured 3.3 % and 8.8 %).
+    // tolerance weighs more: 15 % (measured 3.3 % and 8.8 %). Each side
+    // also carries the optimiser's own reproducibility of f*, 2e-4 of f*
+    // (two optimisations of case 3's valley, nearly flat in n0, ended
+    // 1.5e-4 of f* apart in session 10: 19 % of the hub's 9e-4 change).
     let moves: [(&str, &str, f64, f64); 2] = [
         ("payload.mass_kg", "mass", 0.005, 0.02),
         ("hub_inertia_kg_m2", "hub", 0.02 * 0.02, 0.15),
@@ -255,8 +258,9 @@ fn sensitivities_predict_re_optimisation() {
                 "{name}, {field} +{dp}: re-optimised {actual:e}, envelope {predicted:e} ({:.2} % apart)",
                 100.0 * (actual - predicted).abs() / predicted.abs()
             );
+            let f_star = nominal["cases"][case]["objective"].as_f64().unwrap();
             assert!(
-                (actual - predicted).abs() <= tol * predicted.abs(),
+                (actual - predicted).abs() <= tol * predicted.abs() + 2e-4 * f_star,
                 "{name}, {field} moved by {dp}: f* changed {actual:e}, the envelope theorem says {predicted:e}"
             );
         }
