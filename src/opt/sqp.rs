@@ -448,10 +448,7 @@ impl Sqp {
                 Ok(et) => Some(((merit0 - merit(&et, s.rho)) / pred, et)),
                 Err(_) => None,
             };
-            // Second-order correction (Fletcher): a step rejected because the
-            // constraints curve away from their linearisation (the Maratos
-            // effect near a solution) is corrected by the QP with the
-            // constraints' values at the trial point, c(x + d) − J d.
+            // A trial the curved constraints reject: see `Sqp::correct`.
             let ratio = match ratio {
                 Some((r, et)) if r < set.armijo => {
                     match self.correct(s, ctx, lo, hi, &dir.d, &xt, &et, merit0, pred) {
@@ -550,17 +547,15 @@ impl Sqp {
             } else {
                 xk.iter().zip(&s.x).map(|(a, b)| a - b).collect()
             };
-            let dot = |row: &[f64]| row.iter().zip(&step).map(|(a, b)| a * b).sum::<f64>();
-            let gc: Vec<f64> =
-                ek.g.iter()
-                    .zip(&s.jac.dg)
-                    .map(|(g, row)| g - dot(row))
-                    .collect();
-            let hc: Vec<f64> =
-                ek.h.iter()
-                    .zip(&s.jac.dh)
-                    .map(|(h, row)| h - dot(row))
-                    .collect();
+            // c(xₖ) − J(xₖ − x), row by row.
+            let shifted = |values: &[f64], rows: &[Vec<f64>]| -> Vec<f64> {
+                values
+                    .iter()
+                    .zip(rows)
+                    .map(|(v, row)| v - row.iter().zip(&step).map(|(a, b)| a * b).sum::<f64>())
+                    .collect()
+            };
+            let (gc, hc) = (shifted(&ek.g, &s.jac.dg), shifted(&ek.h, &s.jac.dh));
             // The correction's QP may raise ρ; the merit is the step's.
             let rho = s.rho;
             let c = self.direction_with(s, lo, hi, &gc, &hc);
