@@ -124,7 +124,7 @@ pub fn run(
     if resume && !dir.join("checkpoint.json").exists() && result_path.exists() {
         // Nothing to resume: the folder holds a finished run. Say whether it
         // is this problem's (then there is nothing to do) or another's.
-        let done = std::fs::read(&result_path)
+        let done = slewgear::fsutil::read_input(&result_path)
             .ok()
             .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
             .and_then(|v| v.get("problem_hash")?.as_str().map(str::to_string));
@@ -147,7 +147,7 @@ pub fn run(
     }
     // Another problem's result is never replaced silently.
     if result_path.exists() && !force {
-        let held = std::fs::read(&result_path)
+        let held = slewgear::fsutil::read_input(&result_path)
             .ok()
             .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok());
         let hash = held
@@ -198,17 +198,31 @@ pub fn run(
     }
     let result = run_design(&p, &opts, &mut observer).map_err(|e| {
         bar.finish_and_clear();
-        let code = match e {
-            DesignError::Study(_)
-            | DesignError::NoDesign
-            | DesignError::BadCheckpoint(_)
-            | DesignError::Scenario(_) => 2,
-            DesignError::Interrupted { .. } => 3,
-            _ => 1,
-        };
-        Failure {
-            code,
-            msg: e.to_string(),
+        // Bad input names the problem file (and the field, where one is
+        // to blame); a checkpoint's error names the checkpoint.
+        let file = path.display();
+        match e {
+            DesignError::Study(e) => crate::simulate_cmd::study_fail(path, e),
+            DesignError::NoDesign => Failure {
+                code: 2,
+                msg: format!("{file}: design: missing: a design run needs a design section"),
+            },
+            DesignError::Scenario(_) => Failure {
+                code: 2,
+                msg: format!("{file}: {e}"),
+            },
+            DesignError::BadCheckpoint(_) => Failure {
+                code: 2,
+                msg: e.to_string(),
+            },
+            DesignError::Interrupted { .. } => Failure {
+                code: 3,
+                msg: e.to_string(),
+            },
+            _ => Failure {
+                code: 1,
+                msg: e.to_string(),
+            },
         }
     })?;
     bar.finish_and_clear();

@@ -3,7 +3,8 @@
 //! an interrupted run) never sees half a file; an output folder is held by
 //! one run at a time (a lock file with the holder's pid), and what a killed
 //! run left behind (temporary files, a stale lock) is cleared by the next.
-//! Every error names the path it is about.
+//! Input files are read through [`read_input`]: regular files of bounded
+//! size only. Every error names the path it is about.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -11,6 +12,42 @@ use std::path::{Path, PathBuf};
 /// An I/O error with the path it happened on.
 fn at(path: &Path, e: std::io::Error) -> std::io::Error {
     std::io::Error::new(e.kind(), format!("{}: {e}", path.display()))
+}
+
+/// The most bytes an input file (problem, design, result, checkpoint,
+/// sweep record) may have: they are kilobytes, a long run's result or
+/// checkpoint a few megabytes.
+pub const MAX_INPUT_BYTES: u64 = 64 << 20;
+
+/// Reads an input file whole: a regular file (not a folder, FIFO or
+/// device, which would block or never end) of at most
+/// [`MAX_INPUT_BYTES`].
+pub fn read_input(path: &Path) -> std::io::Result<Vec<u8>> {
+    use std::io::{Error, ErrorKind, Read};
+    if !std::fs::metadata(path)?.is_file() {
+        return Err(Error::new(ErrorKind::InvalidInput, "not a regular file"));
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)?
+        .take(MAX_INPUT_BYTES + 1)
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(Error::new(
+            ErrorKind::InvalidData,
+            format!("larger than {} MiB", MAX_INPUT_BYTES >> 20),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// [`read_input`] as UTF-8 text.
+pub fn read_input_text(path: &Path) -> std::io::Result<String> {
+    String::from_utf8(read_input(path)?).map_err(|_| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            "stream did not contain valid UTF-8",
+        )
+    })
 }
 
 /// An `--out` option's value, checked when the command line is read (a

@@ -27,12 +27,13 @@ fn bad(file: &Path, path: &str, reason: impl Into<String>) -> Failure {
 /// The designs to evaluate: a result.json's optimised cases (3, 4, 5), or
 /// the one design of a design file.
 pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
-    let text = std::fs::read_to_string(path).map_err(|e| Failure {
+    let text = slewgear::fsutil::read_input_text(path).map_err(|e| Failure {
         code: 2,
         msg: format!("{}: cannot read: {e}", path.display()),
     })?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     let v: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| bad(path, "", format!("not JSON: {e}")))?;
+        serde_json::from_str(text).map_err(|e| bad(path, "", format!("not JSON: {e}")))?;
     if v.get("format").and_then(|f| f.as_str()) != Some(RESULT_FORMAT) {
         let design = problem::load_design(path)?;
         return Ok(vec![Candidate {
@@ -128,10 +129,8 @@ pub fn run(
     let designs = candidates(design)?;
     // A design that does not fit the nominal problem is bad input, not a
     // failed sample.
-    let nominal = slewgear::study::Study::new(&p).map_err(|e| Failure {
-        code: 2,
-        msg: e.to_string(),
-    })?;
+    let nominal =
+        slewgear::study::Study::new(&p).map_err(|e| crate::simulate_cmd::study_fail(path, e))?;
     for c in &designs {
         nominal.apply_design(&c.design).map_err(|e| Failure {
             code: 2,
@@ -155,6 +154,23 @@ pub fn run(
     let r = evaluate_into(&p, &designs, samples, seed, &dir, quiet)?;
     println!("{}", summary(&r));
     println!("written to {}", dir.display());
+    // Statistics of no sample are no result: say so in the exit code.
+    let empty: Vec<&str> = r
+        .designs
+        .iter()
+        .filter(|d| d.failed_samples == r.samples)
+        .map(|d| d.name.as_str())
+        .collect();
+    if !empty.is_empty() {
+        return Err(Failure {
+            code: 4,
+            msg: format!(
+                "no sample could be simulated for {}: the uncertainty's range makes plants \
+                 the design cannot slew (or whose LQR fails); narrow `uncertainty`",
+                empty.join(", ")
+            ),
+        });
+    }
     Ok(())
 }
 

@@ -26,6 +26,33 @@ pub(crate) fn study_fail(path: &Path, e: StudyError) -> Failure {
     }
 }
 
+/// A slew the integrator could not finish within the problem file's
+/// `simulation` settings is the file's to change (exit 2, naming the
+/// field); anything else is a failed simulation (exit 1).
+fn slew_fail(path: &Path, case: &str, e: slewgear::sim::SimError) -> Failure {
+    use slewgear::sim::integrator::IntegrateError;
+    use slewgear::sim::SimError;
+    let field = match &e {
+        SimError::Integrate(IntegrateError::MaxSteps(_)) => Some(
+            "simulation.max_steps: the slew needs more steps (raise it; or the gains make the loop too fast)",
+        ),
+        SimError::Integrate(IntegrateError::StepUnderflow(_)) => Some(
+            "simulation.atol/rtol: the step size underflowed (tolerances too tight, or the loop too fast)",
+        ),
+        _ => None,
+    };
+    match field {
+        Some(f) => Failure {
+            code: 2,
+            msg: format!("{}: {f}: {case} slew failed: {e}", path.display()),
+        },
+        None => Failure {
+            code: 1,
+            msg: format!("{case} slew failed: {e}"),
+        },
+    }
+}
+
 struct Run {
     case: &'static str,
     plant: Plant,
@@ -76,10 +103,9 @@ pub fn run(
             history: out.is_some(),
             ..RunOptions::default()
         };
-        let outcome = study.run(&plant, &gains, opts, None).map_err(|e| Failure {
-            code: 1,
-            msg: format!("{case} slew failed: {e}"),
-        })?;
+        let outcome = study
+            .run(&plant, &gains, opts, None)
+            .map_err(|e| slew_fail(path, case, e))?;
         let eigs = study.closed_loop_eigs(&plant, &gains);
         runs.push(Run {
             case,

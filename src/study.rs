@@ -21,6 +21,31 @@ use nalgebra::{DMatrix, DVector};
 /// A design's gains may be at most this many times the largest LQR gain.
 pub const MAX_GAIN_OVER_G0: f64 = 1e6;
 
+/// Gains (rows of G at `path`) that are not finite or are beyond
+/// [`MAX_GAIN_OVER_G0`] × the largest |G₀ᵢⱼ|: beyond a million times the
+/// largest LQR gain a loop is no design (its poles leave the integrator
+/// nothing but step-size underflow).
+fn gain_errors(path: &str, gains: &[Vec<f64>], g0: &DMatrix<f64>) -> Vec<FieldError> {
+    let most = MAX_GAIN_OVER_G0 * g0.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+    let mut errs = Vec::new();
+    for (i, row) in gains.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            let reason = if !v.is_finite() {
+                format!("must be finite, got {v}")
+            } else if v.abs() > most {
+                format!("{v:e} is beyond {most:.3e} ({MAX_GAIN_OVER_G0:e} × the largest LQR gain)")
+            } else {
+                continue;
+            };
+            errs.push(FieldError {
+                path: format!("{path}[{i}][{j}]"),
+                reason,
+            });
+        }
+    }
+    errs
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
     #[error("this problem has no plant: {0}")]
@@ -61,10 +86,12 @@ impl OneBeamStudy {
             }
             None => return Err(StudyError::NoPlant(problem.name.clone())),
         };
-        let ctrl = problem
-            .control
-            .as_ref()
-            .ok_or_else(|| StudyError::NoPlant("no control section".into()))?;
+        let ctrl = problem.control.as_ref().ok_or_else(|| {
+            StudyError::Invalid(vec![FieldError {
+                path: "control".into(),
+                reason: "missing: a plant needs its control section (LQR weights)".into(),
+            }])
+        })?;
         let pair = &problem.pairs[0];
         let joint = &problem.slew.joints[0];
         let circular = OneBeam::new(spec, &problem.slew, SlewGear::from_spec(pair, joint, true));
@@ -252,10 +279,12 @@ impl TwoBeamStudy {
                 )))
             }
         };
-        let ctrl = problem
-            .control
-            .as_ref()
-            .ok_or_else(|| StudyError::NoPlant("no control section".into()))?;
+        let ctrl = problem.control.as_ref().ok_or_else(|| {
+            StudyError::Invalid(vec![FieldError {
+                path: "control".into(),
+                reason: "missing: a plant needs its control section (LQR weights)".into(),
+            }])
+        })?;
         let gears = |circular: bool| {
             [0, 1]
                 .map(|k| SlewGear::from_spec(&problem.pairs[k], &problem.slew.joints[k], circular))
@@ -621,10 +650,18 @@ impl From<TwoBeamStudy> for Study {
 impl Study {
     /// The study of the structure the problem's plant section names.
     pub fn new(problem: &ProblemSpec) -> Result<Self, StudyError> {
-        match &problem.plant {
-            Some(PlantSpec::TwoBeam(_)) => Ok(TwoBeamStudy::new(problem)?.into()),
-            _ => Ok(OneBeamStudy::new(problem)?.into()),
+        let study: Study = match &problem.plant {
+            Some(PlantSpec::TwoBeam(_)) => TwoBeamStudy::new(problem)?.into(),
+            _ => OneBeamStudy::new(problem)?.into(),
+        };
+        // The problem file's own gains obey the design files' bound.
+        if let Some(g) = problem.control.as_ref().and_then(|c| c.gains.as_ref()) {
+            let errs = gain_errors("control.gains", g, &study.lqr().g0);
+            if !errs.is_empty() {
+                return Err(StudyError::Invalid(errs));
+            }
         }
+        Ok(study)
     }
     pub fn problem(&self) -> &ProblemSpec {
         &self.problem
@@ -758,27 +795,7 @@ impl Study {
                 span,
             ));
         }
-        // Beyond a million times the largest LQR gain a loop is no design
-        // (its poles leave the integrator nothing but step-size underflow).
-        let g0 = &self.lqr().g0;
-        let most = MAX_GAIN_OVER_G0 * g0.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-        for (i, row) in d.gains.iter().enumerate() {
-            for (j, v) in row.iter().enumerate() {
-                if !v.is_finite() {
-                    errs.push(FieldError {
-                        path: format!("gains[{i}][{j}]"),
-                        reason: format!("must be finite, got {v}"),
-                    });
-                } else if v.abs() > most {
-                    errs.push(FieldError {
-                        path: format!("gains[{i}][{j}]"),
-                        reason: format!(
-                            "{v:e} is beyond {most:.3e} ({MAX_GAIN_OVER_G0:e} × the largest LQR gain)"
-                        ),
-                    });
-                }
-            }
-        }
+        errs.extend(gain_errors("gains", &d.gains, &self.lqr().g0));
         if !errs.is_empty() {
             return Err(StudyError::Invalid(errs));
         }

@@ -372,7 +372,8 @@ pub fn warm_start_from(path: &Path, base_hash: &str) -> Result<WarmStart, FieldE
         path: field.into(),
         reason: format!("{}: {reason}", path.display()),
     };
-    let text = std::fs::read_to_string(path).map_err(|e| bad("", format!("cannot read: {e}")))?;
+    let text =
+        crate::fsutil::read_input_text(path).map_err(|e| bad("", format!("cannot read: {e}")))?;
     let v: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| bad("", format!("not JSON: {e}")))?;
     if v.get("format").and_then(|f| f.as_str()) != Some(problem::RESULT_FORMAT) {
@@ -600,7 +601,8 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, MergeErro
         file: path.display().to_string(),
         reason,
     };
-    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let text =
+        crate::fsutil::read_input_text(path).map_err(|e| bad(format!("cannot read: {e}")))?;
     crate::problem::read_object(&text).map_err(|e| bad(format!("{}: {}", e.path, e.reason)))
 }
 

@@ -320,7 +320,7 @@ fn run_point(
         .map_err(|es| invalid(&format!("point {i} ({})", points.describe(i)), es))?;
     let hash = problem_hash(&prob);
     if rec_path.exists() {
-        let text = std::fs::read_to_string(&rec_path).map_err(io_at(&rec_path))?;
+        let text = slewgear::fsutil::read_input_text(&rec_path).map_err(io_at(&rec_path))?;
         match serde_json::from_str::<PointRecord>(&text) {
             Ok(r)
                 if r.sweep_hash == points.sweep_hash && r.problem_hash == hash && r.index == i =>

@@ -5,6 +5,8 @@
 //! `--resume` on a finished folder, the folder lock, temporary files a
 //! killed run left, and stale results. Every refusal exits 2 with the path.
 
+mod common;
+
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -17,13 +19,7 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn run(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
-        .args(args)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!err.contains("panicked"), "{err}");
-    out
+    common::slewgear_no_panic(args)
 }
 
 fn stderr(o: &Output) -> String {

@@ -863,7 +863,7 @@ mod tests {
                     rejected_steps: 0,
                     evaluations: 0,
                 },
-                plan: StepPlan { legs: Vec::new() },
+                plan: StepPlan::default(),
                 histories: Vec::new(),
             },
             constraints: gs

@@ -560,7 +560,7 @@ impl Checkpoint {
     /// Reads a checkpoint: `None` when there is none; an unreadable,
     /// foreign, edited or other-format file is refused.
     fn load(path: &Path, problem_hash: &str) -> Result<Option<Self>, DesignError> {
-        let bytes = match std::fs::read(path) {
+        let bytes = match crate::fsutil::read_input(path) {
             Ok(b) => b,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => {
@@ -1595,7 +1595,7 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
 pub fn load_result(path: &Path) -> Result<DesignResult, crate::problem::ProblemError> {
     use crate::problem::{FieldError, ProblemError, RESULT_FORMAT};
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ProblemError::Io {
+    let text = crate::fsutil::read_input_text(path).map_err(|source| ProblemError::Io {
         file: file.clone(),
         source,
     })?;
@@ -1603,8 +1603,9 @@ pub fn load_result(path: &Path) -> Result<DesignResult, crate::problem::ProblemE
         file: file.clone(),
         errors: vec![FieldError { path, reason }],
     };
-    let value: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| invalid(String::new(), format!("not JSON: {e}")))?;
+    let value: serde_json::Value =
+        serde_json::from_str(text.strip_prefix('\u{feff}').unwrap_or(&text))
+            .map_err(|e| invalid(String::new(), format!("not JSON: {e}")))?;
     match value.get("format").and_then(|f| f.as_str()) {
         Some(RESULT_FORMAT) => {}
         Some(other) => {

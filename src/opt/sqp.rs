@@ -299,6 +299,13 @@ impl Sqp {
             match self.iterate(&mut s, &mut ctx, &lo, &hi) {
                 Step::Accepted { step } => self.record(&mut s, observers, &ctx, step, 1.0),
                 Step::Stop(st) => {
+                    let st = match st {
+                        Status::Stalled => self.certify(&mut s, &mut ctx, &lo, &hi),
+                        other => Some(other),
+                    };
+                    let Some(st) = st else {
+                        continue;
+                    };
                     status = st;
                     self.record(&mut s, observers, &ctx, 0.0, 0.0);
                     break;
@@ -367,7 +374,7 @@ impl Sqp {
                 None
             };
             if let Some(m) = unboxed.as_ref().or((!dir.at_trust).then_some(&dir)) {
-                s.kkt = kkt_residual(s, m, lo, hi);
+                s.kkt = kkt_residual(s, &m.lambda_g, &m.lambda_h, &m.mu, lo, hi);
                 s.lambda_g.clone_from(&m.lambda_g);
                 s.lambda_h.clone_from(&m.lambda_h);
                 s.bound_multipliers.clone_from(&m.mu);
@@ -378,35 +385,13 @@ impl Sqp {
                     // iteration goes on with the point's own — a
                     // discretisation can hide a feature (a new peak) that
                     // the point's own shows.
-                    if ctx.base.is_some() && s.base_x != s.x && !refreshed {
-                        let x = s.x.clone();
-                        let fresh = ctx
-                            .rebase(&x, s.e.clone())
-                            .and_then(|e| ctx.derivatives(&x, &e).map(|j| (e, j)));
-                        let Ok((e, j)) = fresh else {
-                            return Step::Stop(stall(viol, tol));
-                        };
-                        let gap = (e.f - s.e.f)
-                            .abs()
-                            .max(
-                                e.g.iter()
-                                    .zip(&s.e.g)
-                                    .fold(0.0, |a, (u, v)| a.max((u - v).abs())),
-                            )
-                            .max(
-                                e.h.iter()
-                                    .zip(&s.e.h)
-                                    .fold(0.0, |a, (u, v)| a.max((u - v).abs())),
-                            );
+                    if !refreshed {
                         refreshed = true;
-                        if gap > set.context_agreement {
-                            s.base_x = x;
-                            s.e = e;
-                            s.jac = j;
-                            continue;
+                        match self.own_discretisation_agrees(s, ctx) {
+                            Some(true) => {}
+                            Some(false) => continue,
+                            None => return Step::Stop(stall(viol, tol)),
                         }
-                        // They agree: the point converged, on the
-                        // discretisation its values and KKT test refer to.
                     }
                     return Step::Stop(Status::Converged);
                 }
@@ -605,6 +590,76 @@ impl Sqp {
                 s.trust = trust;
                 false
             }
+        }
+    }
+
+    /// Whether the point's own discretisation agrees with the frozen one
+    /// its values and KKT test were made on (to `context_agreement` in f
+    /// and every g and h): trivially so without a context or where the
+    /// context is the point's own. When they disagree, the point's own
+    /// evaluation and derivatives replace them (`Some(false)`); `None`
+    /// when they cannot be evaluated.
+    fn own_discretisation_agrees<P: NlpProblem + ?Sized>(
+        &self,
+        s: &mut SqpState,
+        ctx: &mut Counted<'_, P>,
+    ) -> Option<bool> {
+        if ctx.base.is_none() || s.base_x == s.x {
+            return Some(true);
+        }
+        let x = s.x.clone();
+        let (e, j) = ctx
+            .rebase(&x, s.e.clone())
+            .and_then(|e| ctx.derivatives(&x, &e).map(|j| (e, j)))
+            .ok()?;
+        let worst = |a: &[f64], b: &[f64]| {
+            a.iter()
+                .zip(b)
+                .fold(0.0, |w, (u, v)| f64::max(w, (u - v).abs()))
+        };
+        let gap = (e.f - s.e.f)
+            .abs()
+            .max(worst(&e.g, &s.e.g))
+            .max(worst(&e.h, &s.e.h));
+        if gap > self.settings.context_agreement {
+            s.base_x = x;
+            s.e = e;
+            s.jac = j;
+            return Some(false);
+        }
+        Some(true)
+    }
+
+    /// A run about to end `stalled` (feasible, no acceptable step) is
+    /// tested once more with the multipliers that fit the KKT conditions
+    /// best at its point ([`best_multipliers`]): the last QP's are one
+    /// choice of many, and a stall leaves them from a QP whose active set
+    /// flips between nearly active rows (two_beam_payload's circular case
+    /// ended with KKT residuals between 9e-5 and 4e-3 at points 1e-8
+    /// apart, with f settled to 1e-12). Where the best ones pass the test
+    /// the point is a KKT point: `converged`, once its own discretisation
+    /// agrees. `None`: it did not agree, go on from its own.
+    fn certify<P: NlpProblem + ?Sized>(
+        &self,
+        s: &mut SqpState,
+        ctx: &mut Counted<'_, P>,
+        lo: &[f64],
+        hi: &[f64],
+    ) -> Option<Status> {
+        if let Some((lg, lh, mu)) = best_multipliers(&s.x, &s.e, &s.jac, lo, hi) {
+            let kkt = kkt_residual(s, &lg, &lh, &mu, lo, hi);
+            if kkt < s.kkt {
+                s.kkt = kkt;
+                (s.lambda_g, s.lambda_h, s.bound_multipliers) = (lg, lh, mu);
+            }
+        }
+        if !(s.kkt <= self.settings.kkt_tolerance) {
+            return Some(Status::Stalled);
+        }
+        match self.own_discretisation_agrees(s, ctx) {
+            Some(true) => Some(Status::Converged),
+            Some(false) => None,
+            None => Some(Status::Stalled),
         }
     }
 
@@ -953,40 +1008,176 @@ fn predicted_reduction(s: &SqpState, d: &[f64]) -> f64 {
     v
 }
 
-/// Stationarity and complementarity at the state's point with the QP's
-/// multipliers (scaled objective units).
-fn kkt_residual(s: &SqpState, dir: &Direction, lo: &[f64], hi: &[f64]) -> f64 {
-    let n = s.x.len();
+/// Stationarity and complementarity at the state's point with
+/// multipliers λ (g), ν (h) and μ (bounds; positive at a lower bound), in
+/// scaled objective units.
+fn kkt_residual(s: &SqpState, lg: &[f64], lh: &[f64], mu: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
+    kkt_at(&s.x, &s.e, &s.jac, (lg, lh, mu), lo, hi)
+}
+
+/// [`kkt_residual`] at a point x with its evaluation and Jacobians.
+fn kkt_at(
+    x: &[f64],
+    e: &Evaluation,
+    jac: &Jacobian,
+    (lg, lh, mu): (&[f64], &[f64], &[f64]),
+    lo: &[f64],
+    hi: &[f64],
+) -> f64 {
+    let n = x.len();
     let mut worst = 0.0f64;
     for i in 0..n {
-        let st = s.jac.df[i]
-            + s.jac
-                .dg
-                .iter()
-                .zip(&dir.lambda_g)
-                .map(|(r, l)| r[i] * l)
-                .sum::<f64>()
-            + s.jac
-                .dh
-                .iter()
-                .zip(&dir.lambda_h)
-                .map(|(r, l)| r[i] * l)
-                .sum::<f64>()
-            - dir.mu[i];
+        let st = jac.df[i]
+            + jac.dg.iter().zip(lg).map(|(r, l)| r[i] * l).sum::<f64>()
+            + jac.dh.iter().zip(lh).map(|(r, l)| r[i] * l).sum::<f64>()
+            - mu[i];
         worst = worst.max(st.abs());
-        let gap = if dir.mu[i] > 0.0 {
-            s.x[i] - lo[i]
+        let gap = if mu[i] > 0.0 {
+            x[i] - lo[i]
         } else {
-            hi[i] - s.x[i]
+            hi[i] - x[i]
         };
-        if dir.mu[i] != 0.0 {
-            worst = worst.max((dir.mu[i] * gap.min(1.0)).abs());
+        if mu[i] != 0.0 {
+            worst = worst.max((mu[i] * gap.min(1.0)).abs());
         }
     }
-    for (g, l) in s.e.g.iter().zip(&dir.lambda_g) {
+    for (g, l) in e.g.iter().zip(lg) {
         worst = worst.max((l * g.min(0.0)).abs());
     }
     worst
+}
+
+/// Rows and bounds within this (scaled) of being active take part in
+/// [`best_multipliers`]; the others keep a zero multiplier.
+const NEAR_ACTIVE: f64 = 1e-3;
+
+/// The multipliers (λ ≥ 0, ν, μ) that fit the KKT conditions best at the
+/// state's point, in least squares: min ‖∇f + J_gᵀλ + J_hᵀν − μ‖² +
+/// Σ(λᵢ gᵢ)² + Σ(μⱼ gapⱼ)², over the rows with gᵢ ≥ −[`NEAR_ACTIVE`] and
+/// the variables that near a bound (μⱼ of that bound's sign), solved as a
+/// QP on the normal equations. `None` when the QP fails.
+type Multipliers = (Vec<f64>, Vec<f64>, Vec<f64>);
+
+fn best_multipliers(
+    x: &[f64],
+    e: &Evaluation,
+    jac: &Jacobian,
+    lo: &[f64],
+    hi: &[f64],
+) -> Option<Multipliers> {
+    let n = x.len();
+    let rows: Vec<usize> = (0..e.g.len()).filter(|&i| e.g[i] >= -NEAR_ACTIVE).collect();
+    // Per variable near a bound: (index, sign of μ, gap).
+    let bounds: Vec<(usize, f64, f64)> = (0..n)
+        .filter_map(|j| {
+            let (dl, du) = (x[j] - lo[j], hi[j] - x[j]);
+            if dl <= du && dl <= NEAR_ACTIVE {
+                Some((j, 1.0, dl.min(1.0)))
+            } else if du <= NEAR_ACTIVE {
+                Some((j, -1.0, du.min(1.0)))
+            } else {
+                None
+            }
+        })
+        .collect();
+    let (kg, kh) = (rows.len(), e.h.len());
+    let k = kg + kh + bounds.len();
+    if k == 0 {
+        return Some((vec![0.0; e.g.len()], vec![], vec![0.0; n]));
+    }
+    // Columns of the residual's linear map A (n stationarity rows, then
+    // one complementarity row per multiplier that has one) and b = ∇f.
+    let m = n + kg + bounds.len();
+    let mut a = vec![vec![0.0; k]; m];
+    let mut b = vec![0.0; m];
+    b[..n].copy_from_slice(&jac.df);
+    for (c, &i) in rows.iter().enumerate() {
+        for (r, v) in jac.dg[i].iter().enumerate() {
+            a[r][c] = *v;
+        }
+        a[n + c][c] = e.g[i].min(0.0);
+    }
+    for (c, row) in jac.dh.iter().enumerate() {
+        for (r, v) in row.iter().enumerate() {
+            a[r][kg + c] = *v;
+        }
+    }
+    for (c, &(j, sign, gap)) in bounds.iter().enumerate() {
+        a[j][kg + kh + c] = -sign;
+        a[n + kg + c][kg + kh + c] = gap;
+    }
+    // ½zᵀ(AᵀA)z + (Aᵀb)ᵀz subject to z ≥ 0 on λ and on |μ|.
+    let h: Vec<Vec<f64>> = (0..k)
+        .map(|p| {
+            (0..k)
+                .map(|q| (0..m).map(|r| a[r][p] * a[r][q]).sum())
+                .collect()
+        })
+        .collect();
+    let q: Vec<f64> = (0..k)
+        .map(|p| (0..m).map(|r| a[r][p] * b[r]).sum())
+        .collect();
+    if !h.iter().flatten().chain(&q).all(|v| v.is_finite()) {
+        return None;
+    }
+    let signed: Vec<usize> = (0..kg).chain(kg + kh..k).collect();
+    let cons: Vec<Vec<f64>> = signed
+        .iter()
+        .map(|&p| {
+            let mut row = vec![0.0; k];
+            row[p] = -1.0;
+            row
+        })
+        .collect();
+    let sol = solve_qp(&h, &q, &cons, &vec![0.0; signed.len()]);
+    if !sol.solved || !sol.d.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    // The interior-point solution sits slightly inside z ≥ 0 (a residual
+    // of ~1e-7): polished by least squares on its support (the signed
+    // multipliers above 1e-6 of the largest, and ν), kept where that stays
+    // of the right sign.
+    let ipm = sol.d;
+    let mut z = ipm.clone();
+    let big = signed.iter().fold(0.0f64, |a, &p| a.max(z[p]));
+    let support: Vec<usize> = (0..k)
+        .filter(|&p| (kg..kg + kh).contains(&p) || z[p] > 1e-6 * big)
+        .collect();
+    if !support.is_empty() {
+        let am = DMatrix::from_fn(m, support.len(), |r, c| a[r][support[c]]);
+        let rhs = -DVector::from_column_slice(&b);
+        if let Ok(zs) = am.svd(true, true).solve(&rhs, 1e-14) {
+            let ok = support
+                .iter()
+                .zip(zs.iter())
+                .all(|(&p, v)| v.is_finite() && ((kg..kg + kh).contains(&p) || *v >= 0.0));
+            if ok {
+                z.iter_mut().for_each(|v| *v = 0.0);
+                for (&p, v) in support.iter().zip(zs.iter()) {
+                    z[p] = *v;
+                }
+            }
+        }
+    }
+    let unpack = |z: &[f64]| -> Multipliers {
+        let mut lg = vec![0.0; e.g.len()];
+        for (c, &i) in rows.iter().enumerate() {
+            lg[i] = z[c].max(0.0);
+        }
+        let lh = z[kg..kg + kh].to_vec();
+        let mut mu = vec![0.0; n];
+        for (c, &(j, sign, _)) in bounds.iter().enumerate() {
+            mu[j] = sign * z[kg + kh + c].max(0.0);
+        }
+        (lg, lh, mu)
+    };
+    let residual = |m: &Multipliers| kkt_at(x, e, jac, (&m.0, &m.1, &m.2), lo, hi);
+    let (polished, raw) = (unpack(&z), unpack(&ipm));
+    Some(if residual(&polished) <= residual(&raw) {
+        polished
+    } else {
+        raw
+    })
 }
 
 /// Damped BFGS update of B (Powell's damping keeps B positive definite).
@@ -1008,4 +1199,39 @@ pub(crate) fn bfgs_update(b: &mut DMatrix<f64>, s: &DVector<f64>, y: &DVector<f6
         return;
     }
     *b += &y * y.transpose() / sy - &bs * bs.transpose() / sbs;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// min x₀ + x₁ s.t. 1 − x₀ − x₁ ≤ 0 (active, written twice: the QP
+    /// may split λ = 1 between the copies any way), −x₀ ≤ 0.5 (slack),
+    /// x₁ ≥ 0 at its bound: the best fit leaves no residual, puts nothing
+    /// on the slack row and is never worse than another choice.
+    #[test]
+    fn the_best_multipliers_fit_the_kkt_conditions() {
+        let x = [1.0, 0.0];
+        let e = Evaluation {
+            f: 1.0,
+            g: vec![0.0, 0.0, -0.5],
+            h: vec![],
+        };
+        let jac = Jacobian {
+            df: vec![1.0, 1.0],
+            dg: vec![vec![-1.0, -1.0], vec![-1.0, -1.0], vec![-1.0, 0.0]],
+            dh: vec![],
+        };
+        let (lo, hi) = ([-10.0, 0.0], [10.0, 10.0]);
+        let (lg, lh, mu) = best_multipliers(&x, &e, &jac, &lo, &hi).unwrap();
+        let kkt = kkt_at(&x, &e, &jac, (&lg, &lh, &mu), &lo, &hi);
+        assert!(kkt < 1e-12, "kkt {kkt}: λ {lg:?}, μ {mu:?}");
+        assert!((lg[0] + lg[1] - 1.0).abs() < 1e-6, "{lg:?}");
+        assert!(lg[2].abs() < 1e-7, "{lg:?}");
+        assert!(lg.iter().all(|l| *l >= 0.0) && mu[1] >= 0.0);
+        // Multipliers a QP could leave: λ on the slack row, none on the
+        // active ones; their residual is worse.
+        let other = kkt_at(&x, &e, &jac, (&[0.0, 0.0, 1.0], &[], &[0.0, 1.0]), &lo, &hi);
+        assert!(other > 0.4, "{other}");
+    }
 }

@@ -80,7 +80,7 @@ pub fn read_object<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, Fiel
 /// Reads and validates a problem file.
 pub fn load(path: &Path) -> Result<ProblemSpec, ProblemError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ProblemError::Io {
+    let text = crate::fsutil::read_input_text(path).map_err(|source| ProblemError::Io {
         file: file.clone(),
         source,
     })?;
@@ -111,7 +111,7 @@ pub const MAX_MULTISTART: usize = 1024;
 /// applied ([`crate::study::Study::apply_design`], `gear --design`).
 pub fn load_design(path: &Path) -> Result<DesignFileSpec, ProblemError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ProblemError::Io {
+    let text = crate::fsutil::read_input_text(path).map_err(|source| ProblemError::Io {
         file: file.clone(),
         source,
     })?;
@@ -119,17 +119,23 @@ pub fn load_design(path: &Path) -> Result<DesignFileSpec, ProblemError> {
         file: file.clone(),
         errors: vec![FieldError { path, reason }],
     };
-    let value: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| invalid(String::new(), format!("not JSON: {e}")))?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+    let value: serde_json::Value =
+        serde_json::from_str(text).map_err(|e| invalid(String::new(), format!("not JSON: {e}")))?;
     if !value.is_object() {
         return Err(invalid(
             String::new(),
             "not a JSON object (the file holds one `{…}`)".into(),
         ));
     }
-    let (value, prefix) = match value.get("format").and_then(|f| f.as_str()) {
+    let nested = match value.get("format").and_then(|f| f.as_str()) {
         Some(RESULT_FORMAT) => match value.get("design") {
-            Some(d) => (d.clone(), "design."),
+            Some(d) => {
+                if d.get("format").is_some_and(|f| !f.is_string()) {
+                    return Err(invalid("design.format".into(), "must be a string".into()));
+                }
+                true
+            }
             None => {
                 return Err(invalid(
                     "design".into(),
@@ -137,7 +143,7 @@ pub fn load_design(path: &Path) -> Result<DesignFileSpec, ProblemError> {
                 ))
             }
         },
-        Some(DESIGN_FORMAT) | None => (value, ""),
+        Some(DESIGN_FORMAT) | None => false,
         Some(other) => {
             return Err(invalid(
                 "format".into(),
@@ -148,13 +154,19 @@ pub fn load_design(path: &Path) -> Result<DesignFileSpec, ProblemError> {
     if value.get("format").is_some_and(|f| !f.is_string()) {
         return Err(invalid("format".into(), "must be a string".into()));
     }
-    serde_path_to_error::deserialize(value).map_err(|e| {
-        let path = format!("{prefix}{}", e.path());
-        invalid(
-            path.trim_end_matches('.').to_string(),
-            e.into_inner().to_string(),
-        )
-    })
+    // The typed read from the text itself (not from the parsed value, whose
+    // objects keep only the last of duplicated keys): a duplicate is
+    // refused, and errors carry the field path.
+    #[derive(serde::Deserialize)]
+    struct InResult {
+        design: DesignFileSpec,
+    }
+    let typed = if nested {
+        read_object::<InResult>(text).map(|r| r.design)
+    } else {
+        read_object::<DesignFileSpec>(text)
+    };
+    typed.map_err(|e| invalid(e.path, e.reason))
 }
 
 /// Parses and validates problem JSON text.
@@ -542,6 +554,19 @@ fn check_uncertainty(c: &mut Checker, p: &ProblemSpec) {
                 format!("{at}.path"),
                 "only plant and control parameters can be uncertain",
             ),
+            Some(_)
+                if pointer(&u.path)
+                    .and_then(|q| value.pointer(&q))
+                    .is_some_and(|x| x.is_u64() || x.is_i64()) =>
+            {
+                c.fail(
+                    format!("{at}.path"),
+                    format!(
+                        "`{}` is a count (a whole number), which cannot be uncertain",
+                        u.path
+                    ),
+                )
+            }
             Some(_) => {}
         }
         let (lo, hi) = match u.distribution {
@@ -562,6 +587,30 @@ fn check_uncertainty(c: &mut Checker, p: &ProblemSpec) {
                 format!("{at}.distribution"),
                 format!("needs finite lo < hi, got [{lo}, {hi}]"),
             );
+            continue;
+        }
+        // Every sample must be a problem: the range's ends, with the other
+        // parameters nominal, must pass the checks a problem file does.
+        if c.errors.is_empty() {
+            for end in [lo, hi] {
+                let values: Vec<f64> = p
+                    .uncertainty
+                    .iter()
+                    .enumerate()
+                    .map(|(i, w)| match (i == k, w.relative) {
+                        (true, _) => end,
+                        (false, true) => 1.0,
+                        (false, false) => number_at(&value, &w.path).unwrap_or(f64::NAN),
+                    })
+                    .collect();
+                if let Err(why) = uncertainty::perturbed(p, &values) {
+                    c.fail(
+                        format!("{at}.distribution"),
+                        format!("at its end {end} the problem is not valid: {why}"),
+                    );
+                    break;
+                }
+            }
         }
     }
     if p.uncertainty.len() > 256 {

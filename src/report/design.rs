@@ -509,12 +509,34 @@ fn figure_names(r: &DesignResult) -> Vec<String> {
     names
 }
 
+/// The report's markdown as HTML. Raw HTML in it (a problem's name or
+/// description is the user's text) is shown as text, never passed into
+/// the page.
+fn markdown_html(md: &str) -> String {
+    let mut body = String::new();
+    let opts = pulldown_cmark::Options::ENABLE_TABLES;
+    let events = pulldown_cmark::Parser::new_ext(md, opts).map(|e| match e {
+        pulldown_cmark::Event::Html(t) | pulldown_cmark::Event::InlineHtml(t) => {
+            pulldown_cmark::Event::Text(t)
+        }
+        other => other,
+    });
+    pulldown_cmark::html::push_html(&mut body, events);
+    body
+}
+
+/// Text for an HTML element or attribute.
+fn escape_html(t: &str) -> String {
+    t.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
 /// report.html: report.md rendered, then every figure inline (the SVG
 /// text itself: one file, no network, nothing to fetch).
 fn report_html(r: &DesignResult, md: &str, dir: &Path) -> std::io::Result<String> {
-    let mut body = String::new();
-    let opts = pulldown_cmark::Options::ENABLE_TABLES;
-    pulldown_cmark::html::push_html(&mut body, pulldown_cmark::Parser::new_ext(md, opts));
+    let body = markdown_html(md);
     let mut figs = String::new();
     for name in figure_names(r) {
         let svg = std::fs::read_to_string(dir.join(&name))
@@ -533,7 +555,7 @@ fn report_html(r: &DesignResult, md: &str, dir: &Path) -> std::io::Result<String
          figure{{margin:1.5em 0}}figure svg{{max-width:100%;height:auto}}\
          figcaption{{color:#555;font-size:0.85em}}</style></head><body>\n{body}\n\
          <h2>Figures</h2>\n{figs}</body></html>\n",
-        r.problem
+        escape_html(&r.problem)
     ))
 }
 
@@ -802,4 +824,26 @@ fn prices_section(r: &DesignResult) -> String {
         "\n## What the limits cost\n\nFirst-order prices from the optimiser's multipliers: how much the \
          objective would fall if a binding limit were relaxed (a maximum raised, a minimum lowered).\n\n{t}"
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A problem named `<script>…` (its name heads report.md) must not put
+    /// a script into report.html.
+    #[test]
+    fn user_text_in_the_report_is_not_html() {
+        let md = "# slewgear design report — <script>alert(1)</script>\n\n\
+                  A <img src=x onerror=alert(2)> line, `pair<k>_` in code.\n";
+        let html = markdown_html(md);
+        assert!(!html.contains("<script"), "{html}");
+        assert!(!html.contains("<img"), "{html}");
+        assert!(
+            html.contains("&lt;script&gt;alert(1)&lt;/script&gt;"),
+            "{html}"
+        );
+        assert!(html.contains("<code>pair&lt;k&gt;_</code>"), "{html}");
+        assert_eq!(escape_html("a<b>&\"c\""), "a&lt;b&gt;&amp;&quot;c&quot;");
+    }
 }

@@ -4,7 +4,7 @@
 //! discontinuity of the right-hand side. Per leg the accepted steps are
 //! recorded, or a recorded sequence is replayed (a frozen discretisation).
 
-use super::integrator::lawson::{lawson5, LinearPart, Rungs, SplitSystem};
+use super::integrator::lawson::{lawson5, LinearPart, Rungs, Sampling, SplitSystem};
 use super::integrator::{integrate, Control, Dp5, Dp8, IntegrateStats, Method, Step, StepMode};
 use super::slew::{SimError, StepPlan};
 use crate::model::Shaper;
@@ -51,8 +51,10 @@ pub fn integrate_legs<const N: usize, const M: usize, S: SplitSystem<N, M>>(
             return Err(SimError::PlanMismatch(p.legs.len(), legs));
         }
     }
+    let kept = if record { legs } else { 0 };
     let mut plan = StepPlan {
-        legs: vec![Vec::new(); if record { legs } else { 0 }],
+        legs: vec![Vec::new(); kept],
+        samples: vec![Vec::new(); kept],
     };
     let mut total = IntegrateStats::default();
     let linear = match method {
@@ -73,16 +75,27 @@ pub fn integrate_legs<const N: usize, const M: usize, S: SplitSystem<N, M>>(
             None => StepMode::Adaptive,
         };
         let rec = plan.legs.get_mut(k);
+        let rec_samples = plan.samples.get_mut(k);
         let (y1, s) = match method {
             Method::Dop853 => integrate::<N, Dp8, S>(sys, dp, mode, t0, t1, y, rec, &mut *observe),
             Method::Lawson5 if linear.is_some() => {
                 let lin = linear.as_ref().expect("checked");
+                let sampling = match replay.and_then(|p| p.samples.get(k)) {
+                    Some(r) => {
+                        if let Some(rs) = rec_samples {
+                            rs.clone_from(r);
+                        }
+                        Sampling::Replay(r)
+                    }
+                    None => Sampling::Choose(rec_samples),
+                };
                 lawson5(
                     sys,
                     lin,
                     &mut rungs,
                     dp,
                     mode,
+                    sampling,
                     t0,
                     t1,
                     y,

@@ -185,10 +185,15 @@ impl<const D: usize> Structure<D, 1> for OneBeamOde<D> {
     }
 }
 
-/// The accepted steps of a run, per leg (see [`super::legs`]).
+/// The accepted steps of a run, per leg (see [`super::legs`]), and per
+/// leg the dense samples the exponential integrator took on each step
+/// (empty for the Runge–Kutta pairs, whose samples per step are fixed): a
+/// replay takes the same samples, so the maxima are read at the same
+/// points (and candidate peaks keep their sample numbers).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StepPlan {
     pub legs: Vec<Vec<f64>>,
+    pub samples: Vec<Vec<u32>>,
 }
 
 /// Options of one slew run.

@@ -66,6 +66,14 @@ pub fn slewgear(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// [`slewgear`], asserting it did not panic (whatever its exit code).
+pub fn slewgear_no_panic(args: &[&str]) -> std::process::Output {
+    let out = slewgear(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    out
+}
+
 /// Copies a folder tree (a sweep's shard, to damage a copy of it).
 pub fn copy_dir(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();

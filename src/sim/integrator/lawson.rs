@@ -22,7 +22,8 @@
 //! forms a few dozen sets instead of one per step. Dense output is
 //! DOPRI5's on w, mapped through the affine solution and exp(θhA); a long
 //! step takes 16 samples per period of A's fastest mode, since the maxima
-//! are read at the samples. Steps are capped where exp(−τA) of a
+//! are read at the samples, and a replay takes the samples the recorded
+//! run took ([`Sampling`]). Steps are capped where exp(−τA) of a
 //! fast-decaying mode would grow past 1e4 (see `LinearPart::h_cap`).
 
 use super::modal::{Blocks, Modal};
@@ -105,10 +106,10 @@ struct Rung<const M: usize> {
     fwd: [Blocks<M>; 5],
     back: [Blocks<M>; 5],
     phi: [Blocks<M>; 5],
-    /// Dense samples of this step size (see [`Rungs::samples_for`]).
-    samples: usize,
-    /// exp(θₖhB) and θₖhφ₁(θₖhB) for k = 1..s−1.
-    dense: Vec<(Blocks<M>, Blocks<M>)>,
+    /// Per number of dense samples s this step size has taken (its own,
+    /// [`Rungs::samples_for`], or a replayed run's): exp(θₖhB) and
+    /// θₖhφ₁(θₖhB) for k = 1..s−1.
+    dense: Vec<(usize, Vec<(Blocks<M>, Blocks<M>)>)>,
 }
 
 /// DOPRI5's distinct nonzero nodes.
@@ -152,6 +153,26 @@ impl<const M: usize> Rungs<M> {
         s.max(self.min_samples)
     }
 
+    /// The dense propagators of rung `ri` for s samples, formed when new.
+    fn dense(&mut self, lin: &LinearPart<M>, ri: usize, s: usize) -> usize {
+        let rung = &mut self.rungs[ri];
+        if let Some(i) = rung.dense.iter().position(|d| d.0 == s) {
+            return i;
+        }
+        let h = f64::from_bits(rung.h);
+        let m = &lin.modal;
+        rung.dense.push((
+            s,
+            (1..s)
+                .map(|k| {
+                    let tau = k as f64 * h / s as f64;
+                    (m.exp(tau), m.phi1(tau))
+                })
+                .collect(),
+        ));
+        rung.dense.len() - 1
+    }
+
     /// The rung of step h, formed when new.
     fn get(&mut self, lin: &LinearPart<M>, h: f64) -> usize {
         let bits = h.to_bits();
@@ -162,19 +183,12 @@ impl<const M: usize> Rungs<M> {
             self.rungs.clear();
         }
         let m = &lin.modal;
-        let s = self.samples_for(lin, h);
         self.rungs.push(Rung {
             h: bits,
             fwd: NODES.map(|c| m.exp(c * h)),
             back: NODES.map(|c| m.exp(-c * h)),
             phi: NODES.map(|c| m.phi1(c * h)),
-            samples: s,
-            dense: (1..s)
-                .map(|k| {
-                    let tau = k as f64 * h / s as f64;
-                    (m.exp(tau), m.phi1(tau))
-                })
-                .collect(),
+            dense: Vec::new(),
         });
         self.rungs.len() - 1
     }
@@ -202,6 +216,9 @@ fn on_ladder(h: f64) -> f64 {
 struct LawsonDense<'a, const N: usize, const M: usize> {
     lin: &'a LinearPart<M>,
     rung: &'a Rung<M>,
+    /// The step's dense samples and their propagators (k = 1..s−1).
+    samples: usize,
+    dense: &'a [(Blocks<M>, Blocks<M>)],
     h: f64,
     start: SVector<f64, M>,
     g: SVector<f64, M>,
@@ -213,11 +230,11 @@ impl<const N: usize, const M: usize> LawsonDense<'_, N, M> {
     /// (k/s·s rounds off for some k, s ≥ 22), so the sample is matched to
     /// within rounding.
     fn propagators(&self, th: f64) -> (Blocks<M>, Blocks<M>) {
-        let s = self.rung.samples;
+        let s = self.samples;
         let x = th * s as f64;
         let k = x.round();
         if (x - k).abs() <= 1e-9 && k >= 1.0 && (k as usize) < s {
-            return self.rung.dense[k as usize - 1];
+            return self.dense[k as usize - 1];
         }
         if th == 1.0 {
             return (self.rung.fwd[4], self.rung.phi[4]);
@@ -229,7 +246,7 @@ impl<const N: usize, const M: usize> LawsonDense<'_, N, M> {
 
 impl<const N: usize, const M: usize> Propagator<N> for LawsonDense<'_, N, M> {
     fn samples(&self) -> usize {
-        self.rung.samples
+        self.samples
     }
 
     fn rows(&self) -> usize {
@@ -271,6 +288,16 @@ fn modal_rows<const N: usize, const M: usize>(
     p_inv * x.fixed_rows::<M>(0)
 }
 
+/// The dense samples of each accepted step: its own (appended to the
+/// record when one is given), or those a recorded run took, so that a
+/// replay reads its maxima at the same points and its candidate peaks keep
+/// their sample numbers (A, and with it the samples a step size would
+/// take, moves with the design; a step beyond the record takes its own).
+pub enum Sampling<'a> {
+    Choose(Option<&'a mut Vec<u32>>),
+    Replay(&'a [u32]),
+}
+
 /// Integrates from (t0, y0) to t1 with Lawson–DOPRI5 over the linear part
 /// `lin` (propagators cached in `rungs`), calling `observe` on every
 /// accepted step; as [`super::integrate`] otherwise (replay, recording,
@@ -283,6 +310,7 @@ pub fn lawson5<const N: usize, const M: usize, S: OdeSystem<N>>(
     rungs: &mut Rungs<M>,
     settings: &Control<N>,
     mode: StepMode<'_>,
+    mut sampling: Sampling<'_>,
     t0: f64,
     t1: f64,
     y0: SVector<f64, N>,
@@ -366,9 +394,20 @@ pub fn lawson5<const N: usize, const M: usize, S: OdeSystem<N>>(
         let w1 = w0 + combine(&k[..6], tb.b) * h;
         dense_head(&w0, &w1, &k[0], &k[6], h, &mut rc);
         rc[4] = combine(&k, tb.d[0]) * h;
+        let samples = match &mut sampling {
+            Sampling::Replay(r) if st.accepted < r.len() => r[st.accepted] as usize,
+            _ => rungs.samples_for(lin, h),
+        };
+        if let Sampling::Choose(Some(r)) = &mut sampling {
+            r.push(samples as u32);
+        }
+        let di = rungs.dense(lin, ri, samples);
+        let rung = &rungs.rungs[ri];
         let dense = LawsonDense::<N, M> {
             lin,
             rung,
+            samples,
+            dense: &rung.dense[di].1,
             h,
             start,
             g,
@@ -449,6 +488,7 @@ mod tests {
             &mut rungs,
             &c,
             StepMode::Adaptive,
+            Sampling::Choose(None),
             0.0,
             2.0,
             Vector3::new(x0, 0.0, 0.0),
@@ -492,18 +532,21 @@ mod tests {
             let mut rungs = Rungs::new(s);
             let h = 1e-3; // short: the minimum sets the samples
             let i = rungs.get(&lin, h);
+            assert_eq!(rungs.samples_for(&lin, h), s);
+            let di = rungs.dense(&lin, i, s);
             let rung = &rungs.rungs[i];
-            assert_eq!(rung.samples, s);
             let dense = LawsonDense::<3, 2> {
                 lin: &lin,
                 rung,
+                samples: s,
+                dense: &rung.dense[di].1,
                 h,
                 start: SVector::zeros(),
                 g: SVector::zeros(),
             };
             for k in 1..s {
                 let th = k as f64 / s as f64;
-                if dense.propagators(th) != rung.dense[k - 1] {
+                if dense.propagators(th) != rung.dense[di].1[k - 1] {
                     misses += 1;
                 }
             }
@@ -533,6 +576,7 @@ mod tests {
             &mut rungs,
             &c,
             StepMode::Replay(&[3.0]),
+            Sampling::Choose(None),
             0.0,
             3.0,
             Vector2::new(0.0, 1.0),
@@ -582,6 +626,7 @@ mod tests {
                 &mut rungs,
                 &c,
                 StepMode::Replay(&hs),
+                Sampling::Choose(None),
                 0.0,
                 1.0,
                 Vector2::new(2.0, 0.0),
@@ -595,5 +640,61 @@ mod tests {
         // and before rounding (errors 1.5e-10 → 4.4e-12).
         let ratio = err(40) / err(80);
         assert!((ratio / 32.0 - 1.0).abs() < 0.25, "ratio {ratio}");
+    }
+}
+
+#[cfg(test)]
+mod sampling_tests {
+    use super::*;
+    use nalgebra::Vector2;
+
+    /// An undamped oscillator at ω: linear, so steps grow long and the
+    /// samples per step follow ω.
+    struct Osc(f64);
+    impl OdeSystem<2> for Osc {
+        fn rhs(&self, _t: f64, y: &Vector2<f64>) -> Vector2<f64> {
+            Vector2::new(y[1], -self.0 * self.0 * y[0])
+        }
+    }
+
+    /// (steps, recorded samples, samples the observer saw per step).
+    fn run(w: f64, replay: Option<(&[f64], &[u32])>) -> (Vec<f64>, Vec<u32>, Vec<u32>) {
+        let sys = Osc(w);
+        let lin = LinearPart::<2>::at(&sys, &Vector2::zeros()).unwrap();
+        let mut rungs = Rungs::new(4);
+        let c = Control::new(1e-7, Vector2::repeat(1e-9));
+        let (mut steps, mut samples, mut seen) = (Vec::new(), Vec::new(), Vec::new());
+        let (mode, sampling) = match replay {
+            Some((h, s)) => (StepMode::Replay(h), Sampling::Replay(s)),
+            None => (StepMode::Adaptive, Sampling::Choose(Some(&mut samples))),
+        };
+        lawson5(
+            &sys,
+            &lin,
+            &mut rungs,
+            &c,
+            mode,
+            sampling,
+            0.0,
+            2.0,
+            Vector2::new(1.0, 0.0),
+            Some(&mut steps),
+            |s| seen.push(s.samples(0) as u32),
+        )
+        .unwrap();
+        (steps, samples, seen)
+    }
+
+    /// A replay on another A (a perturbed design) reads its maxima at the
+    /// recorded run's samples, not at those its own A would take.
+    #[test]
+    fn a_replay_takes_the_recorded_samples() {
+        let (steps, samples, seen) = run(300.0, None);
+        assert_eq!(seen, samples);
+        let (_, none, replayed) = run(330.0, Some((&steps, &samples)));
+        assert!(none.is_empty(), "a replay records nothing");
+        assert_eq!(replayed, samples);
+        let (_, _, own) = run(330.0, Some((&steps, &[])));
+        assert_ne!(own, samples, "the test needs A's own samples to differ");
     }
 }

@@ -1,0 +1,170 @@
+//! Input paths a hostile user tried (session 11): files that are not
+//! regular files, byte-order marks and duplicate keys in design files,
+//! gains and uncertainty a problem file cannot have, and errors that must
+//! name the file and the field. Each is exit 2 with the reason, never a
+//! panic, a hang or an exit 0.
+
+mod common;
+
+use serde_json::{json, Value};
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn dir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("slewgear_input_files_{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+use common::slewgear_no_panic as slewgear;
+
+/// Exit 2 and every one of `needles` in stderr.
+fn refused(out: &Output, needles: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "no `{n}` in: {err}");
+    }
+}
+
+fn problem(name: &str) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(format!("problems/{name}.json")).unwrap())
+        .unwrap()
+}
+
+fn write(name: &str, text: &str) -> String {
+    let f = dir().join(name);
+    std::fs::write(&f, text).unwrap();
+    f.display().to_string()
+}
+
+#[test]
+fn a_device_or_a_fifo_is_not_read() {
+    // /dev/zero never ends (it filled 4 GB in 3 s); a FIFO blocks for ever.
+    refused(
+        &slewgear(&["check", "/dev/zero"]),
+        &["/dev/zero", "not a regular file"],
+    );
+    let fifo = dir().join("fifo.json");
+    let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(made.success());
+    let f = fifo.display().to_string();
+    refused(&slewgear(&["check", &f]), &[&f, "not a regular file"]);
+    refused(
+        &slewgear(&["simulate", "problems/one_beam.json", "--design", &f]),
+        &["not a regular file"],
+    );
+}
+
+/// The committed one_beam design, as text.
+fn design_text() -> String {
+    std::fs::read_to_string("results/one_beam/design.json").unwrap()
+}
+
+#[test]
+fn a_design_file_may_start_with_a_byte_order_mark() {
+    let f = write("bom_design.json", &format!("\u{feff}{}", design_text()));
+    let out = slewgear(&["simulate", "problems/one_beam.json", "--design", &f]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn a_duplicated_key_in_a_design_file_is_refused() {
+    // serde_json's Value keeps the last of duplicated keys; the typed read
+    // refuses them, as for problem files.
+    let text = design_text();
+    let dup = text.replacen("\"gains\"", "\"gains\": [[0.0]], \"gains\"", 1);
+    assert_ne!(dup, text);
+    let f = write("dup_design.json", &dup);
+    refused(
+        &slewgear(&["simulate", "problems/one_beam.json", "--design", &f]),
+        &["duplicate field `gains`"],
+    );
+    // Also inside a result.json's design.
+    let result = std::fs::read_to_string("results/one_beam/result.json").unwrap();
+    let dup = result.replacen("\"laws\"", "\"gains\": [[0.0]], \"laws\"", 1);
+    let f = write("dup_result.json", &dup);
+    refused(
+        &slewgear(&["simulate", "problems/one_beam.json", "--design", &f]),
+        &["duplicate field `gains`"],
+    );
+}
+
+#[test]
+fn problem_file_gains_obey_the_design_files_bound() {
+    let mut p = problem("one_beam");
+    let g0 = vec![vec![1e300; 5]];
+    p["control"]["gains"] = json!(g0);
+    let f = write("huge_gains.json", &p.to_string());
+    refused(
+        &slewgear(&["check", &f]),
+        &["control.gains[0][0]", "× the largest LQR gain"],
+    );
+}
+
+#[test]
+fn uncertainty_must_give_problems() {
+    // A count cannot be uncertain (a sample of 11.57 modes is no plant).
+    let mut p = problem("one_beam_uncertain");
+    p["uncertainty"] = json!([{
+        "path": "plant.one_beam.beam.modes",
+        "distribution": {"uniform": {"lo": 2.0, "hi": 4.0}}
+    }]);
+    let f = write("u_modes.json", &p.to_string());
+    refused(
+        &slewgear(&["check", &f]),
+        &["uncertainty[0].path", "a count"],
+    );
+    // A range whose end is no valid problem (a negative length).
+    p["uncertainty"] = json!([{
+        "path": "plant.one_beam.beam.length_m",
+        "distribution": {"uniform": {"lo": -1.0, "hi": 1.0}}
+    }]);
+    let f = write("u_length.json", &p.to_string());
+    refused(
+        &slewgear(&["check", &f]),
+        &["uncertainty[0].distribution", "at its end -1", "length_m"],
+    );
+}
+
+#[test]
+fn design_errors_name_the_file_and_the_field() {
+    // An LQR that fails (no weight on anything): the file and control.lqr.
+    let mut p = problem("one_beam");
+    let n = p["control"]["lqr"]["q_diag"].as_array().unwrap().len();
+    p["control"]["lqr"]["q_diag"] = json!(vec![0.0; n]);
+    let f = write("q_zero.json", &p.to_string());
+    let out_dir = dir().join("q_zero_out").display().to_string();
+    refused(
+        &slewgear(&["design", &f, "--out", &out_dir, "--quiet"]),
+        &[&f, "control.lqr"],
+    );
+    // No design section.
+    let f = "problems/gear_example.json";
+    let out_dir = dir().join("gear_out").display().to_string();
+    refused(
+        &slewgear(&["design", f, "--out", &out_dir, "--quiet"]),
+        &[f, "design: missing"],
+    );
+    // A plant without a control section (and no design, which would ask
+    // for one itself): the field, not "no plant".
+    let mut p = problem("one_beam");
+    p.as_object_mut().unwrap().remove("control");
+    p.as_object_mut().unwrap().remove("design");
+    let f = write("no_control.json", &p.to_string());
+    let out = slewgear(&["simulate", &f]);
+    refused(&out, &[&f, "control: missing"]);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("no plant"));
+}
+
+#[test]
+fn a_slew_beyond_the_files_step_limit_names_the_setting() {
+    let mut p = problem("one_beam");
+    p["simulation"]["max_steps"] = json!(1);
+    let f = write("max_steps_1.json", &p.to_string());
+    refused(&slewgear(&["simulate", &f]), &[&f, "simulation.max_steps"]);
+}
