@@ -127,6 +127,10 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     design_not_case_4["design"]["gains"][0][0] = serde_json::json!(0.0);
     let mut loose_verification = good.clone();
     loose_verification["settings"]["verification"]["max_steps"] = serde_json::json!(1u64 << 40);
+    let mut other_name = good.clone();
+    other_name["problem"] = serde_json::json!("two_beam");
+    let mut no_outputs = good.clone();
+    no_outputs["outputs"] = serde_json::json!([]);
     let mut lost_optimiser = good.clone();
     lost_optimiser["cases"][2]["optimiser"] = serde_json::Value::Null;
     // A gain of 1e308 spun nalgebra's unbounded Schur iteration for ever.
@@ -212,6 +216,16 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
             "an optimised case without its optimiser",
             lost_optimiser.to_string(),
             "cases[2].optimiser: missing",
+        ),
+        (
+            "another problem's name (the report's title)",
+            other_name.to_string(),
+            "problem: `two_beam`",
+        ),
+        (
+            "the gains' output labels removed",
+            no_outputs.to_string(),
+            "outputs:",
         ),
     ];
     for (what, text, needle) in cases {

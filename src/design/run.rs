@@ -1645,6 +1645,20 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
         SlewDesign::new(&study, GearVariables::Hyperbolic, 1.0).ok_or(DesignError::NoDesign)?;
     let (circular, noncircular) = (study.circular(), study.noncircular());
     check_result_shape(r, circular.joints(), design.robust.is_some())?;
+    // What the report prints from the problem must be the problem's.
+    if r.problem != problem.name {
+        return Err(DesignError::BadResult(format!(
+            "problem: `{}` is not this problem's name `{}`",
+            r.problem, problem.name
+        )));
+    }
+    if r.outputs != circular.output_labels() {
+        return Err(DesignError::BadResult(format!(
+            "outputs: {:?} are not this plant's outputs {:?}",
+            r.outputs,
+            circular.output_labels()
+        )));
+    }
     // Only what `design` writes: another setting would be a result of
     // another build (or an edited one), and could make the slews run for
     // ever.
