@@ -124,9 +124,9 @@ pub fn run(
     if resume && !dir.join("checkpoint.json").exists() && result_path.exists() {
         // Nothing to resume: the folder holds a finished run. Say whether it
         // is this problem's (then there is nothing to do) or another's.
-        let done = slewgear::fsutil::read_input(&result_path)
+        let done = slewgear::fsutil::read_input_text(&result_path)
             .ok()
-            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
             .and_then(|v| v.get("problem_hash")?.as_str().map(str::to_string));
         return if done.as_deref() == Some(problem_hash(&p).as_str()) {
             println!(
@@ -147,9 +147,9 @@ pub fn run(
     }
     // Another problem's result is never replaced silently.
     if result_path.exists() && !force {
-        let held = slewgear::fsutil::read_input(&result_path)
+        let held = slewgear::fsutil::read_input_text(&result_path)
             .ok()
-            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok());
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
         let hash = held
             .as_ref()
             .and_then(|v| v.get("problem_hash")?.as_str().map(str::to_string));

@@ -16,8 +16,9 @@ fn at(path: &Path, e: std::io::Error) -> std::io::Error {
 
 /// The most bytes an input file (problem, design, result, checkpoint,
 /// sweep record) may have: they are kilobytes, a long run's result or
-/// checkpoint a few megabytes.
-pub const MAX_INPUT_BYTES: u64 = 64 << 20;
+/// checkpoint megabytes (a checkpoint keeps every start's history: 1024
+/// starts of a long run would be hundreds).
+pub const MAX_INPUT_BYTES: u64 = 1 << 30;
 
 /// Reads an input file whole: a regular file (not a folder, FIFO or
 /// device, which would block or never end) of at most
@@ -40,14 +41,19 @@ pub fn read_input(path: &Path) -> std::io::Result<Vec<u8>> {
     Ok(bytes)
 }
 
-/// [`read_input`] as UTF-8 text.
+/// [`read_input`] as UTF-8 text, without a leading byte-order mark
+/// (allowed in every input file).
 pub fn read_input_text(path: &Path) -> std::io::Result<String> {
-    String::from_utf8(read_input(path)?).map_err(|_| {
+    let mut text = String::from_utf8(read_input(path)?).map_err(|_| {
         std::io::Error::new(
             std::io::ErrorKind::InvalidData,
             "stream did not contain valid UTF-8",
         )
-    })
+    })?;
+    if text.starts_with('\u{feff}') {
+        text.drain(..'\u{feff}'.len_utf8());
+    }
+    Ok(text)
 }
 
 /// An `--out` option's value, checked when the command line is read (a

@@ -646,9 +646,21 @@ impl Sqp {
         lo: &[f64],
         hi: &[f64],
     ) -> Option<Status> {
+        // The residual of the multipliers held, at this point and on its
+        // Jacobian: the one held may be of another point or discretisation
+        // (a rebase since, or a QP that failed).
+        let sized = s.lambda_g.len() == s.e.g.len()
+            && s.lambda_h.len() == s.e.h.len()
+            && s.bound_multipliers.len() == s.x.len();
+        s.kkt = if sized {
+            let (lg, lh, mu) = (&s.lambda_g, &s.lambda_h, &s.bound_multipliers);
+            kkt_at(&s.x, &s.e, &s.jac, (lg, lh, mu), lo, hi)
+        } else {
+            f64::INFINITY
+        };
         if let Some((lg, lh, mu)) = best_multipliers(&s.x, &s.e, &s.jac, lo, hi) {
             let kkt = kkt_residual(s, &lg, &lh, &mu, lo, hi);
-            if kkt < s.kkt {
+            if !(kkt >= s.kkt) {
                 s.kkt = kkt;
                 (s.lambda_g, s.lambda_h, s.bound_multipliers) = (lg, lh, mu);
             }
@@ -1051,13 +1063,14 @@ fn kkt_at(
 /// [`best_multipliers`]; the others keep a zero multiplier.
 const NEAR_ACTIVE: f64 = 1e-3;
 
+/// Multipliers (λ of g, ν of h, μ of the bounds).
+type Multipliers = (Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// The multipliers (λ ≥ 0, ν, μ) that fit the KKT conditions best at the
 /// state's point, in least squares: min ‖∇f + J_gᵀλ + J_hᵀν − μ‖² +
 /// Σ(λᵢ gᵢ)² + Σ(μⱼ gapⱼ)², over the rows with gᵢ ≥ −[`NEAR_ACTIVE`] and
 /// the variables that near a bound (μⱼ of that bound's sign), solved as a
 /// QP on the normal equations. `None` when the QP fails.
-type Multipliers = (Vec<f64>, Vec<f64>, Vec<f64>);
-
 fn best_multipliers(
     x: &[f64],
     e: &Evaluation,
@@ -1146,7 +1159,9 @@ fn best_multipliers(
     if !support.is_empty() {
         let am = DMatrix::from_fn(m, support.len(), |r, c| a[r][support[c]]);
         let rhs = -DVector::from_column_slice(&b);
-        if let Ok(zs) = am.svd(true, true).solve(&rhs, 1e-14) {
+        let svd = am.svd(true, true);
+        let cut = 1e-12 * svd.singular_values.max();
+        if let Ok(zs) = svd.solve(&rhs, cut) {
             let ok = support
                 .iter()
                 .zip(zs.iter())
@@ -1233,5 +1248,30 @@ mod tests {
         // active ones; their residual is worse.
         let other = kkt_at(&x, &e, &jac, (&[0.0, 0.0, 1.0], &[], &[0.0, 1.0]), &lo, &hi);
         assert!(other > 0.4, "{other}");
+    }
+
+    /// min x₀ − x₁ on the box [0, 1] × [0, 2] with no constraints: x₀ at
+    /// its lower bound (μ₀ = +1), x₁ at its upper one (μ₁ = −1).
+    #[test]
+    fn the_best_multipliers_take_each_bound_with_its_sign() {
+        let x = [0.0, 2.0];
+        let e = Evaluation {
+            f: -2.0,
+            g: vec![],
+            h: vec![],
+        };
+        let jac = Jacobian {
+            df: vec![1.0, -1.0],
+            dg: vec![],
+            dh: vec![],
+        };
+        let (lo, hi) = ([0.0, 0.0], [1.0, 2.0]);
+        let (lg, lh, mu) = best_multipliers(&x, &e, &jac, &lo, &hi).unwrap();
+        assert!(lg.is_empty() && lh.is_empty());
+        assert!(
+            (mu[0] - 1.0).abs() < 1e-9 && (mu[1] + 1.0).abs() < 1e-9,
+            "{mu:?}"
+        );
+        assert!(kkt_at(&x, &e, &jac, (&lg, &lh, &mu), &lo, &hi) < 1e-9);
     }
 }

@@ -325,6 +325,9 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
     if s.max_steps == 0 {
         c.fail("simulation.max_steps", "must be at least 1");
     }
+    if c.errors.is_empty() {
+        check_uncertainty_ends(&mut c, p);
+    }
     c.errors
 }
 
@@ -587,34 +590,48 @@ fn check_uncertainty(c: &mut Checker, p: &ProblemSpec) {
                 format!("{at}.distribution"),
                 format!("needs finite lo < hi, got [{lo}, {hi}]"),
             );
-            continue;
-        }
-        // Every sample must be a problem: the range's ends, with the other
-        // parameters nominal, must pass the checks a problem file does.
-        if c.errors.is_empty() {
-            for end in [lo, hi] {
-                let values: Vec<f64> = p
-                    .uncertainty
-                    .iter()
-                    .enumerate()
-                    .map(|(i, w)| match (i == k, w.relative) {
-                        (true, _) => end,
-                        (false, true) => 1.0,
-                        (false, false) => number_at(&value, &w.path).unwrap_or(f64::NAN),
-                    })
-                    .collect();
-                if let Err(why) = uncertainty::perturbed(p, &values) {
-                    c.fail(
-                        format!("{at}.distribution"),
-                        format!("at its end {end} the problem is not valid: {why}"),
-                    );
-                    break;
-                }
-            }
         }
     }
     if p.uncertainty.len() > 256 {
         c.fail("uncertainty", "at most 256 uncertain parameters");
+    }
+}
+
+/// Each uncertain parameter's range ends, one at a time with the others
+/// nominal, must give a valid problem (run once everything else passed,
+/// so an error elsewhere is not blamed on the uncertainty). Combinations
+/// of parameters are not checked here: a sample that is no plant is a
+/// failed sample at run time.
+fn check_uncertainty_ends(c: &mut Checker, p: &ProblemSpec) {
+    let mut plain = p.clone();
+    plain.uncertainty.clear();
+    let value = serde_json::to_value(&plain).unwrap_or_default();
+    for (k, u) in p.uncertainty.iter().enumerate() {
+        let at = format!("uncertainty[{k}]");
+        let (lo, hi) = match u.distribution {
+            DistributionSpec::Uniform { lo, hi } | DistributionSpec::Normal { lo, hi, .. } => {
+                (lo, hi)
+            }
+        };
+        for end in [lo, hi] {
+            let values: Vec<f64> = p
+                .uncertainty
+                .iter()
+                .enumerate()
+                .map(|(i, w)| match (i == k, w.relative) {
+                    (true, _) => end,
+                    (false, true) => 1.0,
+                    (false, false) => number_at(&value, &w.path).unwrap_or(f64::NAN),
+                })
+                .collect();
+            if let Err(why) = uncertainty::perturbed(p, &values) {
+                c.fail(
+                    format!("{at}.distribution"),
+                    format!("at its end {end} the problem is not valid: {why}"),
+                );
+                break;
+            }
+        }
     }
 }
 

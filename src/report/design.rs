@@ -513,14 +513,24 @@ fn figure_names(r: &DesignResult) -> Vec<String> {
 /// description is the user's text) is shown as text, never passed into
 /// the page.
 fn markdown_html(md: &str) -> String {
+    use pulldown_cmark::{Event, Tag, TagEnd};
     let mut body = String::new();
     let opts = pulldown_cmark::Options::ENABLE_TABLES;
-    let events = pulldown_cmark::Parser::new_ext(md, opts).map(|e| match e {
-        pulldown_cmark::Event::Html(t) | pulldown_cmark::Event::InlineHtml(t) => {
-            pulldown_cmark::Event::Text(t)
-        }
-        other => other,
-    });
+    // Links and images keep their text only: the report has none of its
+    // own, and a user's `[x](javascript:…)` or `![](http://…)` would run
+    // or fetch.
+    let events = pulldown_cmark::Parser::new_ext(md, opts)
+        .filter(|e| {
+            !matches!(
+                e,
+                Event::Start(Tag::Link { .. } | Tag::Image { .. })
+                    | Event::End(TagEnd::Link | TagEnd::Image)
+            )
+        })
+        .map(|e| match e {
+            Event::Html(t) | Event::InlineHtml(t) => Event::Text(t),
+            other => other,
+        });
     pulldown_cmark::html::push_html(&mut body, events);
     body
 }
@@ -844,6 +854,9 @@ mod tests {
             "{html}"
         );
         assert!(html.contains("<code>pair&lt;k&gt;_</code>"), "{html}");
+        let html = markdown_html("[click](javascript:alert(3)) ![](http://x/y.png) <http://z>\n");
+        assert!(!html.contains("href") && !html.contains("<img"), "{html}");
+        assert!(html.contains("click"), "{html}");
         assert_eq!(escape_html("a<b>&\"c\""), "a&lt;b&gt;&amp;&quot;c&quot;");
     }
 }
