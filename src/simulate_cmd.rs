@@ -29,16 +29,25 @@ pub(crate) fn study_fail(path: &Path, e: StudyError) -> Failure {
 /// A slew the integrator could not finish within the problem file's
 /// `simulation` settings is the file's to change (exit 2, naming the
 /// field); anything else is a failed simulation (exit 1).
-fn slew_fail(path: &Path, case: &str, e: slewgear::sim::SimError) -> Failure {
+fn slew_fail(
+    path: &Path,
+    design: Option<&Path>,
+    case: &str,
+    e: slewgear::sim::SimError,
+) -> Failure {
     use slewgear::sim::integrator::IntegrateError;
     use slewgear::sim::SimError;
+    let gains = match design {
+        Some(d) => format!("the gains of {} make the loop too fast", d.display()),
+        None => "the gains make the loop too fast".to_string(),
+    };
     let field = match &e {
-        SimError::Integrate(IntegrateError::MaxSteps(_)) => Some(
-            "simulation.max_steps: the slew needs more steps (raise it; or the gains make the loop too fast)",
-        ),
-        SimError::Integrate(IntegrateError::StepUnderflow(_)) => Some(
-            "simulation.atol/rtol: the step size underflowed (tolerances too tight, or the loop too fast)",
-        ),
+        SimError::Integrate(IntegrateError::MaxSteps(_)) => Some(format!(
+            "simulation.max_steps: the slew needs more steps (raise it; or {gains})"
+        )),
+        SimError::Integrate(IntegrateError::StepUnderflow(_)) => Some(format!(
+            "simulation.atol/rtol: the step size underflowed (tolerances too tight, or {gains})"
+        )),
         _ => None,
     };
     match field {
@@ -105,7 +114,7 @@ pub fn run(
         };
         let outcome = study
             .run(&plant, &gains, opts, None)
-            .map_err(|e| slew_fail(path, case, e))?;
+            .map_err(|e| slew_fail(path, design, case, e))?;
         let eigs = study.closed_loop_eigs(&plant, &gains);
         runs.push(Run {
             case,

@@ -76,9 +76,15 @@ pub fn integrate_legs<const N: usize, const M: usize, S: SplitSystem<N, M>>(
         };
         let rec = plan.legs.get_mut(k);
         let rec_samples = plan.samples.get_mut(k);
+        // A plan that lawson5 recorded on its DOPRI5 fallback (an A not
+        // diagonalisable there) has steps but no samples: it is replayed
+        // the way it was made, whatever this point's A allows.
+        let recorded_by_fallback = replay.is_some_and(|p| {
+            !p.legs[k].is_empty() && p.samples.get(k).is_none_or(|s| s.is_empty())
+        });
         let (y1, s) = match method {
             Method::Dop853 => integrate::<N, Dp8, S>(sys, dp, mode, t0, t1, y, rec, &mut *observe),
-            Method::Lawson5 if linear.is_some() => {
+            Method::Lawson5 if linear.is_some() && !recorded_by_fallback => {
                 let lin = linear.as_ref().expect("checked");
                 let sampling = match replay.and_then(|p| p.samples.get(k)) {
                     Some(r) => {
@@ -121,6 +127,59 @@ pub fn integrate_legs<const N: usize, const M: usize, S: SplitSystem<N, M>>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::integrator::OdeSystem;
+    use nalgebra::Vector2;
+
+    /// An undamped oscillator: diagonalisable, so lawson5 takes it itself.
+    struct Osc;
+    impl OdeSystem<2> for Osc {
+        fn rhs(&self, _t: f64, y: &Vector2<f64>) -> Vector2<f64> {
+            Vector2::new(y[1], -100.0 * y[0])
+        }
+    }
+    impl SplitSystem<2, 2> for Osc {
+        fn linearisation_point(&self) -> Vector2<f64> {
+            Vector2::zeros()
+        }
+    }
+
+    /// Per leg: whether each observed step was exponential.
+    fn replayed(plan: &StepPlan) -> Vec<bool> {
+        let mut seen = Vec::new();
+        let mut dp = Control::new(1e-8, Vector2::repeat(1e-10));
+        integrate_legs::<2, 2, _>(
+            &Osc,
+            Method::Lawson5,
+            4,
+            &mut dp,
+            &[0.0, 1.0],
+            Some(plan),
+            false,
+            Vector2::new(1.0, 0.0),
+            |_| {},
+            &mut |st: &Step<'_, 2>| seen.push(st.is_exponential()),
+        )
+        .unwrap();
+        seen
+    }
+
+    /// A plan lawson5 recorded on its DOPRI5 fallback (steps, no
+    /// samples) is replayed by DOPRI5, as it was made, though this A is
+    /// diagonalisable; a plan with its samples by lawson5.
+    #[test]
+    fn a_replay_takes_the_method_its_plan_was_made_with() {
+        let steps = vec![vec![0.25; 4]];
+        let fallback = StepPlan {
+            legs: steps.clone(),
+            samples: vec![vec![]],
+        };
+        assert_eq!(replayed(&fallback), vec![false; 4]);
+        let own = StepPlan {
+            legs: steps,
+            samples: vec![vec![4; 4]],
+        };
+        assert_eq!(replayed(&own), vec![true; 4]);
+    }
 
     #[test]
     fn boundaries_are_sorted_and_unique() {
