@@ -31,9 +31,8 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
         code: 2,
         msg: format!("{}: cannot read: {e}", path.display()),
     })?;
-    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     let v: serde_json::Value =
-        serde_json::from_str(text).map_err(|e| bad(path, "", format!("not JSON: {e}")))?;
+        serde_json::from_str(&text).map_err(|e| bad(path, "", format!("not JSON: {e}")))?;
     if v.get("format").and_then(|f| f.as_str()) != Some(RESULT_FORMAT) {
         let design = problem::load_design(path)?;
         return Ok(vec![Candidate {

@@ -1603,9 +1603,8 @@ pub fn load_result(path: &Path) -> Result<DesignResult, crate::problem::ProblemE
         file: file.clone(),
         errors: vec![FieldError { path, reason }],
     };
-    let value: serde_json::Value =
-        serde_json::from_str(text.strip_prefix('\u{feff}').unwrap_or(&text))
-            .map_err(|e| invalid(String::new(), format!("not JSON: {e}")))?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| invalid(String::new(), format!("not JSON: {e}")))?;
     match value.get("format").and_then(|f| f.as_str()) {
         Some(RESULT_FORMAT) => {}
         Some(other) => {

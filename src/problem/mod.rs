@@ -119,7 +119,8 @@ pub fn load_design(path: &Path) -> Result<DesignFileSpec, ProblemError> {
         file: file.clone(),
         errors: vec![FieldError { path, reason }],
     };
-    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+    // (read_input_text has taken off a byte-order mark.)
+    let text = text.as_str();
     let value: serde_json::Value =
         serde_json::from_str(text).map_err(|e| invalid(String::new(), format!("not JSON: {e}")))?;
     if !value.is_object() {
@@ -543,9 +544,7 @@ fn check_uncertainty(c: &mut Checker, p: &ProblemSpec) {
     if p.uncertainty.is_empty() {
         return;
     }
-    let mut plain = p.clone();
-    plain.uncertainty.clear();
-    let value = serde_json::to_value(&plain).unwrap_or_default();
+    let value = nominal_value(p);
     for (k, u) in p.uncertainty.iter().enumerate() {
         let at = format!("uncertainty[{k}]");
         match number_at(&value, &u.path) {
@@ -597,15 +596,21 @@ fn check_uncertainty(c: &mut Checker, p: &ProblemSpec) {
     }
 }
 
+/// The problem without its uncertainty, as JSON (where the uncertain
+/// parameters' nominal values are read).
+fn nominal_value(p: &ProblemSpec) -> serde_json::Value {
+    let mut plain = p.clone();
+    plain.uncertainty.clear();
+    serde_json::to_value(&plain).unwrap_or_default()
+}
+
 /// Each uncertain parameter's range ends, one at a time with the others
 /// nominal, must give a valid problem (run once everything else passed,
 /// so an error elsewhere is not blamed on the uncertainty). Combinations
 /// of parameters are not checked here: a sample that is no plant is a
 /// failed sample at run time.
 fn check_uncertainty_ends(c: &mut Checker, p: &ProblemSpec) {
-    let mut plain = p.clone();
-    plain.uncertainty.clear();
-    let value = serde_json::to_value(&plain).unwrap_or_default();
+    let value = nominal_value(p);
     for (k, u) in p.uncertainty.iter().enumerate() {
         let at = format!("uncertainty[{k}]");
         let (lo, hi) = match u.distribution {
