@@ -149,8 +149,11 @@ pub const LOCK_FILE: &str = ".slewgear.lock";
 
 impl OutputLock {
     /// Creates `dir` if needed and takes its lock. A lock whose holder is
-    /// no longer running (on Linux: no /proc entry) is stale and taken
-    /// over; a live holder's is refused with its pid.
+    /// no longer running (on Linux: no /proc entry, or one whose start time
+    /// is not the holder's — its pid reused by another process) is stale
+    /// and taken over; a live holder's is refused with its pid. The file
+    /// holds `pid start-time` (the start time in clock ticks since boot,
+    /// from /proc; a lock of the pid alone is judged by the pid).
     pub fn claim(dir: &Path) -> Result<Self, LockError> {
         std::fs::create_dir_all(dir).map_err(|e| at(dir, e))?;
         let path = dir.join(LOCK_FILE);
@@ -162,16 +165,23 @@ impl OutputLock {
                 .open(&path)
             {
                 Ok(mut f) => {
-                    f.write_all(me.to_string().as_bytes())
-                        .map_err(|e| at(&path, e))?;
+                    let text = match start_time(me) {
+                        Some(t) => format!("{me} {t}"),
+                        None => me.to_string(),
+                    };
+                    f.write_all(text.as_bytes()).map_err(|e| at(&path, e))?;
                     return Ok(OutputLock { path });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    let holder = std::fs::read_to_string(&path)
-                        .ok()
-                        .and_then(|s| s.trim().parse::<u32>().ok());
+                    let text = std::fs::read_to_string(&path).unwrap_or_default();
+                    let mut words = text.split_whitespace();
+                    let holder = words.next().and_then(|w| w.parse::<u32>().ok());
+                    let started = words.next().and_then(|w| w.parse::<u64>().ok());
+                    let alive = |pid| {
+                        process_alive(pid) && started.is_none_or(|t| start_time(pid) == Some(t))
+                    };
                     match holder {
-                        Some(pid) if pid != me && process_alive(pid) => {
+                        Some(pid) if pid != me && alive(pid) => {
                             return Err(LockError::Held {
                                 path: dir.display().to_string(),
                                 pid,
@@ -196,6 +206,15 @@ impl Drop for OutputLock {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.path);
     }
+}
+
+/// A process's start time in clock ticks since boot (field 22 of
+/// /proc/PID/stat, counted after the command name's closing parenthesis,
+/// which may itself hold spaces); None off Linux or for no such process.
+fn start_time(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest = &stat[stat.rfind(')')? + 1..];
+    rest.split_whitespace().nth(19)?.parse().ok()
 }
 
 /// Whether a process is running (Linux: its /proc entry exists; elsewhere
@@ -233,6 +252,21 @@ mod tests {
             Err(LockError::Held { pid: 1, .. }) => {}
             other => panic!("{other:?}"),
         }
+        // pid 1 with another start time than its own: a dead run's lock
+        // whose pid was reused — stale.
+        let t1 = start_time(1).expect("pid 1's start time");
+        std::fs::write(dir.join(LOCK_FILE), format!("1 {}", t1 + 1)).unwrap();
+        let lock = OutputLock::claim(&dir).unwrap();
+        let mine = std::fs::read_to_string(dir.join(LOCK_FILE)).unwrap();
+        let me = std::process::id();
+        assert_eq!(mine, format!("{me} {}", start_time(me).unwrap()));
+        drop(lock);
+        // pid 1 with its own start time: alive.
+        std::fs::write(dir.join(LOCK_FILE), format!("1 {t1}")).unwrap();
+        assert!(matches!(
+            OutputLock::claim(&dir),
+            Err(LockError::Held { pid: 1, .. })
+        ));
         // A pid beyond the kernel's maximum never runs.
         std::fs::write(dir.join(LOCK_FILE), "4294967295").unwrap();
         std::fs::write(dir.join(".result.json.tmp99"), "half").unwrap();

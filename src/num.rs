@@ -213,9 +213,18 @@ impl Pchip {
         Pchip { x, y, d }
     }
 
-    /// Value and first two derivatives at t (cubic extrapolation outside).
+    /// Value and first two derivatives at t. Outside the points the value
+    /// holds the end point's: a cubic extrapolated from an end segment
+    /// grows as ((t − x)/h)³, which for a narrow segment overflowed to NaN
+    /// within the margin around the table that the angle maps span.
     pub fn eval(&self, t: f64) -> (f64, f64, f64) {
         let n = self.x.len();
+        if t < self.x[0] {
+            return (self.y[0], 0.0, 0.0);
+        }
+        if t > self.x[n - 1] {
+            return (self.y[n - 1], 0.0, 0.0);
+        }
         let i = match self.x.partition_point(|&xi| xi <= t) {
             0 => 0,
             k if k >= n => n - 2,

@@ -43,50 +43,59 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
             optimum: None,
         }]);
     }
-    let name = v["problem"].as_str().unwrap_or_default().to_string();
-    let f_ref = v["cases"][0]["objective"].as_f64();
-    let cases = v["cases"]
-        .as_array()
-        .ok_or_else(|| bad(path, "cases", "missing"))?;
+    // The typed read from the text (not from the parsed value, whose
+    // objects keep only the last of duplicated keys): a duplicate of a
+    // field read here is refused with its path, as `design` and `report`
+    // refuse it.
+    #[derive(serde::Deserialize)]
+    struct Optimiser {
+        status: String,
+        #[serde(default)]
+        constraint_multipliers: Option<Vec<f64>>,
+    }
+    #[derive(serde::Deserialize)]
+    struct Case {
+        id: u64,
+        name: String,
+        laws: Vec<LawSpec>,
+        gains: Vec<Vec<f64>>,
+        #[serde(default)]
+        objective: Option<f64>,
+        #[serde(default)]
+        shaper: Option<Shaper>,
+        #[serde(default)]
+        optimiser: Option<Optimiser>,
+        #[serde(default)]
+        scenarios: Option<serde::de::IgnoredAny>,
+    }
+    #[derive(serde::Deserialize)]
+    struct Result {
+        problem: String,
+        cases: Vec<Case>,
+    }
+    let r: Result = problem::read_object(&text).map_err(|e| bad(path, &e.path, e.reason))?;
+    let f_ref = r.cases.first().and_then(|c| c.objective);
     let mut out = Vec::new();
-    for (i, c) in cases.iter().enumerate() {
-        if c.get("optimiser").is_none_or(|o| o.is_null()) {
+    for (i, c) in r.cases.into_iter().enumerate() {
+        let Some(o) = c.optimiser else {
             continue;
-        }
-        let field = |f: &str| format!("cases[{i}].{f}");
-        let laws: Vec<LawSpec> = serde_json::from_value(c["laws"].clone())
-            .map_err(|e| bad(path, &field("laws"), e.to_string()))?;
-        let gains: Vec<Vec<f64>> = serde_json::from_value(c["gains"].clone())
-            .map_err(|e| bad(path, &field("gains"), e.to_string()))?;
-        let shaper: Option<Shaper> = match c.get("shaper") {
-            None | Some(serde_json::Value::Null) => None,
-            Some(s) => Some(
-                serde_json::from_value(s.clone())
-                    .map_err(|e| bad(path, &field("shaper"), e.to_string()))?,
-            ),
         };
         out.push(Candidate {
-            at: field(""),
-            name: format!(
-                "case {} {}",
-                c["id"].as_u64().unwrap_or(0),
-                c["name"].as_str().unwrap_or("")
-            ),
+            at: format!("cases[{i}]."),
+            name: format!("case {} {}", c.id, c.name),
             design: DesignFileSpec {
                 format: None,
-                problem: name.clone(),
-                laws,
-                gains,
+                problem: r.problem.clone(),
+                laws: c.laws,
+                gains: c.gains,
             },
-            shaper,
+            shaper: c.shaper,
             // The multipliers of a converged optimum only: the envelope
             // theorem holds at a KKT point. Not for the robust design: its
             // Lagrangian is over its scenario set, not the nominal plant.
-            optimum: c["optimiser"]["constraint_multipliers"]
-                .as_array()
-                .filter(|_| c["optimiser"]["status"] == "converged")
-                .filter(|_| c.get("scenarios").is_none_or(|s| s.is_null()))
-                .map(|l| l.iter().filter_map(|x| x.as_f64()).collect())
+            optimum: o
+                .constraint_multipliers
+                .filter(|_| o.status == "converged" && c.scenarios.is_none())
                 .zip(f_ref),
         });
     }

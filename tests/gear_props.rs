@@ -84,4 +84,35 @@ proptest! {
         rolling_identities(&pair, 0.75 + ds);
         rolling_identities(&pair, 0.75 - ds);
     }
+
+    /// A narrow end segment (a table whose first or last two points are
+    /// nearly at the same angle): its angle map and arc lengths stay finite
+    /// over the whole span the pair is built for, and the arcs agree where
+    /// the ratio is continuous across the segment. The ratio was
+    /// extrapolated as the end segment's cubic, which grows as ((t − x)/h)³
+    /// and was NaN 0.5 rad past a 1e-11 rad segment (a hostile-input
+    /// probe's find). A jump across the segment (no gear can be cut from
+    /// it) must stay finite too.
+    #[test]
+    fn table_laws_with_a_narrow_end_segment_stay_finite(
+        n0 in 0.3f64..3.0, n1 in 0.3f64..3.0, n2 in 0.3f64..3.0, jump in 0.3f64..3.0,
+        w in 1.0e-13f64..1.0e-6, at_end in any::<bool>(), jumps in any::<bool>(),
+    ) {
+        let edge = if jumps { jump } else { n0 };
+        let (x, y) = if at_end {
+            (vec![0.0, 0.75, 1.5 - w, 1.5], vec![n1, n2, n0, edge])
+        } else {
+            (vec![0.0, w, 0.75, 1.5], vec![edge, n0, n1, n2])
+        };
+        let pair = GearPair::new(0.1, Law::RatioTable(Pchip::new(x, y)), -0.6, 2.1);
+        for k in 0..=54 {
+            let s = -0.6 + 0.05 * k as f64;
+            prop_assert!(pair.other_angle(s).is_finite(), "θ1({s}) not finite");
+        }
+        let (a, b) = pair.arc_lengths(0.0, 1.5);
+        prop_assert!(a.is_finite() && b.is_finite(), "arc lengths {a}, {b}");
+        if !jumps {
+            prop_assert!(((a - b) / a).abs() < 1e-9, "arc mismatch {}", (a - b) / a);
+        }
+    }
 }

@@ -95,6 +95,37 @@ fn a_duplicated_key_in_a_design_file_is_refused() {
 }
 
 #[test]
+fn a_duplicated_key_in_a_result_file_given_to_robust_is_refused() {
+    // `robust` read a result.json's cases from the parsed value, which
+    // keeps the last of duplicated keys: a second `gains` in case 3 was
+    // the design it evaluated. The typed read refuses it with its path.
+    let result = std::fs::read_to_string("results/one_beam_uncertain/result.json").unwrap();
+    let cases = result.find("\"cases\"").unwrap();
+    let third = result[cases..]
+        .match_indices("\"laws\"")
+        .nth(2)
+        .map(|(i, _)| cases + i)
+        .unwrap();
+    let dup = format!(
+        "{}\"gains\": [[0.0]], {}",
+        &result[..third],
+        &result[third..]
+    );
+    let f = write("dup_robust_result.json", &dup);
+    let out = slewgear(&[
+        "robust",
+        "problems/one_beam_uncertain.json",
+        "--design",
+        &f,
+        "--samples",
+        "4",
+        "--out",
+        &dir().join("robust_dup").display().to_string(),
+    ]);
+    refused(&out, &[&f, "cases[2]", "duplicate field `gains`"]);
+}
+
+#[test]
 fn problem_file_gains_obey_the_design_files_bound() {
     let mut p = problem("one_beam");
     let g0 = vec![vec![1e300; 5]];

@@ -329,3 +329,68 @@ fn sqp_raises_the_penalty_instead_of_claiming_infeasibility() {
         );
     }
 }
+
+/// The extended Rosenbrock function in n variables (its minimum 0 at
+/// x = 1), declaring the noise of a design run's slews (1e-10: forward
+/// steps of 1e-5) and its own scale, so f″ ≈ 800 at the minimum makes the
+/// forward differences' error ~4e-3, far above the KKT tolerance.
+struct Rosenbrock(usize);
+
+impl NlpProblem for Rosenbrock {
+    fn num_vars(&self) -> usize {
+        self.0
+    }
+    fn num_ineq(&self) -> usize {
+        0
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (vec![-5.0; self.0], vec![5.0; self.0])
+    }
+    fn noise(&self) -> Option<f64> {
+        Some(1e-10)
+    }
+    fn objective_scale(&self) -> Option<f64> {
+        Some(1.0)
+    }
+    fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        let f = x
+            .windows(2)
+            .map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2))
+            .sum();
+        Ok(Evaluation {
+            f,
+            g: vec![],
+            h: vec![],
+        })
+    }
+}
+
+/// A crawl steered by forward-difference error: accepted steps that gain
+/// nothing, which only reset B, so the run crawled to `max_iterations`
+/// with f stuck at 2e-5 (n = 8, 10, 16; 500 iterations). Central
+/// differences are now the crawl's first remedy, and each run reaches the
+/// minimum (f < 1e-7: the differences' accuracy leaves f ≈ 5e-9) and ends
+/// honestly — `converged`, or `stalled` where central differences still
+/// cannot meet 1e-5 on this curvature.
+#[test]
+fn a_crawl_on_forward_differences_switches_to_central() {
+    let settings = SqpSettings::builder()
+        .kkt_tolerance(1e-5)
+        .max_iterations(500)
+        .build()
+        .unwrap();
+    for n in [8, 10, 16] {
+        let x0: Vec<f64> = (0..n)
+            .map(|i| if i % 2 == 0 { -1.2 } else { 1.0 })
+            .collect();
+        let r = Sqp::new(settings.clone())
+            .unwrap()
+            .minimize(&Rosenbrock(n), &x0, &mut []);
+        assert!(r.f < 1e-7, "n = {n}: f = {:e} ({:?})", r.f, r.status);
+        assert!(
+            matches!(r.status, Status::Converged | Status::Stalled),
+            "n = {n}: {:?}",
+            r.status
+        );
+    }
+}

@@ -31,6 +31,10 @@
 //! When no step is accepted: forward differences become central (their
 //! error is the likely cause near a solution), then B is reset; after that
 //! the run ends `stalled` at a feasible point or `stalled_infeasible`.
+//! Ten accepted steps in a row that gain nothing measurable while the KKT
+//! test is far off (a crawl) take the same remedies in the same order:
+//! forward differences whose O(h·f″) error exceeds the tolerance steer the
+//! QP as surely as a B that lost the problem's shape.
 //! A run whose QP keeps its elastic variables positive while the step
 //! vanishes has found a local minimum of infeasibility: `infeasible`.
 
@@ -464,7 +468,17 @@ impl Sqp {
                     }
                     if s.slow_iterations >= SLOW_LIMIT {
                         s.slow_iterations = 0;
-                        reset_b(s);
+                        // A crawl is either forward differences whose error
+                        // (O(h·f″), above the KKT tolerance on a strongly
+                        // curved problem) steers the QP — the steps stay
+                        // on the trust box and the model never fits —, or
+                        // B that lost the problem's shape: central
+                        // differences first, then a fresh B.
+                        if !ctx.central && ctx.p.jacobian(&s.x).is_none() {
+                            ctx.central = true;
+                        } else {
+                            reset_b(s);
+                        }
                     }
                     return match self.accept(s, ctx, xt, et, &dir) {
                         Ok(step) => Step::Accepted { step },
