@@ -25,13 +25,20 @@ pub const MAX_INPUT_BYTES: u64 = 1 << 30;
 /// [`MAX_INPUT_BYTES`].
 pub fn read_input(path: &Path) -> std::io::Result<Vec<u8>> {
     use std::io::{Error, ErrorKind, Read};
-    if !std::fs::metadata(path)?.is_file() {
+    // The kind is judged on the file opened, not on the path before it is
+    // opened (a path swapped for a FIFO in between would block the read);
+    // opening without blocking keeps a FIFO's open from waiting for a
+    // writer, and changes nothing for a regular file.
+    let mut options = std::fs::OpenOptions::new();
+    options.read(true);
+    #[cfg(unix)]
+    std::os::unix::fs::OpenOptionsExt::custom_flags(&mut options, libc::O_NONBLOCK);
+    let file = options.open(path)?;
+    if !file.metadata()?.is_file() {
         return Err(Error::new(ErrorKind::InvalidInput, "not a regular file"));
     }
     let mut bytes = Vec::new();
-    std::fs::File::open(path)?
-        .take(MAX_INPUT_BYTES + 1)
-        .read_to_end(&mut bytes)?;
+    file.take(MAX_INPUT_BYTES + 1).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > MAX_INPUT_BYTES {
         return Err(Error::new(
             ErrorKind::InvalidData,
