@@ -50,8 +50,10 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
     #[derive(serde::Deserialize)]
     struct Optimiser {
         status: String,
+        /// A NaN is written as `null`: such multipliers are not an
+        /// optimum's.
         #[serde(default)]
-        constraint_multipliers: Option<Vec<f64>>,
+        constraint_multipliers: Option<Vec<Option<f64>>>,
     }
     #[derive(serde::Deserialize)]
     struct Case {
@@ -69,11 +71,11 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
         scenarios: Option<serde::de::IgnoredAny>,
     }
     #[derive(serde::Deserialize)]
-    struct Result {
+    struct ResultFile {
         problem: String,
         cases: Vec<Case>,
     }
-    let r: Result = problem::read_object(&text).map_err(|e| bad(path, &e.path, e.reason))?;
+    let r: ResultFile = problem::read_object(&text).map_err(|e| bad(path, &e.path, e.reason))?;
     let f_ref = r.cases.first().and_then(|c| c.objective);
     let mut out = Vec::new();
     for (i, c) in r.cases.into_iter().enumerate() {
@@ -96,6 +98,7 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
             optimum: o
                 .constraint_multipliers
                 .filter(|_| o.status == "converged" && c.scenarios.is_none())
+                .and_then(|l| l.into_iter().collect::<Option<Vec<f64>>>())
                 .zip(f_ref),
         });
     }

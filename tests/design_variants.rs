@@ -124,3 +124,40 @@ fn one_beam_scored_by_the_exponential_integrator_converges() {
         r.cases[3].objective
     );
 }
+
+/// one_beam with one field changed in the test itself (values no shipped
+/// problem has: the run must converge in general, not on a list).
+fn design_changed(tag: &str, change: impl Fn(&mut serde_json::Value)) {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap();
+    change(&mut v);
+    let p = slewgear::problem::parse(&v.to_string()).unwrap();
+    let dir = std::env::temp_dir().join(format!("slewgear_variant_{tag}_{}", std::process::id()));
+    let r = run_design(&p, &DesignOptions::new(dir), &mut |_, _| {}).unwrap();
+    for c in &r.cases[2..5] {
+        let o = c.optimiser.as_ref().unwrap();
+        assert!(
+            o.status.is_converged() && o.kkt_residual <= 1e-5 && c.feasible,
+            "{tag} case {}: {:?}, KKT {:e}, feasible {}",
+            c.id,
+            o.status,
+            o.kkt_residual,
+            c.feasible
+        );
+    }
+    assert!(
+        r.verdict.all_converged_and_verified,
+        "{tag}: {:?}",
+        r.verdict
+    );
+}
+
+#[test]
+fn unshipped_variants_converge_and_verify() {
+    design_changed("damped", |v| {
+        v["plant"]["one_beam"]["beam"]["damping_ratios"] = serde_json::json!([0.01, 0.01, 0.01]);
+    });
+    design_changed("light_hub", |v| {
+        v["plant"]["one_beam"]["hub_inertia_kg_m2"] = serde_json::json!(0.01);
+    });
+}
