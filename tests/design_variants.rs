@@ -7,9 +7,30 @@ use slewgear::design::{run_design, DesignOptions};
 
 fn design(name: &str) -> slewgear::design::DesignResult {
     let path = format!("problems/{name}.json");
-    let p = slewgear::problem::load(std::path::Path::new(&path)).unwrap();
-    let dir = std::env::temp_dir().join(format!("slewgear_variant_{name}_{}", std::process::id()));
-    run_design(&p, &DesignOptions::new(dir), &mut |_, _| {}).unwrap()
+    run(
+        name,
+        &slewgear::problem::load(std::path::Path::new(&path)).unwrap(),
+    )
+}
+
+/// A design run of `p` in a fresh temporary folder named by `tag`.
+fn run(tag: &str, p: &slewgear::problem::ProblemSpec) -> slewgear::design::DesignResult {
+    let dir = std::env::temp_dir().join(format!("slewgear_variant_{tag}_{}", std::process::id()));
+    run_design(p, &DesignOptions::new(dir), &mut |_, _| {}).unwrap()
+}
+
+/// An optimised case converged (KKT ≤ 1e-5, scaled) and its verification
+/// slew holds every constraint.
+fn assert_converged_and_verified(tag: &str, c: &slewgear::design::CaseResult) {
+    let o = c.optimiser.as_ref().unwrap();
+    assert!(
+        o.status.is_converged() && o.kkt_residual <= 1e-5 && c.feasible,
+        "{tag} case {}: {:?}, KKT {:e}, feasible {}",
+        c.id,
+        o.status,
+        o.kkt_residual,
+        c.feasible
+    );
 }
 
 fn check(name: &str, case3: f64, case4: f64, slack: f64) {
@@ -35,15 +56,7 @@ fn check(name: &str, case3: f64, case4: f64, slack: f64) {
             c.objective
         );
     }
-    let c5 = &r.cases[4];
-    let o5 = c5.optimiser.as_ref().unwrap();
-    assert!(
-        o5.status.is_converged() && o5.kkt_residual <= 1e-5 && c5.feasible,
-        "{name} case 5: {:?}, KKT {:e}, feasible {}",
-        o5.status,
-        o5.kkt_residual,
-        c5.feasible
-    );
+    assert_converged_and_verified(name, &r.cases[4]);
     assert!(r.verdict.all_converged_and_verified, "{:?}", r.verdict);
     assert_eq!(
         r.comparison.noncircular_beats_circular_optimised,
@@ -131,19 +144,9 @@ fn design_changed(tag: &str, change: impl Fn(&mut serde_json::Value)) {
     let mut v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap();
     change(&mut v);
-    let p = slewgear::problem::parse(&v.to_string()).unwrap();
-    let dir = std::env::temp_dir().join(format!("slewgear_variant_{tag}_{}", std::process::id()));
-    let r = run_design(&p, &DesignOptions::new(dir), &mut |_, _| {}).unwrap();
+    let r = run(tag, &slewgear::problem::parse(&v.to_string()).unwrap());
     for c in &r.cases[2..5] {
-        let o = c.optimiser.as_ref().unwrap();
-        assert!(
-            o.status.is_converged() && o.kkt_residual <= 1e-5 && c.feasible,
-            "{tag} case {}: {:?}, KKT {:e}, feasible {}",
-            c.id,
-            o.status,
-            o.kkt_residual,
-            c.feasible
-        );
+        assert_converged_and_verified(tag, c);
     }
     assert!(
         r.verdict.all_converged_and_verified,

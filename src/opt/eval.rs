@@ -37,6 +37,17 @@ impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
         }
     }
 
+    /// Switches forward differences to central, the first remedy of a
+    /// stall or a crawl; false when they are central already or the
+    /// problem's Jacobian is analytic (no difference to improve).
+    pub fn go_central(&mut self, x: &[f64]) -> bool {
+        if self.central || self.p.jacobian(x).is_some() {
+            return false;
+        }
+        self.central = true;
+        true
+    }
+
     fn check(&self, e: Evaluation) -> Result<Evaluation, EvalError> {
         let ok = (!self.need_f || e.f.is_finite())
             && e.g.iter().all(|v| v.is_finite())

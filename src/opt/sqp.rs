@@ -474,9 +474,7 @@ impl Sqp {
                         // on the trust box and the model never fits —, or
                         // B that lost the problem's shape: central
                         // differences first, then a fresh B.
-                        if !ctx.central && ctx.p.jacobian(&s.x).is_none() {
-                            ctx.central = true;
-                        } else {
+                        if !ctx.go_central(&s.x) {
                             reset_b(s);
                         }
                     }
@@ -693,8 +691,7 @@ impl Sqp {
     /// is the likely cause near a solution), then B is reset. Returns
     /// whether a remedy is left for the next failure.
     fn remedy<P: NlpProblem + ?Sized>(&self, s: &mut SqpState, ctx: &mut Counted<'_, P>) -> bool {
-        if !ctx.central && ctx.p.jacobian(&s.x).is_none() {
-            ctx.central = true;
+        if ctx.go_central(&s.x) {
             if let Ok(j) = ctx.derivatives(&s.x, &s.e) {
                 s.jac = j;
             }
