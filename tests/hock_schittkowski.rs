@@ -10,6 +10,7 @@ use slewgear::opt::{
 };
 
 use common::hs::Hs;
+use common::hs_more::{held_out, LOCAL_SOLUTIONS};
 
 const INF: f64 = f64::INFINITY;
 
@@ -361,6 +362,41 @@ fn regular_problems_reach_their_published_optima() {
     }
 }
 
+#[test]
+fn held_out_problems_reach_their_published_optima() {
+    // A second set the solvers were never tuned on: every run converges to
+    // a KKT point (checked independently) at the published optimum, or at
+    // the named local solution its start leads to; f to 1e-6 relative as
+    // above (the published figures have 10 digits).
+    for (name, solve) in solvers() {
+        let mut failures = Vec::new();
+        for p in held_out() {
+            let r = solve(&p, &p.x0);
+            let local = LOCAL_SOLUTIONS
+                .iter()
+                .find(|(n, _)| *n == p.name)
+                .is_some_and(|(_, f)| ((r.f - f) / f).abs() < 1e-6);
+            let kkt = is_kkt_point(&p, &r);
+            println!(
+                "{name}: {:<6} {:>12?} {:>14.9} {:>6} {:>6} {kkt:?}",
+                p.name, r.status, r.f, r.iterations, r.evaluations
+            );
+            if r.status != Status::Converged || !(f_ok(&p, r.f) || local) || kkt.is_err() {
+                failures.push(format!(
+                    "{}: {:?}, f = {} (f* = {}), {kkt:?}",
+                    p.name, r.status, r.f, p.fstar
+                ));
+            }
+        }
+        assert!(failures.is_empty(), "{name}: {failures:#?}");
+    }
+}
+
+/// Both sets: the honesty tests run on every problem.
+fn all_problems() -> Vec<Hs> {
+    problems().into_iter().chain(held_out()).collect()
+}
+
 /// `P` with its objective multiplied by `k` (and, optionally, not finite in
 /// a ball — an objective that cannot be evaluated there).
 struct Modified<'a> {
@@ -465,9 +501,12 @@ fn scaled_objectives_give_the_same_answer_and_honest_statuses() {
     // start's scale, so status and x match the unscaled run. The runs differ
     // by round-off only, but round-off moves the last iterates along a flat
     // valley (HS001): x agrees to 1e-4 relative, the accuracy a KKT
-    // tolerance of 1e-7 gives on these problems' conditioning.
+    // tolerance of 1e-7 gives on these problems' conditioning. HS046's
+    // minimum is degenerate (quartic and sextic terms: f ≈ 1e-15 leaves x
+    // free to ~f^(1/6) ≈ 3e-3), so there the objective is compared instead.
+    const DEGENERATE: [&str; 1] = ["HS046"];
     for (name, solve) in solvers() {
-        for p in problems() {
+        for p in all_problems() {
             let base = solve(&p, &p.x0);
             for k in [1e-6, 1e6] {
                 let m = Modified {
@@ -477,6 +516,17 @@ fn scaled_objectives_give_the_same_answer_and_honest_statuses() {
                 };
                 let r = solve(&m, &p.x0);
                 assert_eq!(r.status, base.status, "{name} {} ×{k}", p.name);
+                is_honest(&m, &r).unwrap_or_else(|e| panic!("{name} {} ×{k}: {e}", p.name));
+                if DEGENERATE.contains(&p.name) {
+                    assert!(
+                        (r.f / k - base.f).abs() <= 1e-8,
+                        "{name} {} ×{k}: f {} vs {}",
+                        p.name,
+                        r.f / k,
+                        base.f
+                    );
+                    continue;
+                }
                 for (a, b) in r.x.iter().zip(&base.x) {
                     assert!(
                         (a - b).abs() <= 1e-4 * b.abs().max(1.0),
@@ -486,7 +536,6 @@ fn scaled_objectives_give_the_same_answer_and_honest_statuses() {
                         base.x
                     );
                 }
-                is_honest(&m, &r).unwrap_or_else(|e| panic!("{name} {} ×{k}: {e}", p.name));
             }
         }
     }
@@ -496,7 +545,7 @@ fn scaled_objectives_give_the_same_answer_and_honest_statuses() {
 fn perturbed_starts_end_at_kkt_points_or_say_why_not() {
     // Starts moved by ±30 % of max(1, |x0|) in a fixed pseudo-random pattern.
     for (name, solve) in solvers() {
-        for p in problems() {
+        for p in all_problems() {
             for seed in 0..3u64 {
                 let x0: Vec<f64> = p
                     .x0
@@ -552,7 +601,7 @@ fn a_nan_region_at_the_first_trial_point_is_survived_honestly() {
     // f is NaN within a quarter of the first step around it, a region that
     // does not contain the optimum.
     for (name, solve) in solvers() {
-        for p in problems() {
+        for p in all_problems() {
             let log = Logged(&p, Default::default());
             solve(&log, &p.x0);
             let pts = log.1.into_inner().unwrap();

@@ -394,3 +394,25 @@ fn a_crawl_on_forward_differences_switches_to_central() {
         );
     }
 }
+
+#[test]
+fn grg_follows_curved_active_constraints_without_zigzag() {
+    // HS034: min −x₁ s.t. x₂ ≥ exp(x₁), x₃ ≥ exp(x₂), x₃ ≤ 10. Once both
+    // rows are active their slacks sit at zero with a reduced gradient of
+    // exactly 0; left free in the direction QP, round-off lifted them off
+    // zero, the next basis made them basic and the step after was cut
+    // where they returned to zero, ever shorter: 200 iterations at
+    // f = −0.21 (f* = −ln ln 10 = −0.834). Held there, the run follows the
+    // curve by restoration.
+    let p = common::hs_more::held_out()
+        .into_iter()
+        .find(|p| p.name == "HS034")
+        .unwrap();
+    let r = Grg::new(GrgSettings::default())
+        .unwrap()
+        .minimize(&p, &p.x0, &mut []);
+    assert_eq!(r.status, Status::Converged, "{r:?}");
+    assert!((r.f - p.fstar).abs() < 1e-6 * p.fstar.abs(), "f = {}", r.f);
+    // 28 here; a zigzag needs hundreds.
+    assert!(r.iterations <= 60, "{} iterations", r.iterations);
+}

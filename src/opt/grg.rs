@@ -720,11 +720,35 @@ impl Grg {
                     };
                     trust * rs.max(1.0) * z[j].abs().max(1.0)
                 };
+                // A slack or elastic at a bound whose reduced gradient does
+                // not point off it (beyond the KKT tolerance) stays there:
+                // left free, the QP (indifferent to it) lifted it off zero
+                // by round-off, the next basis made it basic and the step
+                // after was cut where it came back to zero — a zigzag of
+                // ever shorter steps along curved active constraints
+                // (HS034: 200 iterations at 1e-3). An x at its bound stays
+                // free: where its reduced gradient is 0 at a degenerate
+                // point (HS033's x₂ = 0), leaving it to the QP is what lets
+                // the run leave a saddle.
+                let held_low = j >= lay.n
+                    && at_lower_j(j, lay.n, set.activity_tolerance, z[j], lo[j])
+                    && -r[k] <= set.kkt_tolerance;
+                let held_high = j >= lay.n && at_upper(z[j], hi[j]) && r[k] <= set.kkt_tolerance;
+                let up = if held_low {
+                    0.0
+                } else {
+                    (hi[j] - z[j]).min(box_size)
+                };
+                let down = if held_high {
+                    0.0
+                } else {
+                    (z[j] - lo[j]).min(box_size)
+                };
                 let mut e1 = vec![0.0; nn];
                 e1[k] = 1.0;
-                push(e1.clone(), (hi[j] - z[j]).min(box_size));
+                push(e1.clone(), up);
                 let neg: Vec<f64> = e1.iter().map(|v| -v).collect();
-                push(neg, (z[j] - lo[j]).min(box_size));
+                push(neg, down);
             }
             for (row, &b) in basis.iter().enumerate() {
                 let drow: Vec<f64> = (0..nn).map(|k| dmat[(row, k)]).collect();

@@ -3,6 +3,7 @@
 
 pub mod fuzz;
 pub mod hs;
+pub mod hs_more;
 
 use slewgear::problem::{self, ProblemSpec};
 use slewgear::study::OneBeamStudy;
