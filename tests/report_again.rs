@@ -146,7 +146,15 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     let mut edited_verdict = good.clone();
     edited_verdict["verdict"]["all_converged_and_verified"] = serde_json::json!(false);
     edited_verdict["verdict"]["problems"] = serde_json::json!(["invented"]);
+    // A status its own numbers contradict.
+    let mut false_status = good.clone();
+    false_status["cases"][3]["optimiser"]["kkt_residual"] = serde_json::json!(0.5);
     let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "a converged status with a KKT residual of 0.5",
+            false_status.to_string(),
+            "cases[3].optimiser.status",
+        ),
         (
             "a gain of 1e308",
             huge_gain.to_string(),

@@ -1549,7 +1549,21 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
         .iter()
         .map(|c| c.name.as_str())
         .collect();
+    let set = &r.settings.optimiser;
     for (i, c) in r.cases.iter().enumerate() {
+        // `converged` is a claim about the stored KKT residual and
+        // violation; a file whose numbers contradict it is not a run's.
+        if let Some(o) = c.optimiser.as_ref().filter(|o| o.status.is_converged()) {
+            if !(o.kkt_residual <= set.kkt_tolerance
+                && o.max_violation <= set.feasibility_tolerance)
+            {
+                return bad(format!(
+                    "cases[{i}].optimiser.status: `converged`, but kkt_residual {:e} and \
+                     max_violation {:e} against the tolerances {:e} and {:e}",
+                    o.kkt_residual, o.max_violation, set.kkt_tolerance, set.feasibility_tolerance
+                ));
+            }
+        }
         let optimised = c.id >= 3;
         if c.optimiser.is_some() != optimised {
             return bad(format!(
