@@ -20,6 +20,11 @@
 //!   Failed evaluations shorten the step and never enter the Hessian.
 //! * Stop on the KKT test (projected reduced gradient within tolerance at a
 //!   feasible point); multipliers are reported.
+//!
+//! [`Grg::run`] drives a `Walk` (the state with its counted problem, bounds
+//! and layout), one method per part of an iteration: `basis`,
+//! `restore_start`, `reduce`, `direction`, the line search, then `accept`
+//! or `after_failed_search`.
 
 use super::eval::Counted;
 use super::fd::estimate_noise;
@@ -423,528 +428,621 @@ impl Grg {
         observers: &mut [&mut dyn Observer],
         checkpoint: &mut dyn FnMut(&GrgState) -> bool,
     ) -> OptResult {
-        let start = Instant::now();
-        let set = &self.settings;
+        let clock = Instant::now();
         let sp = Scaled {
             inner: p,
             scale: state.scale,
         };
-        let lay = Layout::of(p);
-        let (lx, hx) = p.bounds();
-        let nz = lay.nz();
-        let GrgState {
-            mut z,
-            mut e,
-            mut jac,
-            mut w,
-            mut w_fresh,
-            mut trust,
-            mut phase,
-            iteration: mut iter,
-            phase1_iterations: mut phase1_iters,
-            mut last_u,
-            mut last_r,
-            mut kkt,
-            central,
-            noise,
-            scale,
-            evaluations,
-            seconds: seconds_before,
-            mut history,
-        } = state;
-        let mut ctx = Counted::new(&sp, evaluations, noise, &set.fd, central);
-        ctx.base = sp.derivative_context(&z[..lay.n]);
-        ctx.need_f = phase == 2;
-        let mut lo = vec![0.0; nz];
-        let mut hi = vec![f64::INFINITY; nz];
-        lo[..lay.n].copy_from_slice(&lx);
-        hi[..lay.n].copy_from_slice(&hx);
-        let to_phase2 = |z: &mut Vec<f64>, hi: &mut Vec<f64>| {
-            for v in &mut z[lay.n + lay.mg..] {
-                *v = 0.0;
-            }
-            for v in &mut hi[lay.n + lay.mg..] {
-                *v = 0.0;
-            }
-        };
-        if phase == 2 {
-            to_phase2(&mut z, &mut hi);
-        }
+        let seconds_before = state.seconds;
+        let mut w = Walk::new(self, &sp, state);
+        let first = w.s.iteration;
         let mut status = Status::MaxIterations;
-        let mut restored_here = false;
-        let first = iter;
-        // Elastics within the activity tolerance count as at zero in the KKT
-        // test, so phase 1 must also end there (else a feasible-to-tolerance
-        // point would be called infeasible).
-        let phase1_done = PHASE1_DONE.max(set.activity_tolerance * lay.m().max(1) as f64);
-        // Records the iteration (step length, line-search α) for history and
-        // observers.
-        macro_rules! record {
-            ($step:expr, $alpha:expr) => {
-                self.record(
-                    &mut history,
-                    observers,
-                    iter,
-                    phase,
-                    &z,
-                    &e,
-                    &lay,
-                    kkt,
-                    $step,
-                    $alpha,
-                    ctx.evaluations(),
-                    scale,
-                )
-            };
-        }
-        while iter < set.max_iterations {
-            if iter > first && !restored_here {
-                let snapshot = GrgState {
-                    z: z.clone(),
-                    e: e.clone(),
-                    jac: jac.clone(),
-                    w: w.clone(),
-                    w_fresh,
-                    trust,
-                    phase,
-                    iteration: iter,
-                    phase1_iterations: phase1_iters,
-                    last_u: last_u.clone(),
-                    last_r: last_r.clone(),
-                    kkt,
-                    central: ctx.central,
-                    noise: ctx.noise,
-                    scale,
-                    evaluations: ctx.evaluations(),
-                    seconds: seconds_before + start.elapsed().as_secs_f64(),
-                    history: history.clone(),
-                };
-                if !checkpoint(&snapshot) {
+        // A start restored to feasibility repeats its iteration, without a
+        // checkpoint in between and without restoring again.
+        let mut restored = false;
+        while w.s.iteration < self.settings.max_iterations {
+            if w.s.iteration > first && !restored {
+                w.sync(seconds_before + clock.elapsed().as_secs_f64());
+                if !checkpoint(&w.s) {
                     status = Status::Interrupted;
                     break;
                 }
             }
-            iter += 1;
-            if phase == 1 {
-                phase1_iters += 1;
+            w.s.iteration += 1;
+            if w.s.phase == 1 {
+                w.s.phase1_iterations += 1;
             }
-            let fval = lay.objective(&z, &e, phase);
-            let jz = lay.jacobian_z(&jac);
-            let basis = select_basis(
-                &lay,
-                &z,
-                &lo,
-                &hi,
-                &jz,
-                set.pivot_tolerance,
-                set.activity_tolerance,
-            );
-            let m = lay.m();
-            let bmat = DMatrix::from_fn(m, m, |i, k| jz[i][basis[k]]);
-            let lu = bmat.clone().lu();
-            let is_basic = {
-                let mut v = vec![false; nz];
-                for &b in &basis {
-                    v[b] = true;
-                }
-                v
-            };
-            // Restore feasibility first where the last step (a clipped
-            // overshoot, a phase switch) left a residual.
-            let c0 = lay.residual(&z, &e);
-            if c0.iter().any(|v| v.abs() > set.feasibility_tolerance) && m > 0 && !restored_here {
-                restored_here = true;
-                let mut zt = z.clone();
-                match self.restore(&ctx, &lay, &mut zt, &basis, &lu) {
-                    Some(ev)
-                        if basis.iter().all(|&b| {
-                            zt[b] >= lo[b] - 1e-7 * lo[b].abs().max(1.0)
-                                && zt[b] <= hi[b] + 1e-7 * hi[b].abs().max(1.0)
-                        }) =>
-                    {
-                        for &b in &basis {
-                            zt[b] = zt[b].clamp(lo[b], hi[b]);
-                        }
-                        z = zt;
-                        e = match ctx.rebase(&z[..lay.n], ev) {
-                            Ok(ev) => ev,
-                            Err(_) => {
-                                status = Status::Stalled;
-                                break;
-                            }
-                        };
-                        absorb_residual(&lay, &mut z, &e, &lo, &hi);
-                        match ctx.derivatives(&z[..lay.n], &e) {
-                            Ok(j) => jac = j,
-                            Err(_) => {
-                                status = Status::Stalled;
-                                break;
-                            }
-                        }
-                        iter -= 1;
-                        if phase == 1 {
-                            phase1_iters -= 1;
-                        }
-                        continue;
-                    }
-                    _ => {}
-                }
-            }
-            restored_here = false;
-            let nonbasic: Vec<usize> = (0..nz).filter(|&j| !is_basic[j] && lo[j] < hi[j]).collect();
-            let nn = nonbasic.len();
-            let nmat = DMatrix::from_fn(m, nn, |i, k| jz[i][nonbasic[k]]);
-            let dmat = if m > 0 {
-                match lu.solve(&nmat) {
-                    Some(x) => -x,
-                    None => {
-                        status = Status::Stalled;
-                        break;
+            match w.iterate(&mut restored, observers) {
+                Next::Go => {}
+                Next::Again => {
+                    w.s.iteration -= 1;
+                    if w.s.phase == 1 {
+                        w.s.phase1_iterations -= 1;
                     }
                 }
-            } else {
-                DMatrix::zeros(0, nn)
-            };
-            let gz = lay.objective_gradient(&jac, phase);
-            let gb = DVector::from_fn(m, |k, _| gz[basis[k]]);
-            let u = if m > 0 {
-                bmat.transpose()
-                    .lu()
-                    .solve(&gb)
-                    .unwrap_or_else(|| DVector::zeros(m))
-            } else {
-                DVector::zeros(0)
-            };
-            let r: Vec<f64> = nonbasic
-                .iter()
-                .map(|&j| gz[j] - (0..m).map(|i| jz[i][j] * u[i]).sum::<f64>())
-                .collect();
-            // Projected reduced gradient (the KKT residual).
-            kkt = nonbasic
-                .iter()
-                .zip(&r)
-                .map(|(&j, &rj)| {
-                    if at_lower_j(j, lay.n, set.activity_tolerance, z[j], lo[j]) {
-                        (-rj).max(0.0)
-                    } else if at_upper(z[j], hi[j]) {
-                        rj.max(0.0)
-                    } else {
-                        rj.abs()
-                    }
-                })
-                .fold(0.0, f64::max);
-            last_u = u.iter().copied().collect();
-            last_r = nonbasic.iter().copied().zip(r.iter().copied()).collect();
-            // Absolute in the scaled problem's units (f/s, s fixed at the
-            // start): the same test whatever the units of f.
-            let converged = kkt <= set.kkt_tolerance;
-            if converged {
-                if phase == 1 {
-                    if lay.elastic_sum(&z) <= phase1_done {
-                        phase = 2;
-                        ctx.need_f = true;
-                        to_phase2(&mut z, &mut hi);
-                        w = DMatrix::identity(lay.n, lay.n);
-                        w_fresh = true;
-                        self.record(
-                            &mut history,
-                            observers,
-                            iter,
-                            1,
-                            &z,
-                            &e,
-                            &lay,
-                            kkt,
-                            0.0,
-                            0.0,
-                            ctx.evaluations(),
-                            scale,
-                        );
-                        continue;
-                    }
-                    status = Status::Infeasible;
-                } else {
-                    status = Status::Converged;
-                }
-                record!(0.0, 0.0);
-                break;
-            }
-            // Z_x: how x moves per unit nonbasic move.
-            let mut zx = DMatrix::<f64>::zeros(lay.n, nn);
-            for (k, &j) in nonbasic.iter().enumerate() {
-                if j < lay.n {
-                    zx[(j, k)] = 1.0;
-                }
-            }
-            for (row, &b) in basis.iter().enumerate() {
-                if b < lay.n {
-                    for k in 0..nn {
-                        zx[(b, k)] += dmat[(row, k)];
-                    }
-                }
-            }
-            // A fresh W = I is scaled so that the unconstrained step −r/σ
-            // has the trust region's length.
-            let sigma = if w_fresh {
-                let rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                (rmax / trust).max(1e-12)
-            } else {
-                1.0
-            };
-            let hred = zx.transpose() * &w * &zx * sigma;
-            let mut hq: Vec<Vec<f64>> = (0..nn)
-                .map(|i| (0..nn).map(|k| hred[(i, k)]).collect())
-                .collect();
-            let reg = 1e-10 * (0..nn).map(|i| hq[i][i].abs()).fold(1e-12, f64::max);
-            for (i, row) in hq.iter_mut().enumerate() {
-                row[i] += reg;
-            }
-            // Constraint rows A d ≤ b.
-            let mut arows: Vec<Vec<f64>> = Vec::new();
-            let mut bvec: Vec<f64> = Vec::new();
-            let mut push = |row: Vec<f64>, b: f64| {
-                if b.is_finite() {
-                    arows.push(row);
-                    bvec.push(b.max(0.0));
-                }
-            };
-            for (k, &j) in nonbasic.iter().enumerate() {
-                let box_size = if j < lay.n {
-                    trust * z[j].abs().max(1.0)
-                } else {
-                    let row = if j < lay.n + lay.mg { j - lay.n } else { 0 };
-                    let rs = if row < lay.mg {
-                        jz[row][..lay.n].iter().map(|v| v.abs()).sum::<f64>()
-                    } else {
-                        1.0
-                    };
-                    trust * rs.max(1.0) * z[j].abs().max(1.0)
-                };
-                // A slack or elastic at a bound whose reduced gradient does
-                // not point off it (beyond the KKT tolerance) stays there:
-                // left free, the QP (indifferent to it) lifted it off zero
-                // by round-off, the next basis made it basic and the step
-                // after was cut where it came back to zero — a zigzag of
-                // ever shorter steps along curved active constraints
-                // (HS034: 200 iterations at 1e-3). An x at its bound stays
-                // free: where its reduced gradient is 0 at a degenerate
-                // point (HS033's x₂ = 0), leaving it to the QP is what lets
-                // the run leave a saddle.
-                let held_low = j >= lay.n
-                    && at_lower_j(j, lay.n, set.activity_tolerance, z[j], lo[j])
-                    && -r[k] <= set.kkt_tolerance;
-                let held_high = j >= lay.n && at_upper(z[j], hi[j]) && r[k] <= set.kkt_tolerance;
-                let up = if held_low {
-                    0.0
-                } else {
-                    (hi[j] - z[j]).min(box_size)
-                };
-                let down = if held_high {
-                    0.0
-                } else {
-                    (z[j] - lo[j]).min(box_size)
-                };
-                let mut e1 = vec![0.0; nn];
-                e1[k] = 1.0;
-                push(e1.clone(), up);
-                let neg: Vec<f64> = e1.iter().map(|v| -v).collect();
-                push(neg, down);
-            }
-            for (row, &b) in basis.iter().enumerate() {
-                let drow: Vec<f64> = (0..nn).map(|k| dmat[(row, k)]).collect();
-                if hi[b].is_finite() {
-                    push(drow.clone(), hi[b] - z[b]);
-                }
-                if lo[b].is_finite() {
-                    push(drow.iter().map(|v| -v).collect(), z[b] - lo[b]);
-                }
-            }
-            let qp = solve_qp(&hq, &r, &arows, &bvec);
-            let mut d = qp.d;
-            let mut slope: f64 = r.iter().zip(&d).map(|(a, b)| a * b).sum();
-            if !qp.solved || !(slope < 0.0) {
-                // Projected steepest descent inside the box.
-                d = nonbasic
-                    .iter()
-                    .zip(&r)
-                    .map(|(&j, &rj)| {
-                        let step = -rj;
-                        let cap = trust * z[j].abs().max(1.0);
-                        step.clamp((lo[j] - z[j]).max(-cap), (hi[j] - z[j]).min(cap))
-                    })
-                    .collect();
-                slope = r.iter().zip(&d).map(|(a, b)| a * b).sum();
-            }
-            if !(slope < 0.0) {
-                status = if phase == 2 {
-                    Status::Stalled
-                } else {
-                    Status::Infeasible
-                };
-                record!(0.0, 0.0);
-                break;
-            }
-            let trial = self.line_search(
-                &ctx, &lay, &z, &e, fval, phase, &basis, &nonbasic, &d, &dmat, &lu, &lo, &hi, slope,
-            );
-            let Some(trial) = trial else {
-                if !ctx.central && p.jacobian(&z[..lay.n]).is_none() {
-                    // Forward differences are the likely culprit near a
-                    // solution (their error is O(√ε·|f″|)): switch to central.
-                    ctx.central = true;
-                    match ctx.derivatives(&z[..lay.n], &e) {
-                        Ok(j) => jac = j,
-                        Err(_) => {
-                            status = Status::Stalled;
-                            break;
-                        }
-                    }
-                    record!(0.0, 0.0);
-                    continue;
-                }
-                if !w_fresh {
-                    w = DMatrix::identity(lay.n, lay.n);
-                    w_fresh = true;
-                    trust *= 0.5;
-                    record!(0.0, 0.0);
-                    continue;
-                }
-                status = if phase == 2 {
-                    Status::Stalled
-                } else {
-                    Status::Infeasible
-                };
-                record!(0.0, 0.0);
-                break;
-            };
-            let step: f64 = (0..lay.n)
-                .map(|i| (trial.z[i] - z[i]).abs())
-                .fold(0.0, f64::max);
-            let mut trial = trial;
-            let fresh = ctx.rebase(&trial.z[..lay.n], trial.e.clone());
-            let jac_new = match fresh.and_then(|ev| {
-                trial.e = ev;
-                absorb_residual(&lay, &mut trial.z, &trial.e, &lo, &hi);
-                ctx.derivatives(&trial.z[..lay.n], &trial.e)
-            }) {
-                Ok(j) => j,
-                Err(_) => {
-                    z = trial.z;
-                    e = trial.e;
-                    status = Status::Stalled;
-                    record!(step, trial.alpha);
+                Next::Stop(st) => {
+                    status = st;
                     break;
                 }
-            };
-            // BFGS on the Lagrangian gradient ∇_x F − J_xᵀu (same u at both ends).
-            let grad_l = |j: &Jacobian| {
-                let gz = lay.objective_gradient(j, phase);
-                let jz = lay.jacobian_z(j);
-                DVector::from_fn(lay.n, |i, _| {
-                    gz[i] - (0..m).map(|k| jz[k][i] * u[k]).sum::<f64>()
-                })
-            };
-            let sx = DVector::from_fn(lay.n, |i, _| trial.z[i] - z[i]);
-            let yx = grad_l(&jac_new) - grad_l(&jac);
-            if w_fresh {
-                // Shanno–Phua scaling of the first approximation.
-                let sy = sx.dot(&yx);
-                let yy = yx.dot(&yx);
-                if sy > 0.0 && yy > 0.0 {
-                    w = DMatrix::identity(lay.n, lay.n) * (yy / sy);
-                }
-            }
-            bfgs_update(&mut w, &sx, &yx);
-            w_fresh = false;
-            let dmax = d
-                .iter()
-                .zip(&nonbasic)
-                .map(|(v, &j)| v.abs() / z[j].abs().max(1.0))
-                .fold(0.0, f64::max);
-            if trial.alpha >= 1.0 && dmax >= 0.9 * trust {
-                trust = (2.0 * trust).min(1e3);
-            } else if trial.alpha < 1.0 {
-                // Next time ask the QP for a step about the size accepted.
-                trust = (trial.alpha * dmax).clamp(0.1 * trust, trust).max(1e-8);
-            }
-            z = trial.z;
-            e = trial.e;
-            jac = jac_new;
-            record!(step, trial.alpha);
-            if phase == 1 && lay.elastic_sum(&z) <= phase1_done {
-                phase = 2;
-                ctx.need_f = true;
-                to_phase2(&mut z, &mut hi);
-                w = DMatrix::identity(lay.n, lay.n);
-                w_fresh = true;
             }
         }
-        let x = z[..lay.n].to_vec();
-        let mut bound_mult = vec![0.0; lay.n];
-        for &(j, rj) in &last_r {
-            if j < lay.n && (at_lower(z[j], lo[j]) || at_upper(z[j], hi[j])) {
-                bound_mult[j] = rj;
-            }
+        w.sync(seconds_before + clock.elapsed().as_secs_f64());
+        w.finish(status)
+    }
+}
+
+/// What an iteration leads to.
+enum Next {
+    /// The next iteration.
+    Go,
+    /// The start was restored to feasibility: the same iteration again.
+    Again,
+    Stop(Status),
+}
+
+/// The basis at z: one basic column per row, B and its LU.
+struct Basis {
+    basis: Vec<usize>,
+    bmat: DMatrix<f64>,
+    lu: nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
+    /// The constraints' Jacobian in z.
+    jz: Vec<Vec<f64>>,
+}
+
+/// The reduced problem at z: the free nonbasic columns, how the basics
+/// move with them (d_B = D d), the multipliers u and the reduced gradient.
+struct Reduced {
+    nonbasic: Vec<usize>,
+    dmat: DMatrix<f64>,
+    u: DVector<f64>,
+    r: Vec<f64>,
+}
+
+/// A run in progress: the state with its counted problem, bounds and
+/// layout; an iteration is basis → (restoration) → reduced gradient → KKT
+/// test → direction QP → line search → accept.
+struct Walk<'s, 'p, P: NlpProblem + ?Sized> {
+    solver: &'s Grg,
+    lay: Layout,
+    ctx: Counted<'p, Scaled<'p, P>>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    s: GrgState,
+    /// Elastics within the activity tolerance count as at zero in the KKT
+    /// test, so phase 1 must also end there (else a feasible-to-tolerance
+    /// point would be called infeasible).
+    phase1_done: f64,
+}
+
+impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
+    fn new(solver: &'s Grg, sp: &'p Scaled<'p, P>, s: GrgState) -> Self {
+        let set = &solver.settings;
+        let lay = Layout::of(sp.inner);
+        let (lx, hx) = sp.inner.bounds();
+        let nz = lay.nz();
+        let mut ctx = Counted::new(sp, s.evaluations, s.noise, &set.fd, s.central);
+        ctx.base = sp.derivative_context(&s.z[..lay.n]);
+        ctx.need_f = s.phase == 2;
+        let mut lo = vec![0.0; nz];
+        let mut hi = vec![f64::INFINITY; nz];
+        lo[..lay.n].copy_from_slice(&lx);
+        hi[..lay.n].copy_from_slice(&hx);
+        let mut w = Walk {
+            solver,
+            lay,
+            ctx,
+            lo,
+            hi,
+            s,
+            phase1_done: PHASE1_DONE.max(set.activity_tolerance * lay.m().max(1) as f64),
+        };
+        if w.s.phase == 2 {
+            w.fix_elastics();
         }
-        let violation = max_violation(&e);
-        if status == Status::Stalled && violation > set.feasibility_tolerance {
-            // Stalled means a feasible point; say so when it is not.
-            status = Status::StalledInfeasible;
-        }
-        OptResult {
-            status,
-            f: e.f * scale,
-            lambda_g: last_u[..lay.mg].iter().map(|v| -v * scale).collect(),
-            lambda_h: last_u[lay.mg..].iter().map(|v| -v * scale).collect(),
-            bound_multipliers: bound_mult.iter().map(|v| v * scale).collect(),
-            kkt_residual: kkt,
-            max_violation: violation,
-            g: e.g,
-            h: e.h,
-            x,
-            iterations: iter,
-            phase1_iterations: phase1_iters,
-            evaluations: ctx.evaluations(),
-            seconds: seconds_before + start.elapsed().as_secs_f64(),
-            objective_scale: scale,
-            history,
-            continuations: vec![],
-        }
+        w
     }
 
-    #[allow(clippy::too_many_arguments)] // internal: the iteration's state
-    fn record(
-        &self,
-        history: &mut Vec<IterRecord>,
-        observers: &mut [&mut dyn Observer],
-        iteration: usize,
-        phase: u8,
-        z: &[f64],
-        e: &Evaluation,
-        lay: &Layout,
-        kkt: f64,
-        step: f64,
-        alpha: f64,
-        evaluations: usize,
-        scale: f64,
-    ) {
+    /// Phase 2: the elastic variables fixed at zero.
+    fn fix_elastics(&mut self) {
+        let from = self.lay.n + self.lay.mg;
+        self.s.z[from..].iter_mut().for_each(|v| *v = 0.0);
+        self.hi[from..].iter_mut().for_each(|v| *v = 0.0);
+    }
+
+    /// Into phase 2, with a fresh W.
+    fn enter_phase2(&mut self) {
+        self.s.phase = 2;
+        self.ctx.need_f = true;
+        self.fix_elastics();
+        self.s.w = DMatrix::identity(self.lay.n, self.lay.n);
+        self.s.w_fresh = true;
+    }
+
+    /// The counters the state holds for a checkpoint or the result.
+    fn sync(&mut self, seconds: f64) {
+        self.s.central = self.ctx.central;
+        self.s.noise = self.ctx.noise;
+        self.s.evaluations = self.ctx.evaluations();
+        self.s.seconds = seconds;
+    }
+
+    /// Records the iteration (step length, line-search α) for history and
+    /// observers, as phase `phase`.
+    fn record(&mut self, observers: &mut [&mut dyn Observer], phase: u8, step: f64, alpha: f64) {
+        let s = &self.s;
         let rec = IterRecord {
-            iteration,
+            iteration: s.iteration,
             phase,
-            f: e.f * scale,
-            infeasibility: lay.elastic_sum(z),
-            max_violation: max_violation(e),
-            kkt,
+            f: s.e.f * s.scale,
+            infeasibility: self.lay.elastic_sum(&s.z),
+            max_violation: max_violation(&s.e),
+            kkt: s.kkt,
             step,
             line_search_alpha: alpha,
-            evaluations,
+            evaluations: self.ctx.evaluations(),
         };
         for o in observers.iter_mut() {
             o.observe(&rec);
         }
-        history.push(rec);
+        self.s.history.push(rec);
     }
 
+    /// Records in the current phase and stops with `status`.
+    fn stop(&mut self, observers: &mut [&mut dyn Observer], status: Status) -> Next {
+        self.record(observers, self.s.phase, 0.0, 0.0);
+        Next::Stop(status)
+    }
+
+    /// Stalled in phase 2, infeasible in phase 1.
+    fn no_progress(&self) -> Status {
+        if self.s.phase == 2 {
+            Status::Stalled
+        } else {
+            Status::Infeasible
+        }
+    }
+
+    fn iterate(&mut self, restored: &mut bool, observers: &mut [&mut dyn Observer]) -> Next {
+        let fval = self.lay.objective(&self.s.z, &self.s.e, self.s.phase);
+        let b = self.basis();
+        // Restore feasibility first where the last step (a clipped
+        // overshoot, a phase switch) left a residual.
+        if !*restored {
+            match self.restore_start(&b) {
+                Some(Ok(())) => {
+                    *restored = true;
+                    return Next::Again;
+                }
+                Some(Err(st)) => return Next::Stop(st),
+                None => {}
+            }
+        }
+        *restored = false;
+        let red = match self.reduce(&b) {
+            Ok(red) => red,
+            Err(st) => return Next::Stop(st),
+        };
+        if self.s.kkt <= self.solver.settings.kkt_tolerance {
+            if self.s.phase == 2 {
+                return self.stop(observers, Status::Converged);
+            }
+            if self.lay.elastic_sum(&self.s.z) <= self.phase1_done {
+                self.enter_phase2();
+                self.record(observers, 1, 0.0, 0.0);
+                return Next::Go;
+            }
+            return self.stop(observers, Status::Infeasible);
+        }
+        let (d, slope) = self.direction(&b, &red);
+        if !(slope < 0.0) {
+            return self.stop(observers, self.no_progress());
+        }
+        let s = &self.s;
+        let trial = self.solver.line_search(
+            &self.ctx,
+            &self.lay,
+            &s.z,
+            &s.e,
+            fval,
+            s.phase,
+            &b.basis,
+            &red.nonbasic,
+            &d,
+            &red.dmat,
+            &b.lu,
+            &self.lo,
+            &self.hi,
+            slope,
+        );
+        match trial {
+            Some(trial) => self.accept(trial, &d, &red, observers),
+            None => self.after_failed_search(observers),
+        }
+    }
+
+    /// One basic column per row at z (see the module doc), B and its LU.
+    fn basis(&self) -> Basis {
+        let set = &self.solver.settings;
+        let jz = self.lay.jacobian_z(&self.s.jac);
+        let basis = select_basis(
+            &self.lay,
+            &self.s.z,
+            &self.lo,
+            &self.hi,
+            &jz,
+            set.pivot_tolerance,
+            set.activity_tolerance,
+        );
+        let m = self.lay.m();
+        let bmat = DMatrix::from_fn(m, m, |i, k| jz[i][basis[k]]);
+        let lu = bmat.clone().lu();
+        Basis {
+            basis,
+            bmat,
+            lu,
+            jz,
+        }
+    }
+
+    /// Where the rows' residual exceeds the feasibility tolerance, Newton on
+    /// the basics: `Some(Ok)` restored (within the basics' bounds, up to
+    /// round-off) and evaluated afresh, `Some(Err)` a failed evaluation,
+    /// `None` nothing to restore or no restoration found.
+    fn restore_start(&mut self, b: &Basis) -> Option<Result<(), Status>> {
+        let (lay, lo, hi) = (&self.lay, &self.lo, &self.hi);
+        let c0 = lay.residual(&self.s.z, &self.s.e);
+        let tol = self.solver.settings.feasibility_tolerance;
+        if !c0.iter().any(|v| v.abs() > tol) || lay.m() == 0 {
+            return None;
+        }
+        let mut zt = self.s.z.clone();
+        let ev = self
+            .solver
+            .restore(&self.ctx, lay, &mut zt, &b.basis, &b.lu)?;
+        let inside = b.basis.iter().all(|&j| {
+            zt[j] >= lo[j] - 1e-7 * lo[j].abs().max(1.0)
+                && zt[j] <= hi[j] + 1e-7 * hi[j].abs().max(1.0)
+        });
+        if !inside {
+            return None;
+        }
+        for &j in &b.basis {
+            zt[j] = zt[j].clamp(lo[j], hi[j]);
+        }
+        self.s.z = zt;
+        let Ok(e) = self.ctx.rebase(&self.s.z[..lay.n], ev) else {
+            return Some(Err(Status::Stalled));
+        };
+        self.s.e = e;
+        absorb_residual(lay, &mut self.s.z, &self.s.e, lo, hi);
+        match self.ctx.derivatives(&self.s.z[..lay.n], &self.s.e) {
+            Ok(j) => self.s.jac = j,
+            Err(_) => return Some(Err(Status::Stalled)),
+        }
+        Some(Ok(()))
+    }
+
+    /// The free nonbasic columns, the tangent map D = −B⁻¹N, the
+    /// multipliers (Bᵀu = ∇_B F), the reduced gradient r = ∇_N F − Nᵀu and
+    /// the KKT residual (the projected reduced gradient, into the state).
+    fn reduce(&mut self, b: &Basis) -> Result<Reduced, Status> {
+        let (lay, lo, hi, z) = (&self.lay, &self.lo, &self.hi, &self.s.z);
+        let (m, nz) = (lay.m(), lay.nz());
+        let mut is_basic = vec![false; nz];
+        for &j in &b.basis {
+            is_basic[j] = true;
+        }
+        let nonbasic: Vec<usize> = (0..nz).filter(|&j| !is_basic[j] && lo[j] < hi[j]).collect();
+        let nn = nonbasic.len();
+        let nmat = DMatrix::from_fn(m, nn, |i, k| b.jz[i][nonbasic[k]]);
+        let dmat = if m > 0 {
+            -b.lu.solve(&nmat).ok_or(Status::Stalled)?
+        } else {
+            DMatrix::zeros(0, nn)
+        };
+        let gz = lay.objective_gradient(&self.s.jac, self.s.phase);
+        let gb = DVector::from_fn(m, |k, _| gz[b.basis[k]]);
+        let u = if m > 0 {
+            b.bmat
+                .transpose()
+                .lu()
+                .solve(&gb)
+                .unwrap_or_else(|| DVector::zeros(m))
+        } else {
+            DVector::zeros(0)
+        };
+        let r: Vec<f64> = nonbasic
+            .iter()
+            .map(|&j| gz[j] - (0..m).map(|i| b.jz[i][j] * u[i]).sum::<f64>())
+            .collect();
+        // Absolute in the scaled problem's units (f/s, s fixed at the
+        // start): the same test whatever the units of f.
+        let act = self.solver.settings.activity_tolerance;
+        self.s.kkt = nonbasic
+            .iter()
+            .zip(&r)
+            .map(|(&j, &rj)| {
+                if at_lower_j(j, lay.n, act, z[j], lo[j]) {
+                    (-rj).max(0.0)
+                } else if at_upper(z[j], hi[j]) {
+                    rj.max(0.0)
+                } else {
+                    rj.abs()
+                }
+            })
+            .fold(0.0, f64::max);
+        self.s.last_u = u.iter().copied().collect();
+        self.s.last_r = nonbasic.iter().copied().zip(r.iter().copied()).collect();
+        Ok(Reduced {
+            nonbasic,
+            dmat,
+            u,
+            r,
+        })
+    }
+
+    /// The direction QP over the nonbasic moves (module doc), or projected
+    /// steepest descent where it fails; with its slope rᵀd.
+    fn direction(&self, b: &Basis, red: &Reduced) -> (Vec<f64>, f64) {
+        let set = &self.solver.settings;
+        let (lay, lo, hi, z) = (&self.lay, &self.lo, &self.hi, &self.s.z);
+        let (nonbasic, dmat, r) = (&red.nonbasic, &red.dmat, &red.r);
+        let (nn, trust) = (nonbasic.len(), self.s.trust);
+        // Z_x: how x moves per unit nonbasic move.
+        let mut zx = DMatrix::<f64>::zeros(lay.n, nn);
+        for (k, &j) in nonbasic.iter().enumerate() {
+            if j < lay.n {
+                zx[(j, k)] = 1.0;
+            }
+        }
+        for (row, &bj) in b.basis.iter().enumerate() {
+            if bj < lay.n {
+                for k in 0..nn {
+                    zx[(bj, k)] += dmat[(row, k)];
+                }
+            }
+        }
+        // A fresh W = I is scaled so that the unconstrained step −r/σ
+        // has the trust region's length.
+        let sigma = if self.s.w_fresh {
+            let rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            (rmax / trust).max(1e-12)
+        } else {
+            1.0
+        };
+        let hred = zx.transpose() * &self.s.w * &zx * sigma;
+        let mut hq: Vec<Vec<f64>> = (0..nn)
+            .map(|i| (0..nn).map(|k| hred[(i, k)]).collect())
+            .collect();
+        let reg = 1e-10 * (0..nn).map(|i| hq[i][i].abs()).fold(1e-12, f64::max);
+        for (i, row) in hq.iter_mut().enumerate() {
+            row[i] += reg;
+        }
+        // Constraint rows A d ≤ b.
+        let mut arows: Vec<Vec<f64>> = Vec::new();
+        let mut bvec: Vec<f64> = Vec::new();
+        let mut push = |row: Vec<f64>, b: f64| {
+            if b.is_finite() {
+                arows.push(row);
+                bvec.push(b.max(0.0));
+            }
+        };
+        for (k, &j) in nonbasic.iter().enumerate() {
+            let box_size = if j < lay.n {
+                trust * z[j].abs().max(1.0)
+            } else {
+                let row = if j < lay.n + lay.mg { j - lay.n } else { 0 };
+                let rs = if row < lay.mg {
+                    b.jz[row][..lay.n].iter().map(|v| v.abs()).sum::<f64>()
+                } else {
+                    1.0
+                };
+                trust * rs.max(1.0) * z[j].abs().max(1.0)
+            };
+            // A slack or elastic at a bound whose reduced gradient does
+            // not point off it (beyond the KKT tolerance) stays there:
+            // left free, the QP (indifferent to it) lifted it off zero
+            // by round-off, the next basis made it basic and the step
+            // after was cut where it came back to zero — a zigzag of
+            // ever shorter steps along curved active constraints
+            // (HS034: 200 iterations at 1e-3). An x at its bound stays
+            // free: where its reduced gradient is 0 at a degenerate
+            // point (HS033's x₂ = 0), leaving it to the QP is what lets
+            // the run leave a saddle.
+            let held_low = j >= lay.n
+                && at_lower_j(j, lay.n, set.activity_tolerance, z[j], lo[j])
+                && -r[k] <= set.kkt_tolerance;
+            let held_high = j >= lay.n && at_upper(z[j], hi[j]) && r[k] <= set.kkt_tolerance;
+            let up = if held_low {
+                0.0
+            } else {
+                (hi[j] - z[j]).min(box_size)
+            };
+            let down = if held_high {
+                0.0
+            } else {
+                (z[j] - lo[j]).min(box_size)
+            };
+            let mut e1 = vec![0.0; nn];
+            e1[k] = 1.0;
+            push(e1.clone(), up);
+            let neg: Vec<f64> = e1.iter().map(|v| -v).collect();
+            push(neg, down);
+        }
+        for (row, &bj) in b.basis.iter().enumerate() {
+            let drow: Vec<f64> = (0..nn).map(|k| dmat[(row, k)]).collect();
+            if hi[bj].is_finite() {
+                push(drow.clone(), hi[bj] - z[bj]);
+            }
+            if lo[bj].is_finite() {
+                push(drow.iter().map(|v| -v).collect(), z[bj] - lo[bj]);
+            }
+        }
+        let qp = solve_qp(&hq, r, &arows, &bvec);
+        let mut d = qp.d;
+        let mut slope: f64 = r.iter().zip(&d).map(|(a, b)| a * b).sum();
+        if !qp.solved || !(slope < 0.0) {
+            // Projected steepest descent inside the box.
+            d = nonbasic
+                .iter()
+                .zip(r)
+                .map(|(&j, &rj)| {
+                    let step = -rj;
+                    let cap = trust * z[j].abs().max(1.0);
+                    step.clamp((lo[j] - z[j]).max(-cap), (hi[j] - z[j]).min(cap))
+                })
+                .collect();
+            slope = r.iter().zip(&d).map(|(a, b)| a * b).sum();
+        }
+        (d, slope)
+    }
+
+    /// No acceptable step: forward differences become central (the likely
+    /// culprit near a solution: their error is O(√ε·|f″|)), then W is
+    /// reset with half the trust region; after that the run stops.
+    fn after_failed_search(&mut self, observers: &mut [&mut dyn Observer]) -> Next {
+        let n = self.lay.n;
+        if !self.ctx.central && self.ctx.p.jacobian(&self.s.z[..n]).is_none() {
+            self.ctx.central = true;
+            match self.ctx.derivatives(&self.s.z[..n], &self.s.e) {
+                Ok(j) => self.s.jac = j,
+                Err(_) => return Next::Stop(Status::Stalled),
+            }
+            self.record(observers, self.s.phase, 0.0, 0.0);
+            return Next::Go;
+        }
+        if !self.s.w_fresh {
+            self.s.w = DMatrix::identity(n, n);
+            self.s.w_fresh = true;
+            self.s.trust *= 0.5;
+            self.record(observers, self.s.phase, 0.0, 0.0);
+            return Next::Go;
+        }
+        self.stop(observers, self.no_progress())
+    }
+
+    /// Moves to the line search's point: its own evaluation and
+    /// derivatives, the BFGS update of W, the trust region, the phase.
+    fn accept(
+        &mut self,
+        mut trial: Trial,
+        d: &[f64],
+        red: &Reduced,
+        observers: &mut [&mut dyn Observer],
+    ) -> Next {
+        let (lay, phase) = (self.lay, self.s.phase);
+        let n = lay.n;
+        let step: f64 = (0..n)
+            .map(|i| (trial.z[i] - self.s.z[i]).abs())
+            .fold(0.0, f64::max);
+        let fresh = self.ctx.rebase(&trial.z[..n], trial.e.clone());
+        let jac_new = match fresh.and_then(|ev| {
+            trial.e = ev;
+            absorb_residual(&lay, &mut trial.z, &trial.e, &self.lo, &self.hi);
+            self.ctx.derivatives(&trial.z[..n], &trial.e)
+        }) {
+            Ok(j) => j,
+            Err(_) => {
+                self.s.z = trial.z;
+                self.s.e = trial.e;
+                self.record(observers, phase, step, trial.alpha);
+                return Next::Stop(Status::Stalled);
+            }
+        };
+        // BFGS on the Lagrangian gradient ∇_x F − J_xᵀu (same u at both ends).
+        let (m, u) = (lay.m(), &red.u);
+        let grad_l = |j: &Jacobian| {
+            let gz = lay.objective_gradient(j, phase);
+            let jz = lay.jacobian_z(j);
+            DVector::from_fn(n, |i, _| {
+                gz[i] - (0..m).map(|k| jz[k][i] * u[k]).sum::<f64>()
+            })
+        };
+        let sx = DVector::from_fn(n, |i, _| trial.z[i] - self.s.z[i]);
+        let yx = grad_l(&jac_new) - grad_l(&self.s.jac);
+        if self.s.w_fresh {
+            // Shanno–Phua scaling of the first approximation.
+            let sy = sx.dot(&yx);
+            let yy = yx.dot(&yx);
+            if sy > 0.0 && yy > 0.0 {
+                self.s.w = DMatrix::identity(n, n) * (yy / sy);
+            }
+        }
+        bfgs_update(&mut self.s.w, &sx, &yx);
+        self.s.w_fresh = false;
+        let z = &self.s.z;
+        let dmax = d
+            .iter()
+            .zip(&red.nonbasic)
+            .map(|(v, &j)| v.abs() / z[j].abs().max(1.0))
+            .fold(0.0, f64::max);
+        let trust = self.s.trust;
+        if trial.alpha >= 1.0 && dmax >= 0.9 * trust {
+            self.s.trust = (2.0 * trust).min(1e3);
+        } else if trial.alpha < 1.0 {
+            // Next time ask the QP for a step about the size accepted.
+            self.s.trust = (trial.alpha * dmax).clamp(0.1 * trust, trust).max(1e-8);
+        }
+        self.s.z = trial.z;
+        self.s.e = trial.e;
+        self.s.jac = jac_new;
+        self.record(observers, phase, step, trial.alpha);
+        if phase == 1 && lay.elastic_sum(&self.s.z) <= self.phase1_done {
+            self.enter_phase2();
+        }
+        Next::Go
+    }
+
+    /// The result: x, multipliers in the problem's units, and a stall at
+    /// an infeasible point named so.
+    fn finish(self, status: Status) -> OptResult {
+        let Walk {
+            solver,
+            lay,
+            lo,
+            hi,
+            s,
+            ..
+        } = self;
+        let x = s.z[..lay.n].to_vec();
+        let mut bound_mult = vec![0.0; lay.n];
+        for &(j, rj) in &s.last_r {
+            if j < lay.n && (at_lower(s.z[j], lo[j]) || at_upper(s.z[j], hi[j])) {
+                bound_mult[j] = rj;
+            }
+        }
+        let violation = max_violation(&s.e);
+        let status =
+            if status == Status::Stalled && violation > solver.settings.feasibility_tolerance {
+                // Stalled means a feasible point; say so when it is not.
+                Status::StalledInfeasible
+            } else {
+                status
+            };
+        let scale = s.scale;
+        OptResult {
+            status,
+            f: s.e.f * scale,
+            lambda_g: s.last_u[..lay.mg].iter().map(|v| -v * scale).collect(),
+            lambda_h: s.last_u[lay.mg..].iter().map(|v| -v * scale).collect(),
+            bound_multipliers: bound_mult.iter().map(|v| v * scale).collect(),
+            kkt_residual: s.kkt,
+            max_violation: violation,
+            g: s.e.g,
+            h: s.e.h,
+            x,
+            iterations: s.iteration,
+            phase1_iterations: s.phase1_iterations,
+            evaluations: s.evaluations,
+            seconds: s.seconds,
+            objective_scale: scale,
+            history: s.history,
+            continuations: vec![],
+        }
+    }
+}
+
+impl Grg {
     /// Simplified Newton on c(z) = 0 for the basic variables (B fixed).
     fn restore<P: NlpProblem + ?Sized>(
         &self,
