@@ -263,6 +263,34 @@ fn select_basis(
     basis
 }
 
+/// Clamps the basic variables of a restored point into their bounds (an
+/// overshoot within round-off, or the line search's clip); where that moves an x, the
+/// point is evaluated again: the evaluation must be of the x it is stored
+/// with, or the next differences, with steps of ~1e-7·|x|, difference two
+/// points (HS118 with its objective ×1e-6 had ∂f/∂x off by 40 % after a
+/// clip of 1e-8 and reported multipliers that missed stationarity).
+fn clamp_basics<P: NlpProblem + ?Sized>(
+    ctx: &Counted<'_, P>,
+    lay: &Layout,
+    z: &mut [f64],
+    basis: &[usize],
+    lo: &[f64],
+    hi: &[f64],
+    e: Evaluation,
+) -> Result<Evaluation, super::EvalError> {
+    let mut moved = false;
+    for &j in basis {
+        let c = z[j].clamp(lo[j], hi[j]);
+        moved |= j < lay.n && c != z[j];
+        z[j] = c;
+    }
+    if moved {
+        ctx.eval_trial(&z[..lay.n])
+    } else {
+        Ok(e)
+    }
+}
+
 /// After a fresh evaluation, puts the (noise-sized) change of each row's
 /// residual into its slack or elastic where that one is free, so that only
 /// active rows keep a residual.
@@ -706,9 +734,7 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
         if !inside {
             return None;
         }
-        for &j in &b.basis {
-            zt[j] = zt[j].clamp(lo[j], hi[j]);
-        }
+        let ev = clamp_basics(&self.ctx, lay, &mut zt, &b.basis, lo, hi, ev).ok()?;
         self.s.z = zt;
         let Ok(e) = self.ctx.rebase(&self.s.z[..lay.n], ev) else {
             return Some(Err(Status::Stalled));
@@ -1165,9 +1191,10 @@ impl Grg {
                 };
                 continue;
             }
-            for &b in basis {
-                zt[b] = zt[b].clamp(lo[b], hi[b]);
-            }
+            let Ok(ev) = clamp_basics(ctx, lay, &mut zt, basis, lo, hi, ev) else {
+                alpha *= 0.5;
+                continue;
+            };
             let ft = lay.objective(&zt, &ev, phase);
             if ft <= f0 + set.armijo * alpha * slope {
                 return Some(Trial {

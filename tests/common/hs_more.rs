@@ -1,8 +1,8 @@
 //! A second Hock–Schittkowski set, held out from the solvers' development
-//! (added after both solvers were written and never tuned on): 25 problems
-//! of 2–10 variables with bounds, curved inequalities and equalities, their
+//! (added after both solvers were written and never tuned on): 26 problems
+//! of 2–15 variables with bounds, curved inequalities and equalities, their
 //! published starts and optima (Hock & Schittkowski 1981; Schittkowski
-//! 1987 for HS100 and HS113).
+//! 1987 for HS100, HS113 and HS118).
 
 use super::hs::Hs;
 
@@ -17,6 +17,33 @@ fn none(_: &[f64]) -> Vec<f64> {
 /// x₂ = 1.5; HS016's start is outside the box and its projection lies in
 /// the basin of the corner x₁ = −0.5, x₂ = √0.5.
 pub const LOCAL_SOLUTIONS: [(&str, f64); 2] = [("HS002", 4.941229318), ("HS016", 23.144660941)];
+
+/// HS118's objective: five separable quadratics in triples of x.
+fn f118(x: &[f64]) -> f64 {
+    (0..5)
+        .map(|k| {
+            let (a, b, c) = (x[3 * k], x[3 * k + 1], x[3 * k + 2]);
+            2.3 * a + 1e-4 * a * a + 1.7 * b + 1e-4 * b * b + 2.2 * c + 1.5e-4 * c * c
+        })
+        .sum()
+}
+
+/// HS118's 29 linear rows: ramp limits between consecutive triples (two
+/// sides each) and a demand per triple.
+fn g118(x: &[f64]) -> Vec<f64> {
+    let mut g = Vec::with_capacity(29);
+    for j in 1..5 {
+        for (i, top) in [13.0, 14.0, 13.0].into_iter().enumerate() {
+            let d = x[3 * j + i] - x[3 * j + i - 3] + 7.0;
+            g.push(-d);
+            g.push(d - top);
+        }
+    }
+    for (k, demand) in [60.0, 50.0, 70.0, 85.0, 100.0].into_iter().enumerate() {
+        g.push(demand - (x[3 * k] + x[3 * k + 1] + x[3 * k + 2]));
+    }
+    g
+}
 
 pub fn held_out() -> Vec<Hs> {
     vec![
@@ -445,6 +472,25 @@ pub fn held_out() -> Vec<Hs> {
             hi: vec![INF; 10],
             x0: vec![2.0, 3.0, 5.0, 5.0, 1.0, 2.0, 7.0, 3.0, 6.0, 10.0],
             fstar: 24.3062091,
+        },
+        Hs {
+            name: "HS118",
+            n: 15,
+            f: f118,
+            g: g118,
+            mg: 29,
+            h: none,
+            mh: 0,
+            lo: [8.0, 43.0, 3.0].into_iter().chain([0.0; 12]).collect(),
+            hi: [21.0, 57.0, 16.0]
+                .into_iter()
+                .chain([90.0, 120.0, 60.0].repeat(4))
+                .collect(),
+            x0: [20.0, 55.0, 15.0]
+                .into_iter()
+                .chain([20.0, 60.0, 20.0].repeat(4))
+                .collect(),
+            fstar: 664.82045,
         },
     ]
 }
