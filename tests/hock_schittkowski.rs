@@ -9,14 +9,8 @@ use slewgear::opt::{
     EvalError, Evaluation, Grg, GrgSettings, NlpProblem, OptResult, Sqp, SqpSettings, Status,
 };
 
-use common::hs::Hs;
+use common::hs::{none, Hs, INF};
 use common::hs_more::{held_out, LOCAL_SOLUTIONS};
-
-const INF: f64 = f64::INFINITY;
-
-fn none(_: &[f64]) -> Vec<f64> {
-    vec![]
-}
 
 pub fn problems() -> Vec<Hs> {
     vec![

@@ -4,6 +4,14 @@
 
 use slewgear::opt::{EvalError, Evaluation, NlpProblem};
 
+/// An unbounded side of a variable's box.
+pub const INF: f64 = f64::INFINITY;
+
+/// The constraint function of a problem without rows of that kind.
+pub fn none(_: &[f64]) -> Vec<f64> {
+    vec![]
+}
+
 pub type F = fn(&[f64]) -> f64;
 pub type V = fn(&[f64]) -> Vec<f64>;
 

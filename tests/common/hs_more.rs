@@ -4,13 +4,7 @@
 //! published starts and optima (Hock & Schittkowski 1981; Schittkowski
 //! 1987 for HS100, HS113 and HS118).
 
-use super::hs::Hs;
-
-const INF: f64 = f64::INFINITY;
-
-fn none(_: &[f64]) -> Vec<f64> {
-    vec![]
-}
+use super::hs::{none, Hs, INF};
 
 /// Local solutions the published starts lead to, besides the published
 /// optimum: HS002 from (−2, 1) descends on the branch x₁ < 0 of the bound
