@@ -136,7 +136,7 @@ fn run_sample(p: &ProblemSpec, values: &[f64], designs: &[Candidate]) -> Vec<Sam
             let held = pe
                 .constraints
                 .iter()
-                .map(|c| (c.name.clone(), c.satisfied))
+                .map(|c| (c.name.to_string(), c.satisfied))
                 .collect();
             Some((pe.objective, metrics, held))
         })

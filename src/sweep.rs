@@ -9,7 +9,7 @@
 //! line's business (`sweep_cmd`); this module does no design runs.
 
 use crate::design::run::{fnv1a, problem_hash, DesignResult, WarmStart};
-use crate::design::ConstraintValue;
+use crate::design::{ConstraintName, ConstraintValue};
 use crate::opt::Status;
 use crate::problem::{self, FieldError, LawSpec, ProblemSpec};
 use crate::sim::JointMetrics;
@@ -439,11 +439,11 @@ impl CaseRecord {
         self.status.is_converged() && self.feasible
     }
     /// The constraints within 0.1 % of their limit.
-    pub fn active(&self) -> Vec<&str> {
+    pub fn active(&self) -> Vec<ConstraintName> {
         self.constraints
             .iter()
             .filter(|c| c.active)
-            .map(|c| c.name.as_str())
+            .map(|c| c.name)
             .collect()
     }
 }

@@ -481,3 +481,24 @@ fn a_repeated_objective_key_and_an_absurd_mode_count() {
     assert!(err.contains("plant.one_beam.beam.modes"), "{err}");
     assert!(!err.contains("q_diag"), "{err}");
 }
+
+/// An objective weighting a name that is no metric (a typo) is refused with
+/// the name and the metrics it could weight; a metric the slew computes but
+/// an objective cannot weight (settling_time, an Option) likewise.
+#[test]
+fn an_objective_on_an_unknown_metric_names_it_and_the_known_ones() {
+    for name in ["tip_isee", "settling_time"] {
+        let mut v = base();
+        set(
+            &mut v,
+            "/design/objective",
+            json!({ "tip_ise": 1.0, name: 1.0 }),
+        );
+        let (code, err) = check_text("objective_unknown", &serde_json::to_string(&v).unwrap());
+        assert_eq!(code, 2, "{err}");
+        assert!(
+            err.contains("design.objective") && err.contains(name) && err.contains("tip_rms"),
+            "{err}"
+        );
+    }
+}

@@ -3,7 +3,7 @@
 
 mod common;
 
-use slewgear::design::{run_design, DesignError, DesignOptions};
+use slewgear::design::{run_design, ConstraintKind, DesignError, DesignOptions};
 
 fn json_without_timing(r: &slewgear::design::DesignResult) -> String {
     let mut v = serde_json::to_value(r).unwrap();
@@ -59,14 +59,14 @@ fn design_is_verified_reproducible_and_resumable() {
         design
             .constraints
             .iter()
-            .any(|c| c.name == "residual_tip" && c.active),
+            .any(|c| c.name.kind == ConstraintKind::ResidualTip && c.active),
         "{:?}",
         design.constraints
     );
     assert!(a.cases[0]
         .constraints
         .iter()
-        .all(|c| c.name != "residual_tip" || !c.active));
+        .all(|c| c.name.kind != ConstraintKind::ResidualTip || !c.active));
     // The default tries both forms of the time maxima and says which won.
     for c in &a.cases[2..] {
         let form = c.optimiser.as_ref().unwrap().time_maxima;

@@ -26,7 +26,28 @@ fn two_beam_design_problem_has_both_pairs_and_all_gains() {
     // on 8 windows of 0.5 s, overshoot on 40 of 0.25 s, residual |w| on 40
     // of 0.1 s, the gear range on 2 × 20 of 0.5 s).
     assert_eq!(dp.num_ineq(), 2 * 5 + 2 * 3 * (8 + 40 + 40 + 20 + 20) + 1);
-    assert!(constraint_names(2).contains(&"residual_tip_2".to_string()));
+    let names: Vec<String> = constraint_names(2).iter().map(|n| n.to_string()).collect();
+    assert!(names.contains(&"residual_tip_2".to_string()), "{names:?}");
+    assert!(names.contains(&"stability".to_string()), "{names:?}");
+    // Every name reads back as the constraint it was written from.
+    for n in constraint_names(2).into_iter().chain(constraint_names(1)) {
+        assert_eq!(
+            n.to_string().parse::<slewgear::design::ConstraintName>(),
+            Ok(n)
+        );
+    }
+    for bad in [
+        "residual_tip_0",
+        "residual_tip_01",
+        "stability_1",
+        "undershot",
+        "",
+    ] {
+        assert!(
+            bad.parse::<slewgear::design::ConstraintName>().is_err(),
+            "{bad}"
+        );
+    }
     let x0 = dp.start_point();
     let e = dp.evaluate(&x0).unwrap();
     assert!(e.is_finite());

@@ -146,10 +146,26 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     let mut edited_verdict = good.clone();
     edited_verdict["verdict"]["all_converged_and_verified"] = serde_json::json!(false);
     edited_verdict["verdict"]["problems"] = serde_json::json!(["invented"]);
+    // Constraints that are no constraint, or another structure's.
+    let mut unknown_constraint = good.clone();
+    unknown_constraint["cases"][3]["constraints"][0]["name"] = serde_json::json!("bogus");
+    let mut other_constraint = good.clone();
+    other_constraint["cases"][3]["constraints"][0]["name"] =
+        serde_json::json!("convexity_driving_2");
     // A status its own numbers contradict.
     let mut false_status = good.clone();
     false_status["cases"][3]["optimiser"]["kkt_residual"] = serde_json::json!(0.5);
     let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "a constraint name that is none",
+            unknown_constraint.to_string(),
+            "cases[3].constraints[0].name",
+        ),
+        (
+            "a two-joint constraint in a one-joint result",
+            other_constraint.to_string(),
+            "cases[3].constraints: not the constraints of a 1-joint design",
+        ),
         (
             "a converged status with a KKT residual of 0.5",
             false_status.to_string(),

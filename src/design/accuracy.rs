@@ -91,7 +91,7 @@ fn reference_settings(scoring: &SimSettings) -> SimSettings {
 pub fn choose(
     study: &Study,
     probes: &[(Plant, DMatrix<f64>)],
-    weights: &BTreeMap<String, f64>,
+    weights: &BTreeMap<crate::problem::Metric, f64>,
     limits: &ConstraintSpec,
 ) -> Result<IntegratorChoice, crate::opt::EvalError> {
     let scoring = study.settings().clone();

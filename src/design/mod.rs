@@ -9,7 +9,7 @@ pub mod accuracy;
 pub mod problem;
 pub mod run;
 
-pub use problem::{constraint_names, ConstraintValue, SlewDesign};
+pub use problem::{constraint_names, ConstraintKind, ConstraintName, ConstraintValue, SlewDesign};
 pub use run::{
     load_result, restore_report_data, run_design, CaseResult, DesignError, DesignOptions,
     DesignResult,

@@ -11,7 +11,7 @@
 
 use crate::gear::Law;
 use crate::opt::{DerivativeContext, EvalError, Evaluation, NlpProblem};
-use crate::problem::{ConstraintSpec, TimeMaxima};
+use crate::problem::{ConstraintSpec, Metric, TimeMaxima};
 use crate::sim::metrics::{
     JointKs, JointProbes, Windows, CANDIDATES, OVERSHOOT_WINDOW_S, RESIDUAL_WINDOW_S, WINDOW_S,
 };
@@ -32,40 +32,148 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::sync::Mutex;
 
-/// Per-pair constraint names, then per-joint, then the global one; for
-/// two joints each per-pair/per-joint name gets a `_1`/`_2` suffix.
-pub const PAIR_CONSTRAINTS: [&str; 5] = [
-    "convexity_driving",
-    "convexity_driven",
-    "cam_extent",
-    "min_radius_driving",
-    "min_radius_driven",
-];
-pub const JOINT_CONSTRAINTS: [&str; 5] = [
-    "undershoot",
-    "overshoot",
-    "residual_tip",
-    "gear_range_max",
-    "gear_range_min",
-];
+/// What a constraint of the design problem bounds (MODEL.md §7): five per
+/// gear pair, five per joint (from the slew) and the loop's stability.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ConstraintKind {
+    ConvexityDriving,
+    ConvexityDriven,
+    CamExtent,
+    MinRadiusDriving,
+    MinRadiusDriven,
+    Undershoot,
+    Overshoot,
+    ResidualTip,
+    GearRangeMax,
+    GearRangeMin,
+    Stability,
+}
 
-/// Names of the constraints of a plant with `joints` joints, in the order of g.
-pub fn constraint_names(joints: usize) -> Vec<String> {
-    let sfx = |k: usize| {
-        if joints > 1 {
-            format!("_{}", k + 1)
-        } else {
-            String::new()
+impl ConstraintKind {
+    /// Per gear pair, in the order of g.
+    pub const PAIR: [ConstraintKind; 5] = [
+        ConstraintKind::ConvexityDriving,
+        ConstraintKind::ConvexityDriven,
+        ConstraintKind::CamExtent,
+        ConstraintKind::MinRadiusDriving,
+        ConstraintKind::MinRadiusDriven,
+    ];
+    /// Per joint, in the order of g: maxima and minima over a slew.
+    pub const JOINT: [ConstraintKind; 5] = [
+        ConstraintKind::Undershoot,
+        ConstraintKind::Overshoot,
+        ConstraintKind::ResidualTip,
+        ConstraintKind::GearRangeMax,
+        ConstraintKind::GearRangeMin,
+    ];
+
+    /// The name result files and reports use.
+    pub fn name(self) -> &'static str {
+        match self {
+            ConstraintKind::ConvexityDriving => "convexity_driving",
+            ConstraintKind::ConvexityDriven => "convexity_driven",
+            ConstraintKind::CamExtent => "cam_extent",
+            ConstraintKind::MinRadiusDriving => "min_radius_driving",
+            ConstraintKind::MinRadiusDriven => "min_radius_driven",
+            ConstraintKind::Undershoot => "undershoot",
+            ConstraintKind::Overshoot => "overshoot",
+            ConstraintKind::ResidualTip => "residual_tip",
+            ConstraintKind::GearRangeMax => "gear_range_max",
+            ConstraintKind::GearRangeMin => "gear_range_min",
+            ConstraintKind::Stability => "stability",
         }
-    };
+    }
+
+    /// A value read from a slew (backed off by [`SIMULATION_BACKOFF`]),
+    /// not computed exactly from the gears or the loop.
+    pub fn is_simulated(self) -> bool {
+        Self::JOINT.contains(&self)
+    }
+}
+
+/// A constraint of the design problem: its kind and, on a structure with
+/// more than one joint, the joint it is of (the name's `_1`/`_2` suffix).
+/// Written to files as its name (`undershoot`, `cam_extent_2`, `stability`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ConstraintName {
+    pub kind: ConstraintKind,
+    /// 0-based; `None` for the stability constraint and on one joint.
+    pub joint: Option<usize>,
+}
+
+impl std::fmt::Display for ConstraintName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.kind.name())?;
+        match self.joint {
+            Some(j) => write!(f, "_{}", j + 1),
+            None => Ok(()),
+        }
+    }
+}
+
+impl std::str::FromStr for ConstraintName {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let all = ConstraintKind::PAIR
+            .into_iter()
+            .chain(ConstraintKind::JOINT)
+            .chain([ConstraintKind::Stability]);
+        let kind_of = |n: &str| all.clone().find(|k| k.name() == n);
+        if let Some(kind) = kind_of(s) {
+            return Ok(ConstraintName { kind, joint: None });
+        }
+        // A written suffix is always canonical (`_1`, `_2`, …, never `_01`).
+        let suffixed = s.rsplit_once('_').and_then(|(n, d)| {
+            let j = d
+                .parse::<usize>()
+                .ok()
+                .filter(|&j| j >= 1 && j.to_string() == d)?;
+            Some((kind_of(n)?, j - 1))
+        });
+        match suffixed {
+            Some((kind, j)) if kind != ConstraintKind::Stability => Ok(ConstraintName {
+                kind,
+                joint: Some(j),
+            }),
+            _ => Err(format!("`{s}` is not a constraint of the design problem")),
+        }
+    }
+}
+
+impl Serialize for ConstraintName {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for ConstraintName {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        s.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// The constraints of a plant with `joints` joints, in the order of g:
+/// per pair, then per joint, then stability.
+pub fn constraint_names(joints: usize) -> Vec<ConstraintName> {
+    let joint = |k: usize| (joints > 1).then_some(k);
     let mut v = Vec::new();
     for k in 0..joints {
-        v.extend(PAIR_CONSTRAINTS.iter().map(|n| format!("{n}{}", sfx(k))));
+        v.extend(ConstraintKind::PAIR.map(|kind| ConstraintName {
+            kind,
+            joint: joint(k),
+        }));
     }
     for k in 0..joints {
-        v.extend(JOINT_CONSTRAINTS.iter().map(|n| format!("{n}{}", sfx(k))));
+        v.extend(ConstraintKind::JOINT.map(|kind| ConstraintName {
+            kind,
+            joint: joint(k),
+        }));
     }
-    v.push("stability".into());
+    v.push(ConstraintName {
+        kind: ConstraintKind::Stability,
+        joint: None,
+    });
     v
 }
 
@@ -113,7 +221,7 @@ fn rows_per_window(form: TimeMaxima) -> usize {
 /// One constraint's value against its limit.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ConstraintValue {
-    pub name: String,
+    pub name: ConstraintName,
     /// The quantity (units of the metric: rad, m, 1/s, or dimensionless).
     pub value: f64,
     /// The limit it is held to.
@@ -164,7 +272,7 @@ pub struct SlewDesign<'a> {
     pub c_bounds: [(f64, f64); 2],
     pub n0_bounds: (f64, f64),
     pub gain_factor: f64,
-    pub weights: BTreeMap<String, f64>,
+    pub weights: BTreeMap<Metric, f64>,
     pub limits: ConstraintSpec,
     /// The objective's normalisation (its value for case 1).
     pub f_ref: f64,
@@ -205,7 +313,7 @@ fn row_counts(base: &Plant, form: TimeMaxima) -> Vec<usize> {
     let over = k * Windows::covering(0.0, horizon, OVERSHOOT_WINDOW_S).count;
     let late = k * Windows::covering(t_req, horizon, WINDOW_S).count;
     let residual = k * Windows::covering(t_req, horizon, RESIDUAL_WINDOW_S).count;
-    let mut rows = vec![1; PAIR_CONSTRAINTS.len() * joints];
+    let mut rows = vec![1; ConstraintKind::PAIR.len() * joints];
     for _ in 0..joints {
         // undershoot, overshoot, residual_tip, gear_range_max, gear_range_min
         rows.extend([late, over, residual, whole, whole]);
@@ -216,25 +324,24 @@ fn row_counts(base: &Plant, form: TimeMaxima) -> Vec<usize> {
 
 /// The weighted objective of a slew's metrics (unnormalised): per-joint
 /// metrics are summed over the joints (links), MODEL.md §7.
-pub fn weighted_objective(weights: &BTreeMap<String, f64>, m: &Metrics) -> f64 {
+pub fn weighted_objective(weights: &BTreeMap<Metric, f64>, m: &Metrics) -> f64 {
     weights
         .iter()
         .map(|(k, w)| {
             let per_joint =
                 |f: fn(&crate::sim::JointMetrics) -> f64| m.joints.iter().map(f).sum::<f64>();
-            w * match k.as_str() {
-                "tip_ise" => per_joint(|j| j.tip_ise),
-                "tip_rms" => per_joint(|j| j.tip_rms),
-                "tip_peak" => per_joint(|j| j.tip_peak),
-                "residual_tip" => per_joint(|j| j.residual_tip),
-                "final_error" => per_joint(|j| j.final_error),
-                "settle_band_error" => per_joint(|j| j.settle_band_error),
-                "electrical_energy" => per_joint(|j| j.electrical_energy),
-                "peak_voltage" => per_joint(|j| j.peak_voltage),
-                "peak_current" => per_joint(|j| j.peak_current),
-                "peak_torque" => per_joint(|j| j.peak_torque),
-                "quadratic_index" => m.quadratic_index,
-                _ => f64::NAN,
+            w * match k {
+                Metric::TipIse => per_joint(|j| j.tip_ise),
+                Metric::TipRms => per_joint(|j| j.tip_rms),
+                Metric::TipPeak => per_joint(|j| j.tip_peak),
+                Metric::ResidualTip => per_joint(|j| j.residual_tip),
+                Metric::FinalError => per_joint(|j| j.final_error),
+                Metric::SettleBandError => per_joint(|j| j.settle_band_error),
+                Metric::ElectricalEnergy => per_joint(|j| j.electrical_energy),
+                Metric::PeakVoltage => per_joint(|j| j.peak_voltage),
+                Metric::PeakCurrent => per_joint(|j| j.peak_current),
+                Metric::PeakTorque => per_joint(|j| j.peak_torque),
+                Metric::QuadraticIndex => m.quadratic_index,
             }
         })
         .sum()
@@ -564,7 +671,7 @@ pub fn evaluate_point(
     study: &Study,
     plant: &Plant,
     g: &DMatrix<f64>,
-    weights: &BTreeMap<String, f64>,
+    weights: &BTreeMap<Metric, f64>,
     limits: &ConstraintSpec,
     f_ref: f64,
     replay: Option<&Frozen>,
@@ -738,8 +845,7 @@ fn optimiser_g(pe: &PointEvaluation, extra: &[f64]) -> Vec<f64> {
         .zip(&pe.rows)
         .zip(extra)
         .flat_map(|((c, rows), e)| {
-            let simulated = JOINT_CONSTRAINTS.iter().any(|n| c.name.starts_with(n));
-            let backoff = e + if simulated {
+            let backoff = e + if c.name.kind.is_simulated() {
                 SIMULATION_BACKOFF
             } else {
                 EXACT_BACKOFF
@@ -870,7 +976,7 @@ mod tests {
                 .iter()
                 .enumerate()
                 .map(|(k, &g)| ConstraintValue {
-                    name: format!("c{k}"),
+                    name: constraint_names(1)[k % 11],
                     value: g,
                     limit: 0.0,
                     kind: Sense::Max,

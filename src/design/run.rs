@@ -3,7 +3,7 @@
 //! tolerance, and the result written atomically.
 
 use super::problem::{
-    weighted_objective, ConstraintValue, GearVariables, PointEvaluation, SlewDesign,
+    weighted_objective, ConstraintName, ConstraintValue, GearVariables, PointEvaluation, SlewDesign,
 };
 use crate::fsutil::write_atomic;
 use crate::gear::{GearReport, Law};
@@ -197,7 +197,7 @@ pub struct OptSummary {
 /// 1's objective).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Price {
-    pub constraint: String,
+    pub constraint: ConstraintName,
     /// λ of the scaled constraint (summed over its rows).
     #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub multiplier: f64,
@@ -227,7 +227,7 @@ fn prices(
         .map(|(&l, c)| {
             let per_unit = l * f_ref / c.scale;
             Price {
-                constraint: c.name.clone(),
+                constraint: c.name,
                 multiplier: l,
                 per_unit,
                 percent_per_percent: per_unit * c.limit.abs() / f.abs().max(1e-300),
@@ -364,11 +364,11 @@ impl RunVerdict {
                 ));
             }
             if !c.feasible {
-                let failed: Vec<&str> = c
+                let failed: Vec<String> = c
                     .constraints
                     .iter()
                     .filter(|k| !k.satisfied)
-                    .map(|k| k.name.as_str())
+                    .map(|k| k.name.to_string())
                     .collect();
                 problems.push(format!(
                     "case {} ({}) failed its verification at rtol {verify_rtol:.0e}: {}",
@@ -1544,11 +1544,7 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
             "cases: the ids are {ids:?}, a run of this problem writes {want:?}"
         ));
     }
-    let names: Vec<&str> = r.cases[0]
-        .constraints
-        .iter()
-        .map(|c| c.name.as_str())
-        .collect();
+    let names = super::constraint_names(joints);
     let set = &r.settings.optimiser;
     for (i, c) in r.cases.iter().enumerate() {
         // `converged` is a claim about the stored KKT residual and
@@ -1586,11 +1582,12 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
         if !c
             .constraints
             .iter()
-            .map(|c| c.name.as_str())
+            .map(|c| c.name)
             .eq(names.iter().copied())
         {
+            let names: Vec<String> = names.iter().map(|n| n.to_string()).collect();
             return bad(format!(
-                "cases[{i}].constraints: not the constraints of case 1 ({})",
+                "cases[{i}].constraints: not the constraints of a {joints}-joint design ({})",
                 names.join(", ")
             ));
         }

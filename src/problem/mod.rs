@@ -917,12 +917,6 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
         );
     }
     for (k, &w) in &d.objective {
-        if !OBJECTIVE_METRICS.contains(&k.as_str()) {
-            c.fail(
-                format!("design.objective.{k}"),
-                format!("unknown metric; known: {}", OBJECTIVE_METRICS.join(", ")),
-            );
-        }
         if !(w.is_finite() && w >= 0.0) {
             c.fail(format!("design.objective.{k}"), "weight must be ≥ 0");
         }

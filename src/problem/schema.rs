@@ -420,9 +420,9 @@ pub struct DesignSpec {
     /// Each gain Gᵢ is bounded by ±factor·|G₀ᵢ| (MODEL.md §7).
     #[serde(default = "default_gain_factor")]
     pub gain_bound_factor: f64,
-    /// Metric name → weight; the objective is the weighted sum.
-    #[serde(deserialize_with = "unique_keys")]
-    pub objective: BTreeMap<String, f64>,
+    /// Metric → weight; the objective is the weighted sum.
+    #[serde(deserialize_with = "objective_weights")]
+    pub objective: BTreeMap<Metric, f64>,
     #[serde(default)]
     pub constraints: ConstraintSpec,
     /// Number of deterministic multistart points (1 = the given start only).
@@ -609,20 +609,69 @@ impl Default for SimulationSpec {
     }
 }
 
-/// Metric names that an objective may weight (MODEL.md §6).
-pub const OBJECTIVE_METRICS: &[&str] = &[
-    "tip_ise",
-    "tip_rms",
-    "tip_peak",
-    "residual_tip",
-    "final_error",
-    "settle_band_error",
-    "electrical_energy",
-    "peak_voltage",
-    "peak_current",
-    "peak_torque",
-    "quadratic_index",
-];
+/// A metric an objective may weight (MODEL.md §6), by its name in problem
+/// files. Declared in the names' alphabetical order, so a weight map keeps
+/// the order (and the objective's sum the arithmetic) of its names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Metric {
+    ElectricalEnergy,
+    FinalError,
+    PeakCurrent,
+    PeakTorque,
+    PeakVoltage,
+    QuadraticIndex,
+    ResidualTip,
+    SettleBandError,
+    TipIse,
+    TipPeak,
+    TipRms,
+}
+
+impl Metric {
+    /// Every metric, in order.
+    pub const ALL: [Metric; 11] = [
+        Metric::ElectricalEnergy,
+        Metric::FinalError,
+        Metric::PeakCurrent,
+        Metric::PeakTorque,
+        Metric::PeakVoltage,
+        Metric::QuadraticIndex,
+        Metric::ResidualTip,
+        Metric::SettleBandError,
+        Metric::TipIse,
+        Metric::TipPeak,
+        Metric::TipRms,
+    ];
+
+    /// The name problem and result files use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::ElectricalEnergy => "electrical_energy",
+            Metric::FinalError => "final_error",
+            Metric::PeakCurrent => "peak_current",
+            Metric::PeakTorque => "peak_torque",
+            Metric::PeakVoltage => "peak_voltage",
+            Metric::QuadraticIndex => "quadratic_index",
+            Metric::ResidualTip => "residual_tip",
+            Metric::SettleBandError => "settle_band_error",
+            Metric::TipIse => "tip_ise",
+            Metric::TipPeak => "tip_peak",
+            Metric::TipRms => "tip_rms",
+        }
+    }
+
+    /// The metric of a name, if it is one.
+    pub fn from_name(name: &str) -> Option<Metric> {
+        Metric::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
+impl std::fmt::Display for Metric {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// A design: what `slewgear simulate --design` reads and a design run writes
 /// (`result.json`'s `design` member has the same form).
@@ -641,14 +690,17 @@ pub struct DesignFileSpec {
     pub gains: Vec<Vec<f64>>,
 }
 
-/// A JSON object of numbers whose keys are unique: serde's map would keep
-/// the last of a key given twice without a word.
-fn unique_keys<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<String, f64>, D::Error> {
-    struct Unique;
-    impl<'de> serde::de::Visitor<'de> for Unique {
-        type Value = BTreeMap<String, f64>;
+/// A JSON object of metric names to weights whose keys are unique (serde's
+/// map would keep the last of a key given twice without a word) and each a
+/// [`Metric`] (an unknown one is named, with the list of known ones).
+fn objective_weights<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<BTreeMap<Metric, f64>, D::Error> {
+    struct Weights;
+    impl<'de> serde::de::Visitor<'de> for Weights {
+        type Value = BTreeMap<Metric, f64>;
         fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-            f.write_str("an object of numbers")
+            f.write_str("an object of metric names to numbers")
         }
         fn visit_map<A: serde::de::MapAccess<'de>>(
             self,
@@ -656,13 +708,19 @@ fn unique_keys<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<String
         ) -> Result<Self::Value, A::Error> {
             let mut out = BTreeMap::new();
             while let Some((k, v)) = m.next_entry::<String, f64>()? {
-                if out.contains_key(&k) {
+                let Some(metric) = Metric::from_name(&k) else {
+                    let known: Vec<&str> = Metric::ALL.iter().map(|m| m.name()).collect();
+                    return Err(serde::de::Error::custom(format!(
+                        "`{k}` is not a metric an objective can weight; known: {}",
+                        known.join(", ")
+                    )));
+                };
+                if out.insert(metric, v).is_some() {
                     return Err(serde::de::Error::custom(format!("`{k}` is given twice")));
                 }
-                out.insert(k, v);
             }
             Ok(out)
         }
     }
-    d.deserialize_map(Unique)
+    d.deserialize_map(Weights)
 }

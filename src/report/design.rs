@@ -2,7 +2,7 @@
 //! gears and the gains buy, and the SVG figures of a design run.
 
 use super::{write_slew_figures, Trace};
-use crate::design::{CaseResult, DesignResult};
+use crate::design::{CaseResult, ConstraintKind, DesignResult};
 use crate::fsutil::write_atomic;
 use crate::gear::export::mesh_svg;
 use crate::plot::{chart_svg, line_chart_svg, Chart, Series};
@@ -96,7 +96,7 @@ fn design_section(s: &mut String, r: &DesignResult) {
         let band = c[3]
             .constraints
             .iter()
-            .filter(|q| q.name.starts_with("cam_extent"))
+            .filter(|q| q.name.kind == ConstraintKind::CamExtent)
             .nth(k)
             .map_or(f64::NAN, |q| q.limit.to_degrees());
         let _ = write!(s, "Pair {}: ", k + 1);

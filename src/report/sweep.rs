@@ -459,7 +459,7 @@ pub fn sweep_markdown(r: &SweepResult) -> String {
             }
         };
         let active = p.case(4).map_or("—".into(), |k| {
-            list(k.active().into_iter().map(str::to_string).collect())
+            list(k.active().iter().map(ToString::to_string).collect())
         });
         let bounds = p.case(4).map_or("—".into(), |k| list(k.at_bounds.clone()));
         let _ = writeln!(
