@@ -48,9 +48,34 @@ fn bounds(series: &[Series], pad: f64) -> (f64, f64, f64, f64) {
             (a - d, b + d)
         }
     };
-    let (x0, x1) = fix(x0, x1);
-    let (y0, y1) = fix(y0, y1);
-    (x0, x1, y0, y1)
+    let (xr, yr) = (fix(x0, x1), fix(y0, y1));
+    let (xr, yr) = (drawable(xr.0, xr.1), drawable(yr.0, yr.1));
+    (xr.start, xr.end, yr.start, yr.end)
+}
+
+/// An axis range plotters can draw: finite, within ±1e300 (a padding of
+/// a range near f64::MAX overflows to ∞), in order, and wider than a few
+/// ulps of its ends — plotters steps its tick marks through the range and
+/// never arrives when a step adds nothing (a limit of 1e308 in a problem
+/// file hung a chart for ever).
+fn drawable(a: f64, b: f64) -> std::ops::Range<f64> {
+    const LIM: f64 = 1e300;
+    let clamp = |v: f64, fallback: f64| {
+        if v.is_nan() {
+            fallback
+        } else {
+            v.clamp(-LIM, LIM)
+        }
+    };
+    let (a, b) = (clamp(a, 0.0), clamp(b, 1.0));
+    let (a, b) = if a <= b { (a, b) } else { (b, a) };
+    let min_span = 1e-9 * a.abs().max(b.abs()).max(1e-290);
+    if b - a >= min_span {
+        a..b
+    } else {
+        let c = 0.5 * (a + b);
+        (c - min_span).max(-LIM)..(c + min_span).min(LIM)
+    }
 }
 
 fn draw_series<DB: DrawingBackend>(
@@ -290,6 +315,8 @@ pub fn chart_svg(c: &Chart<'_>) -> Result<String, String> {
         if let Some((a, b)) = c.y_range {
             (y0, y1) = (a, b);
         }
+        let (xr, yr) = (drawable(x0, x1), drawable(y0, y1));
+        (x0, x1, y0, y1) = (xr.start, xr.end, yr.start, yr.end);
         let mut chart = ChartBuilder::on(&plot_area)
             .margin(CHART_MARGIN)
             .x_label_area_size(40)
@@ -520,7 +547,7 @@ pub fn equal_aspect_svg(
             .margin(EQ_MARGIN)
             .x_label_area_size(EQ_X_LABELS)
             .y_label_area_size(EQ_Y_LABELS)
-            .build_cartesian_2d(x0..x1, y0..y1)
+            .build_cartesian_2d(drawable(x0, x1), drawable(y0, y1))
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
@@ -586,7 +613,7 @@ pub fn bar_chart_svg(
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(160)
-            .build_cartesian_2d(0.0..1.45 * x_max, 0.0..n as f64)
+            .build_cartesian_2d(drawable(0.0, 1.45 * x_max), 0.0..n as f64)
             .map_err(|e| e.to_string())?;
         let cats = categories.to_vec();
         // The first category at the top; ticks fall at group centres.
@@ -663,6 +690,66 @@ mod tests {
         let tag = &svg[open..end];
         let y = tag.split(" y=\"").nth(1).expect("a y attribute");
         y[..y.find('"').expect("closed")].parse().expect("a number")
+    }
+
+    /// Charts of extreme values finish: a limit line at 1.7e308 (its
+    /// padding overflowed to ∞), values a few ulps apart at 1e20 (a tick
+    /// step that adds nothing) and an explicit reversed range. Each is
+    /// drawn on a thread given 20 s (each takes milliseconds; on the old
+    /// code plotters stepped its ticks for ever).
+    #[test]
+    fn extreme_ranges_are_drawn_and_end() {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let flat = Series {
+                label: "near 1e20".into(),
+                points: vec![(0.0, 1e20), (1.0, 1e20 + 16384.0)],
+                color: 0,
+                dashed: false,
+            };
+            let big = Series {
+                label: "small".into(),
+                points: vec![(0.0, 1.0), (1.0, 2.0)],
+                color: 1,
+                dashed: false,
+            };
+            let limit = chart_svg(&Chart {
+                title: "limit",
+                x_label: "t",
+                y_label: "v",
+                series: std::slice::from_ref(&big),
+                hlines: vec![(1.7e308, "limit".into()), (-1.7e308, "-limit".into())],
+                ..Chart::default()
+            });
+            let ulps = line_chart_svg("ulps", "t", "v", std::slice::from_ref(&flat));
+            let reversed = chart_svg(&Chart {
+                title: "reversed",
+                x_label: "t",
+                y_label: "v",
+                series: std::slice::from_ref(&big),
+                x_range: Some((1.0, 0.0)),
+                y_range: Some((f64::NAN, f64::INFINITY)),
+                ..Chart::default()
+            });
+            let bars = bar_chart_svg(
+                "bars",
+                "x",
+                &["a".into()],
+                &["s".into()],
+                &[vec![1.0]],
+                1e308,
+            );
+            tx.send([limit.is_ok(), ulps.is_ok(), reversed.is_ok(), bars.is_ok()])
+                .unwrap();
+        });
+        let done = rx
+            .recv_timeout(std::time::Duration::from_secs(20))
+            .expect("a chart of extreme values did not finish in 20 s");
+        assert_eq!(done, [true; 4]);
+        let r = drawable(1.7e308, f64::INFINITY);
+        assert!(r.start.is_finite() && r.end.is_finite() && r.start < r.end);
+        let r = drawable(1e20, 1e20);
+        assert!(r.end - r.start >= 1e11, "{r:?}");
     }
 
     /// A curve through the upper right corner (where a boxed legend

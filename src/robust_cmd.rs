@@ -77,8 +77,19 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
     }
     let r: ResultFile = problem::read_object(&text).map_err(|e| bad(path, &e.path, e.reason))?;
     let f_ref = r.cases.first().and_then(|c| c.objective);
+    if let Some(f) = f_ref.filter(|f| !(f.is_finite() && *f > 0.0)) {
+        return Err(bad(
+            path,
+            "cases[0].objective",
+            format!("{f:e}: case 1's objective (the normalisation) must be positive"),
+        ));
+    }
     let mut out = Vec::new();
     for (i, c) in r.cases.into_iter().enumerate() {
+        if let Some(s) = &c.shaper {
+            s.check()
+                .map_err(|e| bad(path, &format!("cases[{i}].shaper"), e))?;
+        }
         let Some(o) = c.optimiser else {
             continue;
         };

@@ -152,10 +152,43 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     let mut other_constraint = good.clone();
     other_constraint["cases"][3]["constraints"][0]["name"] =
         serde_json::json!("convexity_driving_2");
+    // Settings this build does not run with, and numbers that follow from
+    // the laws (the gears' checks) or from the shaper's mode.
+    let mut loose_tolerance = good.clone();
+    loose_tolerance["settings"]["optimiser"]["feasibility_tolerance"] = serde_json::json!(1e308);
+    let mut other_rtol = good.clone();
+    other_rtol["settings"]["simulation"]["rtol"] = serde_json::json!(-1e-7);
+    let mut flipped_gears = good.clone();
+    let was = flipped_gears["cases"][3]["gears"][0]["feasible"]
+        .as_bool()
+        .unwrap();
+    flipped_gears["cases"][3]["gears"][0]["feasible"] = serde_json::json!(!was);
+    let mut edited_shaper = good.clone();
+    edited_shaper["cases"][4]["shaper"]["impulses"][1]["amplitude"] = serde_json::json!(1e308);
     // A status its own numbers contradict.
     let mut false_status = good.clone();
     false_status["cases"][3]["optimiser"]["kkt_residual"] = serde_json::json!(0.5);
     let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "a feasibility tolerance of 1e308",
+            loose_tolerance.to_string(),
+            "settings.optimiser",
+        ),
+        (
+            "a negative rtol",
+            other_rtol.to_string(),
+            "settings.simulation",
+        ),
+        (
+            "a gear check flipped",
+            flipped_gears.to_string(),
+            "cases[3].gears",
+        ),
+        (
+            "a shaper impulse of 1e308",
+            edited_shaper.to_string(),
+            "cases[4].shaper",
+        ),
         (
             "a constraint name that is none",
             unknown_constraint.to_string(),

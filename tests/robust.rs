@@ -176,6 +176,29 @@ fn bad_robust_input_is_refused_by_name() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("cases[3].gains: G must be"), "{err}");
+    // A shaper edited away from its mode's ZVD, and a case 1 objective
+    // (the sensitivities' normalisation) that is not positive.
+    let good: Value =
+        serde_json::from_slice(&std::fs::read("results/one_beam_uncertain/result.json").unwrap())
+            .unwrap();
+    let mut shaper = good.clone();
+    shaper["cases"][4]["shaper"]["impulses"][0]["amplitude"] = serde_json::json!(1e308);
+    let mut f_ref = good;
+    f_ref["cases"][0]["objective"] = serde_json::json!(-1.0);
+    for (edited, field) in [(shaper, "cases[4].shaper"), (f_ref, "cases[0].objective")] {
+        std::fs::write(&bad, edited.to_string()).unwrap();
+        let o = robust(
+            &[
+                "problems/one_beam_uncertain.json",
+                "--design",
+                bad.to_str().unwrap(),
+            ],
+            "1",
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(field), "{field}: {err}");
+    }
 }
 
 /// ∂f*/∂p by the envelope theorem against re-optimising with p moved, for

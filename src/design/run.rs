@@ -1679,6 +1679,21 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
             r.settings.verification
         )));
     }
+    let build = DesignOptions::new(PathBuf::new()).optimiser;
+    if r.settings.optimiser != build {
+        return Err(DesignError::BadResult(format!(
+            "settings.optimiser: {:?} is not what this build optimises with ({build:?})",
+            r.settings.optimiser
+        )));
+    }
+    let (s, want) = (&r.settings.simulation, &problem.simulation);
+    if s.rtol != want.rtol || s.atol != want.atol || s.max_steps != want.max_steps {
+        return Err(DesignError::BadResult(format!(
+            "settings.simulation: rtol {:e}, atol {:e}, max_steps {} are not the problem's \
+             simulation section's ({:e}, {:e}, {})",
+            s.rtol, s.atol, s.max_steps, want.rtol, want.atol, want.max_steps
+        )));
+    }
     // Compared as written (NaN is null in JSON, and compares equal there).
     fn json<T: Serialize + ?Sized>(v: &T) -> Option<String> {
         serde_json::to_string(v).ok()
@@ -1707,6 +1722,9 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
         let base = if c.circular { &circular } else { &noncircular };
         let mut plant = base.with_laws(&laws);
         if let Some(shaper) = &c.shaper {
+            shaper
+                .check()
+                .map_err(|e| DesignError::BadResult(format!("cases[{i}].shaper: {e}")))?;
             plant = plant.with_shaper(shaper.clone());
         }
         let pe = dp
@@ -1730,7 +1748,13 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
         // objective, and (on the nominal plant, cases 1–5) the constraints
         // and feasibility; case 6 is judged on its scenarios.
         let objective = weighted_objective(&dp.weights, &pe.outcome.metrics);
-        let mut derived = vec![("objective", json(&objective) == json(&c.objective))];
+        let gears: Vec<GearReport> = plant.gears().iter().map(|g| g.check()).collect();
+        let circular_laws = laws.iter().all(|l| matches!(l, Law::Constant { .. }));
+        let mut derived = vec![
+            ("objective", json(&objective) == json(&c.objective)),
+            ("gears", json(&gears) == json(&c.gears)),
+            ("circular", circular_laws == c.circular),
+        ];
         if c.id != 6 {
             let feasible = pe.constraints.iter().all(|k| k.satisfied);
             derived.push(("constraints", json(&pe.constraints) == json(&c.constraints)));
@@ -1742,7 +1766,7 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
         }
         if let Some((field, _)) = derived.iter().find(|(_, ok)| !ok) {
             return Err(DesignError::BadResult(format!(
-                "cases[{i}].{field}: does not follow from the case's slew (edited?): run `design` again"
+                "cases[{i}].{field}: does not follow from the case's laws, gains and slew (edited?): run `design` again"
             )));
         }
         histories.push(pe.outcome.histories);

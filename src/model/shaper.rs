@@ -73,6 +73,29 @@ impl Shaper {
         })
     }
 
+    /// Whether the shaper is what its mode makes, to the last bit: the step
+    /// without a mode, else ZVD(ω, ζ) — how a shaper read back from a
+    /// result file is judged (one edited there would shape the slews it
+    /// is evaluated with).
+    pub fn check(&self) -> Result<(), String> {
+        let want = match &self.mode {
+            None => Some(Shaper::step()),
+            Some(m) => Shaper::zvd(m.omega, m.zeta),
+        };
+        match want {
+            Some(w) if w == *self => Ok(()),
+            Some(_) if self.mode.is_none() => {
+                Err("impulses without a mode: only the plain step (0, 1) has none".into())
+            }
+            Some(_) => Err("the impulses are not the ZVD shaper of its mode".into()),
+            None => Err(format!(
+                "mode: ω = {} and ζ = {} make no ZVD shaper (ω > 0, 0 ≤ ζ < 1)",
+                self.mode.map_or(f64::NAN, |m| m.omega),
+                self.mode.map_or(f64::NAN, |m| m.zeta)
+            )),
+        }
+    }
+
     /// True for the plain step.
     pub fn is_step(&self) -> bool {
         self.impulses.len() == 1 && self.impulses[0].t == 0.0 && self.impulses[0].amplitude == 1.0

@@ -235,8 +235,9 @@ impl SqpSettings {
     pub fn validated(self) -> Result<Self, SettingsError> {
         at_least_one("max_iterations", self.max_iterations)?;
         at_least_one("max_line_search", self.max_line_search)?;
-        positive("kkt_tolerance", self.kkt_tolerance)?;
-        positive("feasibility_tolerance", self.feasibility_tolerance)?;
+        // Scaled units: a tolerance of 1 or more accepts anything.
+        below_one("kkt_tolerance", self.kkt_tolerance)?;
+        below_one("feasibility_tolerance", self.feasibility_tolerance)?;
         positive("initial_trust", self.initial_trust)?;
         below_one("armijo", self.armijo)?;
         if !(self.min_penalty >= 0.0 && self.min_penalty.is_finite()) {
@@ -363,8 +364,9 @@ impl GrgSettings {
         at_least_one("max_iterations", self.max_iterations)?;
         at_least_one("newton_iterations", self.newton_iterations)?;
         at_least_one("max_line_search", self.max_line_search)?;
-        positive("kkt_tolerance", self.kkt_tolerance)?;
-        positive("feasibility_tolerance", self.feasibility_tolerance)?;
+        // Scaled units: a tolerance of 1 or more accepts anything.
+        below_one("kkt_tolerance", self.kkt_tolerance)?;
+        below_one("feasibility_tolerance", self.feasibility_tolerance)?;
         positive("initial_trust", self.initial_trust)?;
         below_one("armijo", self.armijo)?;
         below_one("pivot_tolerance", self.pivot_tolerance)?;
