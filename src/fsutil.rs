@@ -65,20 +65,33 @@ pub fn read_input_text(path: &Path) -> std::io::Result<String> {
 
 /// An `--out` option's value, checked when the command line is read (a
 /// bad option, exit 2): the path and every existing ancestor must be a
-/// folder, so a run is not refused only after its work.
+/// folder, and the nearest existing one must take a new entry (probed by
+/// making and removing a folder there: permissions alone do not say it,
+/// for root or under /proc), so a run is not refused only after its work.
 pub fn output_folder(arg: &str) -> Result<PathBuf, String> {
     if arg.is_empty() {
         return Err("an empty path".into());
     }
     let path = PathBuf::from(arg);
+    let mut existing = None;
     for p in path.ancestors().filter(|p| !p.as_os_str().is_empty()) {
         match std::fs::metadata(p) {
-            Ok(m) if m.is_dir() => break,
+            Ok(m) if m.is_dir() => {
+                existing = Some(p.to_path_buf());
+                break;
+            }
             Ok(_) => return Err(format!("{} is a file, not a folder", p.display())),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
             Err(e) => return Err(format!("{}: {e}", p.display())),
         }
     }
+    // A relative path none of whose ancestors exists lives in the current
+    // folder.
+    let existing = existing.unwrap_or_else(|| PathBuf::from("."));
+    let probe = existing.join(format!(".slewgear-probe-{}", std::process::id()));
+    std::fs::create_dir(&probe)
+        .and_then(|()| std::fs::remove_dir(&probe))
+        .map_err(|e| format!("cannot write in {}: {e}", existing.display()))?;
     Ok(path)
 }
 

@@ -18,7 +18,8 @@ use std::path::Path;
 pub(crate) fn study_fail(path: &Path, e: StudyError) -> Failure {
     let field = match e {
         StudyError::Lqr(_) => "control.lqr: ",
-        StudyError::Degenerate { .. } | StudyError::Invalid(_) | StudyError::NoPlant(_) => "",
+        StudyError::Degenerate(_) => "plant: ",
+        StudyError::Invalid(_) | StudyError::NoPlant(_) => "",
     };
     Failure {
         code: 2,

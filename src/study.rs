@@ -52,9 +52,11 @@ pub enum StudyError {
     NoPlant(String),
     #[error("LQR of the circular plant failed: {0}")]
     Lqr(#[from] CareError),
-    /// The LQR failed because the plant is numerically degenerate; says how.
-    #[error("LQR of the circular plant failed ({care}): {why}")]
-    Degenerate { care: CareError, why: String },
+    /// The plant is numerically degenerate or its drives cannot make the
+    /// slew; says how (found before the LQR, which would fail or give
+    /// meaningless gains).
+    #[error("the plant cannot be designed for: {0}")]
+    Degenerate(String),
     #[error("{}", .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))]
     Invalid(Vec<FieldError>),
 }
@@ -97,9 +99,9 @@ impl OneBeamStudy {
         let circular = OneBeam::new(spec, &problem.slew, SlewGear::from_spec(pair, joint, true));
         let noncircular =
             OneBeam::new(spec, &problem.slew, SlewGear::from_spec(pair, joint, false));
+        usable(&circular)?;
         let (a, b) = circular.linearise();
-        let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)
-            .map_err(|e| diagnose(e, &circular))?;
+        let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)?;
         Ok(OneBeamStudy {
             problem: problem.clone(),
             circular,
@@ -137,12 +139,14 @@ const MAX_FREQUENCY_SPREAD: f64 = 1e4;
 /// LQR a nearly uncontrollable pair.
 const MIN_AUTHORITY: f64 = 1e-3;
 
-/// Turns an LQR failure into what is physically wrong when the plant is
-/// numerically degenerate: an ill-conditioned mass matrix (inertias many
-/// orders apart: a huge payload, a rotor reflected through a tiny
-/// reduction) or a drive without authority (a huge reduction); else the
-/// CARE's own error.
-fn diagnose(care: CareError, plant: &dyn PlantModel) -> StudyError {
+/// What is physically wrong with a plant no design can be made for: an
+/// ill-conditioned mass matrix (inertias many orders apart: a huge
+/// payload, a rotor reflected through a tiny reduction), natural
+/// frequencies too far apart, or a drive without authority (a huge
+/// reduction, a tiny voltage limit); `Ok` for a usable plant. Checked
+/// before the LQR: such a plant fails it, or passes it with gains that
+/// mean nothing (a hub of 1e12 kg·m² left a closed loop at Re λ = 0).
+fn usable(plant: &dyn PlantModel) -> Result<(), StudyError> {
     let (m, k, b) = plant.linear_parts();
     let drives = plant.motors();
     let slews: Vec<f64> = (0..plant.joints())
@@ -209,12 +213,9 @@ fn diagnose(care: CareError, plant: &dyn PlantModel) -> StudyError {
         }
     }
     if why.is_empty() {
-        StudyError::Lqr(care)
+        Ok(())
     } else {
-        StudyError::Degenerate {
-            care,
-            why: why.join("; "),
-        }
+        Err(StudyError::Degenerate(why.join("; ")))
     }
 }
 
@@ -291,9 +292,9 @@ impl TwoBeamStudy {
         };
         let circular = crate::model::TwoBeam::new(spec, &problem.slew, gears(true));
         let noncircular = crate::model::TwoBeam::new(spec, &problem.slew, gears(false));
+        usable(&circular)?;
         let (a, b) = circular.linearise();
-        let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)
-            .map_err(|e| diagnose(e, &circular))?;
+        let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)?;
         Ok(TwoBeamStudy {
             problem: problem.clone(),
             circular,
@@ -659,6 +660,19 @@ impl Study {
             let errs = gain_errors("control.gains", g, &study.lqr().g0);
             if !errs.is_empty() {
                 return Err(StudyError::Invalid(errs));
+            }
+        }
+        // Each uncertain parameter's range ends must make a plant a design
+        // can be made for (the problem module checked they are valid
+        // files; the plant and its LQR are built here).
+        for (k, end, made) in crate::problem::uncertainty_ends(problem) {
+            if let Ok(q) = made {
+                if let Err(e) = Study::new(&q) {
+                    return Err(StudyError::Invalid(vec![FieldError {
+                        path: format!("uncertainty[{k}].distribution"),
+                        reason: format!("at its end {end}: {e}"),
+                    }]));
+                }
             }
         }
         Ok(study)

@@ -302,8 +302,25 @@ impl Points {
             grid,
         };
         for i in 0..points.grid.len() {
-            if let Err(es) = points.problem(i) {
-                let at = points.describe(i);
+            let at = points.describe(i);
+            // Valid as a file, then as a study (its plant usable, its LQR
+            // found): a point that cannot be designed for is bad input of
+            // the sweep, found before any run.
+            let found = points.problem(i).and_then(|p| {
+                crate::study::Study::new(&p)
+                    .map(|_| ())
+                    .map_err(|e| match e {
+                        crate::study::StudyError::Invalid(es) => es,
+                        e => vec![FieldError {
+                            path: match e {
+                                crate::study::StudyError::Lqr(_) => "control.lqr".into(),
+                                _ => "plant".into(),
+                            },
+                            reason: e.to_string(),
+                        }],
+                    })
+            });
+            if let Err(es) = found {
                 errors.extend(es.into_iter().map(|e| FieldError {
                     path: e.path,
                     reason: format!("at point {i} ({at}): {}", e.reason),

@@ -108,6 +108,18 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
     };
     let points = Points::new(&base, grid)
         .map_err(|es| invalid(&format!("{} (swept by --vary)", a.problem.display()), es))?;
+    if !(0..points.grid.len()).any(|i| shard.owns(i)) {
+        return Err(option_error(
+            "--shard",
+            format!(
+                "shard {}/{} owns no point of the {} (at most {} shards do)",
+                shard.k,
+                shard.n,
+                points.grid.len(),
+                points.grid.len()
+            ),
+        ));
+    }
     set_threads(a.threads)?;
     let stem = a
         .problem

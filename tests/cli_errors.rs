@@ -367,13 +367,24 @@ fn an_output_folder_that_is_a_file_is_a_bad_option() {
     let file = dir.join("afile");
     std::fs::write(&file, "x").unwrap();
     let under = file.join("sub");
+    // A folder nothing can be made in (it was exit 1, after the run's work
+    // for robust and merge): /proc takes no new entries, even for root.
+    let unwritable = std::path::PathBuf::from("/proc/slewgear_out");
     for args in [
         vec!["design", "problems/one_beam.json", "--out"],
         vec!["simulate", "problems/one_beam.json", "--out"],
         vec!["gear", "problems/gear_example.json", "--out"],
         vec!["report", "problems/one_beam.json", "--out"],
+        vec![
+            "robust",
+            "problems/one_beam_uncertain.json",
+            "--design",
+            "results/one_beam_uncertain/result.json",
+            "--out",
+        ],
+        vec!["merge", "results/one_beam-sweep-required_time_s", "--out"],
     ] {
-        for out in [&file, &under] {
+        for out in [&file, &under, &unwritable] {
             let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
                 .args(&args)
                 .arg(out)
@@ -501,4 +512,61 @@ fn an_objective_on_an_unknown_metric_names_it_and_the_known_ones() {
             "{err}"
         );
     }
+}
+
+/// Plants no design can be made for are refused by `check` (they passed
+/// it: the diagnosis ran only when the LQR failed, and a 1e12 kg·m² hub
+/// gave an LQR whose loop sat at Re λ = 0): a drive without authority, a
+/// mass matrix without accurate digits. Gear pairs whose size overflows
+/// their arc lengths likewise.
+#[test]
+fn plants_and_pairs_no_design_can_use_are_refused_by_check() {
+    let mut v = base();
+    set(
+        &mut v,
+        "/plant/one_beam/drive/motor/max_voltage_v",
+        json!(1e-300),
+    );
+    rejected("no_authority", v, "plant", "can accelerate its joint");
+    let mut v = base();
+    set(&mut v, "/plant/one_beam/hub_inertia_kg_m2", json!(1e12));
+    rejected("huge_hub", v, "plant", "ill-conditioned");
+    for cd in [1e300, 1e-300] {
+        let mut v = base();
+        set(&mut v, "/pairs/0/center_distance_m", json!(cd));
+        rejected("center_distance", v, "pairs[0].center_distance_m", "apart");
+    }
+}
+
+/// An uncertain parameter given twice (the second silently won), and a
+/// range end whose plant no design can use (a robust run then lost every
+/// sample), are refused by `check` with the entry's path.
+#[test]
+fn uncertainty_given_twice_or_ending_in_an_unusable_plant_is_refused() {
+    let uncertain = || -> Value {
+        serde_json::from_str(&std::fs::read_to_string("problems/one_beam_uncertain.json").unwrap())
+            .unwrap()
+    };
+    let mut v = uncertain();
+    let first = v["uncertainty"][0].clone();
+    v["uncertainty"].as_array_mut().unwrap().push(first);
+    let n = v["uncertainty"].as_array().unwrap().len() - 1;
+    rejected(
+        "uncertain_twice",
+        v,
+        &format!("uncertainty[{n}].path"),
+        "uncertain already (uncertainty[0])",
+    );
+    let mut v = uncertain();
+    v["uncertainty"].as_array_mut().unwrap().push(json!({
+        "path": "plant.one_beam.beam.length_m",
+        "distribution": {"uniform": {"lo": 1.0, "hi": 1e12}}
+    }));
+    let n = v["uncertainty"].as_array().unwrap().len() - 1;
+    rejected(
+        "uncertain_end",
+        v,
+        &format!("uncertainty[{n}].distribution"),
+        "at its end 1000000000000",
+    );
 }

@@ -334,6 +334,19 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
 
 fn check_pair(c: &mut Checker, path: &str, pair: &PairSpec, slew: Option<&JointSlewSpec>) {
     c.positive(&format!("{path}.center_distance_m"), pair.center_distance_m);
+    // The pitch curves scale with C: outside this range their arc lengths
+    // and radii overflow or underflow (C = 1e300 gave an infinite arc
+    // length and a NaN mismatch that passed as a number).
+    let cd = pair.center_distance_m;
+    if cd > 0.0 && !(MIN_CENTER_DISTANCE_M..=MAX_CENTER_DISTANCE_M).contains(&cd) {
+        c.fail(
+            format!("{path}.center_distance_m"),
+            format!(
+                "{cd:e} m: a gear pair's centres lie {MIN_CENTER_DISTANCE_M:e} to \
+                 {MAX_CENTER_DISTANCE_M:e} m apart"
+            ),
+        );
+    }
     c.positive(&format!("{path}.baseline_ratio"), pair.baseline_ratio);
     let m = pair.design_margin.rad();
     c.non_negative(&format!("{path}.design_margin"), m);
@@ -540,6 +553,10 @@ fn check_robust(c: &mut Checker, r: &RobustDesignSpec, no_uncertainty: bool) {
 
 /// Uncertain parameters name numbers of this problem (with a plant) and
 /// have proper distributions.
+/// A gear pair's centre distance at least (1 µm) and at most (1 km).
+pub const MIN_CENTER_DISTANCE_M: f64 = 1e-6;
+pub const MAX_CENTER_DISTANCE_M: f64 = 1e3;
+
 fn check_uncertainty(c: &mut Checker, p: &ProblemSpec) {
     if p.uncertainty.is_empty() {
         return;
@@ -547,6 +564,13 @@ fn check_uncertainty(c: &mut Checker, p: &ProblemSpec) {
     let value = nominal_value(p);
     for (k, u) in p.uncertainty.iter().enumerate() {
         let at = format!("uncertainty[{k}]");
+        // The same parameter twice: the second would silently win.
+        if let Some(j) = p.uncertainty[..k].iter().position(|w| w.path == u.path) {
+            c.fail(
+                format!("{at}.path"),
+                format!("`{}` is uncertain already (uncertainty[{j}])", u.path),
+            );
+        }
         match number_at(&value, &u.path) {
             None => c.fail(
                 format!("{at}.path"),
@@ -610,9 +634,23 @@ fn nominal_value(p: &ProblemSpec) -> serde_json::Value {
 /// of parameters are not checked here: a sample that is no plant is a
 /// failed sample at run time.
 fn check_uncertainty_ends(c: &mut Checker, p: &ProblemSpec) {
+    for (k, end, made) in uncertainty_ends(p) {
+        if let Err(why) = made {
+            c.fail(
+                format!("uncertainty[{k}].distribution"),
+                format!("at its end {end} the problem is not valid: {why}"),
+            );
+        }
+    }
+}
+
+/// Each uncertain parameter's range ends, one at a time with the others
+/// nominal: (parameter index, end, the problem there or why it is none),
+/// stopping at a parameter's first end that is none.
+pub fn uncertainty_ends(p: &ProblemSpec) -> Vec<(usize, f64, Result<ProblemSpec, String>)> {
     let value = nominal_value(p);
+    let mut out = Vec::new();
     for (k, u) in p.uncertainty.iter().enumerate() {
-        let at = format!("uncertainty[{k}]");
         let (lo, hi) = match u.distribution {
             DistributionSpec::Uniform { lo, hi } | DistributionSpec::Normal { lo, hi, .. } => {
                 (lo, hi)
@@ -629,15 +667,15 @@ fn check_uncertainty_ends(c: &mut Checker, p: &ProblemSpec) {
                     (false, false) => number_at(&value, &w.path).unwrap_or(f64::NAN),
                 })
                 .collect();
-            if let Err(why) = uncertainty::perturbed(p, &values) {
-                c.fail(
-                    format!("{at}.distribution"),
-                    format!("at its end {end} the problem is not valid: {why}"),
-                );
+            let made = uncertainty::perturbed(p, &values);
+            let failed = made.is_err();
+            out.push((k, end, made));
+            if failed {
                 break;
             }
         }
     }
+    out
 }
 
 fn check_body(c: &mut Checker, path: &str, b: &PayloadSpec) {
