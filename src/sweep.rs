@@ -741,6 +741,8 @@ pub fn merge(shards: Vec<ShardOutput>) -> Result<SweepResult, MergeError> {
                     expected
                 )));
             }
+            check_record(&points, &r)
+                .map_err(|e| MergeError::Refused(format!("{at}/point.json: {e}")))?;
             if let Some((_, other)) = slot.get(&r.index) {
                 return Err(MergeError::Refused(format!(
                     "point {} ({}) is in two places: {other} and {at}",
@@ -777,6 +779,98 @@ pub fn merge(shards: Vec<ShardOutput>) -> Result<SweepResult, MergeError> {
         all_converged_and_verified: records.iter().all(PointRecord::ok),
         points: records,
     })
+}
+
+/// What a point's record claims that its own problem can check without a
+/// slew: its cases are the optimised ones, each a design of the point's
+/// problem (laws within its rules, G of its shape), with a weighted
+/// objective (finite, ≥ 0), the structure's outputs and constraints, a
+/// feasibility that follows from its constraints, and a verdict that
+/// follows from the cases. (The slews themselves are not re-run: case 5's
+/// shaper is not in the record.)
+fn check_record(points: &Points, r: &PointRecord) -> Result<(), String> {
+    let PointOutcome::Designed {
+        all_converged_and_verified,
+        case1_objective,
+        outputs,
+        cases,
+        ..
+    } = &r.outcome
+    else {
+        return Ok(());
+    };
+    let problem = points
+        .problem(r.index)
+        .map_err(|_| "its point's problem is not valid".to_string())?;
+    let study = crate::study::Study::new(&problem).map_err(|e| e.to_string())?;
+    if !(case1_objective.is_finite() && *case1_objective > 0.0) {
+        return Err(format!(
+            "outcome.case1_objective: {case1_objective:e}, the normalisation, must be positive"
+        ));
+    }
+    let labels = study.circular().output_labels();
+    if *outputs != labels {
+        return Err(format!(
+            "outcome.outputs: {outputs:?} are not this plant's outputs {labels:?}"
+        ));
+    }
+    let ids: Vec<u8> = cases.iter().map(|c| c.id).collect();
+    if ids != [3, 4, 5] && ids != [3, 4, 5, 6] {
+        return Err(format!(
+            "outcome.cases: the ids are {ids:?}, a design run's optimised cases are [3, 4, 5] (and 6)"
+        ));
+    }
+    let joints = study.circular().joints();
+    let names = crate::design::constraint_names(joints);
+    for (k, c) in cases.iter().enumerate() {
+        let at = format!("outcome.cases[{k}]");
+        let spec = problem::DesignFileSpec {
+            format: None,
+            problem: problem.name.clone(),
+            laws: c.laws.clone(),
+            gains: c.gains.clone(),
+        };
+        study
+            .apply_design(&spec)
+            .map_err(|e| format!("{at}: not a design of this point's problem: {e}"))?;
+        if !(c.objective.is_finite() && c.objective >= 0.0) {
+            return Err(format!(
+                "{at}.objective: {:e} is no weighted sum of metrics (finite, ≥ 0)",
+                c.objective
+            ));
+        }
+        if c.kkt_residual < 0.0 {
+            return Err(format!("{at}.kkt_residual: {:e} < 0", c.kkt_residual));
+        }
+        if c.metrics.len() != joints {
+            return Err(format!(
+                "{at}.metrics: {} entries for {joints} joint(s)",
+                c.metrics.len()
+            ));
+        }
+        if !c
+            .constraints
+            .iter()
+            .map(|q| q.name)
+            .eq(names.iter().copied())
+        {
+            return Err(format!(
+                "{at}.constraints: not the constraints of a {joints}-joint design"
+            ));
+        }
+        // Case 6 (robust) is judged on its scenarios, not these values.
+        if c.id != 6 && c.feasible != c.constraints.iter().all(|q| q.satisfied) {
+            return Err(format!(
+                "{at}.feasible: does not follow from its constraints"
+            ));
+        }
+    }
+    if *all_converged_and_verified != cases.iter().all(CaseRecord::counts) {
+        return Err(
+            "outcome.all_converged_and_verified: does not follow from the cases".to_string(),
+        );
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -311,3 +311,63 @@ fn bad_sweep_options_are_clear_errors() {
     assert!(stderr(&o).contains("shard.json"), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `merge` checks what a point's record claims against the point's own
+/// problem (it drew an edited objective of −1, an empty law and a gain of
+/// 1e308 into sweep.md): each edit is refused with the point's file and
+/// the field.
+#[test]
+fn merge_refuses_point_records_their_problem_contradicts() {
+    let src = Path::new("results/one_beam-sweep-required_time_s");
+    let edits: [(&str, serde_json::Value, &str); 5] = [
+        (
+            "/outcome/designed/cases/0/objective",
+            serde_json::json!(-1.0),
+            "cases[0].objective",
+        ),
+        (
+            "/outcome/designed/cases/1/laws",
+            serde_json::json!([]),
+            "cases[1]: not a design",
+        ),
+        (
+            "/outcome/designed/cases/1/gains/0/0",
+            serde_json::json!(1e308),
+            "cases[1]: not a design",
+        ),
+        (
+            "/outcome/designed/case1_objective",
+            serde_json::json!(0.0),
+            "case1_objective",
+        ),
+        (
+            "/outcome/designed/cases/2/feasible",
+            serde_json::json!(false),
+            "cases[2].feasible",
+        ),
+    ];
+    for (k, (pointer, value, needle)) in edits.into_iter().enumerate() {
+        let dir = tmp(&format!("merge_edit{k}"));
+        let shard = dir.join("shard");
+        std::fs::create_dir_all(shard.join("points")).unwrap();
+        std::fs::copy(src.join("shard.json"), shard.join("shard.json")).unwrap();
+        for e in std::fs::read_dir(src.join("points")).unwrap() {
+            let p = e.unwrap().path();
+            let to = shard.join("points").join(p.file_name().unwrap());
+            std::fs::create_dir_all(&to).unwrap();
+            std::fs::copy(p.join("point.json"), to.join("point.json")).unwrap();
+        }
+        let f = shard.join("points/p0003/point.json");
+        let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&f).unwrap()).unwrap();
+        *v.pointer_mut(pointer)
+            .unwrap_or_else(|| panic!("{pointer}")) = value;
+        std::fs::write(&f, v.to_string()).unwrap();
+        let o = slewgear(&["merge", s(&shard), "--out", s(&dir.join("merged"))]);
+        assert_eq!(o.status.code(), Some(2), "{pointer}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert!(
+            err.contains("p0003/point.json") && err.contains(needle),
+            "{pointer}: {err}"
+        );
+    }
+}
