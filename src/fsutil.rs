@@ -88,10 +88,20 @@ pub fn output_folder(arg: &str) -> Result<PathBuf, String> {
     // A relative path none of whose ancestors exists lives in the current
     // folder.
     let existing = existing.unwrap_or_else(|| PathBuf::from("."));
-    let probe = existing.join(format!(".slewgear-probe-{}", std::process::id()));
-    std::fs::create_dir(&probe)
-        .and_then(|()| std::fs::remove_dir(&probe))
-        .map_err(|e| format!("cannot write in {}: {e}", existing.display()))?;
+    // Unique per process and moment (shards in containers share pids and
+    // folders); a name someone else holds already shows the folder takes
+    // entries.
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    let probe = existing.join(format!(".slewgear-probe-{}-{nanos}", std::process::id()));
+    match std::fs::create_dir(&probe) {
+        Ok(()) => {
+            let _ = std::fs::remove_dir(&probe);
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(format!("cannot write in {}: {e}", existing.display())),
+    }
     Ok(path)
 }
 

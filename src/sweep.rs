@@ -303,24 +303,11 @@ impl Points {
         };
         for i in 0..points.grid.len() {
             let at = points.describe(i);
-            // Valid as a file, then as a study (its plant usable, its LQR
-            // found): a point that cannot be designed for is bad input of
-            // the sweep, found before any run.
-            let found = points.problem(i).and_then(|p| {
-                crate::study::Study::new(&p)
-                    .map(|_| ())
-                    .map_err(|e| match e {
-                        crate::study::StudyError::Invalid(es) => es,
-                        e => vec![FieldError {
-                            path: match e {
-                                crate::study::StudyError::Lqr(_) => "control.lqr".into(),
-                                _ => "plant".into(),
-                            },
-                            reason: e.to_string(),
-                        }],
-                    })
-            });
-            if let Err(es) = found {
+            // Valid as a file. A valid point whose plant no design can be
+            // made for (no usable drive, no LQR) is a failed point, not bad
+            // input: a design chart over a plant parameter is there to find
+            // where designs stop.
+            if let Err(es) = points.problem(i) {
                 errors.extend(es.into_iter().map(|e| FieldError {
                     path: e.path,
                     reason: format!("at point {i} ({at}): {}", e.reason),
@@ -438,7 +425,10 @@ pub struct CaseRecord {
     /// Every constraint held in the verification slew.
     pub feasible: bool,
     /// The weighted objective (units of the metrics).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub objective: f64,
+    /// NaN (written as null) for a case that ended without one.
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub kkt_residual: f64,
     pub laws: Vec<LawSpec>,
     pub gains: Vec<Vec<f64>>,
@@ -799,10 +789,14 @@ fn check_record(points: &Points, r: &PointRecord) -> Result<(), String> {
     else {
         return Ok(());
     };
-    let problem = points
+    let mut problem = points
         .problem(r.index)
         .map_err(|_| "its point's problem is not valid".to_string())?;
-    let study = crate::study::Study::new(&problem).map_err(|e| e.to_string())?;
+    // The designs are of the nominal plant; its uncertainty's range ends
+    // (a study each) are not needed here.
+    problem.uncertainty.clear();
+    let study = crate::study::Study::new(&problem)
+        .map_err(|e| format!("a designed point whose problem makes no study: {e}"))?;
     if !(case1_objective.is_finite() && *case1_objective > 0.0) {
         return Err(format!(
             "outcome.case1_objective: {case1_objective:e}, the normalisation, must be positive"

@@ -256,3 +256,54 @@ fn a_finished_run_in_a_checkpoint_is_checked_against_its_problem() {
         );
     }
 }
+
+/// A signed checkpoint whose optimiser state in progress breaks the
+/// solver's invariants is refused by name, not resumed: a negative
+/// inequality multiplier, a B that is not positive definite, a derivative
+/// base outside the bounds (each resumed before).
+#[test]
+fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
+    let f = fixture();
+    let (ck, stop) = &f.checkpoints[0];
+    let key = ck["in_progress"]
+        .as_object()
+        .and_then(|m| m.keys().next().cloned())
+        .expect("a state in progress");
+    type Edit = fn(&mut Value);
+    let edits: [(&str, Edit, &str); 3] = [
+        (
+            "negative multiplier",
+            |s| s["lambda_g"][0] = Value::from(-1.0),
+            "lambda_g[0]",
+        ),
+        (
+            "indefinite B",
+            |s| {
+                // nalgebra writes a matrix as [data (column-major), rows, cols].
+                let data = s["b"][0].as_array_mut().unwrap();
+                for v in data.iter_mut() {
+                    *v = Value::from(-v.as_f64().unwrap());
+                }
+            },
+            "positive definite",
+        ),
+        (
+            "base outside the bounds",
+            |s| s["base_x"][0] = Value::from(1e6),
+            "base_x",
+        ),
+    ];
+    for (what, edit, needle) in edits {
+        let mut v = ck.clone();
+        edit(&mut v["in_progress"][&key]);
+        let sum = checkpoint_digest(&v);
+        v["checksum"] = Value::String(sum);
+        let o = resume_from(&v, &case_dir("state"), stop + 2);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+        assert!(
+            err.contains("checkpoint") && err.contains(needle),
+            "{what}: {err}"
+        );
+    }
+}

@@ -163,6 +163,8 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
         .as_bool()
         .unwrap();
     flipped_gears["cases"][3]["gears"][0]["feasible"] = serde_json::json!(!was);
+    let mut foreign_price = good.clone();
+    foreign_price["cases"][3]["prices"][0]["constraint"] = serde_json::json!("cam_extent_3");
     let mut edited_shaper = good.clone();
     edited_shaper["cases"][4]["shaper"]["impulses"][1]["amplitude"] = serde_json::json!(1e308);
     // A status its own numbers contradict.
@@ -183,6 +185,11 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
             "a gear check flipped",
             flipped_gears.to_string(),
             "cases[3].gears",
+        ),
+        (
+            "a price of a third joint's constraint",
+            foreign_price.to_string(),
+            "cases[3].prices",
         ),
         (
             "a shaper impulse of 1e308",

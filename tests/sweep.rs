@@ -226,18 +226,12 @@ fn bad_sweep_options_are_clear_errors() {
     let dir = tmp("options");
     let prob = tiny_problem(&dir);
     let out = dir.join("out");
-    let cases: [(&[&str], &str); 11] = [
+    let cases: [(&[&str], &str); 10] = [
         (&["--vary", "slew.required_time_s=5:7"], "--vary[0]"),
         // A shard that owns no point (it ran, and wrote nothing).
         (
             &["--vary", "slew.required_time_s=5:7:3", "--shard", "5/1000"],
             "owns no point",
-        ),
-        // A point whose plant no design can use (it was found only after
-        // the base run, as an unconverged point).
-        (
-            &["--vary", "plant.one_beam.beam.length_m=1e12:1:2"],
-            "at point 0 (plant.one_beam.beam.length_m = 1000000000000): the plant cannot",
         ),
         (&["--vary", "slew.nothing_here=1:2:3"], "names no number"),
         (

@@ -1679,11 +1679,19 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
             r.settings.verification
         )));
     }
+    // Valid settings always; this build's own when this build wrote the
+    // file (another version's defaults may differ, and report never
+    // optimises).
+    if let Err(e) = r.settings.optimiser.clone().validated() {
+        return Err(DesignError::BadResult(format!("settings.optimiser: {e}")));
+    }
     let build = DesignOptions::new(PathBuf::new()).optimiser;
-    if r.settings.optimiser != build {
+    if r.crate_version == env!("CARGO_PKG_VERSION") && r.settings.optimiser != build {
         return Err(DesignError::BadResult(format!(
-            "settings.optimiser: {:?} is not what this build optimises with ({build:?})",
-            r.settings.optimiser
+            "settings.optimiser: {:?} is not what this build (slewgear {}) optimises with \
+             ({build:?})",
+            r.settings.optimiser,
+            env!("CARGO_PKG_VERSION")
         )));
     }
     let (s, want) = (&r.settings.simulation, &problem.simulation);
@@ -1753,6 +1761,14 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
         let mut derived = vec![
             ("objective", json(&objective) == json(&c.objective)),
             ("gears", json(&gears) == json(&c.gears)),
+            // Prices are priced with the scoring slews' case-1 objective,
+            // which the file does not hold: only their names are checked.
+            (
+                "prices",
+                c.prices
+                    .iter()
+                    .all(|p| pe.constraints.iter().any(|q| q.name == p.constraint)),
+            ),
             ("circular", circular_laws == c.circular),
         ];
         if c.id != 6 {

@@ -132,6 +132,33 @@ impl SqpState {
         if !self.e.f.is_finite() {
             return Err("e.f is not finite".into());
         }
+        super::within_bounds(&self.base_x, p).map_err(|e| format!("base_x: {e}"))?;
+        finite("jac.df", &self.jac.df)?;
+        for (i, r) in self.jac.dg.iter().chain(&self.jac.dh).enumerate() {
+            finite(&format!("jac row {i}"), r)?;
+        }
+        finite("lambda_g", &self.lambda_g)?;
+        finite("lambda_h", &self.lambda_h)?;
+        finite("bound_multipliers", &self.bound_multipliers)?;
+        if let Some(i) = self.lambda_g.iter().position(|l| *l < 0.0) {
+            return Err(format!(
+                "lambda_g[{i}] = {} < 0: an inequality's multiplier is never negative",
+                self.lambda_g[i]
+            ));
+        }
+        // The damped BFGS keeps B symmetric positive definite; a B that is
+        // not would make the QP unbounded or its direction ascend.
+        let asym = (&self.b - self.b.transpose()).amax();
+        if asym > 1e-8 * self.b.amax().max(1e-300) {
+            return Err(format!("b is not symmetric (|B − Bᵀ| up to {asym:e})"));
+        }
+        if (&self.b + self.b.transpose())
+            .scale(0.5)
+            .cholesky()
+            .is_none()
+        {
+            return Err("b is not positive definite".into());
+        }
         if !(self.rho >= RHO_START && self.rho <= RHO_MAX) {
             return Err(format!(
                 "rho = {} is outside [{RHO_START}, {RHO_MAX}]",
