@@ -570,3 +570,43 @@ fn uncertainty_given_twice_or_ending_in_an_unusable_plant_is_refused() {
         "at its end 1000000000000",
     );
 }
+
+/// A section written as a JSON array of its fields in order was taken
+/// (serde's derived structs accept both; `"simulation": ["dopri5", 0.01,
+/// 1e-6, 50]` ran with max_steps = 50): refused with its path, in problem
+/// and design files alike.
+#[test]
+fn a_section_written_as_an_array_is_refused() {
+    let mut v = base();
+    set(&mut v, "/simulation", json!(["dopri5", 0.01, 1e-6, 50]));
+    rejected("positional_simulation", v, "simulation", "not an array");
+    let mut v = base();
+    let limits = v["pairs"][0]["limits"].clone();
+    let fields: Vec<Value> = ["band_limit", "min_radius_fraction", "min_convexity_margin"]
+        .iter()
+        .map(|k| limits[*k].clone())
+        .collect();
+    set(&mut v, "/pairs/0/limits", Value::Array(fields));
+    rejected("positional_limits", v, "pairs[0].limits", "not an array");
+    // A design file's law.
+    let dir = std::env::temp_dir().join(format!("slewgear_cli_pos_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut d: Value =
+        serde_json::from_str(&std::fs::read_to_string("results/one_beam/design.json").unwrap())
+            .unwrap();
+    let c = d["laws"][0]["hyperbolic"].clone();
+    d["laws"][0]["hyperbolic"] = json!([c["c1"], c["c2"]]);
+    let f = dir.join("design.json");
+    std::fs::write(&f, d.to_string()).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .args(["simulate", "problems/one_beam.json", "--design"])
+        .arg(&f)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("laws[0].hyperbolic") && err.contains("not an array"),
+        "{err}"
+    );
+}

@@ -77,6 +77,56 @@ pub fn read_object<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, Fiel
     Ok(value)
 }
 
+/// Every section of a file that the schema holds as an object is written
+/// as one, its fields by name: serde's derived structs also take a JSON
+/// array of the fields in order (`"simulation": ["dopri5", 0.01, 1e-6,
+/// 50]` read as max_steps = 50), which no reader of the file can check.
+/// Found by comparing the text's shape with the parsed value written back
+/// (where that is an object, the text must hold one).
+fn sections_by_name<T: serde::Serialize>(text: &str, parsed: &T) -> Result<(), FieldError> {
+    fn walk(
+        input: &serde_json::Value,
+        canon: &serde_json::Value,
+        path: &str,
+    ) -> Result<(), FieldError> {
+        use serde_json::Value;
+        match (input, canon) {
+            (Value::Array(_), Value::Object(_)) => Err(FieldError {
+                path: path.to_string(),
+                reason: "a section is an object with its fields by name, not an array".into(),
+            }),
+            (Value::Object(a), Value::Object(b)) => {
+                for (k, v) in a {
+                    if let Some(w) = b.get(k) {
+                        let sub = if path.is_empty() {
+                            k.clone()
+                        } else {
+                            format!("{path}.{k}")
+                        };
+                        walk(v, w, &sub)?;
+                    }
+                }
+                Ok(())
+            }
+            (Value::Array(a), Value::Array(b)) => {
+                for (i, (v, w)) in a.iter().zip(b).enumerate() {
+                    walk(v, w, &format!("{path}[{i}]"))?;
+                }
+                Ok(())
+            }
+            _ => Ok(()),
+        }
+    }
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let (Ok(input), Ok(canon)) = (
+        serde_json::from_str::<serde_json::Value>(text),
+        serde_json::to_value(parsed),
+    ) else {
+        return Ok(());
+    };
+    walk(&input, &canon, "")
+}
+
 /// Reads and validates a problem file.
 pub fn load(path: &Path) -> Result<ProblemSpec, ProblemError> {
     let file = path.display().to_string();
@@ -167,12 +217,23 @@ pub fn load_design(path: &Path) -> Result<DesignFileSpec, ProblemError> {
     } else {
         read_object::<DesignFileSpec>(text)
     };
-    typed.map_err(|e| invalid(e.path, e.reason))
+    let design = typed.map_err(|e| invalid(e.path, e.reason))?;
+    // The design's sections by name (a law's fields too), as in problems.
+    let shape = match value.get("design").filter(|_| nested) {
+        Some(d) => sections_by_name(&d.to_string(), &design).map_err(|mut e| {
+            e.path = format!("design.{}", e.path);
+            e
+        }),
+        None => sections_by_name(text, &design),
+    };
+    shape.map_err(|e| invalid(e.path, e.reason))?;
+    Ok(design)
 }
 
 /// Parses and validates problem JSON text.
 pub fn parse(text: &str) -> Result<ProblemSpec, Vec<FieldError>> {
     let spec: ProblemSpec = read_object(text).map_err(|e| vec![e])?;
+    sections_by_name(text, &spec).map_err(|e| vec![e])?;
     let errors = validate(&spec);
     if errors.is_empty() {
         Ok(spec)
