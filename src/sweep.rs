@@ -302,12 +302,12 @@ impl Points {
             grid,
         };
         for i in 0..points.grid.len() {
-            let at = points.describe(i);
             // Valid as a file. A valid point whose plant no design can be
             // made for (no usable drive, no LQR) is a failed point, not bad
             // input: a design chart over a plant parameter is there to find
             // where designs stop.
             if let Err(es) = points.problem(i) {
+                let at = points.describe(i);
                 errors.extend(es.into_iter().map(|e| FieldError {
                     path: e.path,
                     reason: format!("at point {i} ({at}): {}", e.reason),
@@ -799,25 +799,25 @@ fn check_record(points: &Points, r: &PointRecord) -> Result<(), String> {
         .map_err(|e| format!("a designed point whose problem makes no study: {e}"))?;
     if !(case1_objective.is_finite() && *case1_objective > 0.0) {
         return Err(format!(
-            "outcome.case1_objective: {case1_objective:e}, the normalisation, must be positive"
+            "outcome.designed.case1_objective: {case1_objective:e}, the normalisation, must be positive"
         ));
     }
     let labels = study.circular().output_labels();
     if *outputs != labels {
         return Err(format!(
-            "outcome.outputs: {outputs:?} are not this plant's outputs {labels:?}"
+            "outcome.designed.outputs: {outputs:?} are not this plant's outputs {labels:?}"
         ));
     }
     let ids: Vec<u8> = cases.iter().map(|c| c.id).collect();
     if ids != [3, 4, 5] && ids != [3, 4, 5, 6] {
         return Err(format!(
-            "outcome.cases: the ids are {ids:?}, a design run's optimised cases are [3, 4, 5] (and 6)"
+            "outcome.designed.cases: the ids are {ids:?}, a design run's optimised cases are [3, 4, 5] (and 6)"
         ));
     }
     let joints = study.circular().joints();
     let names = crate::design::constraint_names(joints);
     for (k, c) in cases.iter().enumerate() {
-        let at = format!("outcome.cases[{k}]");
+        let at = format!("outcome.designed.cases[{k}]");
         let spec = problem::DesignFileSpec {
             format: None,
             problem: problem.name.clone(),
@@ -861,7 +861,8 @@ fn check_record(points: &Points, r: &PointRecord) -> Result<(), String> {
     }
     if *all_converged_and_verified != cases.iter().all(CaseRecord::counts) {
         return Err(
-            "outcome.all_converged_and_verified: does not follow from the cases".to_string(),
+            "outcome.designed.all_converged_and_verified: does not follow from the cases"
+                .to_string(),
         );
     }
     Ok(())

@@ -158,34 +158,24 @@ fn bad_robust_input_is_refused_by_name() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("problem") && err.contains("one_beam"), "{err}");
-    // A result.json case whose G has the wrong shape: named by its case.
-    let mut r: Value =
-        serde_json::from_slice(&std::fs::read("results/one_beam_uncertain/result.json").unwrap())
-            .unwrap();
-    r["cases"][3]["gains"] = serde_json::json!([[1.0, 2.0]]);
-    let bad = dir.join("result.json");
-    std::fs::write(&bad, r.to_string()).unwrap();
-    let o = robust(
-        &[
-            "problems/one_beam_uncertain.json",
-            "--design",
-            bad.to_str().unwrap(),
-        ],
-        "1",
-    );
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("cases[3].gains: G must be"), "{err}");
-    // A shaper edited away from its mode's ZVD, and a case 1 objective
-    // (the sensitivities' normalisation) that is not positive.
+    // Edited result.json cases, each refused by its field: a G of the wrong
+    // shape, a shaper edited away from its mode's ZVD, and a case 1
+    // objective (the sensitivities' normalisation) that is not positive.
     let good: Value =
         serde_json::from_slice(&std::fs::read("results/one_beam_uncertain/result.json").unwrap())
             .unwrap();
+    let mut gains = good.clone();
+    gains["cases"][3]["gains"] = serde_json::json!([[1.0, 2.0]]);
     let mut shaper = good.clone();
     shaper["cases"][4]["shaper"]["impulses"][0]["amplitude"] = serde_json::json!(1e308);
     let mut f_ref = good;
     f_ref["cases"][0]["objective"] = serde_json::json!(-1.0);
-    for (edited, field) in [(shaper, "cases[4].shaper"), (f_ref, "cases[0].objective")] {
+    let bad = dir.join("result.json");
+    for (edited, field) in [
+        (gains, "cases[3].gains: G must be"),
+        (shaper, "cases[4].shaper"),
+        (f_ref, "cases[0].objective"),
+    ] {
         std::fs::write(&bad, edited.to_string()).unwrap();
         let o = robust(
             &[
