@@ -168,6 +168,14 @@ pub fn run(
             });
         }
     }
+    // A checkpoint that cannot be resumed is refused before anything of the
+    // earlier run is removed.
+    if resume {
+        slewgear::design::run::check_resumable(&dir, &p, &opts).map_err(|e| Failure {
+            code: 2,
+            msg: e.to_string(),
+        })?;
+    }
     // A result or report of an earlier run would be stale beside a run that
     // fails or is interrupted: remove them before this one starts.
     for name in [
@@ -175,6 +183,7 @@ pub fn run(
         "design.json",
         "design_robust.json",
         "report.md",
+        "report.html",
     ] {
         let f = dir.join(name);
         if f.exists() {

@@ -102,6 +102,7 @@ impl OneBeamStudy {
         usable(&circular)?;
         let (a, b) = circular.linearise();
         let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)?;
+        stabilising(&lqr)?;
         Ok(OneBeamStudy {
             problem: problem.clone(),
             circular,
@@ -146,6 +147,31 @@ const MIN_AUTHORITY: f64 = 1e-3;
 /// reduction, a tiny voltage limit); `Ok` for a usable plant. Checked
 /// before the LQR: such a plant fails it, or passes it with gains that
 /// mean nothing (a hub of 1e12 kg·m² left a closed loop at Re λ = 0).
+/// The output feedback G₀ must stabilise the loop: every study starts
+/// from it (case 1, the optimiser's start, the robust scenarios). A loop
+/// it leaves with a pole at the origin or beyond is a plant whose sensors
+/// cannot reproduce the LQR's state feedback — a sensor gain many orders
+/// off the others (1e-12 V/rad, 1e300 V/strain) or too few sensors — and
+/// a slew on it never reaches its target.
+fn stabilising(lqr: &LqrGains) -> Result<(), StudyError> {
+    let (worst, size) = lqr
+        .eig_output
+        .iter()
+        .fold((f64::NEG_INFINITY, 0.0f64), |(w, s), e| {
+            (w.max(e.re), s.max(e.re.hypot(e.im)))
+        });
+    // A pole within rounding of the origin counts as on it.
+    if worst < -1e-9 * size {
+        return Ok(());
+    }
+    Err(StudyError::Degenerate(format!(
+        "the LQR's output feedback G₀ does not stabilise the loop (largest real part of its \
+         poles {worst:.3e}): the sensors cannot reproduce the state feedback — check the sensor \
+         gains (one many orders from the others is not seen) and that the sensors measure the \
+         angles"
+    )))
+}
+
 fn usable(plant: &dyn PlantModel) -> Result<(), StudyError> {
     let (m, k, b) = plant.linear_parts();
     let drives = plant.motors();
@@ -295,6 +321,7 @@ impl TwoBeamStudy {
         usable(&circular)?;
         let (a, b) = circular.linearise();
         let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)?;
+        stabilising(&lqr)?;
         Ok(TwoBeamStudy {
             problem: problem.clone(),
             circular,

@@ -154,6 +154,9 @@ impl Grid {
     }
 }
 
+/// The largest whole number an axis value holds exactly (2⁵³).
+const WHOLE_MAX: f64 = 9_007_199_254_740_992.0;
+
 /// Shard K of N (1-based): the points i with i mod N = K − 1, so that
 /// every shard gets points from the whole range (costs grow along an axis).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -264,6 +267,15 @@ impl Points {
                                     a.path
                                 ),
                             });
+                        } else if (0..a.n).any(|j| a.value(j).abs() > WHOLE_MAX) {
+                            errors.push(FieldError {
+                                path: format!("--vary[{k}]"),
+                                reason: format!(
+                                    "`{}` is a whole number: every value must be at most 2^53 \
+                                     (9.0e15) in size, the largest a sweep's numbers hold exactly",
+                                    a.path
+                                ),
+                            });
                         }
                     }
                     slots.push(s);
@@ -342,7 +354,12 @@ impl Points {
             let (pointer, new) = match s {
                 Slot::Number { pointer, integer } => (
                     pointer,
-                    if *integer {
+                    // A whole number an f64 holds exactly (|x| ≤ 2⁵³) is
+                    // written as an integer; any other value is left as it
+                    // is, for the schema to refuse with the field's path
+                    // (a cast would have clamped 1e19 to i64::MAX and cut
+                    // 2.5 to 2).
+                    if *integer && x.fract() == 0.0 && x.abs() <= WHOLE_MAX {
                         serde_json::json!(x as i64)
                     } else {
                         serde_json::json!(x)

@@ -255,6 +255,45 @@ fn a_finished_run_in_a_checkpoint_is_checked_against_its_problem() {
             "{what}: {err}"
         );
     }
+    // Claims a finished run's own numbers contradict, re-signed: each was
+    // carried into result.json (exit 0), where `report` then refused it.
+    let claims: [(&str, Edit, &str); 4] = [
+        (
+            "converged far from a KKT point",
+            |c| {
+                c["status"] = Value::from("converged");
+                c["kkt_residual"] = Value::from(5.0);
+            },
+            "kkt_residual",
+        ),
+        (
+            "negative multiplier",
+            |c| c["lambda_g"][0] = Value::from(-7.5),
+            "lambda_g[0]",
+        ),
+        (
+            "violation its g does not give",
+            |c| c["max_violation"] = Value::from(10.0),
+            "max_violation",
+        ),
+        ("agreement past the starts", |_| {}, "agreement"),
+    ];
+    for (what, edit, needle) in claims {
+        let mut v = ck.clone();
+        edit(&mut v["completed"][&key]);
+        if what.starts_with("agreement") {
+            v["agreement"][&key] = Value::from(999);
+        }
+        let sum = checkpoint_digest(&v);
+        v["checksum"] = Value::String(sum);
+        let o = resume_from(&v, &case_dir("claims"), stop + 2);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+        assert!(
+            err.contains("checkpoint") && err.contains(needle),
+            "{what}: {err}"
+        );
+    }
 }
 
 /// A signed checkpoint whose optimiser state in progress breaks the

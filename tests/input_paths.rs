@@ -86,6 +86,17 @@ fn design_file_laws_are_validated_like_problem_laws() {
             "positive",
         );
     }
+    // A table past the size cap: refused at once, where its checks would
+    // have taken minutes.
+    let huge: Vec<[f64; 2]> = (0..=3000)
+        .map(|i| [-5.0 + i as f64 * 100.0 / 3000.0, 1.0 + 0.5 * (i % 2) as f64])
+        .collect();
+    refused(
+        "table_huge",
+        design_file(json!({"ratio_table": {"angle_unit": "deg", "points": huge}})),
+        "laws[0].ratio_table.points",
+        "at most 1000",
+    );
     refused(
         "table_short",
         design_file(json!({"ratio_table": {"angle_unit": "deg",
@@ -115,6 +126,31 @@ fn a_problem_table_must_cover_the_design_range() {
         assert_eq!(o.status.code(), Some(2), "{cmd}: {}", stderr(&o));
         assert!(stderr(&o).contains("pairs[0].law.ratio_table.points"));
         assert!(stderr(&o).contains("design range"), "{}", stderr(&o));
+    }
+}
+
+#[test]
+fn sensors_the_output_feedback_cannot_see_are_refused() {
+    // A potentiometer at 1e-12 V/rad (1e-11 is seen: the cut-off is
+    // relative) or gauges at 1e300 V/strain left G₀ without position
+    // feedback: the slew never moved, and `simulate` exited 0.
+    let dir = tmp("sensors");
+    for (field, value) in [
+        ("potentiometer_v_per_rad", 1e-12),
+        ("strain_gauge_v_per_strain", 1e300),
+        ("tachometer_v_s_per_rad", 1e300),
+    ] {
+        let mut p = one_beam();
+        p["plant"]["one_beam"]["sensors"][field] = json!(value);
+        let f = dir.join(format!("{field}.json"));
+        std::fs::write(&f, serde_json::to_string(&p).unwrap()).unwrap();
+        let o = run(&["simulate", f.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{field}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("does not stabilise"),
+            "{field}: {}",
+            stderr(&o)
+        );
     }
 }
 
@@ -218,6 +254,22 @@ fn damaged_edited_and_random_checkpoints_are_refused() {
         .modified()
         .unwrap();
     assert_eq!(before, after, "the finished result was redone");
+    // A bad checkpoint beside a finished run is refused before anything of
+    // that run is removed.
+    std::fs::write(&ck, b"{\"garbage\": 1}").unwrap();
+    let o = design(&prob, &out, &["--resume"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("not a slewgear checkpoint"),
+        "{}",
+        stderr(&o)
+    );
+    for kept in ["result.json", "design.json", "report.md", "report.html"] {
+        assert!(
+            out.join(kept).exists(),
+            "{kept} was removed by a refused resume"
+        );
+    }
 }
 
 #[test]

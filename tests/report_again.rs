@@ -133,6 +133,15 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     no_outputs["outputs"] = serde_json::json!([]);
     let mut lost_optimiser = good.clone();
     lost_optimiser["cases"][2]["optimiser"] = serde_json::Value::Null;
+    // The optimiser's bookkeeping, printed by the report as it stands.
+    let mut more_at_best = good.clone();
+    more_at_best["cases"][2]["optimiser"]["starts_at_best"] = serde_json::json!(77);
+    let mut negative_price = good.clone();
+    negative_price["cases"][2]["optimiser"]["constraint_multipliers"][0] = serde_json::json!(-1e6);
+    let mut negative_time = good.clone();
+    negative_time["timing"]["wall_seconds"] = serde_json::json!(-5.5);
+    let mut few_evaluations = good.clone();
+    few_evaluations["cases"][2]["optimiser"]["evaluations"] = serde_json::json!(0);
     // A gain of 1e308 spun nalgebra's unbounded Schur iteration for ever.
     let mut huge_gain = good.clone();
     huge_gain["cases"][2]["gains"][0][0] = serde_json::json!(1e308);
@@ -290,6 +299,26 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
             "the gains' output labels removed",
             no_outputs.to_string(),
             "outputs:",
+        ),
+        (
+            "more starts at the best than starts",
+            more_at_best.to_string(),
+            "starts at the best",
+        ),
+        (
+            "a negative price",
+            negative_price.to_string(),
+            "cases[2].optimiser.constraint_multipliers[0]",
+        ),
+        (
+            "a negative wall time",
+            negative_time.to_string(),
+            "timing.wall_seconds",
+        ),
+        (
+            "fewer evaluations than iterations",
+            few_evaluations.to_string(),
+            "cases[2].optimiser.evaluations",
         ),
     ];
     for (what, text, needle) in cases {

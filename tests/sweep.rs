@@ -226,7 +226,7 @@ fn bad_sweep_options_are_clear_errors() {
     let dir = tmp("options");
     let prob = tiny_problem(&dir);
     let out = dir.join("out");
-    let cases: [(&[&str], &str); 10] = [
+    let cases: [(&[&str], &str); 11] = [
         (&["--vary", "slew.required_time_s=5:7"], "--vary[0]"),
         // A shard that owns no point (it ran, and wrote nothing).
         (
@@ -241,6 +241,11 @@ fn bad_sweep_options_are_clear_errors() {
         (
             &["--vary", "plant.one_beam.beam.modes=1:2:3"],
             "whole number",
+        ),
+        // Whole values past 2^53 are refused, not clamped to i64::MAX.
+        (
+            &["--vary", "simulation.max_steps=1e19:2e19:2"],
+            "at most 2^53",
         ),
         (
             &["--vary", "plant.one_beam.beam.length_m=-1:1:3"],

@@ -70,7 +70,12 @@ pub fn complex_eigenvalues(m: &DMatrix<f64>) -> Option<nalgebra::DVector<nalgebr
 /// G₀ = K C_f⁺ (the minimum-norm least-squares solution of G C_f = K).
 pub fn output_feedback(k: &DMatrix<f64>, cf: &DMatrix<f64>) -> DMatrix<f64> {
     let svd = cf.transpose().svd(true, true);
-    match svd.solve(&k.transpose(), 1e-12) {
+    // Relative to the largest singular value: a sensor whose gain is many
+    // orders below the others' is one the solve cannot see, whatever the
+    // units (an absolute cut-off kept it at 1e-11 V/rad and dropped it at
+    // 1e-12).
+    let cut = 1e-12 * svd.singular_values.max();
+    match svd.solve(&k.transpose(), cut) {
         Ok(gt) => gt.transpose(),
         Err(_) => DMatrix::zeros(k.nrows(), cf.nrows()),
     }

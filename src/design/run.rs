@@ -594,6 +594,56 @@ impl Checkpoint {
         }
         Ok(Some(c))
     }
+
+    /// What the entries claim, checked even under a valid checksum (a
+    /// re-signed file): each finished run's claims against the tolerances
+    /// it runs with ([`OptResult::check_claims`]), and each count of starts
+    /// at the best at most the problem's starts.
+    fn check(
+        &self,
+        path: &Path,
+        multistart: usize,
+        settings: &SqpSettings,
+    ) -> Result<(), DesignError> {
+        let bad = |why: String| {
+            DesignError::BadCheckpoint(format!(
+                "{}: {why}; remove it or run without --resume",
+                path.display()
+            ))
+        };
+        for (key, r) in &self.completed {
+            r.check_claims(settings.kkt_tolerance, settings.feasibility_tolerance)
+                .map_err(|e| bad(format!("completed ({key}): {e}")))?;
+        }
+        for (key, a) in &self.agreement {
+            if *a > multistart.max(1) {
+                return Err(bad(format!(
+                    "agreement ({key}): {a} starts at the best, of {} start(s)",
+                    multistart.max(1)
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Whether `dir`'s checkpoint can be resumed for `problem` (none at all
+/// counts): the command checks this before it clears an earlier run's
+/// files, so a refused checkpoint leaves the folder as it was.
+pub fn check_resumable(
+    dir: &Path,
+    problem: &ProblemSpec,
+    opts: &DesignOptions,
+) -> Result<(), DesignError> {
+    let path = dir.join("checkpoint.json");
+    match Checkpoint::load(&path, &problem_hash(problem))? {
+        Some(c) => c.check(
+            &path,
+            problem.design.as_ref().map_or(1, |d| d.multistart),
+            &opts.optimiser,
+        ),
+        None => Ok(()),
+    }
 }
 
 fn law_spec(law: &Law) -> LawSpec {
@@ -1310,6 +1360,7 @@ pub fn run_design(
     let mut ck = Checkpoint::new(hash.clone());
     if opts.resume {
         if let Some(c) = Checkpoint::load(&ck_path, &hash)? {
+            c.check(&ck_path, design.multistart, &opts.optimiser)?;
             ck = c;
         }
     }
@@ -1546,6 +1597,14 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
     }
     let names = super::constraint_names(joints);
     let set = &r.settings.optimiser;
+    for (field, v) in [
+        ("wall_seconds", r.timing.wall_seconds),
+        ("optimisation_seconds", r.timing.optimisation_seconds),
+    ] {
+        if !(v >= 0.0 && v.is_finite()) {
+            return bad(format!("timing.{field}: {v} is not a duration"));
+        }
+    }
     for (i, c) in r.cases.iter().enumerate() {
         // `converged` is a claim about the stored KKT residual and
         // violation; a file whose numbers contradict it is not a run's.
@@ -1557,6 +1616,32 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
                     "cases[{i}].optimiser.status: `converged`, but kkt_residual {:e} and \
                      max_violation {:e} against the tolerances {:e} and {:e}",
                     o.kkt_residual, o.max_violation, set.kkt_tolerance, set.feasibility_tolerance
+                ));
+            }
+        }
+        if let Some(o) = &c.optimiser {
+            if !(o.starts >= 1 && o.starts_at_best <= o.starts) {
+                return bad(format!(
+                    "cases[{i}].optimiser: {} of {} starts at the best",
+                    o.starts_at_best, o.starts
+                ));
+            }
+            for (field, v) in [
+                ("lambda_g", &o.lambda_g),
+                ("constraint_multipliers", &o.constraint_multipliers),
+            ] {
+                if let Some(k) = v.iter().position(|l| !(*l >= 0.0 && l.is_finite())) {
+                    return bad(format!(
+                        "cases[{i}].optimiser.{field}[{k}] = {}: an inequality's multiplier is \
+                         finite and never negative",
+                        v[k]
+                    ));
+                }
+            }
+            if o.evaluations < o.iterations {
+                return bad(format!(
+                    "cases[{i}].optimiser.evaluations: {} for {} iterations",
+                    o.evaluations, o.iterations
                 ));
             }
         }

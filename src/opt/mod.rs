@@ -493,6 +493,65 @@ impl OptResult {
         }
         within_bounds(&self.x, p)
     }
+
+    /// Checks what a result read back claims against its own numbers and
+    /// the tolerances it was run with: `converged` only within them, the
+    /// violation the one its g and h give, multipliers finite (λ of an
+    /// inequality never negative), an objective unless the start failed,
+    /// and at least one evaluation per iteration. The error names the field.
+    pub fn check_claims(
+        &self,
+        kkt_tolerance: f64,
+        feasibility_tolerance: f64,
+    ) -> Result<(), String> {
+        if self.status.is_converged()
+            && !(self.kkt_residual <= kkt_tolerance && self.max_violation <= feasibility_tolerance)
+        {
+            return Err(format!(
+                "status: `converged`, but kkt_residual {:e} and max_violation {:e} against the \
+                 tolerances {kkt_tolerance:e} and {feasibility_tolerance:e}",
+                self.kkt_residual, self.max_violation
+            ));
+        }
+        let own = max_violation(&Evaluation {
+            f: 0.0,
+            g: self.g.clone(),
+            h: self.h.clone(),
+        });
+        if self.status != Status::EvaluationFailed
+            && !((own - self.max_violation).abs() <= 1e-12 * own.abs().max(1.0))
+        {
+            return Err(format!(
+                "max_violation: {:e}, but its g and h give {own:e}",
+                self.max_violation
+            ));
+        }
+        for (name, v) in [
+            ("lambda_g", &self.lambda_g),
+            ("lambda_h", &self.lambda_h),
+            ("bound_multipliers", &self.bound_multipliers),
+        ] {
+            if let Some(i) = v.iter().position(|a| !a.is_finite()) {
+                return Err(format!("{name}[{i}] = {} is not finite", v[i]));
+            }
+        }
+        if let Some(i) = self.lambda_g.iter().position(|l| *l < 0.0) {
+            return Err(format!(
+                "lambda_g[{i}] = {} < 0: an inequality's multiplier is never negative",
+                self.lambda_g[i]
+            ));
+        }
+        if self.status != Status::EvaluationFailed && !self.f.is_finite() {
+            return Err(format!("f = {} is not finite", self.f));
+        }
+        if self.evaluations < self.iterations {
+            return Err(format!(
+                "evaluations: {} for {} iterations (each takes at least one)",
+                self.evaluations, self.iterations
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// A point read back is finite and inside the problem's bounds.

@@ -154,6 +154,12 @@ pub const MAX_RATIO: f64 = 1e3;
 /// Multistart points at most.
 pub const MAX_MULTISTART: usize = 1024;
 
+/// Points of a ratio table at most. The gear checks and every slew walk the
+/// table's spline, and their cost grows with it (1 000 points: ~19 s for a
+/// `gear` run, 5 000: ~2 min), while a ratio law that a cam can follow is
+/// smooth: a few hundred points describe any of them.
+pub const MAX_TABLE_POINTS: usize = 1000;
+
 /// Reads a design (laws and gains) from a design file — `design.json` as a
 /// design run writes it, or a hand-written one without `format` — or from
 /// a design run's `result.json` (its `design`). Errors name the file and
@@ -473,6 +479,16 @@ pub fn check_law(path: &str, law: &LawSpec, m: f64, span: Option<f64>) -> Vec<Fi
             let lp = format!("{path}.ratio_table.points");
             if points.len() < 2 {
                 c.fail(&lp, "at least two (angle, ratio) points are needed");
+            }
+            if points.len() > MAX_TABLE_POINTS {
+                c.fail(
+                    &lp,
+                    format!(
+                        "{} points: at most {MAX_TABLE_POINTS} (a smooth law needs far fewer; the \
+                         checks' cost grows with the table)",
+                        points.len()
+                    ),
+                );
             }
             for (i, pt) in points.iter().enumerate() {
                 if !pt[0].is_finite() {
