@@ -84,6 +84,50 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
             format!("{f:e}: case 1's objective (the normalisation) must be positive"),
         ));
     }
+    // The cases are the ones a run writes, in its order (their names and
+    // sensitivities are printed by id): 1–5, and 6 where it designed a
+    // robust case. The result may be of another uncertainty set than the
+    // problem's — evaluating a design under another one is what `robust`
+    // is for — so its problem hash is not required to match; the design
+    // must fit the problem (name, shapes: checked below).
+    const NAMES: [&str; 6] = [
+        "circular_lqr",
+        "noncircular_lqr",
+        "circular_optimised",
+        "design",
+        "circular_shaped",
+        "robust_design",
+    ];
+    let ids: Vec<u64> = r.cases.iter().map(|c| c.id).collect();
+    if ids != (1..=5).collect::<Vec<u64>>() && ids != (1..=6).collect::<Vec<u64>>() {
+        return Err(bad(
+            path,
+            "cases",
+            format!("the ids are {ids:?}, a design run writes [1, 2, 3, 4, 5] (and 6)"),
+        ));
+    }
+    for (i, c) in r.cases.iter().enumerate() {
+        if c.name != NAMES[i] {
+            return Err(bad(
+                path,
+                &format!("cases[{i}].name"),
+                format!("`{}`: case {} is `{}`", c.name, c.id, NAMES[i]),
+            ));
+        }
+        let prices = c
+            .optimiser
+            .as_ref()
+            .and_then(|o| o.constraint_multipliers.as_ref());
+        for (k, l) in prices.into_iter().flatten().enumerate() {
+            if let Some(l) = l.filter(|l| !(*l >= 0.0 && l.is_finite())) {
+                return Err(bad(
+                    path,
+                    &format!("cases[{i}].optimiser.constraint_multipliers[{k}]"),
+                    format!("{l:e}: a constraint's price is finite and never negative"),
+                ));
+            }
+        }
+    }
     let mut out = Vec::new();
     for (i, c) in r.cases.into_iter().enumerate() {
         if let Some(s) = &c.shaper {

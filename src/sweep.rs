@@ -882,6 +882,84 @@ fn check_record(points: &Points, r: &PointRecord) -> Result<(), String> {
                 .to_string(),
         );
     }
+    reproduce(&study, cases)
+}
+
+/// Each case's verification slew, made again from its laws and gains (case
+/// 5 with the ZVD shaper of case 3's closed loop, as the run made it),
+/// gives its record's metrics, objective and constraints to the last bit:
+/// a record whose numbers were edited is not a run's. Case 6 is judged on
+/// its scenarios, which a record does not hold.
+fn reproduce(study: &crate::study::Study, cases: &[CaseRecord]) -> Result<(), String> {
+    use crate::design::problem::{weighted_objective, GearVariables};
+    let dp = crate::design::SlewDesign::new(study, GearVariables::Hyperbolic, 1.0)
+        .ok_or("the point's problem has no design section")?;
+    let verify = crate::design::DesignOptions::new(Default::default()).verify;
+    let gains = |c: &CaseRecord| {
+        let spec = problem::DesignFileSpec {
+            format: None,
+            problem: study.problem().name.clone(),
+            laws: c.laws.clone(),
+            gains: c.gains.clone(),
+        };
+        study
+            .apply_design(&spec)
+            .map(|(_, g)| g)
+            .map_err(|e| e.to_string())
+    };
+    // Compared as the JSON they are written as (NaN as null).
+    fn json<T: Serialize + ?Sized>(v: &T) -> Option<String> {
+        serde_json::to_string(v).ok()
+    }
+    for (k, c) in cases.iter().enumerate().filter(|(_, c)| c.id != 6) {
+        let at = format!("outcome.designed.cases[{k}]");
+        let g = gains(c).map_err(|e| format!("{at}: {e}"))?;
+        let laws: Vec<crate::gear::Law> = c.laws.iter().map(crate::gear::law_from_spec).collect();
+        let base = if c.id == 4 {
+            study.noncircular()
+        } else {
+            study.circular()
+        };
+        let mut plant = base.with_laws(&laws);
+        if c.id == 5 {
+            let case3 = cases
+                .iter()
+                .find(|c| c.id == 3)
+                .ok_or(format!("{at}: case 5 without case 3"))?;
+            let g3 = gains(case3).map_err(|e| format!("{at}: case 3: {e}"))?;
+            let shaper = match study.zvd_shaper(&plant, &g3, None).mode {
+                Some(m) => study.zvd_shaper(&plant, &g, Some(&m)),
+                None => crate::model::Shaper::step(),
+            };
+            plant = plant.with_shaper(shaper);
+        }
+        let pe = dp
+            .evaluate_with(
+                &plant,
+                &g,
+                None,
+                problem::TimeMaxima::Peaks,
+                Some(&verify),
+                true,
+            )
+            .map_err(|e| format!("{at}: its verification slew fails with this build ({e})"))?;
+        let objective = weighted_objective(&dp.weights, &pe.outcome.metrics);
+        for (field, same) in [
+            (
+                "metrics",
+                json(&pe.outcome.metrics.joints) == json(&c.metrics),
+            ),
+            ("objective", json(&objective) == json(&c.objective)),
+            ("constraints", json(&pe.constraints) == json(&c.constraints)),
+        ] {
+            if !same {
+                return Err(format!(
+                    "{at}.{field}: not what the case's laws and gains give (its verification \
+                     slew made again with this build)"
+                ));
+            }
+        }
+    }
     Ok(())
 }
 

@@ -168,13 +168,26 @@ fn bad_robust_input_is_refused_by_name() {
     gains["cases"][3]["gains"] = serde_json::json!([[1.0, 2.0]]);
     let mut shaper = good.clone();
     shaper["cases"][4]["shaper"]["impulses"][0]["amplitude"] = serde_json::json!(1e308);
-    let mut f_ref = good;
+    let mut f_ref = good.clone();
     f_ref["cases"][0]["objective"] = serde_json::json!(-1.0);
+    // Cases out of a run's order (their names and sensitivities are
+    // printed by id), a renamed case, and a negative price (it scaled the
+    // sensitivities): each was evaluated as if a run wrote it.
+    let mut swapped = good.clone();
+    let cases = swapped["cases"].as_array_mut().unwrap();
+    cases.swap(2, 3);
+    let mut renamed = good.clone();
+    renamed["cases"][3]["name"] = serde_json::json!("bogus");
+    let mut price = good;
+    price["cases"][2]["optimiser"]["constraint_multipliers"][0] = serde_json::json!(-1e6);
     let bad = dir.join("result.json");
     for (edited, field) in [
         (gains, "cases[3].gains: G must be"),
         (shaper, "cases[4].shaper"),
         (f_ref, "cases[0].objective"),
+        (swapped, "cases: the ids are [1, 2, 4, 3, 5"),
+        (renamed, "cases[3].name"),
+        (price, "cases[2].optimiser.constraint_multipliers[0]"),
     ] {
         std::fs::write(&bad, edited.to_string()).unwrap();
         let o = robust(

@@ -318,7 +318,7 @@ fn bad_sweep_options_are_clear_errors() {
 #[test]
 fn merge_refuses_point_records_their_problem_contradicts() {
     let src = Path::new("results/one_beam-sweep-required_time_s");
-    let edits: [(&str, serde_json::Value, &str); 5] = [
+    let edits: [(&str, serde_json::Value, &str); 8] = [
         (
             "/outcome/designed/cases/0/objective",
             serde_json::json!(-1.0),
@@ -343,6 +343,22 @@ fn merge_refuses_point_records_their_problem_contradicts() {
             "/outcome/designed/cases/2/feasible",
             serde_json::json!(false),
             "cases[2].feasible",
+        ),
+        // Numbers the case's slew does not give (each reached sweep.md).
+        (
+            "/outcome/designed/cases/0/objective",
+            serde_json::json!(1e-30),
+            "cases[0].objective: not what",
+        ),
+        (
+            "/outcome/designed/cases/1/metrics/0/tip_ise",
+            serde_json::json!(3.5e-4),
+            "cases[1].metrics: not what",
+        ),
+        (
+            "/outcome/designed/cases/2/constraints/0/value",
+            serde_json::json!(-1e9),
+            "cases[2].constraints: not what",
         ),
     ];
     for (k, (pointer, value, needle)) in edits.into_iter().enumerate() {
