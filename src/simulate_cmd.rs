@@ -95,6 +95,8 @@ pub fn run(
             let src = if p.control.as_ref().is_some_and(|c| c.gains.is_some()) {
                 "problem"
             } else {
+                // G₀ is what runs: a loop it does not settle is refused.
+                study.check_g0().map_err(|e| study_fail(path, e))?;
                 "lqr_g0"
             };
             (study.noncircular(), study.default_gains(), src)

@@ -102,7 +102,6 @@ impl OneBeamStudy {
         usable(&circular)?;
         let (a, b) = circular.linearise();
         let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)?;
-        stabilising(&lqr)?;
         Ok(OneBeamStudy {
             problem: problem.clone(),
             circular,
@@ -140,6 +139,43 @@ const MAX_FREQUENCY_SPREAD: f64 = 1e4;
 /// LQR a nearly uncontrollable pair.
 const MIN_AUTHORITY: f64 = 1e-3;
 
+/// G₀ must stabilise the loop where it is what runs: a design run starts
+/// from it (case 1, the optimiser's start) and `simulate` runs it when no
+/// gains are given. A pole left with a time constant beyond 1 000 slew
+/// durations (or a pole that is not finite) is a loop whose slew never
+/// settles: mostly sensors that cannot reproduce the LQR's state feedback
+/// — a sensor gain many orders off the others (1e-12 V/rad, 1e300
+/// V/strain) — or LQR weights that leave the LQR's own loop as slow.
+/// Other studies (robust samples and scenarios, uncertainty ends) run
+/// gains of their own and are not held to their G₀.
+fn stabilising(lqr: &LqrGains, duration_s: f64) -> Result<(), StudyError> {
+    let floor = -1.0 / (1000.0 * duration_s);
+    let worst = |eigs: &[Eig]| {
+        eigs.iter().fold(f64::NEG_INFINITY, |w, e| {
+            if e.re.is_finite() && e.im.is_finite() {
+                w.max(e.re)
+            } else {
+                f64::INFINITY
+            }
+        })
+    };
+    let (output, state) = (worst(&lqr.eig_output), worst(&lqr.eig_state));
+    if output < floor {
+        return Ok(());
+    }
+    let why = if state < floor {
+        "the sensors cannot reproduce the LQR's state feedback: check the sensor gains (one many \
+         orders from the others is not seen) and that the sensors measure the angles"
+    } else {
+        "the LQR's own state feedback leaves it as slow: its weights (control.lqr) barely \
+         penalise the angles"
+    };
+    Err(StudyError::Degenerate(format!(
+        "the LQR's output feedback G₀ does not settle the loop (largest real part of its poles \
+         {output:.3e}, against −1/(1000 × the {duration_s} s slew) = {floor:.1e}): {why}"
+    )))
+}
+
 /// What is physically wrong with a plant no design can be made for: an
 /// ill-conditioned mass matrix (inertias many orders apart: a huge
 /// payload, a rotor reflected through a tiny reduction), natural
@@ -147,31 +183,6 @@ const MIN_AUTHORITY: f64 = 1e-3;
 /// reduction, a tiny voltage limit); `Ok` for a usable plant. Checked
 /// before the LQR: such a plant fails it, or passes it with gains that
 /// mean nothing (a hub of 1e12 kg·m² left a closed loop at Re λ = 0).
-/// The output feedback G₀ must stabilise the loop: every study starts
-/// from it (case 1, the optimiser's start, the robust scenarios). A loop
-/// it leaves with a pole at the origin or beyond is a plant whose sensors
-/// cannot reproduce the LQR's state feedback — a sensor gain many orders
-/// off the others (1e-12 V/rad, 1e300 V/strain) or too few sensors — and
-/// a slew on it never reaches its target.
-fn stabilising(lqr: &LqrGains) -> Result<(), StudyError> {
-    let (worst, size) = lqr
-        .eig_output
-        .iter()
-        .fold((f64::NEG_INFINITY, 0.0f64), |(w, s), e| {
-            (w.max(e.re), s.max(e.re.hypot(e.im)))
-        });
-    // A pole within rounding of the origin counts as on it.
-    if worst < -1e-9 * size {
-        return Ok(());
-    }
-    Err(StudyError::Degenerate(format!(
-        "the LQR's output feedback G₀ does not stabilise the loop (largest real part of its \
-         poles {worst:.3e}): the sensors cannot reproduce the state feedback — check the sensor \
-         gains (one many orders from the others is not seen) and that the sensors measure the \
-         angles"
-    )))
-}
-
 fn usable(plant: &dyn PlantModel) -> Result<(), StudyError> {
     let (m, k, b) = plant.linear_parts();
     let drives = plant.motors();
@@ -321,7 +332,6 @@ impl TwoBeamStudy {
         usable(&circular)?;
         let (a, b) = circular.linearise();
         let lqr = lqr_gains(&a, &b, &ctrl.lqr.q_diag, &ctrl.lqr.r_diag, &circular.cf)?;
-        stabilising(&lqr)?;
         Ok(TwoBeamStudy {
             problem: problem.clone(),
             circular,
@@ -707,6 +717,15 @@ impl Study {
     pub fn problem(&self) -> &ProblemSpec {
         &self.problem
     }
+    /// Whether G₀ settles the loop ([`stabilising`]): checked where G₀
+    /// is what runs (a design run, `simulate` without gains).
+    pub fn check_g0(&self) -> Result<(), StudyError> {
+        stabilising(
+            self.lqr(),
+            self.problem().slew.duration_s.unwrap_or(f64::INFINITY),
+        )
+    }
+
     pub fn lqr(&self) -> &LqrGains {
         &self.lqr
     }

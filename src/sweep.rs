@@ -788,13 +788,12 @@ pub fn merge(shards: Vec<ShardOutput>) -> Result<SweepResult, MergeError> {
     })
 }
 
-/// What a point's record claims that its own problem can check without a
-/// slew: its cases are the optimised ones, each a design of the point's
-/// problem (laws within its rules, G of its shape), with a weighted
-/// objective (finite, ≥ 0), the structure's outputs and constraints, a
-/// feasibility that follows from its constraints, and a verdict that
-/// follows from the cases. (The slews themselves are not re-run: case 5's
-/// shaper is not in the record.)
+/// What a point's record claims, checked against its own problem: its
+/// cases are the optimised ones, each a design of the point's problem
+/// (laws within its rules, G of its shape), with a weighted objective
+/// (finite, ≥ 0), the structure's outputs and constraints, a feasibility
+/// that follows from its constraints and a verdict that follows from the
+/// cases; then each case's verification slew made again ([`reproduce`]).
 fn check_record(points: &Points, r: &PointRecord) -> Result<(), String> {
     let PointOutcome::Designed {
         all_converged_and_verified,

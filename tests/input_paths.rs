@@ -147,11 +147,19 @@ fn sensors_the_output_feedback_cannot_see_are_refused() {
         let o = run(&["simulate", f.to_str().unwrap()]);
         assert_eq!(o.status.code(), Some(2), "{field}: {}", stderr(&o));
         assert!(
-            stderr(&o).contains("does not stabilise"),
+            stderr(&o).contains("does not settle") && stderr(&o).contains("sensor gains"),
             "{field}: {}",
             stderr(&o)
         );
     }
+    // Gains of the user's own are what runs then, not G₀: not refused.
+    let mut p = one_beam();
+    p["plant"]["one_beam"]["sensors"]["potentiometer_v_per_rad"] = json!(1e-12);
+    p["control"]["gains"] = json!([[1.0, 1.7, -0.24, -0.05, -0.025]]);
+    let f = dir.join("own_gains.json");
+    std::fs::write(&f, serde_json::to_string(&p).unwrap()).unwrap();
+    let o = run(&["simulate", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
 
 #[test]

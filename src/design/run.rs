@@ -1353,6 +1353,9 @@ pub fn run_design(
     let wall = Instant::now();
     let design = problem.design.as_ref().ok_or(DesignError::NoDesign)?;
     let mut study = Study::new(problem)?;
+    // Case 1 and the optimiser's start are G₀: a loop it does not settle
+    // is no design to start from.
+    study.check_g0()?;
     let hash = problem_hash(problem);
     std::fs::create_dir_all(&opts.out_dir)
         .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", opts.out_dir.display())))?;

@@ -70,24 +70,12 @@ pub fn quantile(d: &DistributionSpec, u: f64) -> f64 {
     match *d {
         DistributionSpec::Uniform { lo, hi } => lo + u * (hi - lo),
         DistributionSpec::Normal { mean, std, lo, hi } => {
-            let alpha = (lo - mean) / std;
-            // A window above the mean is sampled as its mirror image below
-            // it, where Φ is accurate to its last digits (erfc of a large
-            // argument), not rounded to 1.
-            if alpha > 0.0 {
-                let mirror = DistributionSpec::Normal {
-                    mean: -mean,
-                    std,
-                    lo: -hi,
-                    hi: -lo,
-                };
-                return -quantile(&mirror, 1.0 - u);
-            }
-            let (a, b) = (normal_cdf(alpha), normal_cdf((hi - mean) / std));
+            let (a, b) = (normal_cdf((lo - mean) / std), normal_cdf((hi - mean) / std));
             // A window that holds less than 1e-8 of Φ's value there cannot
             // be resolved by Φ (a std of 1e300 put every sample on the
             // mean); across it the density is flat to first order, so it
-            // is sampled uniformly.
+            // is sampled uniformly. (The mean lies in the window, so b ≥ ½:
+            // this is a window narrower than ~1e-8 σ.)
             if !(b - a > 1e-8 * b) {
                 return lo + u * (hi - lo);
             }
@@ -181,29 +169,5 @@ mod tests {
         for u in [0.0, 0.1, 0.5, 0.9] {
             assert!((quantile(&flat, u) - 0.5 * u).abs() < 1e-15, "{u}");
         }
-        // A window 8σ above the mean: mirrored below it, where Φ is exact,
-        // the same quantiles as the mirror's (Φ(8) rounds to 1 − 6e-16).
-        let tail = DistributionSpec::Normal {
-            mean: 0.0,
-            std: 1.0,
-            lo: 8.0,
-            hi: 9.0,
-        };
-        let mirror = DistributionSpec::Normal {
-            mean: 0.0,
-            std: 1.0,
-            lo: -9.0,
-            hi: -8.0,
-        };
-        let mut last = 8.0;
-        for u in [0.1, 0.5, 0.9, 0.999] {
-            let x = quantile(&tail, u);
-            assert!(x > last && x < 9.0, "{u}: {x}");
-            assert_eq!(x, -quantile(&mirror, 1.0 - u));
-            last = x;
-        }
-        // Most of a tail's mass sits at its near end: the median is within
-        // ln 2 / 8 of it (the exponential tail's scale).
-        assert!(quantile(&tail, 0.5) - 8.0 < 0.1);
     }
 }
