@@ -177,35 +177,20 @@ pub fn run(
         })?;
     }
     // A result or report of an earlier run would be stale beside a run that
-    // fails or is interrupted: remove them before this one starts.
-    for name in [
-        "result.json",
-        "design.json",
-        "design_robust.json",
-        "report.md",
-        "report.html",
-    ] {
-        let f = dir.join(name);
-        if f.exists() {
-            std::fs::remove_file(&f).map_err(|e| {
-                io_fail(std::io::Error::new(
-                    e.kind(),
-                    format!("{}: {e}", f.display()),
-                ))
-            })?;
-        }
-    }
-    // The robust check of an earlier run is stale too.
-    let check_dir = dir.join("robust_check");
-    if check_dir.exists() {
-        std::fs::remove_dir_all(&check_dir).map_err(|e| {
-            io_fail(std::io::Error::new(
-                e.kind(),
-                format!("{}: {e}", check_dir.display()),
-            ))
-        })?;
-    }
-    let result = run_design(&p, &opts, &mut observer).map_err(|e| {
+    // fails or is interrupted: it is set aside before this one starts,
+    // removed when the run ends, and put back when the run is refused as
+    // bad input before it began (a checkpoint or plant refused inside the
+    // run: the earlier run's files are then all the folder has).
+    let earlier = Earlier::set_aside(&dir).map_err(io_fail)?;
+    let result = run_design(&p, &opts, &mut observer);
+    earlier.settle(matches!(
+        &result,
+        Err(DesignError::Study(_)
+            | DesignError::NoDesign
+            | DesignError::Scenario(_)
+            | DesignError::BadCheckpoint(_))
+    ));
+    let result = result.map_err(|e| {
         bar.finish_and_clear();
         // Bad input names the problem file (and the field, where one is
         // to blame); a checkpoint's error names the checkpoint.
@@ -383,5 +368,64 @@ fn finish(
                 verdict.problems.len()
             ),
         })
+    }
+}
+
+/// An earlier run's outputs in a folder, set aside while a run starts.
+struct Earlier {
+    /// (where it was, where it is now).
+    moved: Vec<(PathBuf, PathBuf)>,
+}
+
+impl Earlier {
+    /// The outputs a run replaces: result, design and reports, and the
+    /// robust check's folder.
+    const NAMES: [&'static str; 6] = [
+        "result.json",
+        "design.json",
+        "design_robust.json",
+        "report.md",
+        "report.html",
+        "robust_check",
+    ];
+
+    fn aside(dir: &Path, name: &str) -> PathBuf {
+        dir.join(format!(".{name}.earlier"))
+    }
+
+    /// Moves the earlier outputs aside (leftovers of a killed run's own
+    /// setting aside are removed first: they are older still).
+    fn set_aside(dir: &Path) -> std::io::Result<Self> {
+        let named = |e: std::io::Error, f: &Path| {
+            std::io::Error::new(e.kind(), format!("{}: {e}", f.display()))
+        };
+        let mut moved = Vec::new();
+        for name in Self::NAMES {
+            let (f, to) = (dir.join(name), Self::aside(dir, name));
+            if to.is_dir() {
+                std::fs::remove_dir_all(&to).map_err(|e| named(e, &to))?;
+            } else if to.exists() {
+                std::fs::remove_file(&to).map_err(|e| named(e, &to))?;
+            }
+            if f.exists() {
+                std::fs::rename(&f, &to).map_err(|e| named(e, &f))?;
+                moved.push((f, to));
+            }
+        }
+        Ok(Earlier { moved })
+    }
+
+    /// Puts the outputs back (`restore`) or removes them. Best effort: a
+    /// file that cannot be moved back stays under its aside name.
+    fn settle(self, restore: bool) {
+        for (f, to) in self.moved {
+            let _ = if restore {
+                std::fs::rename(&to, &f)
+            } else if to.is_dir() {
+                std::fs::remove_dir_all(&to)
+            } else {
+                std::fs::remove_file(&to)
+            };
+        }
     }
 }

@@ -247,12 +247,24 @@ fn a_finished_run_in_a_checkpoint_is_checked_against_its_problem() {
         edit(&mut v["completed"][&key]["x"]);
         let sum = checkpoint_digest(&v);
         v["checksum"] = Value::String(sum);
-        let o = resume_from(&v, &case_dir("done"), stop + 2);
+        // An earlier run's result in the folder (this problem's): a
+        // checkpoint refused inside the run leaves it where it was.
+        let dir = case_dir("done");
+        let earlier = serde_json::json!({"problem_hash": v["problem_hash"]}).to_string();
+        std::fs::write(dir.join("result.json"), &earlier).unwrap();
+        let o = resume_from(&v, &dir, stop + 2);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{what}: {err}");
         assert!(
             err.contains("checkpoint") && err.contains(&key),
             "{what}: {err}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(dir.join("result.json"))
+                .ok()
+                .as_deref(),
+            Some(earlier.as_str()),
+            "{what}: the earlier result was not put back"
         );
     }
     // Claims a finished run's own numbers contradict, re-signed: each was
