@@ -2,9 +2,19 @@
 //! safeguarded scalar root finding and minimisation, and monotone cubic
 //! (Fritsch–Carlson PCHIP) interpolation, and a fixed-size symmetric
 //! positive definite solve for the kernels' mass matrices; a serde reader
-//! for the NaN that JSON holds as `null`.
+//! for the NaN that JSON holds as `null`; numbers for messages.
 
 use nalgebra::{SMatrix, SVector};
+
+/// A number as a message shows it: as written for everyday sizes, in
+/// e-notation beyond them (1e300 printed as `{}` is 301 digits).
+pub fn show(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
 
 /// Gauss–Legendre nodes and weights on [−1, 1] (Newton on Pₙ, Golub-free).
 pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
@@ -318,6 +328,17 @@ pub fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Erro
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn message_numbers_switch_to_e_notation_beyond_everyday_sizes() {
+        use super::show;
+        assert_eq!(show(0.25), "0.25");
+        assert_eq!(show(-4.0), "-4");
+        assert_eq!(show(0.0), "0");
+        assert_eq!(show(1e300), "1e300");
+        assert_eq!(show(1e-12), "1e-12");
+        assert_eq!(show(f64::NAN), "NaN");
+    }
+
     #[test]
     fn spd_solve_matches_nalgebra_and_refuses_indefinite() {
         // A deterministic SPD 8×8 (AᵀA + I, entries from a fixed LCG),

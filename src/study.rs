@@ -707,7 +707,7 @@ impl Study {
                 if let Err(e) = Study::new(&q) {
                     return Err(StudyError::Invalid(vec![FieldError {
                         path: format!("uncertainty[{k}].distribution"),
-                        reason: format!("at its end {end}: {e}"),
+                        reason: format!("at its end {}: {e}", crate::num::show(end)),
                     }]));
                 }
             }

@@ -567,7 +567,7 @@ fn uncertainty_given_twice_or_ending_in_an_unusable_plant_is_refused() {
         "uncertain_end",
         v,
         &format!("uncertainty[{n}].distribution"),
-        "at its end 1000000000000",
+        "at its end 1e12",
     );
 }
 

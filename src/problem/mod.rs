@@ -8,6 +8,7 @@ pub mod uncertainty;
 
 pub use schema::*;
 
+use crate::num::show;
 use std::fmt;
 use std::path::Path;
 
@@ -272,12 +273,18 @@ impl Checker {
     }
     fn positive(&mut self, path: &str, v: f64) {
         if !(v.is_finite() && v > 0.0) {
-            self.fail(path, format!("must be a positive finite number, got {v}"));
+            self.fail(
+                path,
+                format!("must be a positive finite number, got {}", show(v)),
+            );
         }
     }
     fn non_negative(&mut self, path: &str, v: f64) {
         if !(v.is_finite() && v >= 0.0) {
-            self.fail(path, format!("must be finite and not negative, got {v}"));
+            self.fail(
+                path,
+                format!("must be finite and not negative, got {}", show(v)),
+            );
         }
     }
 }
@@ -715,7 +722,7 @@ fn check_uncertainty_ends(c: &mut Checker, p: &ProblemSpec) {
         if let Err(why) = made {
             c.fail(
                 format!("uncertainty[{k}].distribution"),
-                format!("at its end {end} the problem is not valid: {why}"),
+                format!("at its end {} the problem is not valid: {why}", show(end)),
             );
         }
     }
@@ -803,7 +810,11 @@ fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> us
                 if !(xi >= 0.0 && xi <= length) {
                     c.fail(
                         format!("{path}.gauge_positions_m[{i}]"),
-                        format!("gauge at {xi} m is outside the beam [0, {length}] m"),
+                        format!(
+                            "gauge at {} m is outside the beam [0, {}] m",
+                            show(xi),
+                            show(length)
+                        ),
                     );
                 }
             }
@@ -814,7 +825,7 @@ fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> us
                 if !(0.0..=1.0).contains(&fi) {
                     c.fail(
                         format!("{path}.gauge_positions_fraction[{i}]"),
-                        format!("fraction {fi} is outside the beam [0, 1]"),
+                        format!("fraction {} is outside the beam [0, 1]", show(fi)),
                     );
                 }
             }
@@ -1015,8 +1026,10 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
                 c.fail(
                     format!("pairs[{i}].baseline_ratio"),
                     format!(
-                        "{} lies outside design.n0_bounds [{n_lo}, {n_hi}]",
-                        p.baseline_ratio
+                        "{} lies outside design.n0_bounds [{}, {}]",
+                        show(p.baseline_ratio),
+                        show(n_lo),
+                        show(n_hi)
                     ),
                 );
             }
