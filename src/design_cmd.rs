@@ -182,15 +182,7 @@ pub fn run(
     // bad input before it began (a checkpoint or plant refused inside the
     // run: the earlier run's files are then all the folder has).
     let earlier = Earlier::set_aside(&dir).map_err(io_fail)?;
-    let result = run_design(&p, &opts, &mut observer);
-    earlier.settle(matches!(
-        &result,
-        Err(DesignError::Study(_)
-            | DesignError::NoDesign
-            | DesignError::Scenario(_)
-            | DesignError::BadCheckpoint(_))
-    ));
-    let result = result.map_err(|e| {
+    let result = run_design(&p, &opts, &mut observer).map_err(|e| {
         bar.finish_and_clear();
         // Bad input names the problem file (and the field, where one is
         // to blame); a checkpoint's error names the checkpoint.
@@ -218,7 +210,10 @@ pub fn run(
                 msg: e.to_string(),
             },
         }
-    })?;
+    });
+    // Bad input (exit 2) was refused before the run began.
+    earlier.settle(result.as_ref().is_err_and(|f| f.code == 2));
+    let result = result?;
     bar.finish_and_clear();
     write_result(&result, &dir).map_err(|e| Failure {
         code: 1,

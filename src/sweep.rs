@@ -8,7 +8,7 @@
 //! on which other points ran, or where. Running the points is the command
 //! line's business (`sweep_cmd`); this module does no design runs.
 
-use crate::design::run::{fnv1a, problem_hash, DesignResult, WarmStart};
+use crate::design::run::{fnv1a, json, problem_hash, DesignResult, WarmStart};
 use crate::design::{ConstraintName, ConstraintValue};
 use crate::opt::Status;
 use crate::problem::{self, FieldError, LawSpec, ProblemSpec};
@@ -906,10 +906,6 @@ fn reproduce(study: &crate::study::Study, cases: &[CaseRecord]) -> Result<(), St
             .map(|(_, g)| g)
             .map_err(|e| e.to_string())
     };
-    // Compared as the JSON they are written as (NaN as null).
-    fn json<T: Serialize + ?Sized>(v: &T) -> Option<String> {
-        serde_json::to_string(v).ok()
-    }
     for (k, c) in cases.iter().enumerate().filter(|(_, c)| c.id != 6) {
         let at = format!("outcome.designed.cases[{k}]");
         let g = gains(c).map_err(|e| format!("{at}: {e}"))?;

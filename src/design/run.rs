@@ -627,6 +627,12 @@ impl Checkpoint {
     }
 }
 
+/// A value as the JSON text it is written as: what a file's numbers are
+/// compared by (to the last bit, NaN as null).
+pub(crate) fn json<T: Serialize + ?Sized>(v: &T) -> Option<String> {
+    serde_json::to_string(v).ok()
+}
+
 /// Whether `dir`'s checkpoint can be resumed for `problem` (none at all
 /// counts): the command checks this before it clears an earlier run's
 /// files, so a refused checkpoint leaves the folder as it was.
@@ -1791,9 +1797,6 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
         )));
     }
     // Compared as written (NaN is null in JSON, and compares equal there).
-    fn json<T: Serialize + ?Sized>(v: &T) -> Option<String> {
-        serde_json::to_string(v).ok()
-    }
     let mut histories = Vec::new();
     let mut design_gears = Vec::new();
     for (i, c) in r.cases.iter().enumerate() {
