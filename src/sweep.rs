@@ -13,6 +13,7 @@ use crate::design::{ConstraintName, ConstraintValue};
 use crate::opt::Status;
 use crate::problem::{self, FieldError, LawSpec, ProblemSpec};
 use crate::sim::JointMetrics;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -722,7 +723,7 @@ pub fn merge(shards: Vec<ShardOutput>) -> Result<SweepResult, MergeError> {
         )));
     }
     let hashes = points.hashes();
-    let mut slot: BTreeMap<usize, (PointRecord, String)> = BTreeMap::new();
+    let mut pending: Vec<(PointRecord, String)> = Vec::new();
     for s in shards {
         for r in s.points {
             let at = format!("{}/points/p{:04}", s.dir, r.index);
@@ -748,17 +749,26 @@ pub fn merge(shards: Vec<ShardOutput>) -> Result<SweepResult, MergeError> {
                     expected
                 )));
             }
-            check_record(&points, &r)
-                .map_err(|e| MergeError::Refused(format!("{at}/point.json: {e}")))?;
-            if let Some((_, other)) = slot.get(&r.index) {
-                return Err(MergeError::Refused(format!(
-                    "point {} ({}) is in two places: {other} and {at}",
-                    r.index,
-                    points.describe(r.index)
-                )));
-            }
-            slot.insert(r.index, (r, at));
+            pending.push((r, at));
         }
+    }
+    // Each record's checks make its verification slews again: the points
+    // in parallel, the first refusal in the shards' order.
+    let checked: Vec<Result<(), String>> = pending
+        .par_iter()
+        .map(|(r, _)| check_record(&points, r))
+        .collect();
+    let mut slot: BTreeMap<usize, (PointRecord, String)> = BTreeMap::new();
+    for ((r, at), checked) in pending.into_iter().zip(checked) {
+        checked.map_err(|e| MergeError::Refused(format!("{at}/point.json: {e}")))?;
+        if let Some((_, other)) = slot.get(&r.index) {
+            return Err(MergeError::Refused(format!(
+                "point {} ({}) is in two places: {other} and {at}",
+                r.index,
+                points.describe(r.index)
+            )));
+        }
+        slot.insert(r.index, (r, at));
     }
     let missing: Vec<usize> = (0..grid.len()).filter(|i| !slot.contains_key(i)).collect();
     if !missing.is_empty() {

@@ -1611,7 +1611,10 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
         ("optimisation_seconds", r.timing.optimisation_seconds),
     ] {
         if !(v >= 0.0 && v.is_finite()) {
-            return bad(format!("timing.{field}: {v} is not a duration"));
+            return bad(format!(
+                "timing.{field}: {} is not a duration",
+                crate::num::show(v)
+            ));
         }
     }
     for (i, c) in r.cases.iter().enumerate() {

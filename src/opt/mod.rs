@@ -19,6 +19,7 @@ pub mod sqp;
 pub use grg::{Grg, GrgState};
 pub use sqp::{Sqp, SqpState};
 
+use crate::num::show;
 use serde::{Deserialize, Serialize};
 use std::any::Any;
 
@@ -532,17 +533,17 @@ impl OptResult {
             ("bound_multipliers", &self.bound_multipliers),
         ] {
             if let Some(i) = v.iter().position(|a| !a.is_finite()) {
-                return Err(format!("{name}[{i}] = {} is not finite", v[i]));
+                return Err(format!("{name}[{i}] = {} is not finite", show(v[i])));
             }
         }
         if let Some(i) = self.lambda_g.iter().position(|l| *l < 0.0) {
             return Err(format!(
                 "lambda_g[{i}] = {} < 0: an inequality's multiplier is never negative",
-                self.lambda_g[i]
+                show(self.lambda_g[i])
             ));
         }
         if self.status != Status::EvaluationFailed && !self.f.is_finite() {
-            return Err(format!("f = {} is not finite", self.f));
+            return Err(format!("f = {} is not finite", show(self.f)));
         }
         if self.evaluations < self.iterations {
             return Err(format!(
@@ -559,7 +560,7 @@ pub(crate) fn within_bounds<P: NlpProblem + ?Sized>(x: &[f64], p: &P) -> Result<
     let (lo, hi) = p.bounds();
     for (j, v) in x.iter().enumerate() {
         if !v.is_finite() || *v < lo[j] || *v > hi[j] {
-            return Err(format!("x[{j}] = {v} is outside its bounds"));
+            return Err(format!("x[{j}] = {} is outside its bounds", show(*v)));
         }
     }
     Ok(())

@@ -46,6 +46,7 @@ use super::{
     max_violation, project, Evaluation, IterRecord, Jacobian, NlpProblem, Observer, OptResult,
     SettingsError, SqpSettings, Status,
 };
+use crate::num::show;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -161,18 +162,20 @@ impl SqpState {
         }
         if !(self.rho >= RHO_START && self.rho <= RHO_MAX) {
             return Err(format!(
-                "rho = {} is outside [{RHO_START}, {RHO_MAX}]",
-                self.rho
+                "rho = {} is outside [{}, {}]",
+                show(self.rho),
+                show(RHO_START),
+                show(RHO_MAX)
             ));
         }
         if !(self.trust > 0.0 && self.trust.is_finite()) {
-            return Err(format!("trust = {} must be positive", self.trust));
+            return Err(format!("trust = {} must be positive", show(self.trust)));
         }
         if !(self.scale > 0.0 && self.scale.is_finite()) {
-            return Err(format!("scale = {} must be positive", self.scale));
+            return Err(format!("scale = {} must be positive", show(self.scale)));
         }
         if !(self.noise > 0.0 && self.noise < 1.0) {
-            return Err(format!("noise = {} must be in (0, 1)", self.noise));
+            return Err(format!("noise = {} must be in (0, 1)", show(self.noise)));
         }
         if self.history.len() != self.iteration {
             return Err(format!(
