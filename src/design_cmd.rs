@@ -68,6 +68,17 @@ pub(crate) fn set_threads(threads: Option<usize>) -> Result<(), Failure> {
 
 /// One run per output folder: its lock (a folder held by a live run is
 /// refused, exit 2), and what a killed run left there cleared.
+/// A problem without a design section given to a design run (bad input).
+fn no_design(path: &Path) -> Failure {
+    Failure {
+        code: 2,
+        msg: format!(
+            "{}: design: missing: a design run needs a design section",
+            path.display()
+        ),
+    }
+}
+
 pub(crate) fn claim_output(dir: &Path) -> Result<OutputLock, Failure> {
     let lock = OutputLock::claim(dir).map_err(|e| Failure {
         code: match e {
@@ -93,8 +104,15 @@ pub fn run(
     force: bool,
 ) -> Result<(), Failure> {
     let p = problem::load(path)?;
+    if p.design.is_none() {
+        // Before any folder is made for it.
+        return Err(no_design(path));
+    }
     set_threads(threads)?;
-    let dir = out.unwrap_or_else(|| default_dir(path, &p));
+    let dir = match out {
+        Some(d) => d,
+        None => default_dir(path, &p)?,
+    };
     let mut opts = DesignOptions::new(dir.clone());
     opts.resume = resume;
     opts.stop_after = stop_after;
@@ -189,11 +207,8 @@ pub fn run(
         let file = path.display();
         match e {
             DesignError::Study(e) => crate::simulate_cmd::study_fail(path, e),
-            DesignError::NoDesign => Failure {
-                code: 2,
-                msg: format!("{file}: design: missing: a design run needs a design section"),
-            },
-            DesignError::Scenario(_) => Failure {
+            DesignError::NoDesign => no_design(path),
+            DesignError::Scenario(_) | DesignError::Objective(_) => Failure {
                 code: 2,
                 msg: format!("{file}: {e}"),
             },
@@ -225,11 +240,10 @@ pub fn run(
 /// A run's default folder: `results/<problem file's stem>`, so that a
 /// copied file with an unchanged `name` does not land on the original's
 /// results.
-fn default_dir(path: &Path, p: &problem::ProblemSpec) -> PathBuf {
-    let stem = path
-        .file_stem()
-        .map_or_else(|| p.name.clone(), |s| s.to_string_lossy().into_owned());
-    PathBuf::from("results").join(stem)
+fn default_dir(path: &Path, p: &problem::ProblemSpec) -> Result<PathBuf, Failure> {
+    let stem =
+        slewgear::fsutil::results_name(path, &p.name).map_err(|msg| Failure { code: 2, msg })?;
+    Ok(PathBuf::from("results").join(stem))
 }
 
 /// `slewgear report`: the report, figures and pitch-curve files of a
@@ -239,7 +253,10 @@ fn default_dir(path: &Path, p: &problem::ProblemSpec) -> PathBuf {
 /// optimising again. result.json itself is left as it is.
 pub fn report(path: &Path, dir: Option<PathBuf>, quiet: bool) -> Result<(), Failure> {
     let p = problem::load(path)?;
-    let dir = dir.unwrap_or_else(|| default_dir(path, &p));
+    let dir = match dir {
+        Some(d) => d,
+        None => default_dir(path, &p)?,
+    };
     // Read first: a mistyped folder is refused without being created.
     let mut result = load_result(&dir.join("result.json"))?;
     let _lock = claim_output(&dir)?;
@@ -360,7 +377,14 @@ fn finish(
             msg: format!(
                 "{}: {} optimised case(s) did not converge or verify (exit 4); every result was written",
                 p.name,
-                verdict.problems.len()
+                result
+                    .cases
+                    .iter()
+                    .filter(|c| c
+                        .optimiser
+                        .as_ref()
+                        .is_some_and(|o| !o.status.is_converged() || !c.feasible))
+                    .count()
             ),
         })
     }

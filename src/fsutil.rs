@@ -105,6 +105,24 @@ pub fn output_folder(arg: &str) -> Result<PathBuf, String> {
     Ok(path)
 }
 
+/// The name of a problem's default folder under `results/`: the problem
+/// file's stem (so that a copied file with an unchanged `name` does not
+/// land on the original's results), else the problem's name; refused when
+/// it would name no folder of its own (a file `...json` has the stem `..`,
+/// and `results/..` is the current folder).
+pub fn results_name(path: &Path, name: &str) -> Result<String, String> {
+    let stem = path
+        .file_stem()
+        .map_or_else(|| name.to_string(), |s| s.to_string_lossy().into_owned());
+    if matches!(stem.as_str(), "" | "." | "..") || stem.contains(['/', '\\']) {
+        return Err(format!(
+            "{}: its name gives no folder of its own under results/ (`{stem}`); give --out",
+            path.display()
+        ));
+    }
+    Ok(stem)
+}
+
 /// Writes `bytes` to `path` atomically (temporary file + rename); on
 /// failure the temporary file is removed and the error names the path.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {

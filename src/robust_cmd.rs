@@ -213,10 +213,14 @@ pub fn run(
             },
         })?;
     }
-    let stem = path
-        .file_stem()
-        .map_or_else(|| p.name.clone(), |s| s.to_string_lossy().into_owned());
-    let dir = out.unwrap_or_else(|| PathBuf::from("results").join(stem).join("robust"));
+    let dir = match out {
+        Some(d) => d,
+        None => {
+            let stem = slewgear::fsutil::results_name(path, &p.name)
+                .map_err(|msg| Failure { code: 2, msg })?;
+            PathBuf::from("results").join(stem).join("robust")
+        }
+    };
     let r = evaluate_into(&p, &designs, samples, seed, &dir, quiet)?;
     println!("{}", summary(&r));
     println!("written to {}", dir.display());

@@ -204,7 +204,13 @@ fn usable(plant: &dyn PlantModel) -> Result<(), StudyError> {
     });
     let cond = hi / lo;
     let mut why = Vec::new();
-    if !(cond < MAX_MASS_CONDITION) {
+    if !m.iter().all(|v| v.is_finite()) || !hi.is_finite() {
+        why.push(
+            "the mass matrix at the target is not finite: the plant's numbers (lengths, masses, \
+             inertias) overflow the arithmetic"
+                .to_string(),
+        );
+    } else if !(cond < MAX_MASS_CONDITION) {
         why.push(format!(
             "the mass matrix at the target is ill-conditioned (condition number {cond:.1e}, eigenvalues \
              {lo:.2e} to {hi:.2e} kg·m²): inertias this many orders apart (payload, hub, rotor inertia \

@@ -8,6 +8,7 @@
 //! on which other points ran, or where. Running the points is the command
 //! line's business (`sweep_cmd`); this module does no design runs.
 
+use crate::design::problem::GearVariables;
 use crate::design::run::{fnv1a, json, problem_hash, DesignResult, WarmStart};
 use crate::design::{ConstraintName, ConstraintValue};
 use crate::opt::Status;
@@ -842,6 +843,9 @@ fn check_record(points: &Points, r: &PointRecord) -> Result<(), String> {
     }
     let joints = study.circular().joints();
     let names = crate::design::constraint_names(joints);
+    let kkt_tolerance = crate::design::DesignOptions::new(Default::default())
+        .optimiser
+        .kkt_tolerance;
     for (k, c) in cases.iter().enumerate() {
         let at = format!("outcome.designed.cases[{k}]");
         let spec = problem::DesignFileSpec {
@@ -861,6 +865,39 @@ fn check_record(points: &Points, r: &PointRecord) -> Result<(), String> {
         }
         if c.kkt_residual < 0.0 {
             return Err(format!("{at}.kkt_residual: {:e} < 0", c.kkt_residual));
+        }
+        // `converged` is a claim about the KKT residual; the counts are
+        // ones a run reaches; the variables at a bound are the design's.
+        if c.status.is_converged() && !(c.kkt_residual <= kkt_tolerance) {
+            return Err(format!(
+                "{at}.status: `converged`, but kkt_residual {:e} is above the tolerance {:e}",
+                c.kkt_residual, kkt_tolerance
+            ));
+        }
+        crate::opt::counts_within(&[("iterations", c.iterations), ("evaluations", c.evaluations)])
+            .map_err(|e| format!("{at}.{e}"))?;
+        if c.evaluations < c.iterations {
+            return Err(format!(
+                "{at}.evaluations: {} for {} iterations",
+                c.evaluations, c.iterations
+            ));
+        }
+        let variables = crate::design::SlewDesign::new(
+            &study,
+            match c.id {
+                3 => GearVariables::Ratio,
+                5 => GearVariables::Fixed,
+                _ => GearVariables::Hyperbolic,
+            },
+            1.0,
+        )
+        .map(|d| d.variable_names())
+        .unwrap_or_default();
+        if let Some(v) = c.at_bounds.iter().find(|v| !variables.contains(v)) {
+            return Err(format!(
+                "{at}.at_bounds: `{v}` is no variable of a case-{} design",
+                c.id
+            ));
         }
         if c.metrics.len() != joints {
             return Err(format!(
@@ -900,7 +937,7 @@ fn check_record(points: &Points, r: &PointRecord) -> Result<(), String> {
 /// a record whose numbers were edited is not a run's. Case 6 is judged on
 /// its scenarios, which a record does not hold.
 fn reproduce(study: &crate::study::Study, cases: &[CaseRecord]) -> Result<(), String> {
-    use crate::design::problem::{weighted_objective, GearVariables};
+    use crate::design::problem::weighted_objective;
     let dp = crate::design::SlewDesign::new(study, GearVariables::Hyperbolic, 1.0)
         .ok_or("the point's problem has no design section")?;
     let verify = crate::design::DesignOptions::new(Default::default()).verify;

@@ -121,19 +121,19 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
         ));
     }
     set_threads(a.threads)?;
-    let stem = a
-        .problem
-        .file_stem()
-        .map_or_else(|| base.name.clone(), |s| s.to_string_lossy().into_owned());
-    let last = points.grid.axes[0]
-        .path
-        .rsplit('.')
-        .next()
-        .unwrap_or("field");
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("results").join(format!("{stem}-sweep-{last}")));
+    let out = match &a.out {
+        Some(d) => d.clone(),
+        None => {
+            let stem = slewgear::fsutil::results_name(&a.problem, &base.name)
+                .map_err(|msg| Failure { code: 2, msg })?;
+            let last = points.grid.axes[0]
+                .path
+                .rsplit('.')
+                .next()
+                .unwrap_or("field");
+            PathBuf::from("results").join(format!("{stem}-sweep-{last}"))
+        }
+    };
     let dir = shard_dir(&out, shard);
     std::fs::create_dir_all(&dir).map_err(io_at(&dir))?;
     let _lock = claim_output(&dir)?;
@@ -300,7 +300,11 @@ fn base_run(
         }),
         // Bad input of the base run is bad input of the sweep: every shard
         // must start from the same base optimum, never silently without it.
-        Err(e @ (DesignError::BadCheckpoint(_) | DesignError::Scenario(_))) => Err(Failure {
+        Err(
+            e @ (DesignError::BadCheckpoint(_)
+            | DesignError::Scenario(_)
+            | DesignError::Objective(_)),
+        ) => Err(Failure {
             code: 2,
             msg: format!("{}: base run: {e}", dir.display()),
         }),

@@ -610,3 +610,61 @@ fn a_section_written_as_an_array_is_refused() {
         "{err}"
     );
 }
+
+/// Session 16's hostile-input pass: values `check` took that a run could
+/// not (memory, a quantised objective, minutes of search, a first step that
+/// never passes), each refused with its field.
+#[test]
+fn limits_a_run_cannot_work_with_are_refused() {
+    let mut v = base();
+    let gauges: Vec<f64> = (0..17).map(|k| 0.05 * (k + 1) as f64).collect();
+    set(
+        &mut v,
+        "/plant/one_beam/sensors/gauge_positions_m",
+        json!(gauges),
+    );
+    rejected(
+        "gauges",
+        v,
+        "plant.one_beam.sensors.gauge_positions_m",
+        "17 gauges: at most 16",
+    );
+    for w in [1e-318, 1e300] {
+        let mut v = base();
+        set(&mut v, "/design/objective", json!({"tip_ise": w}));
+        rejected(
+            "weight",
+            v,
+            "design.objective.tip_ise",
+            "between 1e-100 and 1e100",
+        );
+    }
+    let mut v = base();
+    set(
+        &mut v,
+        "/design/constraints/min_stability_margin_per_s",
+        json!(1e300),
+    );
+    rejected(
+        "margin",
+        v,
+        "design.constraints.min_stability_margin_per_s",
+        "1e300 /s: at most 1000 /s",
+    );
+    let mut v = base();
+    set(&mut v, "/simulation/atol", json!(1e-300));
+    rejected("atol", v, "simulation.atol", "at least 1e-15 rad");
+    // Numbers in messages in e-notation, not 300 digits.
+    let mut v = base();
+    set(&mut v, "/pairs/0/design_margin", json!({"deg": 1e300}));
+    let (code, err) = check_text("margin_huge", &v.to_string());
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("e298"), "{err}");
+    assert!(!err.contains("000000000000"), "{err}");
+    let mut v = base();
+    set(&mut v, "/plant/one_beam/beam/length_m", json!(1e300));
+    let (code, err) = check_text("length_huge", &v.to_string());
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not finite"), "{err}");
+    assert!(!err.contains("NaN"), "{err}");
+}

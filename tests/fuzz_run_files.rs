@@ -321,7 +321,7 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
         .and_then(|m| m.keys().next().cloned())
         .expect("a state in progress");
     type Edit = fn(&mut Value);
-    let edits: [(&str, Edit, &str); 3] = [
+    let edits: [(&str, Edit, &str); 5] = [
         (
             "negative multiplier",
             |s| s["lambda_g"][0] = Value::from(-1.0),
@@ -343,6 +343,14 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
             |s| s["base_x"][0] = Value::from(1e6),
             "base_x",
         ),
+        // A count that wraps when the run adds to it (it reached
+        // result.json as a small count), and a noise of no problem's.
+        (
+            "evaluations at 2⁶⁴ − 1",
+            |s| s["evaluations"] = Value::from(u64::MAX),
+            "evaluations",
+        ),
+        ("noise 0.9", |s| s["noise"] = Value::from(0.9), "noise"),
     ];
     for (what, edit, needle) in edits {
         let mut v = ck.clone();

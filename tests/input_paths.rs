@@ -522,3 +522,73 @@ fn a_signal_stops_the_run_resumably() {
         );
     }
 }
+
+/// A file named `...json` has the stem `..`: its default folder would have
+/// been `results/..`, the current folder, whose report.md a run deleted.
+/// And a problem without a design section leaves no folder behind.
+#[test]
+fn a_default_folder_is_always_a_folder_of_its_own() {
+    let dir = tmp("dots");
+    let prob = quick_problem(&dir);
+    std::fs::copy(&prob, dir.join("...json")).unwrap();
+    std::fs::write(dir.join("report.md"), "mine").unwrap();
+    for cmd in ["design", "report"] {
+        let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+            .current_dir(&dir)
+            .args([cmd, "...json", "--quiet"])
+            .output()
+            .unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{cmd}: {err}");
+        assert!(err.contains("no folder of its own"), "{cmd}: {err}");
+        assert!(!err.contains("panicked"), "{cmd}: {err}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(dir.join("report.md")).unwrap(),
+        "mine"
+    );
+    assert!(!dir.join("checkpoint.json").exists());
+    let out = dir.join("geom");
+    let o = run(&[
+        "design",
+        "problems/gear_example.json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("design section"), "{}", stderr(&o));
+    assert!(!out.exists());
+}
+
+/// The amplifier saturates at e_max: the refined peak of its flat top used
+/// to come out above it (24.0012 V of 24 with the gains ×10).
+#[test]
+fn the_peak_voltage_never_exceeds_the_amplifier() {
+    let mut d: Value =
+        serde_json::from_str(&std::fs::read_to_string("results/one_beam/design.json").unwrap())
+            .unwrap();
+    for row in d["gains"].as_array_mut().unwrap() {
+        for g in row.as_array_mut().unwrap() {
+            *g = json!(g.as_f64().unwrap() * 10.0);
+        }
+    }
+    let dir = tmp("volt");
+    let f = dir.join("design.json");
+    std::fs::write(&f, d.to_string()).unwrap();
+    let o = run(&[
+        "simulate",
+        "problems/one_beam.json",
+        "--design",
+        f.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let peak = v["metrics"]["peak_voltage"].as_f64().unwrap();
+    let e_max = one_beam()["plant"]["one_beam"]["drive"]["motor"]["max_voltage_v"]
+        .as_f64()
+        .unwrap();
+    assert!(peak <= e_max, "{peak} V above {e_max} V");
+    // It does saturate (the test would pass vacuously otherwise).
+    assert!(peak > 0.999 * e_max, "{peak} V");
+}

@@ -118,11 +118,17 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     let mut two_laws = good.clone();
     let law = two_laws["cases"][3]["laws"][0].clone();
     two_laws["cases"][3]["laws"] = serde_json::json!([law.clone(), law]);
-    // Well-formed gains of another design: the stored metrics are not its.
+    // Well-formed gains of another design: not what the case's variables
+    // give; and metrics that are not the case's slew's.
     let mut other_gains = good.clone();
     let g = other_gains["cases"][3]["gains"][0][0].as_f64().unwrap();
     other_gains["cases"][3]["gains"][0][0] = serde_json::json!(1.01 * g);
     other_gains["design"]["gains"][0][0] = serde_json::json!(1.01 * g);
+    let mut other_metrics = good.clone();
+    let m = other_metrics["cases"][3]["metrics"]["joints"][0]["tip_ise"]
+        .as_f64()
+        .unwrap();
+    other_metrics["cases"][3]["metrics"]["joints"][0]["tip_ise"] = serde_json::json!(1.01 * m);
     let mut design_not_case_4 = good.clone();
     design_not_case_4["design"]["gains"][0][0] = serde_json::json!(0.0);
     let mut loose_verification = good.clone();
@@ -142,6 +148,24 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     negative_time["timing"]["wall_seconds"] = serde_json::json!(-5.5);
     let mut few_evaluations = good.clone();
     few_evaluations["cases"][2]["optimiser"]["evaluations"] = serde_json::json!(0);
+    // The optimiser's account against its own design (session 16: each
+    // was printed by the report as it stood).
+    let mut bound_renamed = good.clone();
+    bound_renamed["cases"][3]["optimiser"]["at_bounds"] =
+        serde_json::json!([["G[9][9]", -1e300, "lower"]]);
+    let mut short_x = good.clone();
+    short_x["cases"][3]["optimiser"]["x"] = serde_json::json!([1.0]);
+    let mut moved_x = good.clone();
+    let x0 = moved_x["cases"][3]["optimiser"]["x"][0].as_f64().unwrap();
+    moved_x["cases"][3]["optimiser"]["x"][0] = serde_json::json!(1.01 * x0);
+    let mut no_backoff = good.clone();
+    no_backoff["cases"][2]["optimiser"]["extra_backoff"] = serde_json::json!([]);
+    let mut many_refinements = good.clone();
+    many_refinements["cases"][2]["optimiser"]["refinements"] = serde_json::json!(1u64 << 60);
+    let mut wrapped_count = good.clone();
+    wrapped_count["cases"][2]["optimiser"]["evaluations"] = serde_json::json!(u64::MAX);
+    let mut no_threads = good.clone();
+    no_threads["timing"]["threads"] = serde_json::json!(0);
     // A gain of 1e308 spun nalgebra's unbounded Schur iteration for ever.
     let mut huge_gain = good.clone();
     huge_gain["cases"][2]["gains"][0][0] = serde_json::json!(1e308);
@@ -271,8 +295,13 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
             "cases[3].laws",
         ),
         (
-            "gains whose slew is not the stored one",
+            "gains that are not the case's variables'",
             other_gains.to_string(),
+            "cases[3].optimiser.x: does not give",
+        ),
+        (
+            "metrics that are not the case's slew's",
+            other_metrics.to_string(),
             "cases[3].metrics: the case's slew does not reproduce",
         ),
         (
@@ -320,6 +349,37 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
             few_evaluations.to_string(),
             "cases[2].optimiser.evaluations",
         ),
+        (
+            "a variable at a bound that is none",
+            bound_renamed.to_string(),
+            "cases[3].optimiser.at_bounds",
+        ),
+        (
+            "fewer variables than the design",
+            short_x.to_string(),
+            "cases[3].optimiser.x: 1 values",
+        ),
+        (
+            "variables that are not the case's laws",
+            moved_x.to_string(),
+            "cases[3].optimiser.x: does not give",
+        ),
+        (
+            "no back-offs",
+            no_backoff.to_string(),
+            "cases[2].optimiser.extra_backoff",
+        ),
+        (
+            "more refinement rounds than a run makes",
+            many_refinements.to_string(),
+            "cases[2].optimiser.refinements",
+        ),
+        (
+            "a count past any run's",
+            wrapped_count.to_string(),
+            "cases[2].optimiser.evaluations",
+        ),
+        ("no threads", no_threads.to_string(), "timing.threads"),
     ];
     for (what, text, needle) in cases {
         let out = d.join("out");

@@ -318,7 +318,7 @@ fn bad_sweep_options_are_clear_errors() {
 #[test]
 fn merge_refuses_point_records_their_problem_contradicts() {
     let src = Path::new("results/one_beam-sweep-required_time_s");
-    let edits: [(&str, serde_json::Value, &str); 8] = [
+    let edits: [(&str, serde_json::Value, &str); 11] = [
         (
             "/outcome/designed/cases/0/objective",
             serde_json::json!(-1.0),
@@ -359,6 +359,23 @@ fn merge_refuses_point_records_their_problem_contradicts() {
             "/outcome/designed/cases/2/constraints/0/value",
             serde_json::json!(-1e9),
             "cases[2].constraints: not what",
+        ),
+        // Claims the record's own numbers contradict (each reached
+        // sweep.json or sweep.md).
+        (
+            "/outcome/designed/cases/0/kkt_residual",
+            serde_json::json!(5.0),
+            "cases[0].status: `converged`, but kkt_residual",
+        ),
+        (
+            "/outcome/designed/cases/1/at_bounds",
+            serde_json::json!(["G[7][7]", "zz"]),
+            "cases[1].at_bounds: `G[7][7]`",
+        ),
+        (
+            "/outcome/designed/cases/1/evaluations",
+            serde_json::json!(u64::MAX),
+            "cases[1].evaluations",
         ),
     ];
     for (k, (pointer, value, needle)) in edits.into_iter().enumerate() {

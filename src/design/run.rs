@@ -119,6 +119,10 @@ pub enum DesignError {
     },
     #[error("{0}")]
     Failed(String),
+    /// Weights whose case-1 value cannot normalise the objective (bad
+    /// input: `design.objective`).
+    #[error("design.objective: {0}")]
+    Objective(String),
     /// A checkpoint that does not fit the problem or the solver (bad input).
     #[error("{0}")]
     BadCheckpoint(String),
@@ -209,6 +213,11 @@ pub struct Price {
     #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub percent_per_percent: f64,
 }
+
+/// Case 1's weighted objective at least and at most: it normalises every
+/// design's, and designs many orders better or worse must stay normal
+/// floats (a weight of 1e-318 quantised the objective to a few levels).
+const OBJECTIVE_RANGE: (f64, f64) = (1e-150, 1e150);
 
 /// Multipliers below this (scaled) are solver noise, not prices.
 const MIN_PRICED_MULTIPLIER: f64 = 1e-6;
@@ -348,6 +357,17 @@ impl Comparison {
     }
 }
 
+/// A KKT residual in a verdict's sentence. One that is not finite is
+/// written to result.json as null and read back as NaN, so the sentence
+/// says the same of inf and NaN (`report` re-derives it from the file).
+fn kkt_text(kkt: f64) -> String {
+    if kkt.is_finite() {
+        format!("{kkt:.2e}")
+    } else {
+        "not finite".into()
+    }
+}
+
 impl RunVerdict {
     fn of(cases: &[CaseResult], verify_rtol: f64) -> Self {
         let mut problems = Vec::new();
@@ -355,11 +375,11 @@ impl RunVerdict {
             let Some(o) = &c.optimiser else { continue };
             if !o.status.is_converged() {
                 problems.push(format!(
-                    "case {} ({}) did not converge: {}, KKT {:.2e} after {} iterations",
+                    "case {} ({}) did not converge: {}, KKT {} after {} iterations",
                     c.id,
                     c.name,
                     o.status.describe(),
-                    o.kkt_residual,
+                    kkt_text(o.kkt_residual),
                     o.iterations
                 ));
             }
@@ -716,6 +736,7 @@ impl DesignError {
             DesignError::BadCheckpoint(_)
             | DesignError::BadResult(_)
             | DesignError::Scenario(_)
+            | DesignError::Objective(_)
             | DesignError::NoDesign => 0,
             DesignError::Io(_) => 1,
             DesignError::Study(_) | DesignError::Failed(_) => 2,
@@ -1203,6 +1224,91 @@ fn agreement(run: &CaseRun<'_>, key: &str) -> usize {
     run.ck().agreement.get(key).copied().unwrap_or(1)
 }
 
+/// The variables of x on their box (within 1e-9 of its width): name,
+/// value, side.
+fn at_bounds(dp: &SlewDesign<'_>, x: &[f64]) -> Vec<(String, f64, BoundSide)> {
+    let (lo, hi) = dp.bounds();
+    let names = dp.variable_names();
+    x.iter()
+        .enumerate()
+        .filter_map(|(j, &x)| {
+            let tol = 1e-9 * (hi[j] - lo[j]).abs().max(1.0);
+            let side = if x <= lo[j] + tol {
+                BoundSide::Lower
+            } else if x >= hi[j] - tol {
+                BoundSide::Upper
+            } else {
+                return None;
+            };
+            Some((names.get(j).cloned().unwrap_or_default(), x, side))
+        })
+        .collect()
+}
+
+/// An optimised case's account against its own design: the variables are
+/// as many as its design has, finite, and give its laws and gains; the
+/// variables flagged at a bound are the ones x puts there; a back-off and
+/// a summed multiplier per constraint (finite, ≥ 0); counts a run reaches.
+fn check_account(study: &Study, i: usize, c: &CaseResult) -> Result<(), DesignError> {
+    let Some(o) = &c.optimiser else {
+        return Ok(());
+    };
+    let bad = |m: String| Err(DesignError::BadResult(format!("cases[{i}].optimiser.{m}")));
+    let gears = match c.id {
+        3 => GearVariables::Ratio,
+        5 => GearVariables::Fixed,
+        _ => GearVariables::Hyperbolic,
+    };
+    let dp = SlewDesign::new(study, gears, 1.0).ok_or(DesignError::NoDesign)?;
+    let n = dp.variable_names().len();
+    if o.x.len() != n || !o.x.iter().all(|v| v.is_finite()) {
+        return bad(format!(
+            "x: {} values, a case-{} design has {n} finite ones",
+            o.x.len(),
+            c.id
+        ));
+    }
+    let (laws, g) = dp.decode(&o.x);
+    let gains_match = g.nrows() == c.gains.len()
+        && c.gains.iter().enumerate().all(|(r, row)| {
+            row.len() == g.ncols() && row.iter().enumerate().all(|(k, v)| *v == g[(r, k)])
+        });
+    let laws_match = gears == GearVariables::Fixed
+        || json(&laws.iter().map(law_spec).collect::<Vec<_>>()) == json(&c.laws);
+    if !(gains_match && laws_match) {
+        return bad("x: does not give the case's laws and gains (edited?)".into());
+    }
+    if json(&at_bounds(&dp, &o.x)) != json(&o.at_bounds) {
+        return bad("at_bounds: not the variables x puts on their bounds (edited?)".into());
+    }
+    let m = c.constraints.len();
+    for (field, v) in [
+        ("extra_backoff", &o.extra_backoff),
+        ("constraint_multipliers", &o.constraint_multipliers),
+    ] {
+        if v.len() != m || !v.iter().all(|b| *b >= 0.0 && b.is_finite()) {
+            return bad(format!(
+                "{field}: {} values, one finite value ≥ 0 per constraint ({m})",
+                v.len()
+            ));
+        }
+    }
+    if o.refinements > REFINEMENTS || o.starts > crate::problem::MAX_MULTISTART {
+        return bad(format!(
+            "refinements {} or starts {}: a run makes at most {REFINEMENTS} and {}",
+            o.refinements,
+            o.starts,
+            crate::problem::MAX_MULTISTART
+        ));
+    }
+    crate::opt::counts_within(&[
+        ("iterations", o.iterations),
+        ("phase1_iterations", o.phase1_iterations),
+        ("evaluations", o.evaluations),
+    ])
+    .map_err(|e| DesignError::BadResult(format!("cases[{i}].optimiser.{e}")))
+}
+
 fn summary(
     r: &OptResult,
     starts: usize,
@@ -1210,23 +1316,7 @@ fn summary(
     refinements: usize,
     dp: &SlewDesign<'_>,
 ) -> OptSummary {
-    let (lo, hi) = dp.bounds();
-    let names = dp.variable_names();
-    let at_bounds =
-        r.x.iter()
-            .enumerate()
-            .filter_map(|(j, &x)| {
-                let tol = 1e-9 * (hi[j] - lo[j]).abs().max(1.0);
-                let side = if x <= lo[j] + tol {
-                    BoundSide::Lower
-                } else if x >= hi[j] - tol {
-                    BoundSide::Upper
-                } else {
-                    return None;
-                };
-                Some((names.get(j).cloned().unwrap_or_default(), x, side))
-            })
-            .collect();
+    let at_bounds = at_bounds(dp, &r.x);
     let mut rows = r.lambda_g.iter();
     let constraint_multipliers = if dp.row_counts.iter().sum::<usize>() == r.lambda_g.len() {
         dp.row_counts
@@ -1382,10 +1472,14 @@ pub fn run_design(
         .evaluate_design(&circular, &g0, None)
         .map_err(|e| DesignError::Failed(format!("case 1: {e}")))?;
     let f_ref = weighted_objective(&probe.weights, &case1.outcome.metrics);
-    if !(f_ref > 0.0 && f_ref.is_finite()) {
-        return Err(DesignError::Failed(format!(
-            "case 1's objective is {f_ref}: the weighted metrics are zero or not finite, so the \
-             objective cannot be normalised (give a metric that the slew makes positive)"
+    if !(OBJECTIVE_RANGE.0..=OBJECTIVE_RANGE.1).contains(&f_ref) {
+        return Err(DesignError::Objective(format!(
+            "case 1's weighted objective is {}: every design's objective is normalised by it, so \
+             it must lie between {} and {} (weigh a metric that the slew makes positive, with \
+             weights of ordinary size)",
+            crate::num::show(f_ref),
+            crate::num::show(OBJECTIVE_RANGE.0),
+            crate::num::show(OBJECTIVE_RANGE.1)
         )));
     }
     // The robust design's scenarios are built first: one that cannot be
@@ -1800,6 +1894,11 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
         )));
     }
     // Compared as written (NaN is null in JSON, and compares equal there).
+    if r.timing.threads == 0 {
+        return Err(DesignError::BadResult(
+            "timing.threads: 0 (a run has at least one)".into(),
+        ));
+    }
     let mut histories = Vec::new();
     let mut design_gears = Vec::new();
     for (i, c) in r.cases.iter().enumerate() {
@@ -1820,6 +1919,7 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
             ),
             e => DesignError::BadResult(format!("cases[{i}]: {e}")),
         })?;
+        check_account(&study, i, c)?;
         let laws: Vec<Law> = c.laws.iter().map(crate::gear::law_from_spec).collect();
         let base = if c.circular { &circular } else { &noncircular };
         let mut plant = base.with_laws(&laws);
@@ -1947,6 +2047,17 @@ mod tests {
             iterations: 3,
             checkpoint: "ck".into(),
         }
+    }
+
+    #[test]
+    fn a_kkt_residual_reads_back_to_the_same_sentence() {
+        // inf is written as null, and null reads back as NaN.
+        assert_eq!(kkt_text(f64::INFINITY), kkt_text(f64::NAN));
+        let text = serde_json::to_string(&f64::INFINITY).unwrap();
+        let back: f64 =
+            crate::num::f64_or_nan(&mut serde_json::Deserializer::from_str(&text)).unwrap();
+        assert_eq!(kkt_text(back), kkt_text(f64::INFINITY));
+        assert_eq!(kkt_text(1.9e-3), "1.90e-3");
     }
 
     #[test]

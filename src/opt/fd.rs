@@ -71,8 +71,11 @@ pub fn estimate_noise<P: NlpProblem + ?Sized>(
             worst = worst.max(sigma / scale);
         }
     }
-    worst.min(1e-4)
+    worst.min(NOISE_MAX)
 }
+
+/// The noise estimate at most: beyond it a difference is no derivative.
+pub const NOISE_MAX: f64 = 1e-4;
 
 /// Jacobians at x by finite differences around `base` (the evaluation at x).
 /// A difference whose one side fails (an error or a non-finite value) falls

@@ -545,6 +545,11 @@ impl OptResult {
         if self.status != Status::EvaluationFailed && !self.f.is_finite() {
             return Err(format!("f = {} is not finite", show(self.f)));
         }
+        counts_within(&[
+            ("iterations", self.iterations),
+            ("phase1_iterations", self.phase1_iterations),
+            ("evaluations", self.evaluations),
+        ])?;
         if self.evaluations < self.iterations {
             return Err(format!(
                 "evaluations: {} for {} iterations (each takes at least one)",
@@ -554,6 +559,21 @@ impl OptResult {
         Ok(())
     }
 }
+
+/// A count read back is one a run can reach: far below where adding to it
+/// wraps (a re-signed checkpoint's 2⁶⁴ − 1 evaluations wrapped to a small
+/// count in the result).
+pub(crate) fn counts_within(counts: &[(&str, usize)]) -> Result<(), String> {
+    match counts.iter().find(|(_, v)| *v > MAX_COUNT) {
+        Some((name, v)) => Err(format!(
+            "{name}: {v} is more than any run counts (at most {MAX_COUNT})"
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Iterations or evaluations of a run at most (2⁵⁰: centuries of slews).
+pub const MAX_COUNT: usize = 1 << 50;
 
 /// A point read back is finite and inside the problem's bounds.
 pub(crate) fn within_bounds<P: NlpProblem + ?Sized>(x: &[f64], p: &P) -> Result<(), String> {

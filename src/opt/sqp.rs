@@ -184,6 +184,25 @@ impl SqpState {
                 self.iteration
             ));
         }
+        super::counts_within(&[
+            ("iteration", self.iteration),
+            ("evaluations", self.evaluations),
+            ("slow_iterations", self.slow_iterations),
+        ])?;
+        // The noise is the problem's own, or the estimate (capped at 1e-4).
+        let own_noise = p.noise();
+        if own_noise.is_some_and(|v| v != self.noise)
+            || (own_noise.is_none() && self.noise > super::fd::NOISE_MAX)
+        {
+            return Err(format!(
+                "noise = {}: not the problem's ({})",
+                show(self.noise),
+                own_noise.map_or_else(
+                    || format!("an estimate of at most {}", show(super::fd::NOISE_MAX)),
+                    show
+                )
+            ));
+        }
         Ok(())
     }
 }

@@ -161,6 +161,22 @@ pub const MAX_MULTISTART: usize = 1024;
 /// smooth: a few hundred points describe any of them.
 pub const MAX_TABLE_POINTS: usize = 1000;
 
+/// The absolute tolerance at least (rad; rates ×10, integrals ×0.01).
+pub const MIN_ATOL: f64 = 1e-15;
+
+/// The stability margin a design may ask for at most (1/s).
+pub const MAX_STABILITY_MARGIN: f64 = 1e3;
+
+/// A positive objective weight at least and at most: far from the ends of
+/// the floats, so that weighted metrics (and designs many orders better
+/// than case 1) stay normal numbers.
+pub const WEIGHT_RANGE: (f64, f64) = (1e-100, 1e100);
+
+/// Strain gauges per link at most: each is an output, so a gain per motor
+/// for the optimiser (and a difference column per gain), while output
+/// feedback of N modes needs about N gauges (at most 12 modes).
+pub const MAX_GAUGES: usize = 16;
+
 /// Reads a design (laws and gains) from a design file — `design.json` as a
 /// design run writes it, or a hand-written one without `format` — or from
 /// a design run's `result.json` (its `design`). Errors name the file and
@@ -379,6 +395,17 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
         );
     }
     c.positive("simulation.atol", s.atol);
+    if s.atol > 0.0 && s.atol < MIN_ATOL {
+        c.fail(
+            "simulation.atol",
+            format!(
+                "{} rad: at least {} rad (a state at rest at 0 rad would need a step error below \
+                 the round-off of angles of order one, and the first step never passes)",
+                show(s.atol),
+                show(MIN_ATOL)
+            ),
+        );
+    }
     if p.plant.is_some() && s.atol > 0.0 {
         // Overshoot (limit 1 % of the slew) must be resolved: the angle
         // tolerance may be at most 1e-4 of the slew.
@@ -466,8 +493,9 @@ pub fn check_law(path: &str, law: &LawSpec, m: f64, span: Option<f64>) -> Vec<Fi
                 c.fail(
                     format!("{path}.hyperbolic.c1"),
                     format!(
-                        "c1 = {:.6} rad must exceed the design margin m = {m:.6} rad (n is singular at θ = −c1)",
-                        c1.rad()
+                        "c1 = {} rad must exceed the design margin m = {} rad (n is singular at θ = −c1)",
+                        show(c1.rad()),
+                        show(m)
                     ),
                 );
             } else {
@@ -804,8 +832,20 @@ fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> us
         &format!("{path}.strain_gauge_v_per_strain"),
         s.strain_gauge_v_per_strain,
     );
+    let many = |c: &mut Checker, field: &str, n: usize| {
+        if n > MAX_GAUGES {
+            c.fail(
+                format!("{path}.{field}"),
+                format!(
+                    "{n} gauges: at most {MAX_GAUGES} (each is an output and a gain per motor to \
+                     design; a gauge per mode is what the feedback can use)"
+                ),
+            );
+        }
+    };
     match (&s.gauge_positions_m, &s.gauge_positions_fraction) {
         (Some(x), None) => {
+            many(c, "gauge_positions_m", x.len());
             for (i, &xi) in x.iter().enumerate() {
                 if !(xi >= 0.0 && xi <= length) {
                     c.fail(
@@ -821,6 +861,7 @@ fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> us
             x.len()
         }
         (None, Some(f)) => {
+            many(c, "gauge_positions_fraction", f.len());
             for (i, &fi) in f.iter().enumerate() {
                 if !(0.0..=1.0).contains(&fi) {
                     c.fail(
@@ -999,8 +1040,9 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
         c.fail(
             "design.c1_bounds",
             format!(
-                "lower bound {} rad must exceed the design margin {max_margin} rad",
-                d.c1_bounds.lo
+                "lower bound {} rad must exceed the design margin {} rad",
+                show(d.c1_bounds.lo),
+                show(max_margin)
             ),
         );
     }
@@ -1008,7 +1050,10 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
         if !(rho.is_finite() && (1.0..=1e4).contains(&rho)) {
             c.fail(
                 "design.time_maxima.ks.rho",
-                format!("must be in [1, 1e4] (a sharpness per unit of the constraint's limit), got {rho}"),
+                format!(
+                    "must be in [1, 1e4] (a sharpness per unit of the constraint's limit), got {}",
+                    show(rho)
+                ),
             );
         }
     }
@@ -1018,7 +1063,11 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
     } else if n_lo >= n_hi {
         c.fail(
             "design.n0_bounds",
-            format!("bounds crossed: lower {n_lo} ≥ upper {n_hi}"),
+            format!(
+                "bounds crossed: lower {} ≥ upper {}",
+                show(n_lo),
+                show(n_hi)
+            ),
         );
     } else {
         for (i, p) in pairs.iter().enumerate() {
@@ -1047,6 +1096,17 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
     for (k, &w) in &d.objective {
         if !(w.is_finite() && w >= 0.0) {
             c.fail(format!("design.objective.{k}"), "weight must be ≥ 0");
+        } else if w != 0.0 && !(WEIGHT_RANGE.0..=WEIGHT_RANGE.1).contains(&w) {
+            c.fail(
+                format!("design.objective.{k}"),
+                format!(
+                    "weight {} is 0 or between {} and {} (only the weights' ratios matter: \
+                     the objective is normalised by case 1's)",
+                    show(w),
+                    show(WEIGHT_RANGE.0),
+                    show(WEIGHT_RANGE.1)
+                ),
+            );
         }
     }
     let k = &d.constraints;
@@ -1060,6 +1120,17 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
         "design.constraints.min_stability_margin_per_s",
         k.min_stability_margin_per_s,
     );
+    if k.min_stability_margin_per_s > MAX_STABILITY_MARGIN {
+        c.fail(
+            "design.constraints.min_stability_margin_per_s",
+            format!(
+                "{} /s: at most {} /s (every pole of the loop, the beam's modes among them, \
+                 faster than 1 ms: no design meets it, and the optimiser would search for minutes)",
+                show(k.min_stability_margin_per_s),
+                show(MAX_STABILITY_MARGIN)
+            ),
+        );
+    }
     if !(1..=MAX_MULTISTART).contains(&d.multistart) {
         c.fail(
             "design.multistart",

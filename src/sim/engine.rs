@@ -295,16 +295,21 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
     if yt.iter().any(|v| !v.is_finite()) {
         return Err(IntegrateError::NonFinite(horizon).into());
     }
+    let motors = structure.motors();
     let joints = std::array::from_fn(|j| {
         let settled = accs[j].in_band();
-        accs[j].finish(
+        let mut m = accs[j].finish(
             horizon,
             yt[2 * D + j],
             yt[2 * D + J + 1 + j],
             yt[2 * D + 2 * J + 1 + j],
             yt[2 * D + 3 * J + 1 + j],
             settled,
-        )
+        );
+        // The parabolic refinement of a peak overshoots the amplifier's
+        // flat top where the voltage saturates: |ea| ≤ e_max holds exactly.
+        m.peak_voltage = m.peak_voltage.min(motors[j].e_max);
+        m
     });
     Ok(EngineRun {
         joints,
