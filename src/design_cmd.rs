@@ -66,8 +66,6 @@ pub(crate) fn set_threads(threads: Option<usize>) -> Result<(), Failure> {
         })
 }
 
-/// One run per output folder: its lock (a folder held by a live run is
-/// refused, exit 2), and what a killed run left there cleared.
 /// A problem without a design section given to a design run (bad input).
 fn no_design(path: &Path) -> Failure {
     Failure {
@@ -79,6 +77,8 @@ fn no_design(path: &Path) -> Failure {
     }
 }
 
+/// One run per output folder: its lock (a folder held by a live run is
+/// refused, exit 2), and what a killed run left there cleared.
 pub(crate) fn claim_output(dir: &Path) -> Result<OutputLock, Failure> {
     let lock = OutputLock::claim(dir).map_err(|e| Failure {
         code: match e {

@@ -16,6 +16,18 @@ pub fn show(v: f64) -> String {
     }
 }
 
+/// A residual in a report's sentence or table, to three digits. One that
+/// is not finite is written to result.json as null and read back as NaN,
+/// so inf and NaN read alike ("not finite") and a report drawn again from
+/// the file says what the run said.
+pub fn sci(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.2e}")
+    } else {
+        "not finite".into()
+    }
+}
+
 /// Gauss–Legendre nodes and weights on [−1, 1] (Newton on Pₙ, Golub-free).
 pub fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
     let mut x = vec![0.0; n];

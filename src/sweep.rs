@@ -753,8 +753,9 @@ pub fn merge(shards: Vec<ShardOutput>) -> Result<SweepResult, MergeError> {
             pending.push((r, at));
         }
     }
-    // Each record's checks make its verification slews again: the points
-    // in parallel, the first refusal in the shards' order.
+    // Each record's own checks make its verification slews again: the
+    // points in parallel, after every record's identity was checked above,
+    // and the first refusal of those in the shards' order.
     let checked: Vec<Result<(), String>> = pending
         .par_iter()
         .map(|(r, _)| check_record(&points, r))
@@ -824,9 +825,11 @@ fn check_record(points: &Points, r: &PointRecord) -> Result<(), String> {
     problem.uncertainty.clear();
     let study = crate::study::Study::new(&problem)
         .map_err(|e| format!("a designed point whose problem makes no study: {e}"))?;
-    if !(case1_objective.is_finite() && *case1_objective > 0.0) {
+    let (lo, hi) = crate::design::run::OBJECTIVE_RANGE;
+    if !(lo..=hi).contains(case1_objective) {
         return Err(format!(
-            "outcome.designed.case1_objective: {case1_objective:e}, the normalisation, must be positive"
+            "outcome.designed.case1_objective: {case1_objective:e}, the normalisation, must lie \
+             between {lo:e} and {hi:e} (a run refuses any other)"
         ));
     }
     let labels = study.circular().output_labels();

@@ -175,6 +175,7 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
         }
         None => base_run(
             &base,
+            &a.problem,
             &dir.join("base"),
             &points.base_hash,
             &interrupt,
@@ -257,6 +258,7 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
 /// base that cannot be designed leaves the points their own starts.
 fn base_run(
     base: &problem::ProblemSpec,
+    file: &Path,
     dir: &Path,
     hash: &str,
     interrupt: &Arc<AtomicBool>,
@@ -300,13 +302,14 @@ fn base_run(
         }),
         // Bad input of the base run is bad input of the sweep: every shard
         // must start from the same base optimum, never silently without it.
-        Err(
-            e @ (DesignError::BadCheckpoint(_)
-            | DesignError::Scenario(_)
-            | DesignError::Objective(_)),
-        ) => Err(Failure {
+        Err(e @ (DesignError::BadCheckpoint(_) | DesignError::Scenario(_))) => Err(Failure {
             code: 2,
             msg: format!("{}: base run: {e}", dir.display()),
+        }),
+        // The weights are the problem file's.
+        Err(e @ DesignError::Objective(_)) => Err(Failure {
+            code: 2,
+            msg: format!("{}: {e}", file.display()),
         }),
         Err(e) => {
             eprintln!(

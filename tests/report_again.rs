@@ -69,6 +69,46 @@ fn a_report_drawn_again_is_the_one_the_run_wrote() {
     assert_eq!(std::fs::read(out.join("result.json")).unwrap(), result);
 }
 
+/// The committed two-joint run and the one with a robust case 6 are drawn
+/// again, byte for byte, by this build: every check `report` makes of a
+/// result (the cases' optimiser accounts among them: two pairs' variable
+/// names, case 5's gains alone, case 6's robust design) holds on them.
+#[test]
+fn committed_two_joint_and_robust_runs_are_drawn_again() {
+    for name in ["two_beam", "one_beam_uncertain"] {
+        let d = tmp(&format!("committed_{name}"));
+        let src = Path::new("results").join(name);
+        let written = drawn(&src);
+        std::fs::copy(src.join("result.json"), d.join("result.json")).unwrap();
+        let o = slewgear(&[
+            "report",
+            &format!("problems/{name}.json"),
+            "--out",
+            d.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        // What report draws (design.json and design_robust.json are the
+        // run's own) is what the run drew.
+        let again = drawn(&d);
+        assert!(again.iter().any(|(n, _)| n == "report.md"), "{name}");
+        assert!(
+            again.len() + 2 >= written.len(),
+            "{name}: {} files",
+            again.len()
+        );
+        for (n, b) in &again {
+            let a = written.iter().find(|(m, _)| m == n).map(|(_, a)| a);
+            assert!(a == Some(b), "{name}: {n} differs when drawn again");
+        }
+    }
+}
+
 /// Each committed result.json deserialises into the result type and
 /// serialises back to the same bytes: no field is lost or rounded, so a
 /// report drawn from it can only be the run's.

@@ -217,7 +217,7 @@ pub struct Price {
 /// Case 1's weighted objective at least and at most: it normalises every
 /// design's, and designs many orders better or worse must stay normal
 /// floats (a weight of 1e-318 quantised the objective to a few levels).
-const OBJECTIVE_RANGE: (f64, f64) = (1e-150, 1e150);
+pub(crate) const OBJECTIVE_RANGE: (f64, f64) = (1e-150, 1e150);
 
 /// Multipliers below this (scaled) are solver noise, not prices.
 const MIN_PRICED_MULTIPLIER: f64 = 1e-6;
@@ -357,17 +357,6 @@ impl Comparison {
     }
 }
 
-/// A KKT residual in a verdict's sentence. One that is not finite is
-/// written to result.json as null and read back as NaN, so the sentence
-/// says the same of inf and NaN (`report` re-derives it from the file).
-fn kkt_text(kkt: f64) -> String {
-    if kkt.is_finite() {
-        format!("{kkt:.2e}")
-    } else {
-        "not finite".into()
-    }
-}
-
 impl RunVerdict {
     fn of(cases: &[CaseResult], verify_rtol: f64) -> Self {
         let mut problems = Vec::new();
@@ -379,7 +368,7 @@ impl RunVerdict {
                     c.id,
                     c.name,
                     o.status.describe(),
-                    kkt_text(o.kkt_residual),
+                    crate::num::sci(o.kkt_residual),
                     o.iterations
                 ));
             }
@@ -2052,12 +2041,12 @@ mod tests {
     #[test]
     fn a_kkt_residual_reads_back_to_the_same_sentence() {
         // inf is written as null, and null reads back as NaN.
-        assert_eq!(kkt_text(f64::INFINITY), kkt_text(f64::NAN));
+        assert_eq!(crate::num::sci(f64::INFINITY), crate::num::sci(f64::NAN));
         let text = serde_json::to_string(&f64::INFINITY).unwrap();
         let back: f64 =
             crate::num::f64_or_nan(&mut serde_json::Deserializer::from_str(&text)).unwrap();
-        assert_eq!(kkt_text(back), kkt_text(f64::INFINITY));
-        assert_eq!(kkt_text(1.9e-3), "1.90e-3");
+        assert_eq!(crate::num::sci(back), crate::num::sci(f64::INFINITY));
+        assert_eq!(crate::num::sci(1.9e-3), "1.90e-3");
     }
 
     #[test]

@@ -1026,7 +1026,11 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
         } else if b.lo >= b.hi {
             c.fail(
                 &path,
-                format!("bounds crossed: lower {} ≥ upper {} (rad)", b.lo, b.hi),
+                format!(
+                    "bounds crossed: lower {} ≥ upper {} (rad)",
+                    show(b.lo),
+                    show(b.hi)
+                ),
             );
         } else if b.lo <= 0.0 {
             c.fail(&path, "c1 and c2 must stay positive: lower bound ≤ 0");
@@ -1100,7 +1104,7 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
             c.fail(
                 format!("design.objective.{k}"),
                 format!(
-                    "weight {} is 0 or between {} and {} (only the weights' ratios matter: \
+                    "weight {}: must be 0 or between {} and {} (only the weights' ratios matter: \
                      the objective is normalised by case 1's)",
                     show(w),
                     show(WEIGHT_RANGE.0),

@@ -312,7 +312,7 @@ fn optimiser_section(s: &mut String, r: &DesignResult) {
         if let Some(o) = &k.optimiser {
             let _ = writeln!(
                 s,
-                "| {} {} | {} | {} | {} ({}) | {} ({}) | {} | {:.2e} | {:.2e} |",
+                "| {} {} | {} | {} | {} ({}) | {} ({}) | {} | {} | {} |",
                 k.id,
                 k.name,
                 o.status.describe(),
@@ -322,8 +322,8 @@ fn optimiser_section(s: &mut String, r: &DesignResult) {
                 o.iterations,
                 o.phase1_iterations,
                 o.evaluations,
-                o.kkt_residual,
-                o.max_violation
+                crate::num::sci(o.kkt_residual),
+                crate::num::sci(o.max_violation)
             );
         }
     }
