@@ -144,15 +144,43 @@ pub fn run(
         // is this problem's (then there is nothing to do) or another's.
         let done = slewgear::fsutil::read_input_text(&result_path)
             .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+        let hash = done
+            .as_ref()
             .and_then(|v| v.get("problem_hash")?.as_str().map(str::to_string));
-        return if done.as_deref() == Some(problem_hash(&p).as_str()) {
+        return if hash.as_deref() == Some(problem_hash(&p).as_str()) {
             println!(
                 "{}: nothing to resume — {} holds this problem's finished run (run without --resume to redo it)",
                 p.name,
                 result_path.display()
             );
-            Ok(())
+            // The finished run's exit code, as the run itself ended: a
+            // retry loop of `--resume` must not read success from a run
+            // that did not converge or verify.
+            let verdict = done.as_ref().and_then(|v| v.get("verdict"));
+            let ok = verdict
+                .and_then(|v| v.get("all_converged_and_verified")?.as_bool())
+                .unwrap_or(false);
+            if ok {
+                Ok(())
+            } else {
+                let problems: Vec<&str> = verdict
+                    .and_then(|v| v.get("problems")?.as_array())
+                    .map(|a| a.iter().filter_map(|p| p.as_str()).collect())
+                    .unwrap_or_default();
+                Err(Failure {
+                    code: 4,
+                    msg: format!(
+                        "{}: the finished run did not converge or verify (exit 4): {}",
+                        p.name,
+                        if problems.is_empty() {
+                            "its result.json holds no verdict".to_string()
+                        } else {
+                            problems.join("; ")
+                        }
+                    ),
+                })
+            }
         } else {
             Err(Failure {
                 code: 2,

@@ -81,6 +81,13 @@ pub fn output_folder(arg: &str) -> Result<PathBuf, String> {
                 break;
             }
             Ok(_) => return Err(format!("{} is a file, not a folder", p.display())),
+            // A dangling link: no folder can be made where it stands.
+            Err(e)
+                if e.kind() == std::io::ErrorKind::NotFound
+                    && std::fs::symlink_metadata(p).is_ok_and(|m| m.file_type().is_symlink()) =>
+            {
+                return Err(format!("{} is a link to a missing folder", p.display()))
+            }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
             Err(e) => return Err(format!("{}: {e}", p.display())),
         }
@@ -265,20 +272,54 @@ fn start_time(pid: u32) -> Option<u64> {
     rest.split_whitespace().nth(19)?.parse().ok()
 }
 
-/// Whether a process is running (Linux: its /proc entry exists; elsewhere
-/// every holder counts as alive, so a lock is never taken from a live run).
+/// Whether a process is running (Linux: its /proc entry exists and its
+/// state is not zombie or dead — a killed holder stays a zombie until its
+/// parent reaps it, and a retry right after the kill found the folder
+/// held; elsewhere every holder counts as alive, so a lock is never taken
+/// from a live run).
 fn process_alive(pid: u32) -> bool {
     let proc_root = Path::new("/proc");
-    if proc_root.join("self").exists() {
-        proc_root.join(pid.to_string()).exists()
-    } else {
-        true
+    if !proc_root.join("self").exists() {
+        return true;
+    }
+    match std::fs::read_to_string(proc_root.join(pid.to_string()).join("stat")) {
+        Ok(stat) => {
+            let state = stat
+                .rfind(')')
+                .and_then(|i| stat[i + 1..].split_whitespace().next());
+            !matches!(state, Some("Z" | "X" | "x"))
+        }
+        Err(_) => proc_root.join(pid.to_string()).exists(),
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A killed child that its parent has not reaped yet (a zombie) holds
+    /// no folder.
+    #[test]
+    fn a_zombie_is_not_alive() {
+        let mut child = std::process::Command::new("sleep")
+            .arg("30")
+            .spawn()
+            .unwrap();
+        let pid = child.id();
+        assert!(process_alive(pid));
+        child.kill().unwrap();
+        // Not reaped yet: a zombie until `wait`.
+        let t = std::time::Instant::now();
+        while process_alive(pid) && t.elapsed().as_secs() < 10 {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        assert!(
+            !process_alive(pid),
+            "a killed, unreaped child counts as alive"
+        );
+        assert!(std::path::Path::new(&format!("/proc/{pid}")).exists());
+        child.wait().unwrap();
+    }
 
     #[test]
     fn temporaries_are_recognised() {

@@ -426,6 +426,38 @@ pub fn warm_start_from(path: &Path, base_hash: &str) -> Result<WarmStart, FieldE
     })
 }
 
+/// A warm start given by `--start` fits the base problem: each case's x
+/// has the variables of the base's design of that case, all finite (a
+/// start of another length was dropped without a word, and the points
+/// started from their own problems).
+pub fn check_warm_start(path: &Path, base: &ProblemSpec, w: &WarmStart) -> Result<(), FieldError> {
+    let bad = |field: &str, reason: String| FieldError {
+        path: field.into(),
+        reason: format!("{}: {reason}", path.display()),
+    };
+    let study = crate::study::Study::new(base)
+        .map_err(|e| bad("", format!("the base problem makes no study: {e}")))?;
+    for (i, gears, x) in [
+        (2, GearVariables::Ratio, &w.case3),
+        (3, GearVariables::Hyperbolic, &w.case4),
+    ] {
+        let Some(x) = x else { continue };
+        let n = crate::design::SlewDesign::new(&study, gears, 1.0)
+            .map_or(0, |d| d.variable_names().len());
+        if x.len() != n || !x.iter().all(|v| v.is_finite()) {
+            return Err(bad(
+                &format!("cases[{i}].optimiser.x"),
+                format!(
+                    "{} values; case {}'s design of the base problem has {n}, all finite",
+                    x.len(),
+                    i + 1
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// The warm start of a design run held in memory.
 pub fn warm_start_of(r: &DesignResult) -> WarmStart {
     let x = |i: usize| r.cases.get(i)?.optimiser.as_ref().map(|o| o.x.clone());

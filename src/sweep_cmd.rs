@@ -12,8 +12,8 @@ use slewgear::fsutil::write_atomic;
 use slewgear::problem::{self, FieldError};
 use slewgear::report::sweep::write_sweep;
 use slewgear::sweep::{
-    merge, read_shard, warm_start_from, warm_start_of, Axis, Grid, MergeError, PointRecord, Points,
-    Shard, ShardManifest, SweepResult, SHARD_FORMAT,
+    check_warm_start, merge, read_shard, warm_start_from, warm_start_of, Axis, Grid, MergeError,
+    PointRecord, Points, Shard, ShardManifest, SweepResult, SHARD_FORMAT,
 };
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -171,7 +171,10 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
     // The warm start: a given base result, or the base problem's own run.
     let warm = match &a.start {
         Some(f) => {
-            Some(warm_start_from(f, &points.base_hash).map_err(|e| invalid("--start", vec![e]))?)
+            let w = warm_start_from(f, &points.base_hash)
+                .and_then(|w| check_warm_start(f, &base, &w).map(|()| w))
+                .map_err(|e| invalid("--start", vec![e]))?;
+            Some(w)
         }
         None => base_run(
             &base,
@@ -264,6 +267,10 @@ fn base_run(
     interrupt: &Arc<AtomicBool>,
     quiet: bool,
 ) -> Result<Option<WarmStart>, Failure> {
+    slewgear::fsutil::remove_temporaries(dir).map_err(|e| Failure {
+        code: 1,
+        msg: e.to_string(),
+    })?;
     let result = dir.join("result.json");
     if result.exists() {
         if let Ok(w) = warm_start_from(&result, hash) {
@@ -333,6 +340,12 @@ fn run_point(
     bar: &ProgressBar,
 ) -> Result<(PointRecord, bool), Failure> {
     let pdir = dir.join("points").join(format!("p{i:04}"));
+    // A killed run's temporary files (the shard folder is locked: nothing
+    // else writes here).
+    slewgear::fsutil::remove_temporaries(&pdir).map_err(|e| Failure {
+        code: 1,
+        msg: e.to_string(),
+    })?;
     let rec_path = pdir.join("point.json");
     let prob = points
         .problem(i)

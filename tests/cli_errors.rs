@@ -370,6 +370,11 @@ fn an_output_folder_that_is_a_file_is_a_bad_option() {
     // A folder nothing can be made in (it was exit 1, after the run's work
     // for robust and merge): /proc takes no new entries, even for root.
     let unwritable = std::path::PathBuf::from("/proc/slewgear_out");
+    // A link to a folder that does not exist: exit 1 with "File exists"
+    // once the command tried to make it.
+    let dangling = dir.join("dangling");
+    let _ = std::fs::remove_file(&dangling);
+    std::os::unix::fs::symlink(dir.join("nowhere/deeper"), &dangling).unwrap();
     for args in [
         vec!["design", "problems/one_beam.json", "--out"],
         vec!["simulate", "problems/one_beam.json", "--out"],
@@ -384,7 +389,7 @@ fn an_output_folder_that_is_a_file_is_a_bad_option() {
         ],
         vec!["merge", "results/one_beam-sweep-required_time_s", "--out"],
     ] {
-        for out in [&file, &under, &unwritable] {
+        for out in [&file, &under, &unwritable, &dangling] {
             let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
                 .args(&args)
                 .arg(out)
@@ -667,4 +672,39 @@ fn limits_a_run_cannot_work_with_are_refused() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("not finite"), "{err}");
     assert!(!err.contains("NaN"), "{err}");
+}
+
+/// Uncertainty that changes no slew a robust evaluation makes (a design
+/// carries its own gains), and a factor of a nominal 0: both were run and
+/// reported with a spread of 1e-17 and every constraint holding.
+#[test]
+fn uncertainty_that_varies_nothing_is_refused() {
+    let base: Value =
+        serde_json::from_str(&std::fs::read_to_string("problems/one_beam_uncertain.json").unwrap())
+            .unwrap();
+    let mut v = base.clone();
+    v["uncertainty"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"path": "control.lqr.r_diag[0]", "distribution": {"uniform": {"lo": 0.1, "hi": 10.0}}}));
+    let k = v["uncertainty"].as_array().unwrap().len() - 1;
+    rejected(
+        "uncertain_control",
+        v,
+        &format!("uncertainty[{k}].path"),
+        "only plant parameters can be uncertain",
+    );
+    // The payload's nominal inertia is 0 in this problem.
+    let mut v = base;
+    v["uncertainty"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"path": "plant.one_beam.payload.inertia_kg_m2", "relative": true, "distribution": {"uniform": {"lo": 0.5, "hi": 2.0}}}));
+    let k = v["uncertainty"].as_array().unwrap().len() - 1;
+    rejected(
+        "relative_zero",
+        v,
+        &format!("uncertainty[{k}].relative"),
+        "nominal value is 0",
+    );
 }

@@ -242,20 +242,18 @@ fn damaged_edited_and_random_checkpoints_are_refused() {
     // The intact checkpoint resumes to the end.
     std::fs::write(&ck, &good).unwrap();
     let o = design(&prob, &out, &["--resume"]);
-    assert!(
-        matches!(o.status.code(), Some(0) | Some(4)),
-        "{}",
-        stderr(&o)
-    );
+    let finished = o.status.code();
+    assert!(matches!(finished, Some(0) | Some(4)), "{}", stderr(&o));
     assert!(out.join("result.json").exists());
     assert!(!ck.exists());
-    // Resuming a finished folder does nothing and says so.
+    // Resuming a finished folder does nothing, says so, and exits as the
+    // run did.
     let before = std::fs::metadata(out.join("result.json"))
         .unwrap()
         .modified()
         .unwrap();
     let o = design(&prob, &out, &["--resume"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(o.status.code(), finished, "{}", stderr(&o));
     assert!(String::from_utf8_lossy(&o.stdout).contains("nothing to resume"));
     let after = std::fs::metadata(out.join("result.json"))
         .unwrap()
@@ -591,4 +589,36 @@ fn the_peak_voltage_never_exceeds_the_amplifier() {
     assert!(peak <= e_max, "{peak} V above {e_max} V");
     // It does saturate (the test would pass vacuously otherwise).
     assert!(peak > 0.999 * e_max, "{peak} V");
+}
+
+/// `--resume` on a folder holding this problem's finished run exits as
+/// that run did: 4 when a case did not converge or verify (it said 0, and
+/// a retry loop of `--resume` read success), 0 when every case did.
+#[test]
+fn resuming_a_finished_run_gives_its_own_exit_code() {
+    let dir = tmp("resume_done");
+    let good: Value = serde_json::from_str(
+        &std::fs::read_to_string("results/one_beam_payload/result.json").unwrap(),
+    )
+    .unwrap();
+    let mut failed = good.clone();
+    let sentence =
+        "case 3 (circular_optimised) did not converge: stalled, KKT 1.90e-3 after 9 iterations";
+    failed["verdict"] = json!({"all_converged_and_verified": false, "problems": [sentence]});
+    for (v, code) in [(&good, 0), (&failed, 4)] {
+        std::fs::write(dir.join("result.json"), v.to_string()).unwrap();
+        let o = run(&[
+            "design",
+            "problems/one_beam_payload.json",
+            "--out",
+            dir.to_str().unwrap(),
+            "--resume",
+            "--quiet",
+        ]);
+        assert_eq!(o.status.code(), Some(code), "{}", stderr(&o));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("nothing to resume"));
+        if code == 4 {
+            assert!(stderr(&o).contains(sentence), "{}", stderr(&o));
+        }
+    }
 }

@@ -137,7 +137,20 @@ fn sharded_and_resumed_sweeps_equal_the_whole_one_and_merge_refuses_bad_sets() {
     let o = slewgear(&args);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
+    // A killed run's temporary files in a point's folder and the base's
+    // are removed when the sweep resumes (they were left for ever).
+    let stale = [
+        resumed.join("points/p0001/.checkpoint.json.tmp999999"),
+        resumed.join("base/.result.json.tmp999999"),
+    ];
+    for f in &stale {
+        std::fs::create_dir_all(f.parent().unwrap()).unwrap();
+        std::fs::write(f, "partial").unwrap();
+    }
     finished(&slewgear(&[&args[..], &["--resume"]].concat()));
+    for f in &stale {
+        assert!(!f.exists(), "{} left", f.display());
+    }
     assert_same_outputs(&whole, &resumed);
     // Another sweep into the same folder is refused.
     let o = slewgear(&[
@@ -304,6 +317,30 @@ fn bad_sweep_options_are_clear_errors() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("another problem"), "{}", stderr(&o));
+    // This problem's result with a start of the wrong length (it was
+    // dropped without a word, and the points started from their own).
+    let mut edited: serde_json::Value =
+        serde_json::from_slice(&std::fs::read("results/one_beam/result.json").unwrap()).unwrap();
+    edited["cases"][3]["optimiser"]["x"] = serde_json::json!([1.0, 2.0]);
+    let start = dir.join("short_start.json");
+    std::fs::write(&start, edited.to_string()).unwrap();
+    let o = slewgear(&[
+        "sweep",
+        "problems/one_beam.json",
+        "--vary",
+        "slew.required_time_s=5:7:2",
+        "--start",
+        s(&start),
+        "--out",
+        s(&dir.join("short")),
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("cases[3].optimiser.x") && stderr(&o).contains("2 values"),
+        "{}",
+        stderr(&o)
+    );
     // A folder that is no shard.
     let o = slewgear(&["merge", s(&dir.join("nothing"))]);
     assert_eq!(o.status.code(), Some(2));

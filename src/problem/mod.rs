@@ -688,9 +688,19 @@ fn check_uncertainty(c: &mut Checker, p: &ProblemSpec) {
                 format!("{at}.path"),
                 format!("`{}` names no number of this problem file", u.path),
             ),
-            Some(_) if !u.path.starts_with("plant.") && !u.path.starts_with("control.") => c.fail(
+            Some(_) if !u.path.starts_with("plant.") => c.fail(
                 format!("{at}.path"),
-                "only plant and control parameters can be uncertain",
+                "only plant parameters can be uncertain: a design carries its own gains, so \
+                 control settings (the LQR's weights, the problem's gains) change no slew a \
+                 robust evaluation or design makes",
+            ),
+            Some(v) if u.relative && v == 0.0 => c.fail(
+                format!("{at}.relative"),
+                format!(
+                    "a factor of `{}`, whose nominal value is 0, varies nothing: give the \
+                     range absolutely",
+                    u.path
+                ),
             ),
             Some(_)
                 if pointer(&u.path)
