@@ -177,6 +177,27 @@ fn cam_dxf_round_trips_the_pitch_curves_and_closes_the_outline() {
         }
         let outline = outline.expect("CAM_OUTLINE polyline");
         assert!(outline.is_closed(), "{cam}: the cam outline is closed");
+        // The header's extents bound the drawing ("zoom to extents"): every
+        // outline point inside, and the box no larger than the outline's
+        // with the pivot's 1 mm circle.
+        let (lo, hi) = (
+            &d.header.minimum_drawing_extents,
+            &d.header.maximum_drawing_extents,
+        );
+        let (mut bx, mut by) = ((-1.0f64, 1.0f64), (-1.0f64, 1.0f64));
+        for v in &outline.vertices {
+            assert!(
+                v.x >= lo.x && v.x <= hi.x && v.y >= lo.y && v.y <= hi.y,
+                "{cam}"
+            );
+            bx = (bx.0.min(v.x), bx.1.max(v.x));
+            by = (by.0.min(v.y), by.1.max(v.y));
+        }
+        assert!(
+            hi.x - lo.x <= bx.1 - bx.0 + 1.0 && hi.y - lo.y <= by.1 - by.0 + 1.0,
+            "{cam}"
+        );
+        assert!(hi.x - lo.x > 10.0, "{cam}: extents {lo:?} to {hi:?}");
         assert!(centre, "{cam}: pivot marked at the origin");
         // The outline is the pivot, then the CSV's points (same to 1e-6 mm).
         let v = &outline.vertices;

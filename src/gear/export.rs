@@ -99,6 +99,24 @@ pub fn cam_dxf(g: &SlewGear, driving: bool) -> dxf::Drawing {
     // LWPOLYLINE needs R14 or later; R2000 is read by every CAD tool.
     drawing.header.version = dxf::enums::AcadVersion::R2000;
     drawing.header.default_drawing_units = dxf::enums::Units::Millimeters;
+    // The drawing's extents ($EXTMIN, $EXTMAX: a CAD tool's "zoom to
+    // extents" reads them; the crate writes 0, 0): the outline, the slew's
+    // range and the pivot's 1 mm circle.
+    let (lo, hi) = outline
+        .vertices
+        .iter()
+        .chain(&used.vertices)
+        .map(|v| (v.x, v.y))
+        .chain([(-1.0, -1.0), (1.0, 1.0)])
+        .fold(
+            (
+                (f64::INFINITY, f64::INFINITY),
+                (f64::NEG_INFINITY, f64::NEG_INFINITY),
+            ),
+            |(lo, hi), (x, y)| ((lo.0.min(x), lo.1.min(y)), (hi.0.max(x), hi.1.max(y))),
+        );
+    drawing.header.minimum_drawing_extents = dxf::Point::new(lo.0, lo.1, 0.0);
+    drawing.header.maximum_drawing_extents = dxf::Point::new(hi.0, hi.1, 0.0);
     for (layer, e) in [
         (LAYER_OUTLINE, EntityType::LwPolyline(outline)),
         (LAYER_PITCH, EntityType::LwPolyline(used)),
