@@ -535,6 +535,17 @@ pub struct PointRecord {
     pub values: Vec<f64>,
     pub problem_hash: String,
     pub outcome: PointOutcome,
+    /// [`start_hash`] of the base optimum the point's run started from, so
+    /// that `merge` refuses a point copied from a sweep with another
+    /// `--start` (records written before this field have none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub started_from: Option<String>,
+}
+
+/// The hash of a sweep's warm start (none: every point from its own
+/// problem's start), as points and shard manifests carry it.
+pub fn start_hash(w: Option<&WarmStart>) -> String {
+    format!("{:016x}", fnv1a(json(&w).unwrap_or_default().as_bytes()))
 }
 
 impl PointRecord {
@@ -567,6 +578,7 @@ impl PointRecord {
             index: i,
             values: points.grid.values(i),
             problem_hash: r.problem_hash.clone(),
+            started_from: None,
             outcome: PointOutcome::Designed {
                 all_converged_and_verified: r.verdict.all_converged_and_verified,
                 problems: r.verdict.problems.clone(),
@@ -584,6 +596,7 @@ impl PointRecord {
             index: i,
             values: points.grid.values(i),
             problem_hash,
+            started_from: None,
             outcome: PointOutcome::Failed { reason },
         }
     }
@@ -773,6 +786,15 @@ pub fn merge(shards: Vec<ShardOutput>) -> Result<SweepResult, MergeError> {
                     hashes.len()
                 )));
             };
+            if r.started_from
+                .as_ref()
+                .is_some_and(|h| *h != start_hash(m0.warm_start.as_ref()))
+            {
+                return Err(MergeError::Refused(format!(
+                    "{at}/point.json: started from another base optimum than its shard's (a point of a \
+                     sweep with another --start)"
+                )));
+            }
             if &r.problem_hash != expected || r.values != grid.values(r.index) {
                 return Err(MergeError::Refused(format!(
                     "{at}: computed from another problem (hash {}; point {} of this sweep, {}, is {})",

@@ -414,6 +414,10 @@ fn run_point(
         }
         Err(e) => PointRecord::failed(points, i, hash, e.to_string()),
     };
+    let rec = PointRecord {
+        started_from: Some(slewgear::sweep::start_hash(warm)),
+        ..rec
+    };
     write_atomic(&rec_path, &json_bytes(&rec)).map_err(io_at(&rec_path))?;
     Ok((rec, true))
 }

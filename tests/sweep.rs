@@ -355,7 +355,7 @@ fn bad_sweep_options_are_clear_errors() {
 #[test]
 fn merge_refuses_point_records_their_problem_contradicts() {
     let src = Path::new("results/one_beam-sweep-required_time_s");
-    let edits: [(&str, serde_json::Value, &str); 11] = [
+    let edits: [(&str, serde_json::Value, &str); 12] = [
         (
             "/outcome/designed/cases/0/objective",
             serde_json::json!(-1.0),
@@ -414,6 +414,12 @@ fn merge_refuses_point_records_their_problem_contradicts() {
             serde_json::json!(u64::MAX),
             "cases[1].evaluations",
         ),
+        // A point of a sweep that started from another base optimum.
+        (
+            "/started_from",
+            serde_json::json!("0123456789abcdef"),
+            "started from another base optimum",
+        ),
     ];
     for (k, (pointer, value, needle)) in edits.into_iter().enumerate() {
         let dir = tmp(&format!("merge_edit{k}"));
@@ -428,8 +434,12 @@ fn merge_refuses_point_records_their_problem_contradicts() {
         }
         let f = shard.join("points/p0003/point.json");
         let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&f).unwrap()).unwrap();
-        *v.pointer_mut(pointer)
-            .unwrap_or_else(|| panic!("{pointer}")) = value;
+        if pointer == "/started_from" {
+            v["started_from"] = value;
+        } else {
+            *v.pointer_mut(pointer)
+                .unwrap_or_else(|| panic!("{pointer}")) = value;
+        }
         std::fs::write(&f, v.to_string()).unwrap();
         let o = slewgear(&["merge", s(&shard), "--out", s(&dir.join("merged"))]);
         assert_eq!(o.status.code(), Some(2), "{pointer}: {}", stderr(&o));
