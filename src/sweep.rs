@@ -939,17 +939,9 @@ fn check_record(points: &Points, r: &PointRecord) -> Result<(), String> {
                 c.evaluations, c.iterations
             ));
         }
-        let variables = crate::design::SlewDesign::new(
-            &study,
-            match c.id {
-                3 => GearVariables::Ratio,
-                5 => GearVariables::Fixed,
-                _ => GearVariables::Hyperbolic,
-            },
-            1.0,
-        )
-        .map(|d| d.variable_names())
-        .unwrap_or_default();
+        let variables = crate::design::SlewDesign::new(&study, GearVariables::of_case(c.id), 1.0)
+            .map(|d| d.variable_names())
+            .unwrap_or_default();
         if let Some(v) = c.at_bounds.iter().find(|v| !variables.contains(v)) {
             return Err(format!(
                 "{at}.at_bounds: `{v}` is no variable of a case-{} design",

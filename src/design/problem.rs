@@ -210,6 +210,19 @@ pub enum GearVariables {
     Fixed,
 }
 
+impl GearVariables {
+    /// What an optimised case of a design run varies: case 3 the circular
+    /// ratios, case 5 only the gains (case 3's pairs), cases 4 and 6 the
+    /// hyperbolic laws.
+    pub fn of_case(id: u8) -> Self {
+        match id {
+            3 => GearVariables::Ratio,
+            5 => GearVariables::Fixed,
+            _ => GearVariables::Hyperbolic,
+        }
+    }
+}
+
 /// Optimiser rows per window of a form.
 fn rows_per_window(form: TimeMaxima) -> usize {
     match form {

@@ -1243,11 +1243,7 @@ fn check_account(study: &Study, i: usize, c: &CaseResult) -> Result<(), DesignEr
         return Ok(());
     };
     let bad = |m: String| Err(DesignError::BadResult(format!("cases[{i}].optimiser.{m}")));
-    let gears = match c.id {
-        3 => GearVariables::Ratio,
-        5 => GearVariables::Fixed,
-        _ => GearVariables::Hyperbolic,
-    };
+    let gears = GearVariables::of_case(c.id);
     let dp = SlewDesign::new(study, gears, 1.0).ok_or(DesignError::NoDesign)?;
     let n = dp.variable_names().len();
     if o.x.len() != n || !o.x.iter().all(|v| v.is_finite()) {

@@ -308,7 +308,9 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
         );
         // The parabolic refinement of a peak overshoots the amplifier's
         // flat top where the voltage saturates: |ea| ≤ e_max holds exactly.
-        m.peak_voltage = m.peak_voltage.min(motors[j].e_max);
+        if m.peak_voltage > motors[j].e_max {
+            m.peak_voltage = motors[j].e_max;
+        }
         m
     });
     Ok(EngineRun {
