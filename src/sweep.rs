@@ -442,8 +442,8 @@ pub fn check_warm_start(path: &Path, base: &ProblemSpec, w: &WarmStart) -> Resul
         (3, GearVariables::Hyperbolic, &w.case4),
     ] {
         let Some(x) = x else { continue };
-        let n = crate::design::SlewDesign::new(&study, gears, 1.0)
-            .map_or(0, |d| d.variable_names().len());
+        let design = crate::design::SlewDesign::new(&study, gears, 1.0);
+        let n = design.as_ref().map_or(0, |d| d.variable_names().len());
         if x.len() != n || !x.iter().all(|v| v.is_finite()) {
             return Err(bad(
                 &format!("cases[{i}].optimiser.x"),
@@ -451,6 +451,22 @@ pub fn check_warm_start(path: &Path, base: &ProblemSpec, w: &WarmStart) -> Resul
                     "{} values; case {}'s design of the base problem has {n}, all finite",
                     x.len(),
                     i + 1
+                ),
+            ));
+        }
+        // A start outside the base's box is no optimum of it (an edited
+        // file): clamped, it would start the points elsewhere unsaid.
+        let Some(d) = design else { continue };
+        let ((lo, hi), names) = (crate::opt::NlpProblem::bounds(&d), d.variable_names());
+        if let Some(j) = (0..n).find(|&j| !(lo[j] <= x[j] && x[j] <= hi[j])) {
+            return Err(bad(
+                &format!("cases[{i}].optimiser.x[{j}]"),
+                format!(
+                    "{} = {} is outside the base problem's bounds [{}, {}]",
+                    names[j],
+                    crate::num::show(x[j]),
+                    crate::num::show(lo[j]),
+                    crate::num::show(hi[j])
                 ),
             ));
         }

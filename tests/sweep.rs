@@ -341,6 +341,29 @@ fn bad_sweep_options_are_clear_errors() {
         "{}",
         stderr(&o)
     );
+    // A start outside the base's box (it was clamped without a word).
+    let mut edited: serde_json::Value =
+        serde_json::from_slice(&std::fs::read("results/one_beam/result.json").unwrap()).unwrap();
+    edited["cases"][3]["optimiser"]["x"][1] = serde_json::json!(1e3);
+    let start = dir.join("far_start.json");
+    std::fs::write(&start, edited.to_string()).unwrap();
+    let o = slewgear(&[
+        "sweep",
+        "problems/one_beam.json",
+        "--vary",
+        "slew.required_time_s=5:7:2",
+        "--start",
+        s(&start),
+        "--out",
+        s(&dir.join("far")),
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("cases[3].optimiser.x[1]") && stderr(&o).contains("outside"),
+        "{}",
+        stderr(&o)
+    );
     // A folder that is no shard.
     let o = slewgear(&["merge", s(&dir.join("nothing"))]);
     assert_eq!(o.status.code(), Some(2));
