@@ -330,24 +330,49 @@ fn sqp_raises_the_penalty_instead_of_claiming_infeasibility() {
     }
 }
 
-/// The extended Rosenbrock function in n variables (its minimum 0 at
-/// x = 1), declaring the noise of a design run's slews (1e-10: forward
-/// steps of 1e-5) and its own scale, so f″ ≈ 800 at the minimum makes the
-/// forward differences' error ~4e-3, far above the KKT tolerance.
-struct Rosenbrock(usize);
+/// The extended Rosenbrock function in n variables with valley walls of
+/// steepness a (Σ a(xᵢ₊₁ − xᵢ²)² + (1 − xᵢ)², its minimum 0 at x = 1),
+/// declaring a noise level (1e-10, a design run's slews: forward steps of
+/// 1e-5) and its own scale. With a = 100, f″ ≈ 800 at the minimum makes
+/// the forward differences' error ~4e-3, far above the KKT tolerance.
+struct Rosenbrock {
+    n: usize,
+    a: f64,
+    noise: f64,
+}
+
+impl Rosenbrock {
+    fn standard(n: usize) -> Self {
+        Rosenbrock {
+            n,
+            a: 100.0,
+            noise: 1e-10,
+        }
+    }
+
+    fn gradient(&self, x: &[f64]) -> Vec<f64> {
+        let mut g = vec![0.0; self.n];
+        for i in 0..self.n - 1 {
+            let t = x[i + 1] - x[i] * x[i];
+            g[i] += -4.0 * self.a * t * x[i] - 2.0 * (1.0 - x[i]);
+            g[i + 1] += 2.0 * self.a * t;
+        }
+        g
+    }
+}
 
 impl NlpProblem for Rosenbrock {
     fn num_vars(&self) -> usize {
-        self.0
+        self.n
     }
     fn num_ineq(&self) -> usize {
         0
     }
     fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        (vec![-5.0; self.0], vec![5.0; self.0])
+        (vec![-5.0; self.n], vec![5.0; self.n])
     }
     fn noise(&self) -> Option<f64> {
-        Some(1e-10)
+        Some(self.noise)
     }
     fn objective_scale(&self) -> Option<f64> {
         Some(1.0)
@@ -355,7 +380,7 @@ impl NlpProblem for Rosenbrock {
     fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
         let f = x
             .windows(2)
-            .map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2))
+            .map(|w| self.a * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2))
             .sum();
         Ok(Evaluation {
             f,
@@ -365,13 +390,65 @@ impl NlpProblem for Rosenbrock {
     }
 }
 
+/// `converged` on forward differences too coarse for the KKT test: the
+/// standard Rosenbrock function (noise 1e-10) ended `converged` at
+/// |∇f|∞ = 4.0e-3, and with walls 100× steeper and noise 1e-8 at f = 0.40,
+/// |∇f|∞ = 1.0 — the differences' own error, ½h·f″. The claim is now tested
+/// again on central differences at the same step h = √ε when B says the
+/// forward ones are too coarse, so a `converged` run's true gradient is
+/// within the tolerance plus the central differences' error h²|f‴|/6,
+/// |f‴| ≈ 24a near x = 1; allowed twice that, 2(1e-5 + 4h²a) (measured
+/// 5.8e-6 and 4.0e-4 against 2.0e-5 and 8.2e-4).
+#[test]
+fn converged_is_not_claimed_on_differences_too_coarse_for_the_test() {
+    let settings = SqpSettings::builder()
+        .kkt_tolerance(1e-5)
+        .max_iterations(500)
+        .build()
+        .unwrap();
+    for p in [
+        Rosenbrock::standard(2),
+        Rosenbrock {
+            n: 2,
+            a: 1e4,
+            noise: 1e-8,
+        },
+    ] {
+        let r = Sqp::new(settings.clone())
+            .unwrap()
+            .minimize(&p, &[-1.2, 1.0], &mut []);
+        if r.status == Status::Converged {
+            let h2 = p.noise;
+            let worst = p
+                .gradient(&r.x)
+                .iter()
+                .fold(0.0, |w: f64, g| w.max(g.abs()));
+            assert!(
+                worst <= 2.0 * (1e-5 + 4.0 * h2 * p.a),
+                "a = {}: converged at |∇f| = {worst:e} (f = {:e})",
+                p.a,
+                r.f
+            );
+        } else {
+            assert!(
+                matches!(r.status, Status::Stalled | Status::MaxIterations),
+                "a = {}: {:?}",
+                p.a,
+                r.status
+            );
+        }
+    }
+}
+
 /// A crawl steered by forward-difference error: accepted steps that gain
 /// nothing, which only reset B, so the run crawled to `max_iterations`
 /// with f stuck at 2e-5 (n = 8, 10, 16; 500 iterations). Central
-/// differences are now the crawl's first remedy, and each run reaches the
-/// minimum (f < 1e-7: the differences' accuracy leaves f ≈ 5e-9) and ends
-/// honestly — `converged`, or `stalled` where central differences still
-/// cannot meet 1e-5 on this curvature.
+/// differences are now the crawl's first remedy. At their textbook step
+/// ε^⅓ = 4.6e-4 their own error h²f‴/6 left f ≈ 5e-9 and |∇f| ≈ 9e-5
+/// (n = 10 `converged` there, n = 8 and 16 `stalled`); at the forward
+/// step √ε, as now, each run converges to a true KKT point: |∇f|∞ ≤ 6.1e-6
+/// measured, twice the tolerance allowed (the truncation at h = 1e-5 is
+/// 4e-8, and the function has no noise).
 #[test]
 fn a_crawl_on_forward_differences_switches_to_central() {
     let settings = SqpSettings::builder()
@@ -383,15 +460,16 @@ fn a_crawl_on_forward_differences_switches_to_central() {
         let x0: Vec<f64> = (0..n)
             .map(|i| if i % 2 == 0 { -1.2 } else { 1.0 })
             .collect();
-        let r = Sqp::new(settings.clone())
-            .unwrap()
-            .minimize(&Rosenbrock(n), &x0, &mut []);
-        assert!(r.f < 1e-7, "n = {n}: f = {:e} ({:?})", r.f, r.status);
-        assert!(
-            matches!(r.status, Status::Converged | Status::Stalled),
-            "n = {n}: {:?}",
-            r.status
-        );
+        let r =
+            Sqp::new(settings.clone())
+                .unwrap()
+                .minimize(&Rosenbrock::standard(n), &x0, &mut []);
+        assert_eq!(r.status, Status::Converged, "n = {n}: {r:?}");
+        let worst = Rosenbrock::standard(n)
+            .gradient(&r.x)
+            .iter()
+            .fold(0.0, |w: f64, g| w.max(g.abs()));
+        assert!(worst <= 2e-5, "n = {n}: |∇f| = {worst:e} (f = {:e})", r.f);
     }
 }
 

@@ -3,7 +3,7 @@
 //! estimates, non-finite values become failed evaluations, and trial points
 //! near the current one use the problem's derivative context.
 
-use super::fd::jacobian;
+use super::fd::{jacobian, relative_step};
 use super::{DerivativeContext, EvalError, Evaluation, FdSettings, Jacobian, NlpProblem};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -46,6 +46,13 @@ impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
         }
         self.central = true;
         true
+    }
+
+    /// The relative step of forward differences in use, `None` when the
+    /// differences are central or the Jacobian analytic.
+    pub fn forward_step(&self, x: &[f64]) -> Option<f64> {
+        let forward = !(self.central || self.fd.central) && self.p.jacobian(x).is_none();
+        forward.then(|| relative_step(&self.fd, self.noise))
     }
 
     fn check(&self, e: Evaluation) -> Result<Evaluation, EvalError> {
@@ -94,6 +101,15 @@ impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
             return j;
         }
         let mut fd = self.fd.clone();
+        // Forward differences switched to central keep their step √ε: the
+        // switch is to drop their O(h·f″) error, and central's own step
+        // ε^⅓ (46× longer at the slews' ε = 1e-10) trades it for
+        // O(h²·f‴), the larger on strongly curved rows — two_beam_payload's
+        // circular case then ran out of iterations at KKT 1.1e-3, and
+        // Rosenbrock's ended at |∇f| = 9e-5 instead of 6e-6.
+        if self.central && !fd.central && fd.relative_step.is_none() {
+            fd.relative_step = Some(relative_step(&fd, self.noise));
+        }
         fd.central |= self.central;
         jacobian(
             self.p,

@@ -77,6 +77,17 @@ pub fn estimate_noise<P: NlpProblem + ?Sized>(
 /// The noise estimate at most: beyond it a difference is no derivative.
 pub const NOISE_MAX: f64 = 1e-4;
 
+/// The relative difference step: the settings' own, else from the noise
+/// level (√ε forward, ε^⅓ central); a column's step is it times
+/// max(|xⱼ|, 1).
+pub fn relative_step(fd: &FdSettings, noise: f64) -> f64 {
+    fd.relative_step.unwrap_or(if fd.central {
+        noise.max(1e-16).cbrt()
+    } else {
+        noise.max(1e-16).sqrt()
+    })
+}
+
 /// Jacobians at x by finite differences around `base` (the evaluation at x).
 /// A difference whose one side fails (an error or a non-finite value) falls
 /// back to the other side, one-sided; `need_f`: false lets f be non-finite
@@ -94,11 +105,7 @@ pub fn jacobian<P: NlpProblem + ?Sized>(
 ) -> Result<Jacobian, EvalError> {
     let n = x.len();
     let (lo, hi) = p.bounds();
-    let rel = fd.relative_step.unwrap_or(if fd.central {
-        noise.max(1e-16).cbrt()
-    } else {
-        noise.max(1e-16).sqrt()
-    });
+    let rel = relative_step(fd, noise);
     let usable = |e: &Evaluation| {
         (!need_f || e.f.is_finite())
             && e.g.iter().all(|v| v.is_finite())

@@ -34,7 +34,12 @@
 //! Ten accepted steps in a row that gain nothing measurable while the KKT
 //! test is far off (a crawl) take the same remedies in the same order:
 //! forward differences whose O(h·f″) error exceeds the tolerance steer the
-//! QP as surely as a B that lost the problem's shape.
+//! QP as surely as a B that lost the problem's shape. Differences switched
+//! to central keep the forward step √ε (the point is to drop the O(h·f″)
+//! term, not to lengthen the step).
+//! A KKT test passed on forward differences is taken only where their
+//! error, ½hⱼ|Bⱼⱼ|, is within the tolerance; elsewhere the differences
+//! become central and the test is made again on them.
 //! A run whose QP keeps its elastic variables positive while the step
 //! vanishes has found a local minimum of infeasibility: `infeasible`.
 
@@ -432,6 +437,9 @@ impl Sqp {
                 s.lambda_h.clone_from(&m.lambda_h);
                 s.bound_multipliers.clone_from(&m.mu);
                 if s.kkt <= set.kkt_tolerance && viol <= tol {
+                    if self.differences_too_coarse(s, ctx) {
+                        continue;
+                    }
                     // Converged on a frozen discretisation made elsewhere:
                     // the point's own must agree with it (to
                     // `context_agreement` in f and every g), else the
@@ -729,11 +737,42 @@ impl Sqp {
         if !(s.kkt <= self.settings.kkt_tolerance) {
             return Some(Status::Stalled);
         }
+        if self.differences_too_coarse(s, ctx) {
+            return None;
+        }
         match self.own_discretisation_agrees(s, ctx) {
             Some(true) => Some(Status::Converged),
             Some(false) => None,
             None => Some(Status::Stalled),
         }
+    }
+
+    /// Whether a KKT test just passed rests on forward differences too
+    /// coarse for it; if so they become central (the Jacobian at the point
+    /// is made again) and the test must be passed again. A forward
+    /// difference of step hⱼ errs in ∂L/∂xⱼ by about ½hⱼ|∂²L/∂xⱼ²|, and B
+    /// is the estimate of ∇²L at hand: where that error exceeds the KKT
+    /// tolerance the test measured the differences, not the point
+    /// (Rosenbrock's function with the slews' noise, steps of 1e-5, was
+    /// `converged` with |∇f| = 4e-3, the error ½·1e-5·800).
+    fn differences_too_coarse<P: NlpProblem + ?Sized>(
+        &self,
+        s: &mut SqpState,
+        ctx: &mut Counted<'_, P>,
+    ) -> bool {
+        let Some(h) = ctx.forward_step(&s.x) else {
+            return false;
+        };
+        let error = (0..s.x.len())
+            .map(|j| 0.5 * h * s.x[j].abs().max(1.0) * s.b[(j, j)].abs())
+            .fold(0.0, f64::max);
+        if !(error > self.settings.kkt_tolerance) || !ctx.go_central(&s.x) {
+            return false;
+        }
+        if let Ok(j) = ctx.derivatives(&s.x, &s.e) {
+            s.jac = j;
+        }
+        true
     }
 
     /// After no progress: forward differences become central (their error
