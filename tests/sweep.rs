@@ -234,6 +234,31 @@ fn sharded_and_resumed_sweeps_equal_the_whole_one_and_merge_refuses_bad_sets() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A one_beam sweep started from the committed one_beam result with case
+/// 4's x edited by `edit` (the file and the output under `dir/name…`).
+fn sweep_from_edited_start(
+    dir: &Path,
+    name: &str,
+    edit: impl FnOnce(&mut serde_json::Value),
+) -> Output {
+    let mut r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read("results/one_beam/result.json").unwrap()).unwrap();
+    edit(&mut r["cases"][3]["optimiser"]["x"]);
+    let start = dir.join(format!("{name}_start.json"));
+    std::fs::write(&start, r.to_string()).unwrap();
+    slewgear(&[
+        "sweep",
+        "problems/one_beam.json",
+        "--vary",
+        "slew.required_time_s=5:7:2",
+        "--start",
+        s(&start),
+        "--out",
+        s(&dir.join(name)),
+        "--quiet",
+    ])
+}
+
 #[test]
 fn bad_sweep_options_are_clear_errors() {
     let dir = tmp("options");
@@ -319,22 +344,7 @@ fn bad_sweep_options_are_clear_errors() {
     assert!(stderr(&o).contains("another problem"), "{}", stderr(&o));
     // This problem's result with a start of the wrong length (it was
     // dropped without a word, and the points started from their own).
-    let mut edited: serde_json::Value =
-        serde_json::from_slice(&std::fs::read("results/one_beam/result.json").unwrap()).unwrap();
-    edited["cases"][3]["optimiser"]["x"] = serde_json::json!([1.0, 2.0]);
-    let start = dir.join("short_start.json");
-    std::fs::write(&start, edited.to_string()).unwrap();
-    let o = slewgear(&[
-        "sweep",
-        "problems/one_beam.json",
-        "--vary",
-        "slew.required_time_s=5:7:2",
-        "--start",
-        s(&start),
-        "--out",
-        s(&dir.join("short")),
-        "--quiet",
-    ]);
+    let o = sweep_from_edited_start(&dir, "short", |x| *x = serde_json::json!([1.0, 2.0]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("cases[3].optimiser.x") && stderr(&o).contains("2 values"),
@@ -342,22 +352,7 @@ fn bad_sweep_options_are_clear_errors() {
         stderr(&o)
     );
     // A start outside the base's box (it was clamped without a word).
-    let mut edited: serde_json::Value =
-        serde_json::from_slice(&std::fs::read("results/one_beam/result.json").unwrap()).unwrap();
-    edited["cases"][3]["optimiser"]["x"][1] = serde_json::json!(1e3);
-    let start = dir.join("far_start.json");
-    std::fs::write(&start, edited.to_string()).unwrap();
-    let o = slewgear(&[
-        "sweep",
-        "problems/one_beam.json",
-        "--vary",
-        "slew.required_time_s=5:7:2",
-        "--start",
-        s(&start),
-        "--out",
-        s(&dir.join("far")),
-        "--quiet",
-    ]);
+    let o = sweep_from_edited_start(&dir, "far", |x| x[1] = serde_json::json!(1e3));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("cases[3].optimiser.x[1]") && stderr(&o).contains("outside"),
