@@ -297,7 +297,12 @@ fn ks_sharpness_out_of_range() {
 
 #[test]
 fn every_time_maxima_form_is_accepted() {
-    for form in [json!("both"), json!("peaks"), json!({"ks": {"rho": 100.0}})] {
+    for form in [
+        json!("peaks_then_ks"),
+        json!("both"),
+        json!("peaks"),
+        json!({"ks": {"rho": 100.0}}),
+    ] {
         let mut v = base();
         v["design"]["time_maxima"] = form.clone();
         let (code, err) = check_text("time_maxima", &serde_json::to_string(&v).unwrap());

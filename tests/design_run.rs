@@ -67,10 +67,18 @@ fn design_is_verified_reproducible_and_resumable() {
         .constraints
         .iter()
         .all(|c| c.name.kind != ConstraintKind::ResidualTip || !c.active));
-    // The default tries both forms of the time maxima and says which won.
+    // The default tries the peaks (KS where they fail) and says which form
+    // each optimised case's result is in.
     for c in &a.cases[2..] {
         let form = c.optimiser.as_ref().unwrap().time_maxima;
-        assert_ne!(form, slewgear::problem::TimeMaxima::Both, "case {}", c.id);
+        assert!(
+            matches!(
+                form,
+                slewgear::problem::TimeMaxima::Peaks | slewgear::problem::TimeMaxima::Ks { .. }
+            ),
+            "case {}: {form:?}",
+            c.id
+        );
     }
     // `auto` measured both integrators and kept one that meets the scoring
     // accuracy (on one_beam DOPRI5 at rtol 1e-7 is ~4e-4 off, DOP853 ~5e-5).

@@ -3,6 +3,8 @@
 //! in m²·s; 0.1 % above its figures, 1 % for the payload, whose script
 //! modelled the payload's rotary inertia slightly differently).
 
+mod common;
+
 use slewgear::design::{run_design, DesignOptions};
 
 fn design(name: &str) -> slewgear::design::DesignResult {
@@ -163,4 +165,55 @@ fn unshipped_variants_converge_and_verify() {
     design_changed("light_hub", |v| {
         v["plant"]["one_beam"]["hub_inertia_kg_m2"] = serde_json::json!(0.01);
     });
+}
+
+/// The default choice of form (`peaks_then_ks`) runs the candidate peaks,
+/// and KS only for a case the peaks did not bring to a converged, verified
+/// optimum. On the tiny problem every case the peaks alone converge and
+/// verify is theirs bit for bit, at their cost; held to 3 iterations no
+/// case converges, and case 3 (which depends on no other case) costs
+/// exactly both forms' runs.
+#[test]
+fn the_default_form_runs_ks_only_where_the_peaks_fail() {
+    use slewgear::problem::TimeMaxima;
+    let dir = std::env::temp_dir().join(format!("slewgear_fallback_{}", std::process::id()));
+    let peaks = slewgear::problem::load(&common::tiny_problem(&dir)).unwrap();
+    let with = |form: TimeMaxima| {
+        let mut p = peaks.clone();
+        p.design.as_mut().unwrap().time_maxima = form;
+        p
+    };
+    let fallback = with(TimeMaxima::default());
+    assert_eq!(TimeMaxima::default(), TimeMaxima::PeaksThenKs);
+    let go = |tag: &str, p: &slewgear::problem::ProblemSpec, iterations: Option<usize>| {
+        let mut o = DesignOptions::new(dir.join(tag));
+        if let Some(n) = iterations {
+            o.optimiser.max_iterations = n;
+        }
+        run_design(p, &o, &mut |_, _| {}).unwrap()
+    };
+    let a = go("peaks", &peaks, None);
+    let b = go("fallback", &fallback, None);
+    let ok = |c: &slewgear::design::CaseResult| {
+        c.feasible && c.optimiser.as_ref().unwrap().status.is_converged()
+    };
+    assert!(
+        a.cases[2..5].iter().all(ok),
+        "the peaks alone must converge here"
+    );
+    for (x, y) in a.cases[2..5].iter().zip(&b.cases[2..5]) {
+        let (ox, oy) = (x.optimiser.as_ref().unwrap(), y.optimiser.as_ref().unwrap());
+        assert_eq!(oy.time_maxima, TimeMaxima::Peaks, "case {}", x.id);
+        assert_eq!(ox.x, oy.x, "case {}", x.id);
+        assert_eq!(ox.evaluations, oy.evaluations, "case {}", x.id);
+    }
+    let short = |tag: &str, p| go(tag, p, Some(3)).cases[2].clone();
+    let (p3, k3, f3) = (
+        short("peaks3", &peaks),
+        short("ks3", &with(TimeMaxima::Ks { rho: 100.0 })),
+        short("fallback3", &fallback),
+    );
+    assert!(!ok(&p3), "3 iterations must not converge");
+    let cost = |c: &slewgear::design::CaseResult| c.optimiser.as_ref().unwrap().evaluations;
+    assert_eq!(cost(&f3), cost(&p3) + cost(&k3));
 }

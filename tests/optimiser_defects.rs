@@ -494,3 +494,87 @@ fn grg_follows_curved_active_constraints_without_zigzag() {
     // 28 here; a zigzag needs hundreds.
     assert!(r.iterations <= 60, "{} iterations", r.iterations);
 }
+
+/// A derivative context whose replay lies beyond its reach: within
+/// half a unit of the base it is the function, farther it reports
+/// f = −1000 (as a frozen discretisation far from its base reads peaks
+/// that are not there). The function, f = 0.01·x + 1000·max(0, −x − 0.5)³,
+/// rises steeply beyond x = −0.5 from the start x = 0.
+struct LyingReplay;
+
+impl LyingReplay {
+    fn truth(x: f64) -> f64 {
+        0.01 * x + 1000.0 * (-x - 0.5).max(0.0).powi(3)
+    }
+}
+
+impl NlpProblem for LyingReplay {
+    fn num_vars(&self) -> usize {
+        1
+    }
+    fn num_ineq(&self) -> usize {
+        0
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (vec![-10.0], vec![10.0])
+    }
+    fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        Ok(Evaluation {
+            f: Self::truth(x[0]),
+            g: vec![],
+            h: vec![],
+        })
+    }
+    fn noise(&self) -> Option<f64> {
+        Some(1e-15)
+    }
+    fn derivative_context(&self, x: &[f64]) -> Option<slewgear::opt::DerivativeContext> {
+        Some(Box::new(x[0]))
+    }
+    fn evaluate_near(
+        &self,
+        ctx: &slewgear::opt::DerivativeContext,
+        x: &[f64],
+    ) -> Result<Evaluation, EvalError> {
+        let base = *ctx.downcast_ref::<f64>().unwrap();
+        let f = if (x[0] - base).abs() <= 0.5 * base.abs().max(1.0) {
+            Self::truth(x[0])
+        } else {
+            -1000.0
+        };
+        Ok(Evaluation {
+            f,
+            g: vec![],
+            h: vec![],
+        })
+    }
+}
+
+/// A step accepted on a replay beyond the context's reach whose own
+/// evaluation then raised the merit a hundredfold stood: SQP went on from
+/// x = −1 (f = 125, from f = 0 at the start). Such a step is now
+/// rejected, the box shrinks to within reach, and no accepted iterate is
+/// above the start by more than max(1, |f₀|) in the scaled objective
+/// (0.01 here: the scale is |∇f(x₀)| = 0.01); the run converges to the
+/// minimum x* = −0.5 − √(0.01/3000).
+#[test]
+fn a_far_step_that_its_own_evaluation_refutes_is_rejected() {
+    let settings = SqpSettings::builder()
+        .initial_trust(1.0)
+        .context_refresh(0.5)
+        .kkt_tolerance(1e-6)
+        .build()
+        .unwrap();
+    let r = Sqp::new(settings)
+        .unwrap()
+        .minimize(&LyingReplay, &[0.0], &mut []);
+    let worst = r.history.iter().fold(f64::NEG_INFINITY, |w, h| w.max(h.f));
+    assert!(worst <= 0.01, "an accepted iterate at f = {worst}: {r:?}");
+    assert_eq!(r.status, Status::Converged, "{r:?}");
+    let xstar = -0.5 - (0.01f64 / 3000.0).sqrt();
+    assert!(
+        (r.x[0] - xstar).abs() < 1e-4,
+        "x = {} (x* = {xstar})",
+        r.x[0]
+    );
+}

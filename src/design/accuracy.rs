@@ -32,7 +32,10 @@ pub const SCORING_ACCURACY: f64 = 1e-4;
 pub fn for_form(study: &Study, form: TimeMaxima) -> SimSettings {
     let s = study.settings().clone();
     if study.problem().simulation.integrator == IntegratorSpec::Auto
-        && matches!(form, TimeMaxima::Peaks | TimeMaxima::Both)
+        && matches!(
+            form,
+            TimeMaxima::Peaks | TimeMaxima::Both | TimeMaxima::PeaksThenKs
+        )
     {
         return SimSettings {
             integrator: Method::Dopri5,

@@ -226,7 +226,7 @@ impl GearVariables {
 /// Optimiser rows per window of a form.
 fn rows_per_window(form: TimeMaxima) -> usize {
     match form {
-        TimeMaxima::Peaks | TimeMaxima::Both => CANDIDATES,
+        TimeMaxima::Peaks | TimeMaxima::Both | TimeMaxima::PeaksThenKs => CANDIDATES,
         TimeMaxima::Ks { .. } => 1,
     }
 }
@@ -716,7 +716,7 @@ pub fn evaluate_point(
             });
     // KS sharpness per unit of each signal: ρ over its constraint's scale.
     let ks: Vec<JointKs> = match form {
-        TimeMaxima::Peaks | TimeMaxima::Both => Vec::new(),
+        TimeMaxima::Peaks | TimeMaxima::Both | TimeMaxima::PeaksThenKs => Vec::new(),
         TimeMaxima::Ks { rho } => gears
             .iter()
             .map(|gear| {

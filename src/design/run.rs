@@ -1098,13 +1098,13 @@ fn optimise_verified(
     multistarts: usize,
     x0: &[f64],
 ) -> Result<(OptResult, usize, usize), DesignError> {
-    let forms = dp
+    let choice = dp
         .study
         .problem()
         .design
         .as_ref()
-        .map_or(TimeMaxima::Peaks, |d| d.time_maxima)
-        .forms();
+        .map_or(TimeMaxima::Peaks, |d| d.time_maxima);
+    let forms = choice.forms();
     let fresh = dp.extra_backoff.clone();
     let tol = run.feasibility_tolerance();
     type Found = ((OptResult, usize, usize), TimeMaxima, Vec<f64>, (u8, f64));
@@ -1131,6 +1131,9 @@ fn optimise_verified(
             .is_none_or(|b| score.0 < b.3 .0 || (score.0 == b.3 .0 && score.1 < b.3 .1));
         if better {
             best = Some((found, form, dp.extra_backoff.clone(), score));
+        }
+        if ok && choice.stops_at_success() {
+            break;
         }
     }
     let Some(((mut r, refine, agree), form, backoff, _)) = best else {
@@ -1186,7 +1189,16 @@ fn optimise_started(
         }
         Err(e) => return Err(e),
     };
-    if judged_ok(dp, &warm_run.0, tol, verify) {
+    let warm_ok = judged_ok(dp, &warm_run.0, tol, verify);
+    // Under `peaks_then_ks` a warm result in the fallback form means the
+    // peaks failed from the warm start: the problem's own start gets its
+    // chance in the peaks before that result stands (a sweep's heaviest
+    // payload point otherwise kept KS's case 3, 0.9 % above the peaks'
+    // optimum from the cold start).
+    let choice = dp.study.problem().design.as_ref().map(|d| d.time_maxima);
+    let fell_back =
+        choice.is_some_and(|c| c.stops_at_success() && Some(dp.form) != c.forms().first().copied());
+    if warm_ok && !fell_back {
         return Ok(warm_run);
     }
     let warm_state = (dp.form, dp.extra_backoff.clone());
@@ -1197,7 +1209,15 @@ fn optimise_started(
         warm_run.0.iterations + cold.0.iterations,
         warm_run.0.evaluations + cold.0.evaluations,
     );
-    let (mut r, refine, agree) = if cold_ok || rank(&cold.0, tol) < rank(&warm_run.0, tol) {
+    // Judged as the report judges: converged and verified first, then the
+    // lower objective.
+    let cold_better = match (cold_ok, warm_ok) {
+        (true, false) => true,
+        (false, true) => false,
+        (true, true) => cold.0.f < warm_run.0.f,
+        (false, false) => rank(&cold.0, tol) < rank(&warm_run.0, tol),
+    };
+    let (mut r, refine, agree) = if cold_better {
         cold
     } else {
         dp.set_form(warm_state.0);

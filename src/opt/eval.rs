@@ -95,6 +95,13 @@ impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
         Ok(fresh)
     }
 
+    /// Moves the base to an accepted point that was evaluated afresh.
+    pub fn rebase_evaluated(&mut self, x: &[f64]) {
+        if self.base.is_some() {
+            self.base = self.p.derivative_context(x);
+        }
+    }
+
     /// Jacobians at x (analytic where the problem has them).
     pub fn derivatives(&self, x: &[f64], e: &Evaluation) -> Result<Jacobian, EvalError> {
         if let Some(j) = self.p.jacobian(x) {

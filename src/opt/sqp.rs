@@ -26,7 +26,10 @@
 //!
 //! With a problem that has a derivative context (a frozen discretisation),
 //! the context is kept while the iterates stay within
-//! `context_refresh` of where it was made, and made afresh beyond.
+//! `context_refresh` of where it was made, and made afresh beyond; a step
+//! accepted there is evaluated on its own and rejected if that raises the
+//! merit by more than max(1, |φ₀|) (the replay it was judged on was no
+//! evaluation of it).
 //!
 //! When no step is accepted: forward differences become central (their
 //! error is the likely cause near a solution), then B is reset; after that
@@ -210,6 +213,20 @@ impl SqpState {
         }
         Ok(())
     }
+}
+
+/// The largest difference between two evaluations of one point (f and
+/// every g and h; scaled units).
+fn disagreement(a: &Evaluation, b: &Evaluation) -> f64 {
+    let worst = |u: &[f64], v: &[f64]| {
+        u.iter()
+            .zip(v)
+            .fold(0.0, |w, (p, q)| f64::max(w, (p - q).abs()))
+    };
+    (a.f - b.f)
+        .abs()
+        .max(worst(&a.g, &b.g))
+        .max(worst(&a.h, &b.h))
 }
 
 /// The penalty ρ at the start and at most (scaled units: f/s is of order
@@ -507,6 +524,28 @@ impl Sqp {
                 }
                 other => other,
             };
+            // A step accepted on a replay beyond the context's reach is
+            // evaluated afresh (the rebase needs that anyway). A replay far
+            // from its base keeps steps chosen for other dynamics and reads
+            // other peaks, so the two often differ by percent and the run
+            // goes on from the fresh values — but one whose own slew raises
+            // the merit by more than max(1, |φ₀|) was judged on no slew of
+            // its own and is rejected: one_beam_long's circular case once
+            // took a step of 19 on one (f 4.3 → 0 on the replay, the
+            // violation 3e-3 → 49 on its own slew) and never recovered.
+            let ratio = match ratio {
+                Some((r, _))
+                    if r >= set.armijo && ctx.base.is_some() && self.beyond_context(s, &xt) =>
+                {
+                    match ctx.eval(&xt) {
+                        Ok(ef) if merit(&ef, s.rho) <= merit0 + merit0.abs().max(1.0) => {
+                            Some((r, ef))
+                        }
+                        _ => None,
+                    }
+                }
+                other => other,
+            };
             match ratio {
                 Some((r, et)) if r >= set.armijo => {
                     if r > 0.75 && dir.at_trust {
@@ -662,6 +701,15 @@ impl Sqp {
         }
     }
 
+    /// Whether x is beyond the reach of the context made at `base_x`
+    /// (`context_refresh`, relative to max(1, |x|) per variable).
+    fn beyond_context(&self, s: &SqpState, x: &[f64]) -> bool {
+        let reach = self.settings.context_refresh;
+        x.iter()
+            .zip(&s.base_x)
+            .any(|(a, b)| (a - b).abs() > reach * b.abs().max(1.0))
+    }
+
     /// Whether the point's own discretisation agrees with the frozen one
     /// its values and KKT test were made on (to `context_agreement` in f
     /// and every g and h): trivially so without a context or where the
@@ -681,16 +729,7 @@ impl Sqp {
             .rebase(&x, s.e.clone())
             .and_then(|e| ctx.derivatives(&x, &e).map(|j| (e, j)))
             .ok()?;
-        let worst = |a: &[f64], b: &[f64]| {
-            a.iter()
-                .zip(b)
-                .fold(0.0, |w, (u, v)| f64::max(w, (u - v).abs()))
-        };
-        let gap = (e.f - s.e.f)
-            .abs()
-            .max(worst(&e.g, &s.e.g))
-            .max(worst(&e.h, &s.e.h));
-        if gap > self.settings.context_agreement {
+        if disagreement(&e, &s.e) > self.settings.context_agreement {
             s.base_x = x;
             s.e = e;
             s.jac = j;
@@ -811,15 +850,11 @@ impl Sqp {
         // Keep the context (a frozen discretisation) while the iterates stay
         // near the point it was made at: the problem is then one smooth
         // function, and the final iterations converge on it.
-        let far = xt
-            .iter()
-            .zip(&s.base_x)
-            .any(|(a, b)| (a - b).abs() > set.context_refresh * b.abs().max(1.0));
-        let fresh = if far { ctx.rebase(&xt, et) } else { Ok(et) };
-        let Ok(e_new) = fresh else {
-            return Err(stalled());
-        };
+        // A step that far was evaluated afresh already (see `iterate`).
+        let far = self.beyond_context(s, &xt);
+        let e_new = et;
         if far {
+            ctx.rebase_evaluated(&xt);
             s.base_x.clone_from(&xt);
         }
         let Ok(jac_new) = ctx.derivatives(&xt, &e_new) else {

@@ -428,8 +428,9 @@ pub struct DesignSpec {
     /// Number of deterministic multistart points (1 = the given start only).
     #[serde(default = "one_usize")]
     pub multistart: usize,
-    /// How the max-over-time constraints reach the optimiser: `"both"`
-    /// (default), `"peaks"` or `{"ks": {"rho": 100}}` (see the README).
+    /// How the max-over-time constraints reach the optimiser:
+    /// `"peaks_then_ks"` (default), `"both"`, `"peaks"` or
+    /// `{"ks": {"rho": 100}}` (see the README).
     #[serde(default)]
     pub time_maxima: TimeMaxima,
     /// Robust design (MODEL.md §9): adds case 6, the design optimised over
@@ -472,13 +473,15 @@ fn default_check_samples() -> usize {
 /// The smooth form of the max-over-time constraints (MODEL.md §7): per
 /// fixed window, the values of its largest local maxima at fixed sample
 /// numbers (an exchange method), or one Kreisselmeier–Steinhauser value of
-/// sharpness ρ per unit of the constraint's scale — or both, each case
-/// optimised in each form and the better converged, verified result kept
-/// (the default).
+/// sharpness ρ per unit of the constraint's scale — or a choice of both:
+/// the peaks, and KS only for a case the peaks did not bring to a
+/// converged, verified optimum (the default), or each case optimised in
+/// each form, the better converged, verified result kept.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum TimeMaxima {
     #[default]
+    PeaksThenKs,
     Both,
     Peaks,
     Ks {
@@ -486,13 +489,14 @@ pub enum TimeMaxima {
     },
 }
 
-/// The KS sharpness of the `both` choice.
+/// The KS sharpness of the `both` and `peaks_then_ks` choices.
 pub const KS_RHO: f64 = 100.0;
 
 impl TimeMaxima {
     /// How a report names the form.
     pub fn describe(self) -> String {
         match self {
+            TimeMaxima::PeaksThenKs => "candidate peaks, KS where they fail".into(),
             TimeMaxima::Both => "both".into(),
             TimeMaxima::Peaks => "candidate peaks".into(),
             TimeMaxima::Ks { rho } => format!("KS ρ = {rho}"),
@@ -502,9 +506,17 @@ impl TimeMaxima {
     /// The single forms a choice runs, in order.
     pub fn forms(self) -> Vec<TimeMaxima> {
         match self {
-            TimeMaxima::Both => vec![TimeMaxima::Peaks, TimeMaxima::Ks { rho: KS_RHO }],
+            TimeMaxima::Both | TimeMaxima::PeaksThenKs => {
+                vec![TimeMaxima::Peaks, TimeMaxima::Ks { rho: KS_RHO }]
+            }
             f => vec![f],
         }
+    }
+
+    /// Whether a case's first converged, verified form ends the choice
+    /// (the later forms run only where the earlier did not get there).
+    pub fn stops_at_success(self) -> bool {
+        self == TimeMaxima::PeaksThenKs
     }
 }
 

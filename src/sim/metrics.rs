@@ -52,6 +52,36 @@ impl PeakTracker {
     }
 }
 
+/// The largest value on [t0, t2] of the parabola through three samples:
+/// its vertex where that lies between them (a peak between samples), else
+/// the larger sample. Continuous in the samples (the vertex reaches the
+/// interval's end exactly where it leaves it), smooth while the vertex is
+/// inside — what a replay needs when a peak moves along its sample.
+fn parabola_max((t0, v0): (f64, f64), (t1, v1): (f64, f64), (t2, v2): (f64, f64)) -> f64 {
+    let (a, b) = (t1 - t0, t2 - t1);
+    let ends = v0.max(v1).max(v2);
+    if !(a > 0.0 && b > 0.0) {
+        return ends;
+    }
+    let (d0, d1) = ((v1 - v0) / a, (v2 - v1) / b);
+    let curv = (d1 - d0) / (a + b);
+    if !(curv < 0.0) {
+        return ends;
+    }
+    // The slope at t1 and the vertex's offset from it.
+    let slope = d0 + curv * a;
+    let offset = -slope / (2.0 * curv);
+    if offset < -a || offset > b {
+        return ends;
+    }
+    let peak = v1 - slope * slope / (4.0 * curv);
+    if peak.is_finite() {
+        peak.max(ends)
+    } else {
+        ends
+    }
+}
+
 /// Fixed time windows over [start, end): window k is
 /// [start + k·width, start + (k+1)·width), the last one closed at `end`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -139,7 +169,9 @@ pub struct JointProbes {
 
 /// The smooth form of a max over time (MODEL.md §7), as an exchange method
 /// for a semi-infinite constraint: fixed windows, and in each the values
-/// of its largest local maxima *at fixed sample numbers*. A run without
+/// of its largest local maxima *at fixed sample numbers* (each read as the
+/// parabola's peak through its sample and their neighbours, see
+/// `parabola_max`). A run without
 /// probes finds the candidates (and their values); a run that replays the
 /// same step sequence with those probes reports the values at the same
 /// samples — smooth functions of the design, where the maximum itself
@@ -150,8 +182,9 @@ pub struct WindowedPeak {
     windows: Windows,
     /// Find mode: per window, the best candidates so far (value, sample).
     best: Vec<[(f64, u64); CANDIDATES]>,
-    /// The last two samples in the current window (value, sample number).
-    prev: [Option<(f64, u64)>; 2],
+    /// The last two samples in the current window (time, value, sample
+    /// number).
+    prev: [Option<(f64, f64, u64)>; 2],
     window: usize,
     /// Probe mode: per window the sample numbers, and their values.
     probes: Option<PeakProbes>,
@@ -216,11 +249,26 @@ impl WindowedPeak {
             return;
         }
         if let Some(p) = &self.probes {
+            if w != self.window {
+                self.prev = [None, None];
+                self.window = w;
+            }
+            // A probe inside its window is read as find mode found it: the
+            // parabola's peak through it and its neighbours (once the next
+            // sample is in); at the window's edge, the sample itself.
+            if let [Some((t0, v0, _)), Some((t1, v1, k1))] = self.prev {
+                for (c, &s) in p.samples[w].iter().enumerate() {
+                    if s == k1 {
+                        self.values[w][c] = parabola_max((t0, v0), (t1, v1), (t, v));
+                    }
+                }
+            }
             for (c, &s) in p.samples[w].iter().enumerate() {
                 if s == k {
                     self.values[w][c] = v;
                 }
             }
+            self.prev = [self.prev[1], Some((t, v, k))];
             return;
         }
         if w != self.window {
@@ -228,22 +276,28 @@ impl WindowedPeak {
             self.window = w;
         }
         // A local maximum within the window (its first sample counts when
-        // it is not below the next one).
+        // it is not below the next one); inside the window its value is the
+        // parabola's peak through it and its neighbours — the sample alone
+        // misses a peak between samples by ~(ωδ)²/8 of its amplitude, 1e-4
+        // of a 28 Hz mode at the optimiser's sample spacing, which moved
+        // the constraints at every renewal of the discretisation.
         match self.prev {
             [None, None] => {}
-            [None, Some((v1, k1))] if v1 >= v => self.offer(w, v1, k1),
-            [Some((v0, _)), Some((v1, k1))] if v1 >= v0 && v1 >= v => self.offer(w, v1, k1),
+            [None, Some((_, v1, k1))] if v1 >= v => self.offer(w, v1, k1),
+            [Some((t0, v0, _)), Some((t1, v1, k1))] if v1 >= v0 && v1 >= v => {
+                self.offer(w, parabola_max((t0, v0), (t1, v1), (t, v)), k1)
+            }
             _ => {}
         }
-        self.prev = [self.prev[1], Some((v, k))];
+        self.prev = [self.prev[1], Some((t, v, k))];
     }
 
     /// The last sample of a window counts when it is not below the one
     /// before.
     fn close_window(&mut self) {
         match self.prev {
-            [Some((v0, _)), Some((v1, k1))] if v1 >= v0 => self.offer(self.window, v1, k1),
-            [None, Some((v1, k1))] => self.offer(self.window, v1, k1),
+            [Some((_, v0, _)), Some((_, v1, k1))] if v1 >= v0 => self.offer(self.window, v1, k1),
+            [None, Some((_, v1, k1))] => self.offer(self.window, v1, k1),
             _ => {}
         }
         self.prev = [None, None];
@@ -588,6 +642,56 @@ mod tests {
         // the parabola through the three best by O(spacing⁴) ≈ 1e-5.
         assert!(1.0 - raw > 1e-3);
         assert!((p.max - 1.0).abs() < 2e-5, "{}", p.max);
+    }
+
+    /// Windowed candidates are read as the parabola's peak through each
+    /// and its neighbours: within O(δ⁴) of the true maximum where the
+    /// sample alone misses by (ωδ)²/8; a replay with the probes gives the
+    /// found values bit for bit, and as the peak drifts past its sample the
+    /// replayed value stays continuous and smooth (second differences at
+    /// the level of the curvature, not of a jump).
+    #[test]
+    fn windowed_candidates_are_refined_between_samples() {
+        let w = Windows::covering(0.0, 2.0, 1.0);
+        // Uneven spacing (as the integrator's steps give), ~0.05 apart;
+        // crests of sin(3t + φ) fall between samples.
+        let times: Vec<f64> = (0..=40)
+            .map(|i| i as f64 * 0.05 + 0.01 * (i as f64 * 1.7).sin())
+            .collect();
+        let run = |phase: f64, probes: Option<&PeakProbes>| {
+            let mut p = WindowedPeak::new(w, probes);
+            for (k, &t) in times.iter().enumerate() {
+                p.push(t, (3.0 * t + phase).sin(), k as u64);
+            }
+            p.finish()
+        };
+        let phase = -3.0 * 0.875 + std::f64::consts::FRAC_PI_2;
+        let (found, probes) = run(phase, None);
+        // Window 0 holds the crest at t = 0.875: the best candidate is
+        // within 1e-4 of 1 (the best sample alone is ~1e-3 below).
+        let raw = times
+            .iter()
+            .filter(|t| **t < 1.0)
+            .map(|t| (3.0 * t + phase).sin())
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(1.0 - raw > 5e-4, "{raw}");
+        assert!((found[0] - 1.0).abs() < 1e-4, "{}", found[0]);
+        let (replayed, _) = run(phase, Some(&probes));
+        assert_eq!(
+            found.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            replayed.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+        // Drift the crest across two sample spacings on the base's probes.
+        let h = 2e-3;
+        let vals: Vec<f64> = (-50..=50)
+            .map(|i| run(phase + i as f64 * h, Some(&probes)).0[0])
+            .collect();
+        for k in 1..vals.len() - 1 {
+            let jump = (vals[k + 1] - vals[k]).abs();
+            assert!(jump < 10.0 * h, "step {k}: jump {jump}");
+            let second = (vals[k + 1] - 2.0 * vals[k] + vals[k - 1]) / (h * h);
+            assert!(second.abs() < 20.0, "step {k}: second difference {second}");
+        }
     }
 
     /// The KS form of a window: below its maximum, within ln(T_w/δ)/ρ of
