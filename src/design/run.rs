@@ -1516,20 +1516,28 @@ pub fn run_design(
     let mut dp4 =
         SlewDesign::new(&study, GearVariables::Hyperbolic, f_ref).ok_or(DesignError::NoDesign)?;
     let x4a = dp4.start_point();
-    let ((r3, refine3, agree3), (r4a, refine4a, agree4a)) = run.join(
-        || optimise_started(&run, "case3", &mut dp3, starts, &x3, warm.case3.as_ref()),
-        || optimise_started(&run, "case4", &mut dp4, starts, &x4a, warm.case4.as_ref()),
-    )?;
-    let (plant3, g3) = dp3.point(&r3.x);
     // Case 5: case 3's circular pairs with the ZVD-shaped reference, the
-    // gains re-optimised from case 3's with the shaper in the loop.
-    let mut dp5 = SlewDesign::gains_only(&study, plant3.clone(), f_ref, Some(&g3))
-        .ok_or(DesignError::NoDesign)?;
-    let x5 = r3.x[dp3.n_gear()..].to_vec();
+    // gains re-optimised from case 3's with the shaper in the loop. It
+    // needs only case 3, so it follows case 3 beside case 4 (case 4 takes
+    // about twice case 3's slews).
+    let case3_then_5 = || {
+        let r3 = optimise_started(&run, "case3", &mut dp3, starts, &x3, warm.case3.as_ref())?;
+        let (plant3, g3) = dp3.point(&r3.0.x);
+        let mut dp5 = SlewDesign::gains_only(&study, plant3, f_ref, Some(&g3))
+            .ok_or(DesignError::NoDesign)?;
+        let x5 = r3.0.x[dp3.n_gear()..].to_vec();
+        let r5 = optimise_verified(&run, "case5", &mut dp5, starts, &x5)?;
+        Ok((r3, dp5, r5))
+    };
+    let (((r3, refine3, agree3), dp5, (r5, refine5, agree5)), (r4a, refine4a, agree4a)) = run
+        .join(case3_then_5, || {
+            optimise_started(&run, "case4", &mut dp4, starts, &x4a, warm.case4.as_ref())
+        })?;
+    let (plant3, g3) = dp3.point(&r3.x);
     // If case 4's optimum loses to case 3, case 4 again from a nearly
     // circular hyperbolic pair at case 3's ratio (c1 at the upper bound,
     // c2 = n0·c1: n_g = n0 at the slew start, falling as 1/(1 + θ/c1)) with
-    // case 3's gains, beside case 5; the better one is kept — a local
+    // case 3's gains; the better one is kept — a local
     // optimiser should not report gears that lose to the circular design
     // when a start near it is at hand.
     let case4_done = rank(&r4a, tol).0 == 0 && r4a.f <= r3.f;
@@ -1563,9 +1571,7 @@ pub fn run_design(
         (r.iterations, r.evaluations) = (it, ev);
         Ok((r, refine, agree))
     };
-    let ((r4, refine4, agree4), (r5, refine5, agree5)) = run.join(case4_again, || {
-        optimise_verified(&run, "case5", &mut dp5, starts, &x5)
-    })?;
+    let (r4, refine4, agree4) = run.guarded(case4_again)?;
     let (plant4, g4) = dp4.point(&r4.x);
     let (plant5, g5) = dp5.point(&r5.x);
     // Case 6, the robust design (MODEL.md §9), from case 4's optimum.
