@@ -702,7 +702,7 @@ impl Sqp {
     }
 
     /// Whether x is beyond the reach of the context made at `base_x`
-    /// (`context_refresh`, relative to max(1, |x|) per variable).
+    /// (`context_refresh`, relative to max(1, |base_x|) per variable).
     fn beyond_context(&self, s: &SqpState, x: &[f64]) -> bool {
         let reach = self.settings.context_refresh;
         x.iter()

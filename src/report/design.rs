@@ -330,7 +330,8 @@ fn optimiser_section(s: &mut String, r: &DesignResult) {
     let _ = writeln!(
         s,
         "\nTime maxima: the smooth form of the max-over-time constraints the result was found in (with \
-         `time_maxima: both`, the better of the two). Starts: the case's deterministic starting points \
+         `time_maxima: peaks_then_ks`, the default, KS only where the candidate peaks did not converge \
+         and verify; with `both`, the better of the two). Starts: the case's deterministic starting points \
          (the problem's start, then Halton points); at the best: how many of them ended converged \
          within 0.1 % of the best objective."
     );

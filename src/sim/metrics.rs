@@ -681,7 +681,8 @@ mod tests {
             found.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
             replayed.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
         );
-        // Drift the crest across two sample spacings on the base's probes.
+        // Drift the crest across about 1.3 sample spacings on the base's
+        // probes.
         let h = 2e-3;
         let vals: Vec<f64> = (-50..=50)
             .map(|i| run(phase + i as f64 * h, Some(&probes)).0[0])
