@@ -217,3 +217,46 @@ fn the_default_form_runs_ks_only_where_the_peaks_fail() {
     let cost = |c: &slewgear::design::CaseResult| c.optimiser.as_ref().unwrap().evaluations;
     assert_eq!(cost(&f3), cost(&p3) + cost(&k3));
 }
+
+/// Under the default form a warm start whose peaks fail and whose KS
+/// run succeeds does not preempt the problem's own start in the peaks:
+/// the payload sweep's 1 kg point, started from its base's circular
+/// optimum (the committed sweep base's, session 18), crawls in the peaks there
+/// (500 iterations), and its KS optimum is 0.9 % above the one the peaks
+/// reach from the cold start (3.5528e-3 m²·s). Case 3 must end with the
+/// peaks' optimum, not KS's.
+#[test]
+fn a_warm_ks_result_does_not_preempt_the_cold_peaks() {
+    use slewgear::design::run::WarmStart;
+    use slewgear::problem::TimeMaxima;
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("problems/one_beam_payload.json").unwrap())
+            .unwrap();
+    v["plant"]["one_beam"]["payload"]["mass_kg"] = serde_json::json!(1.0);
+    let p: slewgear::problem::ProblemSpec = serde_json::from_value(v).unwrap();
+    assert_eq!(
+        p.design.as_ref().unwrap().time_maxima,
+        TimeMaxima::PeaksThenKs
+    );
+    let dir = std::env::temp_dir().join(format!("slewgear_warm_ks_{}", std::process::id()));
+    let mut o = DesignOptions::new(dir);
+    o.warm_start = Some(WarmStart {
+        case3: Some(vec![
+            3.999999999896842,
+            7.7686270226337495,
+            8.719743627519636,
+            -19.999999999998565,
+            -19.999999999996668,
+            -4.065204602138496,
+        ]),
+        case4: None,
+    });
+    let r = run_design(&p, &o, &mut |_, _| {}).unwrap();
+    let c3 = &r.cases[2];
+    assert_converged_and_verified("warm 1 kg", c3);
+    assert_eq!(
+        c3.optimiser.as_ref().unwrap().time_maxima,
+        TimeMaxima::Peaks
+    );
+    assert!(c3.objective <= 3.5528e-3 * 1.0001, "{}", c3.objective);
+}
