@@ -1087,6 +1087,16 @@ fn verify_point(
     dp.evaluate_with(&plant, &g, None, TimeMaxima::Peaks, Some(verify), false)
 }
 
+/// The problem's choice of form for the time maxima (the candidate peaks
+/// for a problem without a design section).
+fn time_maxima_choice(dp: &SlewDesign<'_>) -> TimeMaxima {
+    dp.study
+        .problem()
+        .design
+        .as_ref()
+        .map_or(TimeMaxima::Peaks, |d| d.time_maxima)
+}
+
 /// Optimises a case in every form of the problem's `time_maxima` (the
 /// candidate peaks under `key`, KS under `key_ks`) and keeps the better:
 /// converged and verified first, then the lower objective. `dp` is left in
@@ -1098,12 +1108,7 @@ fn optimise_verified(
     multistarts: usize,
     x0: &[f64],
 ) -> Result<(OptResult, usize, usize), DesignError> {
-    let choice = dp
-        .study
-        .problem()
-        .design
-        .as_ref()
-        .map_or(TimeMaxima::Peaks, |d| d.time_maxima);
+    let choice = time_maxima_choice(dp);
     let forms = choice.forms();
     let fresh = dp.extra_backoff.clone();
     let tol = run.feasibility_tolerance();
@@ -1195,9 +1200,7 @@ fn optimise_started(
     // chance in the peaks before that result stands (a sweep's heaviest
     // payload point otherwise kept KS's case 3, 0.9 % above the peaks'
     // optimum from the cold start).
-    let choice = dp.study.problem().design.as_ref().map(|d| d.time_maxima);
-    let fell_back =
-        choice.is_some_and(|c| c.stops_at_success() && Some(dp.form) != c.forms().first().copied());
+    let fell_back = time_maxima_choice(dp).fell_back_to(dp.form);
     if warm_ok && !fell_back {
         return Ok(warm_run);
     }

@@ -533,10 +533,9 @@ impl Sqp {
             // its own and is rejected: one_beam_long's circular case once
             // took a step of 19 on one (f 4.3 → 0 on the replay, the
             // violation 3e-3 → 49 on its own slew) and never recovered.
+            let far = self.beyond_context(s, &xt);
             let ratio = match ratio {
-                Some((r, _))
-                    if r >= set.armijo && ctx.base.is_some() && self.beyond_context(s, &xt) =>
-                {
+                Some((r, _)) if r >= set.armijo && ctx.base.is_some() && far => {
                     match ctx.eval(&xt) {
                         Ok(ef) if merit(&ef, s.rho) <= merit0 + merit0.abs().max(1.0) => {
                             Some((r, ef))
@@ -574,7 +573,7 @@ impl Sqp {
                             reset_b(s);
                         }
                     }
-                    return match self.accept(s, ctx, xt, et, &dir) {
+                    return match self.accept(s, ctx, xt, et, &dir, far) {
                         Ok(step) => Step::Accepted { step },
                         Err(st) => Step::Stop(st),
                     };
@@ -830,8 +829,9 @@ impl Sqp {
         false
     }
 
-    /// Moves to an accepted trial point: its evaluation (fresh where the
-    /// derivative context is made anew), derivatives, the BFGS update.
+    /// Moves to an accepted trial point: its evaluation (fresh where it is
+    /// `far` from the context's base, which is then made anew there),
+    /// derivatives, the BFGS update.
     fn accept<P: NlpProblem + ?Sized>(
         &self,
         s: &mut SqpState,
@@ -839,6 +839,7 @@ impl Sqp {
         xt: Vec<f64>,
         et: Evaluation,
         dir: &Direction,
+        far: bool,
     ) -> Result<f64, Status> {
         let set = &self.settings;
         let stalled = || stall(max_violation(&s.e), set.feasibility_tolerance);
@@ -851,13 +852,11 @@ impl Sqp {
         // near the point it was made at: the problem is then one smooth
         // function, and the final iterations converge on it.
         // A step that far was evaluated afresh already (see `iterate`).
-        let far = self.beyond_context(s, &xt);
-        let e_new = et;
         if far {
             ctx.rebase_evaluated(&xt);
             s.base_x.clone_from(&xt);
         }
-        let Ok(jac_new) = ctx.derivatives(&xt, &e_new) else {
+        let Ok(jac_new) = ctx.derivatives(&xt, &et) else {
             return Err(stalled());
         };
         // BFGS on ∇ₓL with the step's multipliers at both ends.
@@ -887,7 +886,7 @@ impl Sqp {
         bfgs_update(&mut s.b, &sx, &yx);
         s.b_fresh = false;
         s.x = xt;
-        s.e = e_new;
+        s.e = et;
         s.jac = jac_new;
         Ok(step)
     }

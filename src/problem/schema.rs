@@ -518,6 +518,12 @@ impl TimeMaxima {
     pub fn stops_at_success(self) -> bool {
         self == TimeMaxima::PeaksThenKs
     }
+
+    /// Whether a result in `form` is this choice's fallback: a later form
+    /// that ran because the first did not succeed.
+    pub fn fell_back_to(self, form: TimeMaxima) -> bool {
+        self.stops_at_success() && self.forms().first() != Some(&form)
+    }
 }
 
 fn default_gain_factor() -> f64 {
