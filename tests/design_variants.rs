@@ -260,3 +260,27 @@ fn a_warm_ks_result_does_not_preempt_the_cold_peaks() {
     );
     assert!(c3.objective <= 3.5528e-3 * 1.0001, "{}", c3.objective);
 }
+
+/// A 20:1 gearbox (one_beam has 15:1): SQP's case 4 steps along the
+/// curved residual rows after T_req, where an accepted trial on the trust
+/// box puts back the violation its step removed on the linearisation.
+/// Without the correction of such held-back trials case 4 took 3 214
+/// slews: 366 iterations, 160 of them with the box alternating between
+/// 3.4e-3 (r = 0.84, so it doubles) and 6.8e-3 (r = 0.17, so it halves),
+/// the violation 1.4e-6 ↔ 3.2e-7. With it 981. The bar, 1 500, sits
+/// between them.
+#[test]
+fn a_gearbox_variant_is_not_held_back_by_its_curved_rows() {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap();
+    v["plant"]["one_beam"]["drive"]["gearbox_reduction"] = serde_json::json!(20.0);
+    let r = run(
+        "gearbox_20",
+        &slewgear::problem::parse(&v.to_string()).unwrap(),
+    );
+    for c in &r.cases[2..5] {
+        assert_converged_and_verified("gearbox_20", c);
+    }
+    let slews = r.cases[3].optimiser.as_ref().unwrap().evaluations;
+    assert!(slews <= 1500, "case 4 took {slews} slews");
+}

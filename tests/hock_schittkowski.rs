@@ -347,9 +347,11 @@ fn regular_problems_reach_their_published_optima() {
         println!("{name}: evaluations {total}, SLSQP {slsqp}");
         assert!(failures.is_empty(), "{name}: {failures:#?}");
         if name == "sqp" {
-            // The goal of the evaluation budget: at most 1.5× SLSQP's count.
+            // The goal was at most 1.5× SLSQP's count; SQP now
+            // needs no more than SLSQP itself (918 against 926; 957 before
+            // trials held back on the trust box were corrected).
             assert!(
-                total as f64 <= 1.5 * slsqp as f64,
+                total <= slsqp,
                 "{total} evaluations against SLSQP's {slsqp}"
             );
         }

@@ -1027,8 +1027,11 @@ pub fn design_starts(dp: &SlewDesign<'_>, x0: &[f64], count: usize) -> Vec<Vec<f
 /// (3× the standard back-off: 0.06 % of its limit).
 const SLACK_TOLERANCE: f64 = 3.0 * super::problem::SIMULATION_BACKOFF;
 
-/// Rounds of verification-driven refinement at most.
-const REFINEMENTS: usize = 4;
+/// Rounds of verification-driven refinement at most. Four were too few
+/// for two_beam_payload's case 4 once SQP corrected held-back trials: its
+/// KS back-off on residual_tip_1 was still 1.45e-4 short after the fourth
+/// round, whose optimum is verified only by the run's final check.
+const REFINEMENTS: usize = 8;
 
 /// Optimises a case, then verifies its optimum at the verification
 /// settings; where a constraint fails there (the scoring slews were

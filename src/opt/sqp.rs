@@ -511,15 +511,16 @@ impl Sqp {
                 Ok(et) => Some(((merit0 - merit(&et, s.rho)) / pred, et)),
                 Err(_) => None,
             };
-            // A trial the curved constraints reject: see `Sqp::correct`.
+            // A trial the curved constraints reject, or hold back on the
+            // trust box: see `Sqp::correct`.
             let ratio = match ratio {
-                Some((r, et)) if r < set.armijo => {
+                Some((r, et)) if r < set.armijo || held_back(r, dir.at_trust, viol, &et) => {
                     match self.correct(s, ctx, lo, hi, &dir.d, &xt, &et, merit0, pred) {
-                        Some((xc, ec, rc)) => {
+                        Some((xc, ec, rc)) if rc > r => {
                             xt = xc;
                             Some((rc, ec))
                         }
-                        None => Some((r, et)),
+                        _ => Some((r, et)),
                     }
                 }
                 other => other,
@@ -603,7 +604,9 @@ impl Sqp {
         }
     }
 
-    /// Second-order corrections (Fletcher) of a rejected trial x + d: a
+    /// Second-order corrections (Fletcher) of a rejected trial x + d (or
+    /// of an accepted one that [`held_back`] on the trust box; the
+    /// correction replaces it only where its ratio is higher): a
     /// step rejected because the constraints curve away from their
     /// linearisation (the Maratos effect near a solution, or a strongly
     /// curved active constraint anywhere) is corrected by the QP with the
@@ -1122,6 +1125,20 @@ fn stall(viol: f64, tol: f64) -> Status {
     } else {
         Status::StalledInfeasible
     }
+}
+
+/// Whether an acceptable trial (ratio `r` ≥ Armijo) on the trust box is
+/// held back by curved constraints: its ratio is too low for the box to
+/// grow (r < 3/4) and it did not halve the violation the QP's step removes
+/// on the linearisation. A step along a curved active row then ends as
+/// violated as it began (the violation is the row's curvature times the
+/// step squared), the predicted decrease counts the removal every time
+/// and r settles between 1/4 and 3/4, where the box neither grows nor
+/// shrinks: the 45°/90° two-beam variant's case 3 stepped 2.2e-5 for
+/// hundreds of iterations at r = 0.61 with a violation of 4.99e-8 that
+/// every step put back.
+fn held_back(r: f64, at_trust: bool, viol: f64, trial: &Evaluation) -> bool {
+    at_trust && r < 0.75 && viol > 0.0 && max_violation(trial) > 0.5 * viol
 }
 
 fn reset_b(s: &mut SqpState) {
