@@ -875,6 +875,20 @@ fn optimise_case(
         return Ok(best);
     }
     let stop = Stop::of(run.opts);
+    // The saved state stays in the checkpoint until this run's first
+    // iteration replaces it (a sibling's save in between keeps it). It is
+    // checked before the stop below, so a bad checkpoint is refused
+    // whether or not a sibling's iterations reached a stop first (under
+    // load they did, and such a checkpoint was only interrupted).
+    let resumed = run.ck().in_progress.get(key).cloned();
+    if let Some(s) = &resumed {
+        s.validate(dp).map_err(|e| {
+            DesignError::BadCheckpoint(format!(
+                "{}: in_progress ({key}): {e}; remove it or run without --resume",
+                run.ck_path.display()
+            ))
+        })?;
+    }
     // Stopped (a signal, `stop_after`, a failed sibling) before this one
     // began: it stops here, with nothing of it to save.
     {
@@ -884,19 +898,8 @@ fn optimise_case(
             return Err(run.interrupted(total));
         }
     }
-    // The saved state stays in the checkpoint until this run's first
-    // iteration replaces it (a sibling's save in between keeps it).
-    let resumed = run.ck().in_progress.get(key).cloned();
     let state = match resumed {
-        Some(s) => {
-            s.validate(dp).map_err(|e| {
-                DesignError::BadCheckpoint(format!(
-                    "{}: in_progress ({key}): {e}; remove it or run without --resume",
-                    run.ck_path.display()
-                ))
-            })?;
-            s
-        }
+        Some(s) => s,
         None => run.solver.start(dp, x0).map_err(|r| {
             DesignError::Failed(format!(
                 "{key}: the starting point cannot be evaluated ({:?})",
