@@ -548,9 +548,9 @@ impl Sqp {
             };
             match ratio {
                 Some((r, et)) if r >= set.armijo => {
-                    if r > 0.75 && dir.at_trust {
+                    if r > GOOD_RATIO && dir.at_trust {
                         s.trust = (2.0 * s.trust).min(set.initial_trust);
-                    } else if r < 0.25 {
+                    } else if r < POOR_RATIO {
                         s.trust = (0.5 * dnorm).max(TRUST_MIN);
                     }
                     // Crawling: accepted steps that gain nothing measurable
@@ -1116,6 +1116,12 @@ const REDUNDANT_ROW: f64 = 1e-8;
 /// falling.
 const CORRECTIONS: usize = 6;
 
+/// Merit ratios of an accepted step on the trust box: above the good
+/// one the box doubles, below the poor one it halves, between them it
+/// stays.
+const GOOD_RATIO: f64 = 0.75;
+const POOR_RATIO: f64 = 0.25;
+
 /// The trust box's relative half-width below which no step is tried.
 const TRUST_MIN: f64 = 1e-12;
 
@@ -1129,16 +1135,16 @@ fn stall(viol: f64, tol: f64) -> Status {
 
 /// Whether an acceptable trial (ratio `r` ≥ Armijo) on the trust box is
 /// held back by curved constraints: its ratio is too low for the box to
-/// grow (r < 3/4) and it did not halve the violation the QP's step removes
-/// on the linearisation. A step along a curved active row then ends as
-/// violated as it began (the violation is the row's curvature times the
-/// step squared), the predicted decrease counts the removal every time
-/// and r settles between 1/4 and 3/4, where the box neither grows nor
-/// shrinks: the 45°/90° two-beam variant's case 3 stepped 2.2e-5 for
+/// grow (r ≤ [`GOOD_RATIO`]) and it did not halve the violation the QP's
+/// step removes on the linearisation. A step along a curved active row
+/// then ends as violated as it began (the violation is the row's
+/// curvature times the step squared), the predicted decrease counts the
+/// removal every time and r settles between the poor and the good ratio,
+/// where the box neither grows nor shrinks: the 45°/90° two-beam variant's case 3 stepped 2.2e-5 for
 /// hundreds of iterations at r = 0.61 with a violation of 4.99e-8 that
 /// every step put back.
 fn held_back(r: f64, at_trust: bool, viol: f64, trial: &Evaluation) -> bool {
-    at_trust && r < 0.75 && viol > 0.0 && max_violation(trial) > 0.5 * viol
+    at_trust && r <= GOOD_RATIO && viol > 0.0 && max_violation(trial) > 0.5 * viol
 }
 
 fn reset_b(s: &mut SqpState) {
