@@ -142,7 +142,10 @@ fn one_beam_scored_by_the_exponential_integrator_converges() {
 
 /// one_beam with one field changed in the test itself (values no shipped
 /// problem has: the run must converge in general, not on a list).
-fn design_changed(tag: &str, change: impl Fn(&mut serde_json::Value)) {
+fn design_changed(
+    tag: &str,
+    change: impl Fn(&mut serde_json::Value),
+) -> slewgear::design::DesignResult {
     let mut v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap();
     change(&mut v);
@@ -155,6 +158,7 @@ fn design_changed(tag: &str, change: impl Fn(&mut serde_json::Value)) {
         "{tag}: {:?}",
         r.verdict
     );
+    r
 }
 
 #[test]
@@ -271,16 +275,9 @@ fn a_warm_ks_result_does_not_preempt_the_cold_peaks() {
 /// between them.
 #[test]
 fn a_gearbox_variant_is_not_held_back_by_its_curved_rows() {
-    let mut v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap();
-    v["plant"]["one_beam"]["drive"]["gearbox_reduction"] = serde_json::json!(20.0);
-    let r = run(
-        "gearbox_20",
-        &slewgear::problem::parse(&v.to_string()).unwrap(),
-    );
-    for c in &r.cases[2..5] {
-        assert_converged_and_verified("gearbox_20", c);
-    }
+    let r = design_changed("gearbox_20", |v| {
+        v["plant"]["one_beam"]["drive"]["gearbox_reduction"] = serde_json::json!(20.0);
+    });
     let slews = r.cases[3].optimiser.as_ref().unwrap().evaluations;
     assert!(slews <= 1500, "case 4 took {slews} slews");
 }
