@@ -221,6 +221,15 @@ pub fn run(
             code: 2,
             msg: e.to_string(),
         })?;
+        // A mistyped --out would otherwise start a two-beam run's hour
+        // afresh without a word.
+        if !dir.join("checkpoint.json").exists() {
+            eprintln!(
+                "{}: no checkpoint in {} to resume: the run starts from the beginning",
+                p.name,
+                dir.display()
+            );
+        }
     }
     // A result or report of an earlier run would be stale beside a run that
     // fails or is interrupted: it is set aside before this one starts,
@@ -376,9 +385,18 @@ fn finish(
         }
     }
     let cmp = &result.comparison;
+    // A ratio beside no verdict may be anything (a case 4 that stalled with
+    // the beam at rest had 2e-27): four decimals would print 0.0000.
+    let ratio = |v: f64, verdict: Option<bool>| match verdict {
+        Some(_) => format!("{v:.4}"),
+        None => format!("{v:.4e}"),
+    };
     println!(
-        "  design / circular-optimised objective: {:.4} ({}); verified: {}; wall time {:.2} s on {} thread(s)",
-        cmp.design_over_circular_optimised,
+        "  design / circular-optimised objective: {} ({}); verified: {}; wall time {:.2} s on {} thread(s)",
+        ratio(
+            cmp.design_over_circular_optimised,
+            cmp.noncircular_beats_circular_optimised
+        ),
         match cmp.noncircular_beats_circular_optimised {
             Some(true) => "the noncircular design wins",
             Some(false) => "the noncircular design does not win",
@@ -389,8 +407,8 @@ fn finish(
         result.timing.threads
     );
     println!(
-        "  design / shaped-circular objective: {:.4} ({})",
-        cmp.design_over_shaped,
+        "  design / shaped-circular objective: {} ({})",
+        ratio(cmp.design_over_shaped, cmp.noncircular_beats_shaped),
         match cmp.noncircular_beats_shaped {
             Some(true) => "the noncircular design beats input shaping",
             Some(false) => "input shaping beats the noncircular design",

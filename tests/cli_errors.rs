@@ -713,3 +713,50 @@ fn uncertainty_that_varies_nothing_is_refused() {
         "nominal value is 0",
     );
 }
+
+#[test]
+fn a_slew_no_band_wrapped_pair_can_make_is_refused() {
+    // The driven cam turns the slew plus the margin at both ends whatever
+    // the law: 330° + 2 × 5° is beyond the 300° band limit.
+    let mut v = base();
+    set(&mut v, "/slew/joints/0/target", json!({"deg": 330.0}));
+    rejected(
+        "slew330",
+        v,
+        "pairs[0].limits.band_limit",
+        "the driven cam turns the slew (330.0°) plus the design margin at both ends (2 × 5.0°), 340.0°",
+    );
+    // 290° + 10° is exactly the limit: accepted.
+    let mut v = base();
+    set(&mut v, "/slew/joints/0/target", json!({"deg": 290.0}));
+    let (code, err) = check_text("slew290", &v.to_string());
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn a_required_time_that_leaves_no_residual_window_is_refused() {
+    let mut v = base();
+    let t = v["slew"]["duration_s"].as_f64().unwrap();
+    for (name, tr) in [("treq_eq", t), ("treq_short", t - 0.05)] {
+        set(&mut v, "/slew/required_time_s", json!(tr));
+        rejected(
+            name,
+            v.clone(),
+            "slew.required_time_s",
+            "the residual limits are checked over [T_req, T], so it needs at least 0.1 s",
+        );
+    }
+}
+
+#[test]
+fn two_gauges_at_one_place_are_refused() {
+    let mut v = base();
+    let x = v["plant"]["one_beam"]["sensors"]["gauge_positions_m"][0].clone();
+    set(&mut v, "/plant/one_beam/sensors/gauge_positions_m/2", x);
+    rejected(
+        "gauge_twice",
+        v,
+        "plant.one_beam.sensors.gauge_positions_m[2]",
+        "repeats plant.one_beam.sensors.gauge_positions_m[0]",
+    );
+}

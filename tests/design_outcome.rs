@@ -32,4 +32,32 @@ fn an_unconverged_run_says_so_first_and_gives_no_verdict() {
     );
     assert!(md.contains("**no verdict**"));
     assert!(!md.contains("beats the best circular design"));
+    // Multipliers of a point that is no optimum price nothing: an
+    // unconverged case's line says so instead of listing them.
+    for c in r.cases.iter().filter(|c| !c.prices.is_empty()) {
+        let converged = c.optimiser.as_ref().unwrap().status.is_converged();
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(&format!("* case {} ({}):", c.id, c.name)))
+            .unwrap_or_else(|| panic!("no prices line for case {}", c.id));
+        assert_eq!(
+            line.contains("none; it is no optimum"),
+            !(converged && c.feasible),
+            "{line}"
+        );
+    }
+    // The verification sentence names what failed, never that all held.
+    let mut failed = r.clone();
+    failed.verified = false;
+    failed.cases[3].feasible = false;
+    failed.cases[3].constraints[0].satisfied = false;
+    let name = failed.cases[3].constraints[0].name.to_string();
+    let md = report_markdown(&failed);
+    let line = md.lines().find(|l| l.starts_with("Verified:")).unwrap();
+    assert!(
+        line.starts_with("Verified: **no** (case 4 fails in the verification run: ")
+            && line.contains(&name)
+            && !line.contains("every constraint"),
+        "{line}"
+    );
 }

@@ -159,3 +159,51 @@ fn sine_gear_ratio_is_k_cos_theta() {
         assert!((p.r1 + p.r2 - 1.0).abs() < 1e-15);
     }
 }
+
+/// The driven cam is band-wrapped too: it turns the design range (the slew
+/// and both margins) whatever the law, and a pair whose range exceeds the
+/// band limit is no pair to build even where the driving cam's turn is
+/// small (c2 ≫ c1 makes the driving cam turn less than the driven one).
+#[test]
+fn a_driven_cam_beyond_the_band_limit_is_reported() {
+    let gear = |slew_deg: f64| {
+        SlewGear::new(
+            Law::Hyperbolic { c1: 2.0, c2: 8.0 },
+            0.1,
+            0.0,
+            slew_deg.to_radians(),
+            5f64.to_radians(),
+            GearLimits::default(),
+        )
+        .check()
+    };
+    let names = |r: &slewgear::gear::GearReport| -> Vec<String> {
+        r.violations
+            .iter()
+            .map(|v| v.split(':').next().unwrap().to_string())
+            .collect()
+    };
+    let ok = gear(290.0);
+    assert!((ok.driven_extent.to_degrees() - 300.0).abs() < 1e-9);
+    assert!(ok.cam_extent < ok.driven_extent);
+    assert!(
+        !names(&ok).contains(&"driven_extent".to_string()),
+        "{:?}",
+        ok.violations
+    );
+    let wide = gear(330.0);
+    assert!((wide.driven_extent.to_degrees() - 340.0).abs() < 1e-9);
+    assert!(!wide.feasible);
+    assert!(
+        names(&wide).contains(&"driven_extent".to_string()),
+        "{:?}",
+        wide.violations
+    );
+    assert!(!names(&wide).contains(&"full_revolution.driven".to_string()));
+    let twice = gear(720.0);
+    assert!(
+        names(&twice).contains(&"full_revolution.driven".to_string()),
+        "{:?}",
+        twice.violations
+    );
+}

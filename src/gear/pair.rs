@@ -377,6 +377,25 @@ impl GearPair {
                 deg(cam_extent)
             ));
         }
+        // The driven cam is band-wrapped too: it turns the whole design
+        // range, the slew plus both margins, whatever the law. (A closed
+        // pair, checked with its closure, turns whole revolutions by
+        // design and is no band-wrapped pair.)
+        if range.closure_turns.is_none() {
+            if !(driven_extent <= limits.band_limit * (1.0 + 1e-12)) {
+                violations.push(format!(
+                    "driven_extent: the driven cam turns {:.1}° over the design range, above the band limit {:.1}°",
+                    deg(driven_extent),
+                    deg(limits.band_limit)
+                ));
+            }
+            if !(driven_extent < std::f64::consts::TAU) {
+                violations.push(format!(
+                    "full_revolution.driven: the driven cam turns {:.1}°, more than one revolution (no band-wrapped pair can)",
+                    deg(driven_extent)
+                ));
+            }
+        }
         let frac = Both {
             driving: rmin1 / c,
             driven: rmin2 / c,

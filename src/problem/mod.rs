@@ -360,6 +360,18 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
                         "slew.required_time_s",
                         format!("T_req = {tr} s is after the horizon T = {t} s"),
                     );
+                } else if t - tr < MIN_DWELL_S {
+                    // The residual and settle-band limits hold on [T_req, T]:
+                    // an empty or shorter span than one residual window
+                    // holds nothing after arrival.
+                    c.fail(
+                        "slew.required_time_s",
+                        format!(
+                            "T_req = {tr} s leaves {} s of the horizon T = {t} s after arrival: the \
+                             residual limits are checked over [T_req, T], so it needs at least {MIN_DWELL_S} s",
+                            show(t - tr)
+                        ),
+                    );
                 }
             }
             Some(check_plant(&mut c, plant, p.pairs.len()))
@@ -433,6 +445,42 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
     c.errors
 }
 
+/// An angle (rad) in degrees to one decimal, in e-notation when huge.
+struct Deg1(f64);
+
+impl fmt::Display for Deg1 {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let d = self.0.to_degrees();
+        if d.abs() < 1e6 {
+            write!(f, "{d:.1}")
+        } else {
+            write!(f, "{d:.3e}")
+        }
+    }
+}
+
+/// A gauge at the place of an earlier one measures the same strain: its
+/// output column repeats, and the feedback's gains on the two can trade
+/// against each other without changing the loop (a direction the design
+/// cannot fix).
+fn repeated(c: &mut Checker, path: &str, positions: &[f64]) {
+    for (i, xi) in positions.iter().enumerate() {
+        if let Some(k) = positions[..i].iter().position(|xk| xk == xi) {
+            c.fail(
+                format!("{path}[{i}]"),
+                format!(
+                    "{} repeats {path}[{k}]: two gauges at one place measure the same strain",
+                    show(*xi)
+                ),
+            );
+        }
+    }
+}
+
+/// The least span [T_req, T] after arrival (one residual window of the
+/// metrics, MODEL.md §6): the residual limits are held over it.
+pub const MIN_DWELL_S: f64 = 0.1;
+
 fn check_pair(c: &mut Checker, path: &str, pair: &PairSpec, slew: Option<&JointSlewSpec>) {
     c.positive(&format!("{path}.center_distance_m"), pair.center_distance_m);
     // The pitch curves scale with C: outside this range their arc lengths
@@ -461,6 +509,26 @@ fn check_pair(c: &mut Checker, path: &str, pair: &PairSpec, slew: Option<&JointS
             format!("{path}.limits.band_limit"),
             "must be in (0, 360°]: a band-wrapped cam turns less than a revolution",
         );
+    } else if let Some(span) = span.filter(|s| s.is_finite() && m.is_finite()) {
+        // The driven cam turns the design range whatever the law: no pair
+        // can make a slew whose range exceeds the band limit.
+        // (Within rounding: 290° + 2 × 5° in radians is 300° give or take
+        // an ulp.)
+        let turn = span + 2.0 * m;
+        if turn > band * (1.0 + 1e-12) {
+            c.fail(
+                format!("{path}.limits.band_limit"),
+                format!(
+                    "the driven cam turns the slew ({}°) plus the design margin at both ends \
+                     (2 × {}°), {}° in all, above this band limit of {}°: no band-wrapped \
+                     pair can make this slew (a smaller slew or margin, or a band limit of at most 360°)",
+                    Deg1(span),
+                    Deg1(m),
+                    Deg1(turn),
+                    Deg1(band)
+                ),
+            );
+        }
     }
     if !(l.min_radius_fraction >= 0.0 && l.min_radius_fraction < 0.5) {
         c.fail(
@@ -868,6 +936,7 @@ fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> us
                     );
                 }
             }
+            repeated(c, &format!("{path}.gauge_positions_m"), x);
             x.len()
         }
         (None, Some(f)) => {
@@ -880,6 +949,7 @@ fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> us
                     );
                 }
             }
+            repeated(c, &format!("{path}.gauge_positions_fraction"), f);
             f.len()
         }
         (None, None) => 0,

@@ -117,11 +117,28 @@ fn design_section(s: &mut String, r: &DesignResult) {
         if gr.feasible { "buildable".to_string() } else { format!("NOT buildable: {}", gr.violations.join("; ")) }
     );
     }
-    let _ = writeln!(
-        s,
-        "Verified: **{}** (every constraint of case 4 holds in the verification run).\n",
-        if r.verified { "yes" } else { "no" }
-    );
+    let _ = if r.verified {
+        writeln!(
+            s,
+            "Verified: **yes** (every constraint of case 4 holds in the verification run).\n"
+        )
+    } else {
+        let failed: Vec<String> = r.cases[3]
+            .constraints
+            .iter()
+            .filter(|k| !k.satisfied)
+            .map(|k| k.name.to_string())
+            .collect();
+        writeln!(
+            s,
+            "Verified: **no** (case 4 fails in the verification run: {}).\n",
+            if failed.is_empty() {
+                "its gear checks or gear range".to_string()
+            } else {
+                failed.join(", ")
+            }
+        )
+    };
     for k in c {
         if let Some(sh) = &k.shaper {
             let imp: Vec<String> = sh
@@ -811,13 +828,33 @@ fn gains_table(r: &DesignResult) -> String {
 fn prices_section(r: &DesignResult) -> String {
     let mut t = String::new();
     for c in r.cases.iter().filter(|c| !c.prices.is_empty()) {
+        // Multipliers price limits only at an optimum: a case that did not
+        // converge and verify has none to give (a stall's divided by an
+        // objective near 0 read as 1e22 %).
+        let converged = c
+            .optimiser
+            .as_ref()
+            .is_some_and(|o| o.status.is_converged());
+        if !(converged && c.feasible) {
+            t.push_str(&format!(
+                "* case {} ({}): none; it is no optimum (it did not converge, or failed its verification), \
+                 and multipliers price limits only there\n",
+                c.id, c.name
+            ));
+            continue;
+        }
         let items: Vec<String> = c
             .prices
             .iter()
             .map(|p| {
+                let pct = if p.percent_per_percent.abs() < 1e6 {
+                    format!("{:.3}", p.percent_per_percent)
+                } else {
+                    format!("{:.3e}", p.percent_per_percent)
+                };
                 format!(
-                    "`{}` {:.3} % per 1 % of its limit ({:.3e} per unit; λ = {:.3e})",
-                    p.constraint, p.percent_per_percent, p.per_unit, p.multiplier
+                    "`{}` {pct} % per 1 % of its limit ({:.3e} per unit; λ = {:.3e})",
+                    p.constraint, p.per_unit, p.multiplier
                 )
             })
             .collect();
