@@ -341,6 +341,9 @@ fn cmd_check(files: &[PathBuf]) -> Result<(), Failure> {
 /// rules (same messages, paths under `laws[k]`).
 fn pairs_with_design(p: &ProblemSpec, path: &Path) -> Result<Vec<problem::PairSpec>, Failure> {
     let d = problem::load_design(path)?;
+    if let Some(n) = d.unconverged_notice(path) {
+        eprintln!("{n}");
+    }
     let mut errors = Vec::new();
     if d.problem != p.name {
         errors.push(problem::FieldError {

@@ -35,6 +35,9 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
         serde_json::from_str(&text).map_err(|e| bad(path, "", format!("not JSON: {e}")))?;
     if v.get("format").and_then(|f| f.as_str()) != Some(RESULT_FORMAT) {
         let design = problem::load_design(path)?;
+        if let Some(n) = design.unconverged_notice(path) {
+            eprintln!("{n}");
+        }
         return Ok(vec![Candidate {
             name: "design".into(),
             at: String::new(),
@@ -145,6 +148,7 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
                 problem: r.problem.clone(),
                 laws: c.laws,
                 gains: c.gains,
+                unconverged: Vec::new(),
             },
             shaper: c.shaper,
             // The multipliers of a converged optimum only: the envelope

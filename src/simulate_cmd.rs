@@ -85,6 +85,9 @@ pub fn run(
     let (nc_plant, nc_gains, source) = match design {
         Some(d) => {
             let spec = problem::load_design(d)?;
+            if let Some(n) = spec.unconverged_notice(d) {
+                eprintln!("{n}");
+            }
             let (pl, g) = study.apply_design(&spec).map_err(|e| Failure {
                 code: 2,
                 msg: format!("{}: {e}", d.display()),

@@ -926,6 +926,7 @@ fn check_record(points: &Points, r: &PointRecord) -> Result<(), String> {
             problem: problem.name.clone(),
             laws: c.laws.clone(),
             gains: c.gains.clone(),
+            unconverged: Vec::new(),
         };
         study
             .apply_design(&spec)
@@ -1012,6 +1013,7 @@ fn reproduce(study: &crate::study::Study, cases: &[CaseRecord]) -> Result<(), St
             problem: study.problem().name.clone(),
             laws: c.laws.clone(),
             gains: c.gains.clone(),
+            unconverged: Vec::new(),
         };
         study
             .apply_design(&spec)

@@ -10,7 +10,7 @@ use slewgear::report::design::report_markdown;
 fn an_unconverged_run_says_so_first_and_gives_no_verdict() {
     let p = common::one_beam_problem();
     let dir = std::env::temp_dir().join(format!("slewgear_outcome_{}", std::process::id()));
-    let mut opts = DesignOptions::new(dir);
+    let mut opts = DesignOptions::new(dir.clone());
     // Three iterations cannot reach a KKT point from G₀.
     opts.optimiser.max_iterations = 3;
     let r = run_design(&p, &opts, &mut |_, _| {}).unwrap();
@@ -44,6 +44,27 @@ fn an_unconverged_run_says_so_first_and_gives_no_verdict() {
             line.contains("none; it is no optimum"),
             !(converged && c.feasible),
             "{line}"
+        );
+    }
+    // The design file says what its run was, and the commands that use it
+    // say so first.
+    assert_eq!(r.design.unconverged, r.verdict.problems);
+    std::fs::create_dir_all(&dir).unwrap();
+    slewgear::design::run::write_result(&r, &dir).unwrap();
+    let design = dir.join("design.json");
+    let text = std::fs::read_to_string(&design).unwrap();
+    assert!(text.contains("\"unconverged\""), "{text}");
+    for cmd in ["simulate", "gear"] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_slewgear"))
+            .args([cmd, "problems/one_beam.json", "--design"])
+            .arg(&design)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("is from a run that is NOT A CONVERGED DESIGN (")
+                && err.contains("case 4 (design) did not converge"),
+            "{cmd}: {err}"
         );
     }
     // The verification sentence names what failed, never that all held.

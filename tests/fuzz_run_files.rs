@@ -321,7 +321,7 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
         .and_then(|m| m.keys().next().cloned())
         .expect("a state in progress");
     type Edit = fn(&mut Value);
-    let edits: [(&str, Edit, &str); 5] = [
+    let edits: [(&str, Edit, &str); 9] = [
         (
             "negative multiplier",
             |s| s["lambda_g"][0] = Value::from(-1.0),
@@ -351,6 +351,25 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
             "evaluations",
         ),
         ("noise 0.9", |s| s["noise"] = Value::from(0.9), "noise"),
+        // Claims no run writes (a fresh-user review re-signed them and
+        // the run went on: 175 evaluations reached result.json where the
+        // same run made 435).
+        (
+            "fewer evaluations than its history",
+            |s| s["evaluations"] = Value::from(3),
+            "evaluations = 3: fewer than iteration",
+        ),
+        (
+            "negative seconds",
+            |s| s["seconds"] = Value::from(-5.0),
+            "seconds = -5",
+        ),
+        ("negative KKT", |s| s["kkt"] = Value::from(-1.0), "kkt = -1"),
+        (
+            "a crawl past its limit",
+            |s| s["slow_iterations"] = Value::from(1_000_000_000u64),
+            "slow_iterations",
+        ),
     ];
     for (what, edit, needle) in edits {
         let mut v = ck.clone();
@@ -365,4 +384,12 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
             "{what}: {err}"
         );
     }
+    // The finished optimisations' count, past what any run counts.
+    let mut v = ck.clone();
+    v["iterations"] = Value::from(1u64 << 63);
+    v["checksum"] = Value::String(checkpoint_digest(&v));
+    let o = resume_from(&v, &case_dir("state"), stop + 2);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("iterations: 9223372036854775808"), "{err}");
 }

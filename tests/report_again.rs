@@ -216,6 +216,10 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     edited_constraint["cases"][3]["constraints"][0]["value"] = serde_json::json!(123.0);
     let mut edited_comparison = good.clone();
     edited_comparison["comparison"]["design_over_circular_optimised"] = serde_json::json!(1e308);
+    // A converged run's design file said to be unconverged (or the other
+    // way round: the field follows from the verdict).
+    let mut edited_unconverged = good.clone();
+    edited_unconverged["design"]["unconverged"] = serde_json::json!(["invented"]);
     let mut edited_verdict = good.clone();
     edited_verdict["verdict"]["all_converged_and_verified"] = serde_json::json!(false);
     edited_verdict["verdict"]["problems"] = serde_json::json!(["invented"]);
@@ -305,6 +309,11 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
             "comparison",
         ),
         ("an edited verdict", edited_verdict.to_string(), "verdict"),
+        (
+            "a design file's unconverged list that is not the verdict's",
+            edited_unconverged.to_string(),
+            "design.unconverged: not the verdict's problems",
+        ),
         ("not JSON", "{\"format\":".into(), "not JSON"),
         (
             "a gain that is no number",

@@ -619,6 +619,7 @@ impl Checkpoint {
                 crate::num::show(c.seconds)
             )));
         }
+        crate::opt::counts_within(&[("iterations", c.iterations)]).map_err(bad)?;
         if c.problem_hash != problem_hash {
             return Err(bad("it is for another problem (hash differs)".into()));
         }
@@ -1705,6 +1706,7 @@ pub fn run_design(
             problem: problem.name.clone(),
             laws: results[3].laws.clone(),
             gains: results[3].gains.clone(),
+            unconverged: verdict.problems.clone(),
         },
         cases: results,
         comparison,
@@ -1839,6 +1841,9 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
     if laws(&r.design.laws) != laws(&r.cases[3].laws) || r.design.gains != r.cases[3].gains {
         return bad("design: not case 4's laws and gains".into());
     }
+    if r.design.unconverged != r.verdict.problems {
+        return bad("design.unconverged: not the verdict's problems".into());
+    }
     Ok(())
 }
 
@@ -1958,6 +1963,7 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
             problem: problem.name.clone(),
             laws: c.laws.clone(),
             gains: c.gains.clone(),
+            unconverged: Vec::new(),
         };
         // Checked as a design file would be (shapes, laws within the
         // problem's rules), then built on the base the run used.

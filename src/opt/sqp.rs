@@ -217,6 +217,32 @@ impl SqpState {
             ("evaluations", self.evaluations),
             ("slow_iterations", self.slow_iterations),
         ])?;
+        // What a run can have written: a crawl count below its limit (it
+        // is reset there), a count of evaluations at least the last
+        // iteration's, a wall time and a KKT residual ≥ 0.
+        if self.slow_iterations >= SLOW_LIMIT {
+            return Err(format!(
+                "slow_iterations = {}: a crawl is cut at {SLOW_LIMIT}",
+                self.slow_iterations
+            ));
+        }
+        if let Some(last) = self.history.last() {
+            if self.evaluations < last.evaluations {
+                return Err(format!(
+                    "evaluations = {}: fewer than iteration {} had made ({})",
+                    self.evaluations, last.iteration, last.evaluations
+                ));
+            }
+        }
+        if !(self.seconds >= 0.0 && self.seconds.is_finite()) {
+            return Err(format!(
+                "seconds = {}: a wall time is a finite number ≥ 0",
+                show(self.seconds)
+            ));
+        }
+        if !(self.kkt >= 0.0) {
+            return Err(format!("kkt = {}: a KKT residual is ≥ 0", show(self.kkt)));
+        }
         // The noise is the problem's own, or the estimate (capped at 1e-4).
         let own_noise = p.noise();
         if own_noise.is_some_and(|v| v != self.noise)

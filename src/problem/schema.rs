@@ -706,6 +706,25 @@ pub struct DesignFileSpec {
     pub laws: Vec<LawSpec>,
     /// Output-feedback gains G (rows = motors, columns = outputs).
     pub gains: Vec<Vec<f64>>,
+    /// Why the run that wrote it is no converged, verified design (its
+    /// verdict's sentences); absent when it is one. `simulate --design`,
+    /// `gear --design` and `robust` say so before they use it.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unconverged: Vec<String>,
+}
+
+impl DesignFileSpec {
+    /// A notice for a command about to use this design from `file`, when
+    /// the run that wrote it did not converge or verify.
+    pub fn unconverged_notice(&self, file: &std::path::Path) -> Option<String> {
+        (!self.unconverged.is_empty()).then(|| {
+            format!(
+                "note: {} is from a run that is NOT A CONVERGED DESIGN ({}); it is used as given",
+                file.display(),
+                self.unconverged.join("; ")
+            )
+        })
+    }
 }
 
 /// A JSON object of metric names to weights whose keys are unique (serde's
