@@ -697,7 +697,20 @@ fn uncertainty_that_varies_nothing_is_refused() {
         "uncertain_control",
         v,
         &format!("uncertainty[{k}].path"),
-        "only plant parameters can be uncertain",
+        "is not a plant parameter, and only those (`plant.…`) can be uncertain: a design carries its own gains",
+    );
+    // A limit or the slew is the design's brief, and a sweep varies it.
+    let mut v = base.clone();
+    v["uncertainty"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"path": "slew.required_time_s", "distribution": {"uniform": {"lo": 5.0, "hi": 7.0}}}));
+    let k = v["uncertainty"].as_array().unwrap().len() - 1;
+    rejected(
+        "uncertain_slew",
+        v,
+        &format!("uncertainty[{k}].path"),
+        "`slew.required_time_s` is not a plant parameter",
     );
     // The payload's nominal inertia is 0 in this problem.
     let mut v = base;

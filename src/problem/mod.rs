@@ -67,9 +67,17 @@ pub fn read_object<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, Fiel
         });
     }
     let de = &mut serde_json::Deserializer::from_str(text);
-    let value = serde_path_to_error::deserialize(&mut *de).map_err(|e| FieldError {
-        path: e.path().to_string(),
-        reason: e.into_inner().to_string(),
+    let value = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
+        // serde_path_to_error writes `?` for a segment it could not name
+        // (a file that ends inside a value): the path is the part before.
+        let mut path = e.path().to_string();
+        while let Some(p) = path.strip_suffix(".?").or(path.strip_suffix('?')) {
+            path = p.to_string();
+        }
+        FieldError {
+            path,
+            reason: e.into_inner().to_string(),
+        }
     })?;
     de.end().map_err(|e| FieldError {
         path: String::new(),
@@ -758,9 +766,20 @@ fn check_uncertainty(c: &mut Checker, p: &ProblemSpec) {
             ),
             Some(_) if !u.path.starts_with("plant.") => c.fail(
                 format!("{at}.path"),
-                "only plant parameters can be uncertain: a design carries its own gains, so \
-                 control settings (the LQR's weights, the problem's gains) change no slew a \
-                 robust evaluation or design makes",
+                format!(
+                    "`{}` is not a plant parameter, and only those (`plant.…`) can be \
+                     uncertain: {}",
+                    u.path,
+                    if u.path.starts_with("control.") {
+                        "a design carries its own gains, so control settings (the LQR's \
+                         weights, the problem's gains) change no slew a robust evaluation or \
+                         design makes"
+                    } else {
+                        "the slew, the limits and the simulation settings are what the design \
+                         is asked to meet, not a property of the hardware (a sweep varies them: \
+                         `slewgear sweep --vary`)"
+                    }
+                ),
             ),
             Some(v) if u.relative && v == 0.0 => c.fail(
                 format!("{at}.relative"),
