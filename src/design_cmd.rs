@@ -104,9 +104,29 @@ pub fn run(
     force: bool,
 ) -> Result<(), Failure> {
     let p = problem::load(path)?;
-    if p.design.is_none() {
+    let Some(design) = p.design.as_ref() else {
         // Before any folder is made for it.
         return Err(no_design(path));
+    };
+    // Case 4 starts from the problem's laws, moved into the bounds.
+    for (k, pair) in p.pairs.iter().enumerate() {
+        if let problem::LawSpec::Hyperbolic { c1, c2 } = pair.law {
+            for (name, v, b) in [
+                ("c1", c1.rad(), &design.c1_bounds),
+                ("c2", c2.rad(), &design.c2_bounds),
+            ] {
+                if !(b.lo..=b.hi).contains(&v) {
+                    eprintln!(
+                        "note: pairs[{k}].law.hyperbolic.{name} = {} rad lies outside \
+                         design.{name}_bounds [{}, {}] rad: case 4 starts from {} rad",
+                        slewgear::num::show(v),
+                        slewgear::num::show(b.lo),
+                        slewgear::num::show(b.hi),
+                        slewgear::num::show(v.clamp(b.lo, b.hi))
+                    );
+                }
+            }
+        }
     }
     set_threads(threads)?;
     let dir = match out {

@@ -131,6 +131,43 @@ pub fn run(
             eigs,
         });
     }
+    // What makes a slew no design is said first; the numbers follow as
+    // they are (a simulation reports, it does not judge).
+    for r in &runs {
+        let max_re = r
+            .eigs
+            .iter()
+            .map(|e| e.re)
+            .fold(f64::NEG_INFINITY, f64::max);
+        // (A NaN margin, of an eigenvalue iteration that did not converge,
+        // is no stable loop either.)
+        if max_re >= 0.0 || max_re.is_nan() {
+            eprintln!(
+                "note: the {} closed loop is not stable at the target (max Re λ = {max_re:.4} 1/s)",
+                r.case
+            );
+        }
+        for (j, m) in r.outcome.metrics.joints.iter().enumerate() {
+            if let Some(t) = m.gear_range_exit {
+                eprintln!(
+                    "note: the {} slew leaves pair {}'s design range at t = {t:.3} s: no gear exists there",
+                    r.case,
+                    j + 1
+                );
+            }
+        }
+        for (k, g) in r.plant.gears().iter().enumerate() {
+            let c = g.check();
+            if !c.feasible {
+                eprintln!(
+                    "note: the {} pair {} fails its gear checks: {}",
+                    r.case,
+                    k + 1,
+                    c.violations.join("; ")
+                );
+            }
+        }
+    }
     let joints = runs[0].plant.joints();
     if let Some(dir) = out {
         let stride = study.settings().samples_per_step;

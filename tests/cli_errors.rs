@@ -773,3 +773,32 @@ fn two_gauges_at_one_place_are_refused() {
         "repeats plant.one_beam.sensors.gauge_positions_m[0]",
     );
 }
+
+/// A start law outside the design's bounds runs from the nearest bound
+/// (so a sweep over the bounds keeps its start), and the run says so first.
+#[test]
+fn a_start_law_outside_the_bounds_is_noted() {
+    let mut v = base();
+    set(&mut v, "/design/c1_bounds", json!({"rad": [2.0, 10.0]}));
+    let dir = std::env::temp_dir().join(format!("slewgear_c1start_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("p.json");
+    std::fs::write(&f, v.to_string()).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .args(["design", "--quiet", "--stop-after", "1", "--out"])
+        .arg(dir.join("out"))
+        .arg(&f)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    let c1 = v["pairs"][0]["law"]["hyperbolic"]["c1"]["rad"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        err.starts_with(&format!(
+            "note: pairs[0].law.hyperbolic.c1 = {c1} rad lies outside design.c1_bounds [2, 10] rad: case 4 starts from 2 rad"
+        )),
+        "{err}"
+    );
+}

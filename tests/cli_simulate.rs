@@ -142,3 +142,41 @@ fn geometry_only_problem_cannot_be_simulated() {
     assert_eq!(code, 2);
     assert!(err.contains("no plant"), "{err}");
 }
+
+/// What makes a slew no design is said first, on stderr, and the run still
+/// reports (exit 0): an unstable loop and a slew that leaves the gears'
+/// range. The shipped design has none of it.
+#[test]
+fn an_unstable_loop_and_a_slew_off_the_gears_are_noted() {
+    let (code, _, err) = run(&[
+        "simulate",
+        "problems/one_beam.json",
+        "--design",
+        "results/one_beam/design.json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("note:"), "{err}");
+    let mut d: Value =
+        serde_json::from_str(&std::fs::read_to_string("results/one_beam/design.json").unwrap())
+            .unwrap();
+    for g in d["gains"][0].as_array_mut().unwrap() {
+        *g = json!(-g.as_f64().unwrap());
+    }
+    let f = std::env::temp_dir().join(format!("slewgear_destab_{}.json", std::process::id()));
+    std::fs::write(&f, d.to_string()).unwrap();
+    let (code, _, err) = run(&[
+        "simulate",
+        "problems/one_beam.json",
+        "--design",
+        f.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("note: the noncircular closed loop is not stable at the target (max Re λ = "),
+        "{err}"
+    );
+    assert!(
+        err.contains("note: the noncircular slew leaves pair 1's design range at t = "),
+        "{err}"
+    );
+}

@@ -220,6 +220,9 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     // way round: the field follows from the verdict).
     let mut edited_unconverged = good.clone();
     edited_unconverged["design"]["unconverged"] = serde_json::json!(["invented"]);
+    // The best objective is reached by one start at least.
+    let mut no_start_at_best = good.clone();
+    no_start_at_best["cases"][3]["optimiser"]["starts_at_best"] = serde_json::json!(0);
     let mut edited_verdict = good.clone();
     edited_verdict["verdict"]["all_converged_and_verified"] = serde_json::json!(false);
     edited_verdict["verdict"]["problems"] = serde_json::json!(["invented"]);
@@ -309,6 +312,11 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
             "comparison",
         ),
         ("an edited verdict", edited_verdict.to_string(), "verdict"),
+        (
+            "no start at the best",
+            no_start_at_best.to_string(),
+            "cases[3].optimiser: 0 of 1 starts at the best",
+        ),
         (
             "a design file's unconverged list that is not the verdict's",
             edited_unconverged.to_string(),

@@ -1779,7 +1779,7 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
             }
         }
         if let Some(o) = &c.optimiser {
-            if !(o.starts >= 1 && o.starts_at_best <= o.starts) {
+            if !(o.starts >= 1 && (1..=o.starts).contains(&o.starts_at_best)) {
                 return bad(format!(
                     "cases[{i}].optimiser: {} of {} starts at the best",
                     o.starts_at_best, o.starts
