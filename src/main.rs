@@ -97,7 +97,7 @@ enum Cmd {
     },
     /// Monte Carlo of a design under the problem's uncertain parameters (MODEL.md §9).
     ///
-    /// With a result.json, its optimised cases (3, 4, 5) are evaluated side
+    /// With a result.json, its optimised cases (3, 4, 5, and 6 with a robust design) are evaluated side
     /// by side on the same samples. Deterministic for a seed, any thread count.
     ///
     /// Example: slewgear robust problems/one_beam_uncertain.json --design results/one_beam_uncertain/result.json --samples 256
@@ -155,7 +155,7 @@ enum Cmd {
     /// Example: slewgear simulate problems/one_beam.json --design results/one_beam/design.json --both --out /tmp/slew
     Simulate {
         problem: PathBuf,
-        /// A design file (laws and gains), as written by `slewgear design`.
+        /// A design file (laws and gains), as written by `slewgear design` (`design.json`), or a design run's `result.json` (its case 4).
         #[arg(long)]
         design: Option<PathBuf>,
         /// Use the circular baseline pair (n0) instead of the noncircular law.
@@ -396,7 +396,23 @@ fn cmd_gear(
 ) -> Result<(), Failure> {
     let p = problem::load(path)?;
     let pairs = match design {
-        Some(d) => pairs_with_design(&p, d)?,
+        Some(d) => {
+            let pairs = pairs_with_design(&p, d)?;
+            // A design file is one thing for every command: with a plant,
+            // its gains are checked as `simulate` checks them (shape,
+            // size), though the gears do not use them.
+            if p.plant.is_some() {
+                let study = slewgear::study::Study::new(&p)
+                    .map_err(|e| simulate_cmd::study_fail(path, e))?;
+                study
+                    .apply_design(&problem::load_design(d)?)
+                    .map_err(|e| Failure {
+                        code: 2,
+                        msg: format!("{}: {e}", d.display()),
+                    })?;
+            }
+            pairs
+        }
         None => p.pairs.clone(),
     };
     let mut reports = Vec::new();

@@ -140,6 +140,15 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
         let Some(o) = c.optimiser else {
             continue;
         };
+        if o.status != "converged" {
+            eprintln!(
+                "note: {}: case {} ({}) did not converge ({}): it is evaluated as given, a point that is no optimum",
+                path.display(),
+                c.id,
+                c.name,
+                o.status
+            );
+        }
         out.push(Candidate {
             at: format!("cases[{i}]."),
             name: format!("case {} {}", c.id, c.name),
@@ -209,7 +218,11 @@ pub fn run(
                     "{}: {}",
                     design.display(),
                     errs.iter()
-                        .map(|f| format!("{}{}: {}", c.at, f.path, f.reason))
+                        // A result's problem name is its own, not a case's.
+                        .map(|f| match f.path.as_str() {
+                            "problem" => format!("problem: {}", f.reason),
+                            _ => format!("{}{}: {}", c.at, f.path, f.reason),
+                        })
                         .collect::<Vec<_>>()
                         .join("; ")
                 ),

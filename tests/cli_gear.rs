@@ -58,3 +58,25 @@ fn gear_table_for_one_beam_is_feasible() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("feasible: yes"), "{text}");
 }
+
+/// A design file is one thing for every command: gains `simulate` refuses
+/// are refused by `gear --design` too, though the gears do not use them.
+#[test]
+fn gear_design_checks_the_gains_as_simulate_does() {
+    let mut d: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("results/one_beam/design.json").unwrap())
+            .unwrap();
+    d["gains"] = serde_json::json!([[1.0, 2.0]]);
+    let f = std::env::temp_dir().join(format!("slewgear_gear_gains_{}.json", std::process::id()));
+    std::fs::write(&f, d.to_string()).unwrap();
+    for cmd in ["gear", "simulate"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+            .args([cmd, "problems/one_beam.json", "--design"])
+            .arg(&f)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd}: {err}");
+        assert!(err.contains("gains: G must be 1 × 5"), "{cmd}: {err}");
+    }
+}

@@ -157,7 +157,10 @@ fn bad_robust_input_is_refused_by_name() {
     );
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("problem") && err.contains("one_beam"), "{err}");
+    assert!(
+        err.contains("result.json: problem: design is for `one_beam`"),
+        "{err}"
+    );
     // Edited result.json cases, each refused by its field: a G of the wrong
     // shape, a shaper edited away from its mode's ZVD, and a case 1
     // objective (the sensitivities' normalisation) that is not positive.
@@ -202,6 +205,31 @@ fn bad_robust_input_is_refused_by_name() {
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(err.contains(field), "{field}: {err}");
     }
+    // A case that did not converge is evaluated, and said to be no optimum
+    // first (a sample count of 0 then refuses the run before any slew).
+    let mut stalled: Value =
+        serde_json::from_slice(&std::fs::read("results/one_beam_uncertain/result.json").unwrap())
+            .unwrap();
+    stalled["cases"][3]["optimiser"]["status"] = serde_json::json!("stalled");
+    std::fs::write(&bad, stalled.to_string()).unwrap();
+    let o = robust(
+        &[
+            "problems/one_beam_uncertain.json",
+            "--design",
+            bad.to_str().unwrap(),
+            "--samples",
+            "2",
+        ],
+        "1",
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.starts_with(&format!(
+            "note: {}: case 4 (design) did not converge (stalled): it is evaluated as given",
+            bad.display()
+        )),
+        "{err}"
+    );
 }
 
 /// ∂f*/∂p by the envelope theorem against re-optimising with p moved, for
