@@ -344,6 +344,9 @@ fn pairs_with_design(p: &ProblemSpec, path: &Path) -> Result<Vec<problem::PairSp
     if let Some(n) = d.unconverged_notice(path) {
         eprintln!("{n}");
     }
+    if let Some(n) = slewgear::design::run::foreign_result_notice(path, p) {
+        eprintln!("{n}");
+    }
     let mut errors = Vec::new();
     if d.problem != p.name {
         errors.push(problem::FieldError {

@@ -88,6 +88,9 @@ pub fn run(
             if let Some(n) = spec.unconverged_notice(d) {
                 eprintln!("{n}");
             }
+            if let Some(n) = slewgear::design::run::foreign_result_notice(d, &p) {
+                eprintln!("{n}");
+            }
             let (pl, g) = study.apply_design(&spec).map_err(|e| Failure {
                 code: 2,
                 msg: format!("{}: {e}", d.display()),

@@ -180,3 +180,26 @@ fn an_unstable_loop_and_a_slew_off_the_gears_are_noted() {
         "{err}"
     );
 }
+
+/// A result.json of another version of the problem (same name, another
+/// hash: here a longer required time) is simulated as given, and said to be
+/// of another version first; the run's own problem gives no note.
+#[test]
+fn a_result_of_another_version_of_the_problem_is_noted() {
+    let mut p: Value =
+        serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap();
+    p["slew"]["required_time_s"] = json!(7.0);
+    let f = std::env::temp_dir().join(format!("slewgear_other_{}.json", std::process::id()));
+    std::fs::write(&f, p.to_string()).unwrap();
+    let note = "was made from another version of problem `one_beam` (its problem hash differs)";
+    for (problem, noted) in [
+        ("problems/one_beam.json", false),
+        (f.to_str().unwrap(), true),
+    ] {
+        for cmd in ["simulate", "gear"] {
+            let (code, _, err) = run(&[cmd, problem, "--design", "results/one_beam/result.json"]);
+            assert_eq!(code, 0, "{err}");
+            assert_eq!(err.contains(note), noted, "{cmd} {problem}: {err}");
+        }
+    }
+}

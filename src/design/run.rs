@@ -542,6 +542,26 @@ pub fn problem_hash(p: &ProblemSpec) -> String {
     )
 }
 
+/// A note when `file` is a design run's `result.json` made from another
+/// version of problem `p` (the same name, another hash): `simulate` and
+/// `gear` use its design as given, on this problem.
+pub fn foreign_result_notice(file: &Path, p: &ProblemSpec) -> Option<String> {
+    let text = crate::fsutil::read_input_text(file).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    if v.get("format")?.as_str()? != crate::problem::RESULT_FORMAT {
+        return None;
+    }
+    let hash = v.get("problem_hash")?.as_str()?;
+    (hash != problem_hash(p)).then(|| {
+        format!(
+            "note: {} was made from another version of problem `{}` (its problem hash differs): \
+             its design is used as given on this one",
+            file.display(),
+            p.name
+        )
+    })
+}
+
 impl Checkpoint {
     fn new(problem_hash: String) -> Self {
         Checkpoint {
