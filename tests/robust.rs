@@ -219,6 +219,8 @@ fn bad_robust_input_is_refused_by_name() {
             bad.to_str().unwrap(),
             "--samples",
             "2",
+            "--out",
+            dir.join("stalled").to_str().unwrap(),
         ],
         "1",
     );
