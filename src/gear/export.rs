@@ -18,28 +18,40 @@ fn samples(g: &SlewGear) -> Vec<f64> {
         .collect()
 }
 
-/// CSV text of both pitch curves: one row per sample.
+/// A cam's point at law parameter `s` in its body frame as drawn for CAD:
+/// (polar angle φ, r, x, y), x = r cos φ, y = r sin φ, both cams seen from
+/// the same side, so that they mesh as drawn by rotations alone: the
+/// driving cam with its pivot at the origin turned by −θ1*, the driven one
+/// with its pivot at (C, 0) turned by π + θ2* (at the slew's start, θ* = 0,
+/// the driven drawing is turned half a revolution and the contact point is
+/// (r1, 0)). The two cams of an external pair turn in opposite senses, so
+/// where the driving body angle is θ1 the driven one is −θ2 ([`mesh_view`]
+/// places it at π − (θ2 − θ2*), a reflection of θ2's sense); drawn with +θ2,
+/// the driven cam was the mirror image of the one that rolls on the
+/// driving cam. A negative slew uses the mirrored pair (MODEL.md §1): both
+/// angles change sign.
+pub fn body_point(g: &SlewGear, s: f64, driving: bool) -> (f64, f64, f64, f64) {
+    let sense = if g.target >= g.start { 1.0 } else { -1.0 };
+    let p = g.pair.point(s);
+    let (phi, r) = if driving {
+        (sense * p.theta1, p.r1)
+    } else {
+        (-sense * p.theta2, p.r2)
+    };
+    let (sn, cs) = phi.sin_cos();
+    (phi, r, r * cs, r * sn)
+}
+
+/// CSV text of both pitch curves, one row per sample of the design range:
+/// the body-frame polar angle and radius and x, y ([`body_point`]).
 pub fn curves_csv(g: &SlewGear) -> (String, String) {
     let mut drv = String::from("theta1_rad,r1_m,x_m,y_m\n");
     let mut dvn = String::from("theta2_rad,r2_m,x_m,y_m\n");
     for s in samples(g) {
-        let p = g.pair.point(s);
-        let (s1, c1) = p.theta1.sin_cos();
-        let (s2, c2) = p.theta2.sin_cos();
-        drv.push_str(&format!(
-            "{:.12e},{:.12e},{:.12e},{:.12e}\n",
-            p.theta1,
-            p.r1,
-            p.r1 * c1,
-            p.r1 * s1
-        ));
-        dvn.push_str(&format!(
-            "{:.12e},{:.12e},{:.12e},{:.12e}\n",
-            p.theta2,
-            p.r2,
-            p.r2 * c2,
-            p.r2 * s2
-        ));
+        for (csv, driving) in [(&mut drv, true), (&mut dvn, false)] {
+            let (phi, r, x, y) = body_point(g, s, driving);
+            csv.push_str(&format!("{phi:.12e},{r:.12e},{x:.12e},{y:.12e}\n"));
+        }
     }
     (drv, dvn)
 }
@@ -63,14 +75,8 @@ pub fn cam_dxf(g: &SlewGear, driving: bool) -> dxf::Drawing {
     use dxf::entities::{Circle, Entity, EntityType, LwPolyline};
     use dxf::LwPolylineVertex;
     let point = |s: f64| {
-        let p = g.pair.point(s);
-        let (th, r) = if driving {
-            (p.theta1, p.r1)
-        } else {
-            (p.theta2, p.r2)
-        };
-        let (sn, cs) = th.sin_cos();
-        (th, r * cs * MM, r * sn * MM)
+        let (phi, _, x, y) = body_point(g, s, driving);
+        (phi, x * MM, y * MM)
     };
     let vertex = |(x, y): (f64, f64)| LwPolylineVertex {
         x,
@@ -99,6 +105,9 @@ pub fn cam_dxf(g: &SlewGear, driving: bool) -> dxf::Drawing {
     // LWPOLYLINE needs R14 or later; R2000 is read by every CAD tool.
     drawing.header.version = dxf::enums::AcadVersion::R2000;
     drawing.header.default_drawing_units = dxf::enums::Units::Millimeters;
+    // $MEASUREMENT: metric (the crate's default is English, which a CAD
+    // tool reads as inches for hatch patterns and line types).
+    drawing.header.drawing_units = dxf::enums::DrawingUnits::Metric;
     // The drawing's extents ($EXTMIN, $EXTMAX: a CAD tool's "zoom to
     // extents" reads them; the crate writes 0, 0): the outline, the slew's
     // range and the pivot's 1 mm circle.
@@ -258,14 +267,17 @@ pub fn mesh_view(g: &SlewGear, theta: f64, dx: f64) -> MeshView {
     // Body point at parameter s of a cam, in the world: the driving body
     // angle φ1 sits at φ1 − θ1*, the driven φ2 (turning the other way) at
     // π − (φ2 − θ2*), so the contact is on O1O2.
+    // A negative slew's pair is the mirror image (MODEL.md §1, as the
+    // exported drawings: [`body_point`]).
+    let sense = if g.target >= g.start { 1.0 } else { -1.0 };
     let world = |cam: Cam, s: f64| {
         let p = g.pair.point(s);
         if cam == 0 {
             let a = p.theta1 - at.theta1;
-            (dx + p.r1 * a.cos(), p.r1 * a.sin())
+            (dx + p.r1 * a.cos(), sense * p.r1 * a.sin())
         } else {
             let a = std::f64::consts::PI - (p.theta2 - at.theta2);
-            (dx + c + p.r2 * a.cos(), p.r2 * a.sin())
+            (dx + c + p.r2 * a.cos(), sense * p.r2 * a.sin())
         }
     };
     // The curve from parameter `from` to `to`, both ends exact, as densely
@@ -413,7 +425,11 @@ pub fn mesh_svg(g: &SlewGear, title: &str, positions: &[f64]) -> Result<String, 
     }
     let pos: Vec<String> = positions
         .iter()
-        .map(|f| format!("{:.0}°", (f * g.span()).to_degrees()))
+        // The joint's angle there, θ0 + s·f·span.
+        .map(|f| {
+            let sense = if g.target >= g.start { 1.0 } else { -1.0 };
+            format!("{:.0}°", (g.start + sense * (f * g.span())).to_degrees())
+        })
         .collect();
     equal_aspect_svg(
         &format!("{title} — in mesh at θ = {}", pos.join(", ")),
