@@ -70,7 +70,9 @@ pub struct DesignStats {
     pub constraint_probability: BTreeMap<String, f64>,
     /// All constraints at once.
     pub all_constraints_probability: f64,
-    /// The sample with the largest objective: its index and parameters.
+    /// The sample with the largest objective: its index and its
+    /// parameters' values (absolute, in the problem file's units, also
+    /// where the uncertainty is given as a factor of the nominal value).
     pub worst_sample: usize,
     pub worst_parameters: Vec<f64>,
     /// Objective and tip quantities per sample (for the figures), in
@@ -319,6 +321,17 @@ pub fn evaluate(
     progress: &(dyn Fn() + Sync),
 ) -> RobustResult {
     let params = sample_parameters(p, n, seed);
+    // A relative sample is a factor of the nominal value: what a parameter
+    // is multiplied by to be written in the file's units (1 if absolute).
+    let nominal = serde_json::to_value(p).unwrap_or_default();
+    let factor: Vec<f64> = p
+        .uncertainty
+        .iter()
+        .map(|u| match u.relative {
+            true => problem::number_at(&nominal, &u.path).unwrap_or(f64::NAN),
+            false => 1.0,
+        })
+        .collect();
     let outcomes: Vec<Vec<SampleOutcome>> = params
         .par_iter()
         .map(|v| {
@@ -365,7 +378,10 @@ pub fn evaluate(
                 constraint_probability,
                 all_constraints_probability: all as f64 / runs.len().max(1) as f64,
                 worst_sample: worst,
-                worst_parameters: params.get(worst).cloned().unwrap_or_default(),
+                worst_parameters: params
+                    .get(worst)
+                    .map(|v| v.iter().zip(&factor).map(|(x, k)| x * k).collect())
+                    .unwrap_or_default(),
                 per_sample: runs
                     .iter()
                     .filter_map(|r| r.as_ref().map(|x| x.1.clone()))

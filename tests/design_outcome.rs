@@ -82,3 +82,39 @@ fn an_unconverged_run_says_so_first_and_gives_no_verdict() {
         "{line}"
     );
 }
+
+/// A limit no design can meet (a stability margin of 50 1/s on a beam
+/// whose slowest pole sits near −0.2): no refinement round follows an
+/// optimum the optimiser itself could not make feasible (a back-off moves
+/// the limits of a feasible point; eleven rounds had taken an unreachable
+/// margin to 875 iterations and the same end), and the verdict names the
+/// limit out the most first.
+#[test]
+fn an_unreachable_limit_is_not_refined_and_is_named_first() {
+    let mut p = common::one_beam_problem();
+    p.design
+        .as_mut()
+        .unwrap()
+        .constraints
+        .min_stability_margin_per_s = 50.0;
+    let dir = std::env::temp_dir().join(format!("slewgear_unreachable_{}", std::process::id()));
+    let mut opts = DesignOptions::new(dir);
+    opts.optimiser.max_iterations = 15;
+    let r = run_design(&p, &opts, &mut |_, _| {}).unwrap();
+    for c in r.cases.iter().filter(|c| c.optimiser.is_some()) {
+        let o = c.optimiser.as_ref().unwrap();
+        assert!(!c.feasible, "case {}", c.id);
+        assert_eq!(
+            o.refinements, 0,
+            "case {}: {} refinement rounds",
+            c.id, o.refinements
+        );
+    }
+    let line = r
+        .verdict
+        .problems
+        .iter()
+        .find(|l| l.starts_with("case 4 (design) failed its verification"))
+        .unwrap_or_else(|| panic!("{:?}", r.verdict.problems));
+    assert!(line.contains("rtol 1e-10: stability (out by "), "{line}");
+}

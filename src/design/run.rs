@@ -357,6 +357,23 @@ impl Comparison {
     }
 }
 
+/// A scaled violation as a percentage to two significant digits.
+fn percent(g: f64) -> String {
+    let p = 100.0 * g;
+    if !p.is_finite() {
+        return "an amount that is not finite".into();
+    }
+    if p >= 10.0 {
+        format!("{p:.0} %")
+    } else if p >= 1.0 {
+        format!("{p:.1} %")
+    } else if p >= 0.01 {
+        format!("{p:.2} %")
+    } else {
+        format!("{p:.1e} %")
+    }
+}
+
 impl RunVerdict {
     fn of(cases: &[CaseResult], verify_rtol: f64) -> Self {
         let mut problems = Vec::new();
@@ -373,11 +390,15 @@ impl RunVerdict {
                 ));
             }
             if !c.feasible {
-                let failed: Vec<String> = c
-                    .constraints
+                // Worst first, each by how far it is out in its own scale
+                // (the limit's, mostly): an unreachable limit stands out
+                // from the rows the optimiser traded against it.
+                let mut out: Vec<&ConstraintValue> =
+                    c.constraints.iter().filter(|k| !k.satisfied).collect();
+                out.sort_by(|a, b| b.g.total_cmp(&a.g));
+                let failed: Vec<String> = out
                     .iter()
-                    .filter(|k| !k.satisfied)
-                    .map(|k| k.name.to_string())
+                    .map(|k| format!("{} (out by {} of its scale)", k.name, percent(k.g)))
                     .collect();
                 problems.push(format!(
                     "case {} ({}) failed its verification at rtol {verify_rtol:.0e}: {}",
@@ -1096,7 +1117,15 @@ fn optimise_verified_form(
     x0: &[f64],
 ) -> Result<(OptResult, usize, usize), DesignError> {
     let mut r = optimise_case_restarting(run, key, dp, x0, multistarts)?;
+    let tol = run.feasibility_tolerance();
     for round in 1..=REFINEMENTS {
+        // A back-off moves the limits of a point the optimiser found
+        // feasible; one it could not make feasible is no nearer to a
+        // design with tighter limits (an unreachable stability margin
+        // went through eleven rounds, 875 iterations, to the same end).
+        if !r.is_feasible(tol) {
+            return Ok((r, round - 1, agreement(run, key)));
+        }
         let pe = verify_point(dp, &r.x, &run.opts.verify)
             .map_err(|e| DesignError::Failed(format!("{key} verification: {e}")))?;
         // Two-sided: a constraint the verification finds violated gets the

@@ -380,7 +380,8 @@ fn optimiser_section(s: &mut String, r: &DesignResult) {
                     .collect();
                 let _ = writeln!(
                     s,
-                    "\nCase {} variables at a bound: {}.",
+                    "\nCase {} variables at a bound (the optimiser's: a gain G[i][j] in multiples \
+                     of |G₀ᵢⱼ|, c1, c2 in rad): {}.",
                     k.id,
                     list.join(", ")
                 );
@@ -772,8 +773,11 @@ fn integrator_line(
         })
         .collect();
     format!(
-        "Scoring slews at rtol {:.0e}: **{}**, chosen by measurement against a tight reference \
-         ({}; the cheaper one within {:.0e} is kept); the candidate-peak form scores with {}.",
+        "Scoring slews at rtol {:.0e}: **{}** in the KS form, chosen by measurement against a \
+         tight reference ({}; the cheaper one within {:.0e} is kept); the candidate-peak form \
+         (the `form` of each case below) scores with **{}** whatever the measurement: it reads \
+         its maxima at the candidate samples of a frozen step sequence, and on DOP853's longer \
+         steps the optimiser crawled. The verification slews (DOP853, below) judge every case.",
         sim.rtol,
         c.chosen.name(),
         trials.join("; "),
@@ -847,13 +851,22 @@ fn prices_section(r: &DesignResult) -> String {
             .prices
             .iter()
             .map(|p| {
-                let pct = if p.percent_per_percent.abs() < 1e6 {
-                    format!("{:.3}", p.percent_per_percent)
+                // A limit of 0 (a convexity margin) has no 1 % to relax:
+                // its price is the per-unit one alone.
+                let limit = c
+                    .constraints
+                    .iter()
+                    .find(|k| k.name == p.constraint)
+                    .map(|k| k.limit);
+                let pct = if limit == Some(0.0) {
+                    "per unit only, its limit being 0".to_string()
+                } else if p.percent_per_percent.abs() < 1e6 {
+                    format!("{:.3} % per 1 % of its limit", p.percent_per_percent)
                 } else {
-                    format!("{:.3e}", p.percent_per_percent)
+                    format!("{:.3e} % per 1 % of its limit", p.percent_per_percent)
                 };
                 format!(
-                    "`{}` {pct} % per 1 % of its limit ({:.3e} per unit; λ = {:.3e})",
+                    "`{}` {pct} ({:.3e} per unit; λ = {:.3e})",
                     p.constraint, p.per_unit, p.multiplier
                 )
             })
