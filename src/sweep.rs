@@ -208,7 +208,7 @@ fn slot(base: &serde_json::Value, path: &str) -> Result<Slot, String> {
                 integer: !n.is_f64(),
             }),
             serde_json::Value::Object(m) if m.contains_key("rad") => Err(
-                "an angle: name its unit, `….deg` or `….rad` (the values are then in it)".into(),
+                "is an angle: name its unit, `….deg` or `….rad` (the values are then in it)".into(),
             ),
             _ => Err("names no number of this problem".into()),
         };

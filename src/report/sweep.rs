@@ -302,7 +302,10 @@ pub fn sweep_markdown(r: &SweepResult) -> String {
         .grid
         .axes
         .iter()
-        .map(|a| format!("`{}` from {} to {} ({} points)", a.path, a.lo, a.hi, a.n))
+        .map(|a| match a.n {
+            1 => format!("`{}` at {} (1 point)", a.path, a.lo),
+            n => format!("`{}` from {} to {} ({n} points)", a.path, a.lo, a.hi),
+        })
         .collect();
     let _ = writeln!(s, "# Sweep of {} over {}\n", r.problem, axes.join(" × "));
     let bad: Vec<&PointRecord> = r.points.iter().filter(|p| !p.ok()).collect();
@@ -316,11 +319,16 @@ pub fn sweep_markdown(r: &SweepResult) -> String {
             .join(", ")
     };
     if bad.is_empty() {
-        let _ = writeln!(
-            s,
-            "**Every point converged and verified**: cases 3, 4 and 5 at all {} points.\n",
-            r.points.len()
-        );
+        let _ = match r.points.len() {
+            1 => writeln!(
+                s,
+                "**The point converged and verified**: cases 3, 4 and 5.\n"
+            ),
+            n => writeln!(
+                s,
+                "**Every point converged and verified**: cases 3, 4 and 5 at all {n} points.\n"
+            ),
+        };
     } else {
         let _ = writeln!(
             s,
