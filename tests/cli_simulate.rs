@@ -16,6 +16,16 @@ fn run(args: &[&str]) -> (i32, Value, String) {
     )
 }
 
+/// `simulate problems/one_beam.json --design FILE`.
+fn simulate_design(f: &std::path::Path) -> (i32, Value, String) {
+    run(&[
+        "simulate",
+        "problems/one_beam.json",
+        "--design",
+        f.to_str().unwrap(),
+    ])
+}
+
 #[test]
 fn json_has_metrics_gains_eigenvalues_and_gear_checks() {
     let (code, v, err) = run(&["simulate", "problems/one_beam.json", "--json", "--both"]);
@@ -94,12 +104,7 @@ fn design_file_round_trip_and_bad_design_files() {
     for (k, (d, needle)) in cases.into_iter().enumerate() {
         let f = dir.join(format!("bad{k}.json"));
         std::fs::write(&f, d.to_string()).unwrap();
-        let (code, _, err) = run(&[
-            "simulate",
-            "problems/one_beam.json",
-            "--design",
-            f.to_str().unwrap(),
-        ]);
+        let (code, _, err) = simulate_design(&f);
         assert_eq!(code, 2, "{err}");
         assert!(err.contains(needle), "{err}");
         assert!(!err.contains("panicked"));
@@ -164,12 +169,7 @@ fn an_unstable_loop_and_a_slew_off_the_gears_are_noted() {
     }
     let f = std::env::temp_dir().join(format!("slewgear_destab_{}.json", std::process::id()));
     std::fs::write(&f, d.to_string()).unwrap();
-    let (code, _, err) = run(&[
-        "simulate",
-        "problems/one_beam.json",
-        "--design",
-        f.to_str().unwrap(),
-    ]);
+    let (code, _, err) = simulate_design(&f);
     assert_eq!(code, 0, "{err}");
     assert!(
         err.contains("note: the noncircular closed loop is not stable at the target (max Re λ = "),
