@@ -341,11 +341,17 @@ fn cmd_check(files: &[PathBuf]) -> Result<(), Failure> {
 /// rules (same messages, paths under `laws[k]`).
 fn pairs_with_design(p: &ProblemSpec, path: &Path) -> Result<Vec<problem::PairSpec>, Failure> {
     let d = problem::load_design(path)?;
-    if let Some(n) = d.unconverged_notice(path) {
-        eprintln!("{n}");
-    }
-    if let Some(n) = slewgear::design::run::foreign_result_notice(path, p) {
-        eprintln!("{n}");
+    simulate_cmd::design_notices(path, &d, p);
+    // A design file is one thing for every command: with a plant, its
+    // gains are checked as `simulate` checks them (shape, size), though
+    // the gears do not use them.
+    if p.plant.is_some() {
+        let study =
+            slewgear::study::Study::new(p).map_err(|e| simulate_cmd::study_fail(path, e))?;
+        study.apply_design(&d).map_err(|e| Failure {
+            code: 2,
+            msg: format!("{}: {e}", path.display()),
+        })?;
     }
     let mut errors = Vec::new();
     if d.problem != p.name {
@@ -399,23 +405,7 @@ fn cmd_gear(
 ) -> Result<(), Failure> {
     let p = problem::load(path)?;
     let pairs = match design {
-        Some(d) => {
-            let pairs = pairs_with_design(&p, d)?;
-            // A design file is one thing for every command: with a plant,
-            // its gains are checked as `simulate` checks them (shape,
-            // size), though the gears do not use them.
-            if p.plant.is_some() {
-                let study = slewgear::study::Study::new(&p)
-                    .map_err(|e| simulate_cmd::study_fail(path, e))?;
-                study
-                    .apply_design(&problem::load_design(d)?)
-                    .map_err(|e| Failure {
-                        code: 2,
-                        msg: format!("{}: {e}", d.display()),
-                    })?;
-            }
-            pairs
-        }
+        Some(d) => pairs_with_design(&p, d)?,
         None => p.pairs.clone(),
     };
     let mut reports = Vec::new();

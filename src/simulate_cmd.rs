@@ -15,6 +15,16 @@ use std::path::Path;
 
 /// A study the problem file cannot make is bad input (exit 2), the LQR's
 /// failure included: it is the file's plant and weights that fail it.
+/// What a command about to use the design in `file` on problem `p` says
+/// first: that its run did not converge, or was of another version of
+/// the problem.
+pub(crate) fn design_notices(file: &Path, d: &problem::DesignFileSpec, p: &problem::ProblemSpec) {
+    let foreign = slewgear::design::run::foreign_result_notice(file, p);
+    for n in d.unconverged_notice(file).into_iter().chain(foreign) {
+        eprintln!("{n}");
+    }
+}
+
 pub(crate) fn study_fail(path: &Path, e: StudyError) -> Failure {
     let field = match e {
         StudyError::Lqr(_) => "control.lqr: ",
@@ -85,12 +95,7 @@ pub fn run(
     let (nc_plant, nc_gains, source) = match design {
         Some(d) => {
             let spec = problem::load_design(d)?;
-            if let Some(n) = spec.unconverged_notice(d) {
-                eprintln!("{n}");
-            }
-            if let Some(n) = slewgear::design::run::foreign_result_notice(d, &p) {
-                eprintln!("{n}");
-            }
+            design_notices(d, &spec, &p);
             let (pl, g) = study.apply_design(&spec).map_err(|e| Failure {
                 code: 2,
                 msg: format!("{}: {e}", d.display()),

@@ -31,7 +31,7 @@ fn samples(g: &SlewGear) -> Vec<f64> {
 /// driving cam. A negative slew uses the mirrored pair (MODEL.md §1): both
 /// angles change sign.
 pub fn body_point(g: &SlewGear, s: f64, driving: bool) -> (f64, f64, f64, f64) {
-    let sense = if g.target >= g.start { 1.0 } else { -1.0 };
+    let sense = g.direction();
     let p = g.pair.point(s);
     let (phi, r) = if driving {
         (sense * p.theta1, p.r1)
@@ -269,7 +269,7 @@ pub fn mesh_view(g: &SlewGear, theta: f64, dx: f64) -> MeshView {
     // π − (φ2 − θ2*), so the contact is on O1O2.
     // A negative slew's pair is the mirror image (MODEL.md §1, as the
     // exported drawings: [`body_point`]).
-    let sense = if g.target >= g.start { 1.0 } else { -1.0 };
+    let sense = g.direction();
     let world = |cam: Cam, s: f64| {
         let p = g.pair.point(s);
         if cam == 0 {
@@ -427,8 +427,10 @@ pub fn mesh_svg(g: &SlewGear, title: &str, positions: &[f64]) -> Result<String, 
         .iter()
         // The joint's angle there, θ0 + s·f·span.
         .map(|f| {
-            let sense = if g.target >= g.start { 1.0 } else { -1.0 };
-            format!("{:.0}°", (g.start + sense * (f * g.span())).to_degrees())
+            format!(
+                "{:.0}°",
+                (g.start + g.direction() * (f * g.span())).to_degrees()
+            )
         })
         .collect();
     equal_aspect_svg(
