@@ -321,7 +321,7 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
         .and_then(|m| m.keys().next().cloned())
         .expect("a state in progress");
     type Edit = fn(&mut Value);
-    let edits: [(&str, Edit, &str); 9] = [
+    let edits: [(&str, Edit, &str); 11] = [
         (
             "negative multiplier",
             |s| s["lambda_g"][0] = Value::from(-1.0),
@@ -369,6 +369,23 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
             "a crawl past its limit",
             |s| s["slow_iterations"] = Value::from(1_000_000_000u64),
             "slow_iterations",
+        ),
+        // Kept Jacobian columns: one flag per variable, each at most
+        // KEPT_MAX (3) steps old.
+        (
+            "kept flags of the wrong length",
+            |s| s["kept"] = serde_json::json!([1]),
+            "kept: length 1",
+        ),
+        (
+            "a column kept past its limit",
+            |s| {
+                let n = s["x"].as_array().unwrap().len();
+                let mut k = vec![0u8; n];
+                k[0] = 9;
+                s["kept"] = serde_json::json!(k);
+            },
+            "kept[0] = 9",
         ),
     ];
     for (what, edit, needle) in edits {

@@ -89,6 +89,7 @@ fn central_differences_fall_back_to_one_side() {
         &AtomicUsize::new(0),
         None,
         true,
+        None,
     )
     .expect("the backward side evaluates");
     // Backward difference of x²: 2x − h, h = 1e-6.

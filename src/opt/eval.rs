@@ -104,6 +104,18 @@ impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
 
     /// Jacobians at x (analytic where the problem has them).
     pub fn derivatives(&self, x: &[f64], e: &Evaluation) -> Result<Jacobian, EvalError> {
+        self.derivatives_keeping(x, e, None)
+    }
+
+    /// [`Counted::derivatives`], with the columns `keep` marks taken from
+    /// another Jacobian (finite differences only; an analytic Jacobian is
+    /// made whole).
+    pub fn derivatives_keeping(
+        &self,
+        x: &[f64],
+        e: &Evaluation,
+        keep: Option<(&Jacobian, &[bool])>,
+    ) -> Result<Jacobian, EvalError> {
         if let Some(j) = self.p.jacobian(x) {
             return j;
         }
@@ -127,6 +139,7 @@ impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
             &self.count,
             self.base.as_ref(),
             self.need_f,
+            keep,
         )
     }
 

@@ -91,7 +91,9 @@ pub fn relative_step(fd: &FdSettings, noise: f64) -> f64 {
 /// Jacobians at x by finite differences around `base` (the evaluation at x).
 /// A difference whose one side fails (an error or a non-finite value) falls
 /// back to the other side, one-sided; `need_f`: false lets f be non-finite
-/// (its column entries are then 0, for a phase that does not use f).
+/// (its column entries are then 0, for a phase that does not use f);
+/// `keep`: columns taken from another Jacobian where its mask is true
+/// (no evaluation for them).
 #[allow(clippy::too_many_arguments)] // the difference's full context
 pub fn jacobian<P: NlpProblem + ?Sized>(
     p: &P,
@@ -102,6 +104,7 @@ pub fn jacobian<P: NlpProblem + ?Sized>(
     counter: &AtomicUsize,
     ctx: Option<&DerivativeContext>,
     need_f: bool,
+    keep: Option<(&Jacobian, &[bool])>,
 ) -> Result<Jacobian, EvalError> {
     let n = x.len();
     let (lo, hi) = p.bounds();
@@ -132,6 +135,15 @@ pub fn jacobian<P: NlpProblem + ?Sized>(
     let cols: Vec<Option<Column>> = (0..n)
         .into_par_iter()
         .map(|j| {
+            if let Some((old, mask)) = keep {
+                if mask[j] {
+                    return Some((
+                        old.df[j],
+                        old.dg.iter().map(|r| r[j]).collect(),
+                        old.dh.iter().map(|r| r[j]).collect(),
+                    ));
+                }
+            }
             let h = rel * x[j].abs().max(1.0);
             let (fwd_ok, bwd_ok) = (x[j] + h <= hi[j], x[j] - h >= lo[j]);
             let mut plus = x.to_vec();

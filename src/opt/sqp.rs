@@ -23,6 +23,11 @@
 //!   while the violation falls (at most six).
 //! * **Hessian.** Damped BFGS (Powell) on the Lagrangian's gradient, the
 //!   first matrix scaled by yᵀy/sᵀy (Shanno–Phua).
+//! * **Derivatives** at the accepted point, by finite differences, except
+//!   the columns of variables that stayed on a bound whose multiplier
+//!   holds them (by more than the KKT tolerance): those are kept from the
+//!   point before, at most three steps in a row, and differenced afresh
+//!   before any test that would end the run.
 //!
 //! With a problem that has a derivative context (a frozen discretisation),
 //! the context is kept while the iterates stay within
@@ -77,6 +82,11 @@ pub struct SqpState {
     /// The evaluation at x (objective already divided by `scale`).
     pub e: Evaluation,
     pub jac: Jacobian,
+    /// Per column of `jac`: how many accepted steps in a row it was kept
+    /// from the point before instead of differenced (a variable held on a
+    /// bound, see [`Sqp::accept`]); empty when every column is fresh.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub kept: Vec<u8>,
     pub b: DMatrix<f64>,
     pub b_fresh: bool,
     /// Step cap: the line search starts at a step of at most this,
@@ -108,6 +118,12 @@ pub struct SqpState {
 }
 
 impl SqpState {
+    /// A Jacobian made whole at x (no column kept).
+    fn set_jac(&mut self, j: Jacobian) {
+        self.jac = j;
+        self.kept.clear();
+    }
+
     /// The KKT tolerance in the solver's units at the current point (see
     /// `guessed_scale`).
     fn kkt_tolerance(&self, set: &SqpSettings) -> f64 {
@@ -138,6 +154,15 @@ impl SqpState {
         len("lambda_g", self.lambda_g.len(), mg)?;
         len("lambda_h", self.lambda_h.len(), mh)?;
         len("bound_multipliers", self.bound_multipliers.len(), n)?;
+        if !self.kept.is_empty() {
+            len("kept", self.kept.len(), n)?;
+        }
+        if let Some(i) = self.kept.iter().position(|&k| k > KEPT_MAX) {
+            return Err(format!(
+                "kept[{i}] = {}: a column is kept at most {KEPT_MAX} steps in a row",
+                self.kept[i]
+            ));
+        }
         if self.b.nrows() != n || self.b.ncols() != n {
             return Err(format!(
                 "b: {}×{}, expected {n}×{n}",
@@ -357,6 +382,7 @@ impl Sqp {
             x: x0,
             e,
             jac,
+            kept: Vec::new(),
             b: DMatrix::identity(n, n),
             b_fresh: true,
             trust: set.initial_trust,
@@ -498,6 +524,11 @@ impl Sqp {
                 s.lambda_h.clone_from(&m.lambda_h);
                 s.bound_multipliers.clone_from(&m.mu);
                 if s.kkt <= s.kkt_tolerance(set) && viol <= tol {
+                    match self.difference_kept_columns(s, ctx) {
+                        Some(true) => continue,
+                        Some(false) => {}
+                        None => return Step::Stop(stall(viol, tol)),
+                    }
                     if self.differences_too_coarse(s, ctx) {
                         continue;
                     }
@@ -778,7 +809,7 @@ impl Sqp {
         if disagreement(&e, &s.e) > self.settings.context_agreement {
             s.base_x = x;
             s.e = e;
-            s.jac = j;
+            s.set_jac(j);
             return Some(false);
         }
         Some(true)
@@ -819,6 +850,11 @@ impl Sqp {
                 (s.lambda_g, s.lambda_h, s.bound_multipliers) = (lg, lh, mu);
             }
         }
+        match self.difference_kept_columns(s, ctx) {
+            Some(true) => return None,
+            Some(false) => {}
+            None => return Some(Status::Stalled),
+        }
         if !(s.kkt <= s.kkt_tolerance(&self.settings)) {
             return Some(Status::Stalled);
         }
@@ -830,6 +866,25 @@ impl Sqp {
             Some(false) => None,
             None => Some(Status::Stalled),
         }
+    }
+
+    /// Before a test that ends the run: the Jacobian's kept columns are
+    /// differenced at x. `Some(true)`: they were (test again), `Some(false)`:
+    /// none was kept, `None`: x no longer differentiates.
+    fn difference_kept_columns<P: NlpProblem + ?Sized>(
+        &self,
+        s: &mut SqpState,
+        ctx: &mut Counted<'_, P>,
+    ) -> Option<bool> {
+        if s.kept.is_empty() {
+            return Some(false);
+        }
+        let fresh: Vec<bool> = s.kept.iter().map(|&k| k == 0).collect();
+        let j = ctx
+            .derivatives_keeping(&s.x, &s.e, Some((&s.jac, &fresh)))
+            .ok()?;
+        s.set_jac(j);
+        Some(true)
     }
 
     /// Whether a KKT test just passed rests on forward differences too
@@ -855,7 +910,7 @@ impl Sqp {
             return false;
         }
         if let Ok(j) = ctx.derivatives(&s.x, &s.e) {
-            s.jac = j;
+            s.set_jac(j);
         }
         true
     }
@@ -866,7 +921,7 @@ impl Sqp {
     fn remedy<P: NlpProblem + ?Sized>(&self, s: &mut SqpState, ctx: &mut Counted<'_, P>) -> bool {
         if ctx.go_central(&s.x) {
             if let Ok(j) = ctx.derivatives(&s.x, &s.e) {
-                s.jac = j;
+                s.set_jac(j);
             }
             return true;
         }
@@ -903,8 +958,37 @@ impl Sqp {
             ctx.rebase_evaluated(&xt);
             s.base_x.clone_from(&xt);
         }
-        let Ok(jac_new) = ctx.derivatives(&xt, &et) else {
+        // A variable the step left on a bound whose multiplier holds it
+        // there (beyond the KKT tolerance) keeps its column from x, up to
+        // KEPT_MAX steps in a row: a design's gains sit on their bounds
+        // for most of a run, up to half its variables. The column is
+        // differenced afresh before any test that ends the run. A new
+        // context is another discretisation: no column carries over.
+        let (lo, hi) = ctx.p.bounds();
+        let held = s.kkt_tolerance(set);
+        let rebased = far && ctx.base.is_some();
+        let near = |a: f64, b: f64| (a - b).abs() <= ON_BOUND * b.abs().max(1.0);
+        let kept_before = |j: usize| s.kept.get(j).copied().unwrap_or(0);
+        let keep: Vec<bool> = (0..xt.len())
+            .map(|j| {
+                let on = |x: &[f64]| {
+                    (near(x[j], lo[j]) && dir.mu[j] > held)
+                        || (near(x[j], hi[j]) && dir.mu[j] < -held)
+                };
+                !rebased && on(&xt) && on(&s.x) && kept_before(j) < KEPT_MAX
+            })
+            .collect();
+        let any_kept = keep.contains(&true);
+        let from = any_kept.then_some((&s.jac, keep.as_slice()));
+        let Ok(jac_new) = ctx.derivatives_keeping(&xt, &et, from) else {
             return Err(stalled());
+        };
+        let kept_new: Vec<u8> = if any_kept {
+            (0..xt.len())
+                .map(|j| if keep[j] { kept_before(j) + 1 } else { 0 })
+                .collect()
+        } else {
+            Vec::new()
         };
         // BFGS on ∇ₓL with the step's multipliers at both ends.
         let grad_l = |j: &Jacobian| {
@@ -935,6 +1019,7 @@ impl Sqp {
         s.x = xt;
         s.e = et;
         s.jac = jac_new;
+        s.kept = kept_new;
         Ok(step)
     }
 
@@ -1165,6 +1250,12 @@ const CORRECTIONS: usize = 6;
 /// stays.
 const GOOD_RATIO: f64 = 0.75;
 const POOR_RATIO: f64 = 0.25;
+
+/// Accepted steps in a row a bound-held variable's column may be kept.
+const KEPT_MAX: u8 = 3;
+/// Relative distance to a bound within which a variable is on it (the
+/// direction QP's interior-point solution stops ~1e-12 short).
+const ON_BOUND: f64 = 1e-9;
 
 /// The trust box's relative half-width below which no step is tried.
 const TRUST_MIN: f64 = 1e-12;
