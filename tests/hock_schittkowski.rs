@@ -351,7 +351,7 @@ fn regular_problems_reach_their_published_optima() {
         assert!(failures.is_empty(), "{name}: {failures:#?}");
         if name == "sqp" {
             // The goal was at most 1.5× SLSQP's count; SQP now
-            // needs no more than SLSQP itself (918 against 926; 957 before
+            // needs no more than SLSQP itself (917 against 926; 957 before
             // trials held back on the trust box were corrected).
             assert!(
                 total <= slsqp,

@@ -579,3 +579,56 @@ fn a_far_step_that_its_own_evaluation_refutes_is_rejected() {
         r.x[0]
     );
 }
+
+/// A mild Rosenbrock valley in (x, w) beside a variable y ≥ 0 its bound
+/// holds until x passes 0.5 and a z ≥ 0 held all through; optimum
+/// x = w = 1, y = 0.5, z = 0. Differences step 1e-6 (noise 1e-12).
+struct ValleyBesideBounds;
+
+impl NlpProblem for ValleyBesideBounds {
+    fn num_vars(&self) -> usize {
+        4
+    }
+    fn num_ineq(&self) -> usize {
+        0
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (vec![-5.0, -5.0, 0.0, 0.0], vec![5.0, 5.0, 5.0, 5.0])
+    }
+    fn noise(&self) -> Option<f64> {
+        Some(1e-12)
+    }
+    fn evaluate(&self, v: &[f64]) -> Result<Evaluation, EvalError> {
+        let (x, w, y, z) = (v[0], v[1], v[2], v[3]);
+        Ok(Evaluation {
+            f: 10.0 * (w - x * x).powi(2) + (1.0 - x).powi(2) + (y - x + 0.5).powi(2) + 2.0 * z,
+            g: vec![],
+            h: vec![],
+        })
+    }
+}
+
+/// At the default KKT tolerance (1e-7) the forward differences' error
+/// (½h·f″ ≈ 1.4e-6) holds the test off near the valley's end; rejected
+/// steps shrink the box to ~1e-11, central differences come on, then a
+/// fresh B — which was never tried: the run ended `stalled` at once with
+/// a round-off step (7 of these 40 starts, KKT 1e-7 to 4e-6). A remedy
+/// now reopens the box and is tried.
+#[test]
+fn a_remedy_is_tried_from_a_reopened_box() {
+    let sqp = Sqp::new(SqpSettings::default()).unwrap();
+    for k in 0..40 {
+        let x0 = [
+            -2.0 + 4.0 * ((k * 37 % 40) as f64) / 40.0,
+            -1.0 + 3.0 * ((k * 11 % 40) as f64) / 40.0,
+            0.0,
+            0.0,
+        ];
+        let r = sqp.minimize(&ValleyBesideBounds, &x0, &mut []);
+        assert_eq!(r.status, Status::Converged, "from {x0:?}: {r:?}");
+        // KKT 1e-7 on f/|∇f(x₀)|: x to ~1e-5 at the valley's end.
+        for (got, want) in r.x.iter().zip([1.0, 1.0, 0.5, 0.0]) {
+            assert!((got - want).abs() < 1e-4, "from {x0:?}: x = {:?}", r.x);
+        }
+    }
+}

@@ -84,7 +84,7 @@ pub struct SqpState {
     pub jac: Jacobian,
     /// Per column of `jac`: how many accepted steps in a row it was kept
     /// from the point before instead of differenced (a variable held on a
-    /// bound, see [`Sqp::accept`]); empty when every column is fresh.
+    /// bound, see the module doc); empty when every column is fresh.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub kept: Vec<u8>,
     pub b: DMatrix<f64>,
@@ -567,9 +567,16 @@ impl Sqp {
                     // minimum of infeasibility.
                     return Step::Stop(Status::Infeasible);
                 }
+                // A remedy applied (central differences, or a fresh B) is
+                // tried from a reopened box: the box may have shrunk to
+                // where the QP's step is round-off (HS-like valleys ended
+                // here with pred < 0 at |d| ~ 1e-11, the fresh B never
+                // tried).
                 if remedies_left {
+                    let before = (ctx.central, s.b_fresh);
                     remedies_left = self.remedy(s, ctx);
-                    if remedies_left || !s.b_fresh {
+                    if (ctx.central, s.b_fresh) != before {
+                        s.trust = set.initial_trust.min(1.0);
                         continue;
                     }
                 }
