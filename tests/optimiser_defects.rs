@@ -612,8 +612,9 @@ impl NlpProblem for ValleyBesideBounds {
 /// (½h·f″ ≈ 1.4e-6) holds the test off near the valley's end; rejected
 /// steps shrink the box to ~1e-11, central differences come on, then a
 /// fresh B — which was never tried: the run ended `stalled` at once with
-/// a round-off step (7 of these 40 starts, KKT 1e-7 to 4e-6). A remedy
-/// now reopens the box and is tried.
+/// a round-off step (5 of these 40 starts, KKT 1e-7 to 4e-6; 7 once
+/// bound-held columns were kept). A remedy now reopens the box and is
+/// tried.
 #[test]
 fn a_remedy_is_tried_from_a_reopened_box() {
     let sqp = Sqp::new(SqpSettings::default()).unwrap();
@@ -626,9 +627,11 @@ fn a_remedy_is_tried_from_a_reopened_box() {
         ];
         let r = sqp.minimize(&ValleyBesideBounds, &x0, &mut []);
         assert_eq!(r.status, Status::Converged, "from {x0:?}: {r:?}");
-        // KKT 1e-7 on f/|∇f(x₀)|: x to ~1e-5 at the valley's end.
+        // KKT 1e-7 on f/s (s = max(|f(x₀)|, ‖∇f(x₀)‖∞), up to 411): a
+        // gradient of 4e-5 against the Hessian's smallest eigenvalue at
+        // the optimum, 0.32, is up to 1.3e-4 in x.
         for (got, want) in r.x.iter().zip([1.0, 1.0, 0.5, 0.0]) {
-            assert!((got - want).abs() < 1e-4, "from {x0:?}: x = {:?}", r.x);
+            assert!((got - want).abs() < 5e-4, "from {x0:?}: x = {:?}", r.x);
         }
     }
 }

@@ -8,8 +8,9 @@ use std::sync::Mutex;
 
 /// A mild Rosenbrock valley in (x, w), a variable y ≥ 0 on its bound
 /// until x passes 0.5 (∂f/∂y = 2(y − x + 0.5)), and z ≥ 0 held on its
-/// bound all through (∂f/∂z = 2). Optimum x = w = 1, y = 0.5, z = 0,
-/// f = 0. Every evaluated point is recorded.
+/// bound all through (∂f/∂z = 2 + x², which changes along the run, so a
+/// stale column is a wrong one). Optimum x = w = 1, y = 0.5, z = 0, f = 0.
+/// Every evaluated point is recorded.
 struct HeldAndFreed {
     points: Mutex<Vec<Vec<f64>>>,
 }
@@ -32,7 +33,10 @@ impl NlpProblem for HeldAndFreed {
         self.points.lock().unwrap().push(v.to_vec());
         let (x, w, y, z) = (v[0], v[1], v[2], v[3]);
         Ok(Evaluation {
-            f: 10.0 * (w - x * x).powi(2) + (1.0 - x).powi(2) + (y - x + 0.5).powi(2) + 2.0 * z,
+            f: 10.0 * (w - x * x).powi(2)
+                + (1.0 - x).powi(2)
+                + (y - x + 0.5).powi(2)
+                + z * (2.0 + x * x),
             g: vec![],
             h: vec![],
         })
@@ -57,11 +61,22 @@ fn a_column_its_bound_holds_is_kept_and_differenced_again_before_the_end() {
         };
         let r = sqp.minimize(&p, &x0, &mut []);
         assert_eq!(r.status, Status::Converged, "from {x0:?}: {r:?}");
-        // The optimum to what a KKT residual of 1e-5 (scaled by |f(x₀)|)
-        // leaves of a valley: y had to leave its bound, z to stay on it.
+        // The optimum to what a KKT residual of 1e-5 leaves of the valley:
+        // a gradient of 1e-5·s (s = max(|f(x₀)|, ‖∇f(x₀)‖∞), up to 411
+        // here) against the Hessian's smallest eigenvalue at the optimum,
+        // 0.32, is up to 1.3e-2 in x. y had to leave its bound, z to stay.
         for (got, want) in r.x.iter().zip([1.0, 1.0, 0.5, 0.0]) {
-            assert!((got - want).abs() < 5e-3, "from {x0:?}: x = {:?}", r.x);
+            assert!((got - want).abs() < 2e-2, "from {x0:?}: x = {:?}", r.x);
         }
+        // z's multiplier is the fresh ∂f/∂z at the end, 2 + x², to the
+        // KKT tolerance (1e-5·s); a column kept from an earlier x would
+        // carry an earlier x's.
+        let dz = 2.0 + r.x[0] * r.x[0];
+        assert!(
+            (r.bound_multipliers[3] - dz).abs() <= 1e-5 * r.objective_scale,
+            "from {x0:?}: μ_z = {} against ∂f/∂z = {dz}",
+            r.bound_multipliers[3]
+        );
         let points = p.points.lock().unwrap();
         // z's differences are the points with z off its bound (by the
         // step, 1e-6); trial points keep z on it.
@@ -76,11 +91,65 @@ fn a_column_its_bound_holds_is_kept_and_differenced_again_before_the_end() {
         probes += z_probes.len();
         iterations += r.iterations;
     }
-    // One difference of z per iteration (and the start's) without the
-    // rule; with it at most one in KEPT_MAX + 1 = 4 accepted steps, plus
-    // the start's and the final test's.
+    // One difference of z per iteration without the rule (278 in 278);
+    // with it one in KEPT_MAX + 1 = 4 accepted steps, plus the whole
+    // Jacobians of the remedies and the end tests' (126 in 283).
     assert!(
-        probes <= iterations / 4 + 2 * 12 + 12,
+        2 * probes <= iterations,
         "{probes} differences of z in {iterations} iterations"
     );
+}
+
+/// Every checkpoint of runs on the valley from 40 starts (default KKT
+/// tolerance 1e-7, so end tests difference kept columns and go on)
+/// passes the state's own checks through JSON, and a run resumed from
+/// one ends bit for bit as the uninterrupted one.
+#[test]
+fn every_checkpoint_with_kept_columns_resumes_bit_for_bit() {
+    let p = HeldAndFreed {
+        points: Mutex::new(Vec::new()),
+    };
+    let sqp = Sqp::new(SqpSettings::default()).unwrap();
+    let mut kept_seen = false;
+    for k in 0..40 {
+        let x0 = [
+            -2.0 + 4.0 * ((k * 37 % 40) as f64) / 40.0,
+            -1.0 + 3.0 * ((k * 11 % 40) as f64) / 40.0,
+            0.0,
+            0.0,
+        ];
+        let mut saved = Vec::new();
+        let state = sqp.start(&p, &x0).unwrap();
+        let full = sqp.run(&p, state, &mut [], &mut |s| {
+            saved.push(serde_json::to_string(s).unwrap());
+            true
+        });
+        kept_seen |= saved.iter().any(|j| j.contains("\"kept\""));
+        for (k, json) in saved.iter().enumerate() {
+            let state: slewgear::opt::SqpState = serde_json::from_str(json).unwrap();
+            if let Err(e) = state.validate(&p) {
+                panic!("from {x0:?}: checkpoint {k} refused: {e}");
+            }
+            // Resumed from every fifth (each is a run of its own).
+            if k % 5 != 0 {
+                continue;
+            }
+            let resumed = sqp.run(&p, state, &mut [], &mut |_| true);
+            assert_eq!(resumed.status, full.status, "from {x0:?}, checkpoint {k}");
+            assert_eq!(
+                resumed.iterations, full.iterations,
+                "from {x0:?}, checkpoint {k}"
+            );
+            assert_eq!(
+                resumed.evaluations, full.evaluations,
+                "from {x0:?}, checkpoint {k}"
+            );
+            assert_eq!(
+                resumed.f.to_bits(),
+                full.f.to_bits(),
+                "from {x0:?}, checkpoint {k}"
+            );
+        }
+    }
+    assert!(kept_seen, "no checkpoint with kept columns");
 }

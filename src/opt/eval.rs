@@ -104,21 +104,22 @@ impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
 
     /// Jacobians at x (analytic where the problem has them).
     pub fn derivatives(&self, x: &[f64], e: &Evaluation) -> Result<Jacobian, EvalError> {
-        self.derivatives_keeping(x, e, None)
+        self.derivatives_keeping(x, e, None).map(|(j, _)| j)
     }
 
     /// [`Counted::derivatives`], with the columns `keep` marks taken from
-    /// another Jacobian (finite differences only; an analytic Jacobian is
-    /// made whole).
+    /// another Jacobian, and whether any was (finite differences only; an
+    /// analytic Jacobian is made whole).
     pub fn derivatives_keeping(
         &self,
         x: &[f64],
         e: &Evaluation,
         keep: Option<(&Jacobian, &[bool])>,
-    ) -> Result<Jacobian, EvalError> {
+    ) -> Result<(Jacobian, bool), EvalError> {
         if let Some(j) = self.p.jacobian(x) {
-            return j;
+            return j.map(|j| (j, false));
         }
+        let kept = keep.is_some_and(|(_, mask)| mask.contains(&true));
         let mut fd = self.fd.clone();
         // Forward differences switched to central keep their step √ε: the
         // switch is to drop their O(h·f″) error, and central's own step
@@ -141,6 +142,7 @@ impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
             self.need_f,
             keep,
         )
+        .map(|j| (j, kept))
     }
 
     pub fn evaluations(&self) -> usize {

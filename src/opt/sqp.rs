@@ -448,7 +448,12 @@ impl Sqp {
                         Status::Stalled => self.certify(&mut s, &mut ctx, &lo, &hi),
                         other => Some(other),
                     };
+                    // Not ended after all (the test goes on from fresh
+                    // derivatives or the point's own discretisation): the
+                    // iteration is made again, so the history keeps one
+                    // record per iteration (a checkpoint is checked on it).
                     let Some(st) = st else {
+                        s.iteration -= 1;
                         continue;
                     };
                     status = st;
@@ -838,6 +843,13 @@ impl Sqp {
         lo: &[f64],
         hi: &[f64],
     ) -> Option<Status> {
+        // Kept columns are differenced first: a stall on them may be
+        // theirs, so the iteration goes on from the fresh ones.
+        match self.difference_kept_columns(s, ctx) {
+            Some(true) => return None,
+            Some(false) => {}
+            None => return Some(Status::Stalled),
+        }
         // The residual of the multipliers held, at this point and on its
         // Jacobian: the one held may be of another point or discretisation
         // (a rebase since, or a QP that failed).
@@ -856,11 +868,6 @@ impl Sqp {
                 s.kkt = kkt;
                 (s.lambda_g, s.lambda_h, s.bound_multipliers) = (lg, lh, mu);
             }
-        }
-        match self.difference_kept_columns(s, ctx) {
-            Some(true) => return None,
-            Some(false) => {}
-            None => return Some(Status::Stalled),
         }
         if !(s.kkt <= s.kkt_tolerance(&self.settings)) {
             return Some(Status::Stalled);
@@ -887,7 +894,7 @@ impl Sqp {
             return Some(false);
         }
         let fresh: Vec<bool> = s.kept.iter().map(|&k| k == 0).collect();
-        let j = ctx
+        let (j, _) = ctx
             .derivatives_keeping(&s.x, &s.e, Some((&s.jac, &fresh)))
             .ok()?;
         s.set_jac(j);
@@ -969,25 +976,27 @@ impl Sqp {
         // there (beyond the KKT tolerance) keeps its column from x, up to
         // KEPT_MAX steps in a row: a design's gains sit on their bounds
         // for most of a run, up to half its variables. The column is
-        // differenced afresh before any test that ends the run. A new
-        // context is another discretisation: no column carries over.
+        // differenced afresh before the tests that end a run (converged,
+        // and a stall's certification). Nothing carries over a new
+        // context (another discretisation) or a switch to central
+        // differences in this iteration (a crawl's remedy).
         let (lo, hi) = ctx.p.bounds();
         let held = s.kkt_tolerance(set);
-        let rebased = far && ctx.base.is_some();
-        let near = |a: f64, b: f64| (a - b).abs() <= ON_BOUND * b.abs().max(1.0);
+        let fresh_scheme = (far && ctx.base.is_some()) || ctx.central != s.central;
+        let on_bound =
+            |a: f64, b: f64| b.is_finite() && (a - b).abs() <= ON_BOUND * b.abs().max(1.0);
         let kept_before = |j: usize| s.kept.get(j).copied().unwrap_or(0);
         let keep: Vec<bool> = (0..xt.len())
             .map(|j| {
-                let on = |x: &[f64]| {
-                    (near(x[j], lo[j]) && dir.mu[j] > held)
-                        || (near(x[j], hi[j]) && dir.mu[j] < -held)
+                let held_at = |x: &[f64]| {
+                    (on_bound(x[j], lo[j]) && dir.mu[j] > held)
+                        || (on_bound(x[j], hi[j]) && dir.mu[j] < -held)
                 };
-                !rebased && on(&xt) && on(&s.x) && kept_before(j) < KEPT_MAX
+                !fresh_scheme && held_at(&xt) && held_at(&s.x) && kept_before(j) < KEPT_MAX
             })
             .collect();
-        let any_kept = keep.contains(&true);
-        let from = any_kept.then_some((&s.jac, keep.as_slice()));
-        let Ok(jac_new) = ctx.derivatives_keeping(&xt, &et, from) else {
+        let from = keep.contains(&true).then_some((&s.jac, keep.as_slice()));
+        let Ok((jac_new, any_kept)) = ctx.derivatives_keeping(&xt, &et, from) else {
             return Err(stalled());
         };
         let kept_new: Vec<u8> = if any_kept {
@@ -1014,6 +1023,12 @@ impl Sqp {
             })
         };
         let sx = DVector::from_fn(s.x.len(), |i, _| xt[i] - s.x[i]);
+        // A kept column measures no change (yⱼ = 0, as sⱼ ≈ 0); one made
+        // again after being kept measures its change over those steps.
+        // The model's own (B s)ⱼ in their place measured worse (slews of
+        // the seven one-beam problems / nine variants: 9 314 / 11 707 as
+        // it is, 12 532 / 17 862 for both kinds, 9 305 / 12 435 for the
+        // made-again ones only).
         let yx = grad_l(&jac_new) - grad_l(&s.jac);
         if s.b_fresh {
             let (sy, yy) = (sx.dot(&yx), yx.dot(&yx));
