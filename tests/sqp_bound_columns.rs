@@ -6,13 +6,24 @@
 use slewgear::opt::{EvalError, Evaluation, NlpProblem, Sqp, SqpSettings, Status};
 use std::sync::Mutex;
 
-/// A mild Rosenbrock valley in (x, w), a variable y ≥ 0 on its bound
+/// A mild Rosenbrock valley in (x, w) (steepness a: a(w − x²)²), a
+/// variable y ≥ 0 on its bound
 /// until x passes 0.5 (∂f/∂y = 2(y − x + 0.5)), and z ≥ 0 held on its
 /// bound all through (∂f/∂z = 2 + x², which changes along the run, so a
 /// stale column is a wrong one). Optimum x = w = 1, y = 0.5, z = 0, f = 0.
 /// Every evaluated point is recorded.
 struct HeldAndFreed {
+    steep: f64,
     points: Mutex<Vec<Vec<f64>>>,
+}
+
+impl HeldAndFreed {
+    fn new(steep: f64) -> Self {
+        HeldAndFreed {
+            steep,
+            points: Mutex::new(Vec::new()),
+        }
+    }
 }
 
 impl NlpProblem for HeldAndFreed {
@@ -33,7 +44,7 @@ impl NlpProblem for HeldAndFreed {
         self.points.lock().unwrap().push(v.to_vec());
         let (x, w, y, z) = (v[0], v[1], v[2], v[3]);
         Ok(Evaluation {
-            f: 10.0 * (w - x * x).powi(2)
+            f: self.steep * (w - x * x).powi(2)
                 + (1.0 - x).powi(2)
                 + (y - x + 0.5).powi(2)
                 + z * (2.0 + x * x),
@@ -56,9 +67,7 @@ fn a_column_its_bound_holds_is_kept_and_differenced_again_before_the_end() {
             0.0,
             0.0,
         ];
-        let p = HeldAndFreed {
-            points: Mutex::new(Vec::new()),
-        };
+        let p = HeldAndFreed::new(10.0);
         let r = sqp.minimize(&p, &x0, &mut []);
         assert_eq!(r.status, Status::Converged, "from {x0:?}: {r:?}");
         // The optimum to what a KKT residual of 1e-5 leaves of the valley:
@@ -100,18 +109,22 @@ fn a_column_its_bound_holds_is_kept_and_differenced_again_before_the_end() {
     );
 }
 
-/// Every checkpoint of runs on the valley from 40 starts (default KKT
-/// tolerance 1e-7, so end tests difference kept columns and go on)
+/// Every checkpoint of runs on two valleys from 40 starts each (default
+/// KKT tolerance 1e-7, so end tests difference kept columns and go on)
 /// passes the state's own checks through JSON, and a run resumed from
 /// one ends bit for bit as the uninterrupted one.
 #[test]
 fn every_checkpoint_with_kept_columns_resumes_bit_for_bit() {
-    let p = HeldAndFreed {
-        points: Mutex::new(Vec::new()),
-    };
     let sqp = Sqp::new(SqpSettings::default()).unwrap();
     let mut kept_seen = false;
-    for k in 0..40 {
+    // On the flattest valley two of the starts (23 and 34) end a stall's
+    // certification by differencing kept columns and going on: the path
+    // that left the history a record short.
+    for (steep, k) in [10.0, 1.0]
+        .into_iter()
+        .flat_map(|a| (0..40).map(move |k| (a, k)))
+    {
+        let p = HeldAndFreed::new(steep);
         let x0 = [
             -2.0 + 4.0 * ((k * 37 % 40) as f64) / 40.0,
             -1.0 + 3.0 * ((k * 11 % 40) as f64) / 40.0,
