@@ -27,7 +27,8 @@
 //!   the columns of variables that stayed on a bound whose multiplier
 //!   holds them (by more than the KKT tolerance): those are kept from the
 //!   point before, at most three steps in a row, and differenced afresh
-//!   before any test that would end the run.
+//!   before the tests that end a run (`converged`, and a stall's
+//!   certification).
 //!
 //! With a problem that has a derivative context (a frozen discretisation),
 //! the context is kept while the iterates stay within
@@ -661,7 +662,7 @@ impl Sqp {
                             reset_b(s);
                         }
                     }
-                    return match self.accept(s, ctx, xt, et, &dir, far) {
+                    return match self.accept(s, ctx, (lo, hi), xt, et, &dir, far) {
                         Ok(step) => Step::Accepted { step },
                         Err(st) => Step::Stop(st),
                     };
@@ -948,10 +949,12 @@ impl Sqp {
     /// Moves to an accepted trial point: its evaluation (fresh where it is
     /// `far` from the context's base, which is then made anew there),
     /// derivatives, the BFGS update.
+    #[allow(clippy::too_many_arguments)] // the step's natural inputs
     fn accept<P: NlpProblem + ?Sized>(
         &self,
         s: &mut SqpState,
         ctx: &mut Counted<'_, P>,
+        (lo, hi): (&[f64], &[f64]),
         xt: Vec<f64>,
         et: Evaluation,
         dir: &Direction,
@@ -980,7 +983,6 @@ impl Sqp {
         // and a stall's certification). Nothing carries over a new
         // context (another discretisation) or a switch to central
         // differences in this iteration (a crawl's remedy).
-        let (lo, hi) = ctx.p.bounds();
         let held = s.kkt_tolerance(set);
         let fresh_scheme = (far && ctx.base.is_some()) || ctx.central != s.central;
         let on_bound =
