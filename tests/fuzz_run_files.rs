@@ -321,7 +321,7 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
         .and_then(|m| m.keys().next().cloned())
         .expect("a state in progress");
     type Edit = fn(&mut Value);
-    let edits: [(&str, Edit, &str); 11] = [
+    let edits: [(&str, Edit, &str); 13] = [
         (
             "negative multiplier",
             |s| s["lambda_g"][0] = Value::from(-1.0),
@@ -386,6 +386,18 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
                 s["kept"] = serde_json::json!(k);
             },
             "kept[0] = 9",
+        ),
+        // The own evaluations of disagreeing discretisation checks, and
+        // the futile ones in a row (a run ends at 3).
+        (
+            "a disagreement with a negative infeasibility",
+            |s| s["disagreed"] = serde_json::json!([[0.5, -1.0]]),
+            "disagreed[0]",
+        ),
+        (
+            "futile checks at their limit",
+            |s| s["futile_checks"] = Value::from(3),
+            "futile_checks = 3",
         ),
     ];
     for (what, edit, needle) in edits {

@@ -108,6 +108,11 @@ pub enum Status {
     Stalled,
     /// No acceptable step, and the point violates the constraints.
     StalledInfeasible,
+    /// The convergence test passed on one frozen discretisation after
+    /// another (a problem's derivative context) and failed on the point's
+    /// own each time, without progress in the merit: a cycle (SQP). The
+    /// point's values are its own; it may be infeasible.
+    Unsettled,
     /// The starting point (or its derivatives) could not be evaluated.
     EvaluationFailed,
     /// Stopped by the caller (a checkpoint callback); resumable.
@@ -127,6 +132,7 @@ impl Status {
             Status::MaxIterations => "ran out of iterations",
             Status::Stalled => "stalled (no acceptable step, feasible)",
             Status::StalledInfeasible => "stalled at an infeasible point",
+            Status::Unsettled => "unsettled (each discretisation's optimum fails on the next)",
             Status::EvaluationFailed => "the start could not be evaluated",
             Status::Interrupted => "interrupted",
         }

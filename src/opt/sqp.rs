@@ -35,7 +35,13 @@
 //! `context_refresh` of where it was made, and made afresh beyond; a step
 //! accepted there is evaluated on its own and rejected if that raises the
 //! merit by more than max(1, |φ₀|) (the replay it was judged on was no
-//! evaluation of it).
+//! evaluation of it). A convergence test passed on a context is made
+//! again on the point's own discretisation, and where the two disagree the
+//! run goes on from the point's own; the third disagreement in a row at a
+//! point no better than an earlier disagreeing one (in the ℓ1
+//! merit, ρ the run's) ends it there, `unsettled`, on the point's own
+//! evaluation: it cycles between discretisations, each missing a peak the
+//! next one shows (`tests/sqp_unsettled.rs`).
 //!
 //! When no step is accepted: forward differences become central (their
 //! error is the likely cause near a solution), then B is reset; after that
@@ -88,6 +94,15 @@ pub struct SqpState {
     /// bound, see the module doc); empty when every column is fresh.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub kept: Vec<u8>,
+    /// The points whose own discretisation disagreed with the one their
+    /// convergence test was made on: per point, its own f and ℓ1
+    /// infeasibility (see `own_discretisation_agrees`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub disagreed: Vec<(f64, f64)>,
+    /// Disagreements in a row at a point whose own merit improved on none
+    /// of those.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub futile_checks: u8,
     pub b: DMatrix<f64>,
     pub b_fresh: bool,
     /// Step cap: the line search starts at a step of at most this,
@@ -162,6 +177,23 @@ impl SqpState {
             return Err(format!(
                 "kept[{i}] = {}: a column is kept at most {KEPT_MAX} steps in a row",
                 self.kept[i]
+            ));
+        }
+        if let Some(i) = self
+            .disagreed
+            .iter()
+            .position(|(f, t)| !(f.is_finite() && *t >= 0.0 && t.is_finite()))
+        {
+            return Err(format!(
+                "disagreed[{i}] = ({}, {}): an objective and an infeasibility ≥ 0, both finite",
+                show(self.disagreed[i].0),
+                show(self.disagreed[i].1)
+            ));
+        }
+        if self.futile_checks >= FUTILE_CHECKS {
+            return Err(format!(
+                "futile_checks = {}: a run ends at {FUTILE_CHECKS}",
+                self.futile_checks
             ));
         }
         if self.b.nrows() != n || self.b.ncols() != n {
@@ -287,6 +319,24 @@ impl SqpState {
     }
 }
 
+/// Σgᵢ⁺ + Σ|hⱼ| (scaled units).
+fn infeasibility(e: &Evaluation) -> f64 {
+    e.g.iter().map(|v| v.max(0.0)).sum::<f64>() + e.h.iter().map(|v| v.abs()).sum::<f64>()
+}
+
+/// Whether the point (f, infeasibility) `p` improves the ℓ1 merit at ρ on
+/// every point of `earlier` (by more than round-off).
+fn improves(earlier: &[(f64, f64)], p: (f64, f64), rho: f64) -> bool {
+    let m = |(f, t): (f64, f64)| f + rho * t;
+    earlier
+        .iter()
+        .all(|&q| m(p) < m(q) - 1e-9 * m(q).abs().max(1.0))
+}
+
+fn is_zero(v: &u8) -> bool {
+    *v == 0
+}
+
 /// The largest difference between two evaluations of one point (f and
 /// every g and h; scaled units).
 fn disagreement(a: &Evaluation, b: &Evaluation) -> f64 {
@@ -384,6 +434,8 @@ impl Sqp {
             e,
             jac,
             kept: Vec::new(),
+            disagreed: Vec::new(),
+            futile_checks: 0,
             b: DMatrix::identity(n, n),
             b_fresh: true,
             trust: set.initial_trust,
@@ -547,9 +599,10 @@ impl Sqp {
                     if !refreshed {
                         refreshed = true;
                         match self.own_discretisation_agrees(s, ctx) {
-                            Some(true) => {}
-                            Some(false) => continue,
-                            None => return Step::Stop(stall(viol, tol)),
+                            OwnCheck::Agrees => {}
+                            OwnCheck::Disagrees => continue,
+                            OwnCheck::Unsettled => return Step::Stop(Status::Unsettled),
+                            OwnCheck::Failed => return Step::Stop(stall(viol, tol)),
                         }
                     }
                     return Step::Stop(Status::Converged);
@@ -804,28 +857,44 @@ impl Sqp {
     /// its values and KKT test were made on (to `context_agreement` in f
     /// and every g and h): trivially so without a context or where the
     /// context is the point's own. When they disagree, the point's own
-    /// evaluation and derivatives replace them (`Some(false)`); `None`
-    /// when they cannot be evaluated.
+    /// evaluation and derivatives replace them ([`OwnCheck::Disagrees`], or
+    /// [`OwnCheck::Unsettled`] at the [`FUTILE_CHECKS`]th disagreement in a
+    /// row whose point's own merit improves on no earlier disagreeing
+    /// point's: discretisations that each miss a peak the next one shows
+    /// do not settle, and the design run's KS form reads no peaks at
+    /// samples).
     fn own_discretisation_agrees<P: NlpProblem + ?Sized>(
         &self,
         s: &mut SqpState,
         ctx: &mut Counted<'_, P>,
-    ) -> Option<bool> {
+    ) -> OwnCheck {
         if ctx.base.is_none() || s.base_x == s.x {
-            return Some(true);
+            return OwnCheck::Agrees;
         }
         let x = s.x.clone();
-        let (e, j) = ctx
+        let Ok((e, j)) = ctx
             .rebase(&x, s.e.clone())
             .and_then(|e| ctx.derivatives(&x, &e).map(|j| (e, j)))
-            .ok()?;
+        else {
+            return OwnCheck::Failed;
+        };
         if disagreement(&e, &s.e) > self.settings.context_agreement {
+            let point = (e.f, infeasibility(&e));
             s.base_x = x;
             s.e = e;
             s.set_jac(j);
-            return Some(false);
+            s.futile_checks = if improves(&s.disagreed, point, s.rho) {
+                0
+            } else {
+                s.futile_checks + 1
+            };
+            s.disagreed.push(point);
+            if s.futile_checks >= FUTILE_CHECKS {
+                return OwnCheck::Unsettled;
+            }
+            return OwnCheck::Disagrees;
         }
-        Some(true)
+        OwnCheck::Agrees
     }
 
     /// A run about to end `stalled` (feasible, no acceptable step) is
@@ -877,9 +946,10 @@ impl Sqp {
             return None;
         }
         match self.own_discretisation_agrees(s, ctx) {
-            Some(true) => Some(Status::Converged),
-            Some(false) => None,
-            None => Some(Status::Stalled),
+            OwnCheck::Agrees => Some(Status::Converged),
+            OwnCheck::Disagrees => None,
+            OwnCheck::Unsettled => Some(Status::Unsettled),
+            OwnCheck::Failed => Some(Status::Stalled),
         }
     }
 
@@ -1246,6 +1316,18 @@ impl Sqp {
     }
 }
 
+/// What the check of a point's own discretisation found (see
+/// `Sqp::own_discretisation_agrees`).
+enum OwnCheck {
+    Agrees,
+    /// It replaced the frozen one: test again.
+    Disagrees,
+    /// It disagreed once too often without progress: stop.
+    Unsettled,
+    /// It could not be evaluated.
+    Failed,
+}
+
 /// How an iteration ended.
 enum Step {
     Accepted { step: f64 },
@@ -1274,6 +1356,15 @@ const CORRECTIONS: usize = 6;
 /// stays.
 const GOOD_RATIO: f64 = 0.75;
 const POOR_RATIO: f64 = 0.25;
+
+/// Disagreeing discretisation checks in a row whose point's own merit is
+/// no better than that of one in `SqpState::disagreed`, after which the
+/// run ends `unsettled`: its convergence tests pass on each
+/// discretisation and fail on the next, a cycle (w_narrow12, a 1.2 m
+/// beam 3 cm wide: case 3 in the candidate-peak form went round two
+/// points, each the other's missed peak, from iteration 100 to its limit
+/// of 500).
+const FUTILE_CHECKS: u8 = 3;
 
 /// Accepted steps in a row a bound-held variable's column may be kept.
 const KEPT_MAX: u8 = 3;
