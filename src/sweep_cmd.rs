@@ -24,7 +24,8 @@ use std::sync::Arc;
 pub struct SweepArgs {
     pub problem: PathBuf,
     /// FIELD=LO:HI:N — a field path as in error messages (an angle with
-    /// its unit: `slew.joints[0].target.deg`); once or twice.
+    /// its unit: `slew.joints[0].target.deg`); once or twice. LO above HI
+    /// runs the grid downward.
     #[arg(long, required = true)]
     pub vary: Vec<String>,
     /// Run only shard K of N (points i with i mod N = K − 1).

@@ -199,3 +199,20 @@ fn a_slew_beyond_the_files_step_limit_names_the_setting() {
     let f = write("max_steps_1.json", &p.to_string());
     refused(&slewgear(&["simulate", &f]), &[&f, "simulation.max_steps"]);
 }
+
+/// A step limit no slew can use in reasonable time is refused before any
+/// slew: 10¹² on a beam 10⁹ times stiffer than steel passed `check`, and
+/// `simulate` ran on for days (a helper's probe, killed at 60 s).
+#[test]
+fn a_step_limit_past_ten_million_is_refused() {
+    let mut p = problem("one_beam");
+    p["plant"]["one_beam"]["beam"]["youngs_modulus_pa"] = json!(1e20);
+    p["simulation"]["max_steps"] = json!(1_000_000_000_000u64);
+    let f = write("max_steps_1e12.json", &p.to_string());
+    for cmd in ["check", "simulate"] {
+        refused(
+            &slewgear(&[cmd, &f]),
+            &[&f, "simulation.max_steps", "outside 1 to 10000000"],
+        );
+    }
+}

@@ -250,194 +250,247 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     // A status its own numbers contradict.
     let mut false_status = good.clone();
     false_status["cases"][3]["optimiser"]["kkt_residual"] = serde_json::json!(0.5);
-    let cases: Vec<(&str, String, &str)> = vec![
+    // Prices and summaries a run never writes (a helper's probe: each was
+    // printed in report.md, exit 0).
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v = good.clone();
+        f(&mut v);
+        v.to_string()
+    };
+    let price_edits: Vec<(&str, String, &str)> = vec![
         (
-            "a feasibility tolerance of 1e308",
-            loose_tolerance.to_string(),
-            "settings.optimiser",
+            "a negative price multiplier",
+            edit(&|v| v["cases"][3]["prices"][0]["multiplier"] = serde_json::json!(-1.0)),
+            "cases[3].prices: not the constraints whose multiplier",
         ),
         (
-            "a negative rtol",
-            other_rtol.to_string(),
-            "settings.simulation",
+            "a negative price per unit",
+            edit(&|v| v["cases"][3]["prices"][0]["per_unit"] = serde_json::json!(-1.0)),
+            "cases[3].prices[0].per_unit",
         ),
         (
-            "a gear check flipped",
-            flipped_gears.to_string(),
-            "cases[3].gears",
+            "a price in percent that is not its per-unit price's",
+            edit(&|v| v["cases"][3]["prices"][0]["percent_per_percent"] = serde_json::json!(-50.0)),
+            "cases[3].prices[0].percent_per_percent",
         ),
         (
-            "a price of a third joint's constraint",
-            foreign_price.to_string(),
-            "cases[3].prices",
+            "a price listed twice",
+            edit(&|v| {
+                let p = v["cases"][3]["prices"][0].clone();
+                v["cases"][3]["prices"].as_array_mut().unwrap().push(p);
+            }),
+            "cases[3].prices: not the constraints whose multiplier",
         ),
         (
-            "a shaper impulse of 1e308",
-            edited_shaper.to_string(),
-            "cases[4].shaper",
+            "a negative KKT residual",
+            edit(&|v| v["cases"][3]["optimiser"]["kkt_residual"] = serde_json::json!(-1.0)),
+            "cases[3].optimiser.kkt_residual",
         ),
         (
-            "a constraint name that is none",
-            unknown_constraint.to_string(),
-            "cases[3].constraints[0].name",
+            "a continuation past the history",
+            edit(&|v| {
+                v["cases"][3]["optimiser"]["continuations"] =
+                    serde_json::json!([[9999, "refinement"]])
+            }),
+            "cases[3].optimiser.continuations[0]",
         ),
         (
-            "a two-joint constraint in a one-joint result",
-            other_constraint.to_string(),
-            "cases[3].constraints: not the constraints of a 1-joint design",
+            "an unknown field",
+            edit(&|v| v["cases"][3]["zzz"] = serde_json::json!(1)),
+            "unknown field `zzz`",
         ),
-        (
-            "a converged status with a KKT residual of 0.5",
-            false_status.to_string(),
-            "cases[3].optimiser.status",
-        ),
-        (
-            "a gain of 1e308",
-            huge_gain.to_string(),
-            "cases[2].gains[0][0]",
-        ),
-        (
-            "an edited objective",
-            edited_objective.to_string(),
-            "cases[3].objective",
-        ),
-        (
-            "an edited constraint",
-            edited_constraint.to_string(),
-            "cases[3].constraints",
-        ),
-        (
-            "an edited comparison",
-            edited_comparison.to_string(),
-            "comparison",
-        ),
-        ("an edited verdict", edited_verdict.to_string(), "verdict"),
-        (
-            "no start at the best",
-            no_start_at_best.to_string(),
-            "cases[3].optimiser: 0 of 1 starts at the best",
-        ),
-        (
-            "a design file's unconverged list that is not the verdict's",
-            edited_unconverged.to_string(),
-            "design.unconverged: not the verdict's problems",
-        ),
-        ("not JSON", "{\"format\":".into(), "not JSON"),
-        (
-            "a gain that is no number",
-            wrong_gains.to_string(),
-            "cases[3].gains[0][1]",
-        ),
-        (
-            "G of the wrong shape",
-            short_gains.to_string(),
-            "cases[3].gains: G must be",
-        ),
-        ("another format", other_format.to_string(), "format"),
-        ("no cases", no_cases.to_string(), "cases"),
-        ("another problem's hash", other_hash.to_string(), "hash"),
-        (
-            "an empty case list",
-            no_cases_at_all.to_string(),
-            "cases: the ids are []",
-        ),
-        (
-            "no case 4",
-            no_case_4.to_string(),
-            "cases: the ids are [1, 2, 3, 5]",
-        ),
-        (
-            "two laws for one pair",
-            two_laws.to_string(),
-            "cases[3].laws",
-        ),
-        (
-            "gains that are not the case's variables'",
-            other_gains.to_string(),
-            "cases[3].optimiser.x: does not give",
-        ),
-        (
-            "metrics that are not the case's slew's",
-            other_metrics.to_string(),
-            "cases[3].metrics: the case's slew does not reproduce",
-        ),
-        (
-            "a design that is not case 4",
-            design_not_case_4.to_string(),
-            "design: not case 4's laws and gains",
-        ),
-        (
-            "verification settings of no build",
-            loose_verification.to_string(),
-            "settings.verification",
-        ),
-        (
-            "an optimised case without its optimiser",
-            lost_optimiser.to_string(),
-            "cases[2].optimiser: missing",
-        ),
-        (
-            "another problem's name (the report's title)",
-            other_name.to_string(),
-            "problem: `two_beam`",
-        ),
-        (
-            "the gains' output labels removed",
-            no_outputs.to_string(),
-            "outputs:",
-        ),
-        (
-            "more starts at the best than starts",
-            more_at_best.to_string(),
-            "starts at the best",
-        ),
-        (
-            "a negative price",
-            negative_price.to_string(),
-            "cases[2].optimiser.constraint_multipliers[0]",
-        ),
-        (
-            "a negative wall time",
-            negative_time.to_string(),
-            "timing.wall_seconds",
-        ),
-        (
-            "fewer evaluations than iterations",
-            few_evaluations.to_string(),
-            "cases[2].optimiser.evaluations",
-        ),
-        (
-            "a variable at a bound that is none",
-            bound_renamed.to_string(),
-            "cases[3].optimiser.at_bounds",
-        ),
-        (
-            "fewer variables than the design",
-            short_x.to_string(),
-            "cases[3].optimiser.x: 1 values",
-        ),
-        (
-            "variables that are not the case's laws",
-            moved_x.to_string(),
-            "cases[3].optimiser.x: does not give",
-        ),
-        (
-            "no back-offs",
-            no_backoff.to_string(),
-            "cases[2].optimiser.extra_backoff",
-        ),
-        (
-            "more refinement rounds than a run makes",
-            many_refinements.to_string(),
-            "cases[2].optimiser.refinements",
-        ),
-        (
-            "a count past any run's",
-            wrapped_count.to_string(),
-            "cases[2].optimiser.evaluations",
-        ),
-        ("no threads", no_threads.to_string(), "timing.threads"),
     ];
+    let cases: Vec<(&str, String, &str)> = price_edits
+        .into_iter()
+        .chain(vec![
+            (
+                "a feasibility tolerance of 1e308",
+                loose_tolerance.to_string(),
+                "settings.optimiser",
+            ),
+            (
+                "a negative rtol",
+                other_rtol.to_string(),
+                "settings.simulation",
+            ),
+            (
+                "a gear check flipped",
+                flipped_gears.to_string(),
+                "cases[3].gears",
+            ),
+            (
+                "a price of a third joint's constraint",
+                foreign_price.to_string(),
+                "cases[3].prices",
+            ),
+            (
+                "a shaper impulse of 1e308",
+                edited_shaper.to_string(),
+                "cases[4].shaper",
+            ),
+            (
+                "a constraint name that is none",
+                unknown_constraint.to_string(),
+                "cases[3].constraints[0].name",
+            ),
+            (
+                "a two-joint constraint in a one-joint result",
+                other_constraint.to_string(),
+                "cases[3].constraints: not the constraints of a 1-joint design",
+            ),
+            (
+                "a converged status with a KKT residual of 0.5",
+                false_status.to_string(),
+                "cases[3].optimiser.status",
+            ),
+            (
+                "a gain of 1e308",
+                huge_gain.to_string(),
+                "cases[2].gains[0][0]",
+            ),
+            (
+                "an edited objective",
+                edited_objective.to_string(),
+                "cases[3].objective",
+            ),
+            (
+                "an edited constraint",
+                edited_constraint.to_string(),
+                "cases[3].constraints",
+            ),
+            (
+                "an edited comparison",
+                edited_comparison.to_string(),
+                "comparison",
+            ),
+            ("an edited verdict", edited_verdict.to_string(), "verdict"),
+            (
+                "no start at the best",
+                no_start_at_best.to_string(),
+                "cases[3].optimiser: 0 of 1 starts at the best",
+            ),
+            (
+                "a design file's unconverged list that is not the verdict's",
+                edited_unconverged.to_string(),
+                "design.unconverged: not the verdict's problems",
+            ),
+            ("not JSON", "{\"format\":".into(), "not JSON"),
+            (
+                "a gain that is no number",
+                wrong_gains.to_string(),
+                "cases[3].gains[0][1]",
+            ),
+            (
+                "G of the wrong shape",
+                short_gains.to_string(),
+                "cases[3].gains: G must be",
+            ),
+            ("another format", other_format.to_string(), "format"),
+            ("no cases", no_cases.to_string(), "cases"),
+            ("another problem's hash", other_hash.to_string(), "hash"),
+            (
+                "an empty case list",
+                no_cases_at_all.to_string(),
+                "cases: the ids are []",
+            ),
+            (
+                "no case 4",
+                no_case_4.to_string(),
+                "cases: the ids are [1, 2, 3, 5]",
+            ),
+            (
+                "two laws for one pair",
+                two_laws.to_string(),
+                "cases[3].laws",
+            ),
+            (
+                "gains that are not the case's variables'",
+                other_gains.to_string(),
+                "cases[3].optimiser.x: does not give",
+            ),
+            (
+                "metrics that are not the case's slew's",
+                other_metrics.to_string(),
+                "cases[3].metrics: the case's slew does not reproduce",
+            ),
+            (
+                "a design that is not case 4",
+                design_not_case_4.to_string(),
+                "design: not case 4's laws and gains",
+            ),
+            (
+                "verification settings of no build",
+                loose_verification.to_string(),
+                "settings.verification",
+            ),
+            (
+                "an optimised case without its optimiser",
+                lost_optimiser.to_string(),
+                "cases[2].optimiser: missing",
+            ),
+            (
+                "another problem's name (the report's title)",
+                other_name.to_string(),
+                "problem: `two_beam`",
+            ),
+            (
+                "the gains' output labels removed",
+                no_outputs.to_string(),
+                "outputs:",
+            ),
+            (
+                "more starts at the best than starts",
+                more_at_best.to_string(),
+                "starts at the best",
+            ),
+            (
+                "a negative price",
+                negative_price.to_string(),
+                "cases[2].optimiser.constraint_multipliers[0]",
+            ),
+            (
+                "a negative wall time",
+                negative_time.to_string(),
+                "timing.wall_seconds",
+            ),
+            (
+                "fewer evaluations than iterations",
+                few_evaluations.to_string(),
+                "cases[2].optimiser.evaluations",
+            ),
+            (
+                "a variable at a bound that is none",
+                bound_renamed.to_string(),
+                "cases[3].optimiser.at_bounds",
+            ),
+            (
+                "fewer variables than the design",
+                short_x.to_string(),
+                "cases[3].optimiser.x: 1 values",
+            ),
+            (
+                "variables that are not the case's laws",
+                moved_x.to_string(),
+                "cases[3].optimiser.x: does not give",
+            ),
+            (
+                "no back-offs",
+                no_backoff.to_string(),
+                "cases[2].optimiser.extra_backoff",
+            ),
+            (
+                "more refinement rounds than a run makes",
+                many_refinements.to_string(),
+                "cases[2].optimiser.refinements",
+            ),
+            (
+                "a count past any run's",
+                wrapped_count.to_string(),
+                "cases[2].optimiser.evaluations",
+            ),
+            ("no threads", no_threads.to_string(), "timing.threads"),
+        ])
+        .collect();
     for (what, text, needle) in cases {
         let out = d.join("out");
         std::fs::create_dir_all(&out).unwrap();

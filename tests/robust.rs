@@ -181,8 +181,17 @@ fn bad_robust_input_is_refused_by_name() {
     cases.swap(2, 3);
     let mut renamed = good.clone();
     renamed["cases"][3]["name"] = serde_json::json!("bogus");
-    let mut price = good;
+    let mut price = good.clone();
     price["cases"][2]["optimiser"]["constraint_multipliers"][0] = serde_json::json!(-1e6);
+    // Held to what a run writes as `report` holds it: a multiplier its
+    // prices do not show (it moved two sensitivity rows), a design that
+    // is not case 4's, a field no run writes.
+    let mut inflated = good.clone();
+    inflated["cases"][3]["optimiser"]["constraint_multipliers"][2] = serde_json::json!(1e6);
+    let mut other_design = good.clone();
+    other_design["design"]["gains"][0][0] = serde_json::json!(1e300);
+    let mut unknown = good;
+    unknown["cases"][4]["shaper"]["impulses"][0]["time_s"] = serde_json::json!(0.5);
     let bad = dir.join("result.json");
     for (edited, field) in [
         (gains, "cases[3].gains: G must be"),
@@ -191,6 +200,9 @@ fn bad_robust_input_is_refused_by_name() {
         (swapped, "cases: the ids are [1, 2, 4, 3, 5"),
         (renamed, "cases[3].name"),
         (price, "cases[2].optimiser.constraint_multipliers[0]"),
+        (inflated, "cases[3].prices"),
+        (other_design, "design: not case 4's"),
+        (unknown, "unknown field `time_s`"),
     ] {
         std::fs::write(&bad, edited.to_string()).unwrap();
         let o = robust(

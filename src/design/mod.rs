@@ -11,6 +11,6 @@ pub mod run;
 
 pub use problem::{constraint_names, ConstraintKind, ConstraintName, ConstraintValue, SlewDesign};
 pub use run::{
-    load_result, restore_report_data, run_design, CaseResult, DesignError, DesignOptions,
-    DesignResult,
+    check_result, load_result, restore_report_data, run_design, CaseResult, DesignError,
+    DesignOptions, DesignResult,
 };

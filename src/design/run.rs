@@ -157,6 +157,7 @@ impl std::fmt::Display for BoundSide {
 
 /// The optimiser's account of a case.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct OptSummary {
     pub status: Status,
     /// Normalised objective (1 = case 1).
@@ -200,6 +201,7 @@ pub struct OptSummary {
 /// relaxing the limit by δ lowers the objective by λ·f₁·δ/s, f₁ being case
 /// 1's objective).
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Price {
     pub constraint: ConstraintName,
     /// λ of the scaled constraint (summed over its rows).
@@ -247,6 +249,7 @@ fn prices(
 
 /// One case, as verified.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CaseResult {
     pub id: u8,
     pub name: String,
@@ -280,6 +283,7 @@ pub struct CaseResult {
 /// The objective of the robust design over its scenario set (the nominal
 /// plant and the samples), in the objective's units.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ScenarioSummary {
     /// Scenarios including the nominal plant.
     pub count: usize,
@@ -292,6 +296,7 @@ pub struct ScenarioSummary {
 
 /// What the gears and the gains buy, as ratios of the objective.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Comparison {
     /// Objective of case 4 over case 3: < 1 means the noncircular design
     /// beats the best circular design.
@@ -322,6 +327,7 @@ pub struct Comparison {
 
 /// The run's honest outcome: did every optimised case converge and verify.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunVerdict {
     /// Every optimised case ended `converged` and holds every constraint in
     /// its verification run (`design` exits 0 only then; else 4).
@@ -416,6 +422,7 @@ impl RunVerdict {
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Settings {
     pub optimiser: SqpSettings,
     pub simulation: SimSettings,
@@ -425,6 +432,7 @@ pub struct Settings {
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Timing {
     /// The run's wall time; a resumed run's counts its earlier segments
     /// up to their last checkpoint.
@@ -436,6 +444,7 @@ pub struct Timing {
 
 /// `result.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DesignResult {
     pub format: String,
     pub crate_version: String,
@@ -1852,6 +1861,43 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
                     o.evaluations, o.iterations
                 ));
             }
+            // What a run writes: residuals ≥ 0 (NaN where none was
+            // measured), phase 1 within the iterations, one multiplier per
+            // constraint, and continuations in order within the history.
+            for (field, v) in [
+                ("kkt_residual", o.kkt_residual),
+                ("max_violation", o.max_violation),
+            ] {
+                if v < 0.0 {
+                    return bad(format!(
+                        "cases[{i}].optimiser.{field} = {v:e}: a residual is never negative"
+                    ));
+                }
+            }
+            if o.phase1_iterations > o.iterations {
+                return bad(format!(
+                    "cases[{i}].optimiser.phase1_iterations: {} of {} iterations",
+                    o.phase1_iterations, o.iterations
+                ));
+            }
+            if o.constraint_multipliers.len() != c.constraints.len() {
+                return bad(format!(
+                    "cases[{i}].optimiser.constraint_multipliers: {} for {} constraints",
+                    o.constraint_multipliers.len(),
+                    c.constraints.len()
+                ));
+            }
+            let mut after = 0;
+            for (k, (at, _)) in o.continuations.iter().enumerate() {
+                if *at < after || *at > o.history.len() {
+                    return bad(format!(
+                        "cases[{i}].optimiser.continuations[{k}]: at {at}, not in order within \
+                         the history's {} records",
+                        o.history.len()
+                    ));
+                }
+                after = *at + 1;
+            }
         }
         let optimised = c.id >= 3;
         if c.optimiser.is_some() != optimised {
@@ -1885,6 +1931,19 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
             ));
         }
     }
+    // G's shape first, so that a case 4 of the wrong shape is named as
+    // that, not as a design that is not case 4's.
+    let outputs = r.outputs.len();
+    if outputs == 0 {
+        return bad("outputs: none (a run names every column of G)".into());
+    }
+    for (i, c) in r.cases.iter().enumerate() {
+        if c.gains.len() != joints || c.gains.iter().any(|row| row.len() != outputs) {
+            return bad(format!(
+                "cases[{i}].gains: G must be {joints} × {outputs} (motors × outputs)"
+            ));
+        }
+    }
     // Laws compared as they are written (LawSpec has no equality).
     let laws = |l: &[LawSpec]| serde_json::to_string(l).ok();
     if laws(&r.design.laws) != laws(&r.cases[3].laws) || r.design.gains != r.cases[3].gains {
@@ -1892,6 +1951,73 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
     }
     if r.design.unconverged != r.verdict.problems {
         return bad("design.unconverged: not the verdict's problems".into());
+    }
+    Ok(())
+}
+
+/// A result.json read for its designs alone (`slewgear robust`), held to
+/// what a run writes as `report` holds it before its slews: the cases in
+/// order, their optimiser summaries, prices, shapes and the design; the
+/// problem it was made from need not be at hand.
+pub fn check_result(r: &DesignResult) -> Result<(), DesignError> {
+    check_result_shape(r, r.design.laws.len(), r.cases.len() == 6)?;
+    check_prices(r)
+}
+
+/// Every case's prices are what its multipliers, constraints and
+/// objective give (see [`prices`]): the constraints whose multiplier
+/// exceeds [`MIN_PRICED_MULTIPLIER`], in order, each with its multiplier;
+/// per_unit = λ·f₁/s with one case-1 objective f₁ (the scoring slews',
+/// which the file does not hold) for every price of the run, within
+/// OBJECTIVE_RANGE; percent_per_percent = per_unit·|limit|/|f|, to the bit.
+fn check_prices(r: &DesignResult) -> Result<(), DesignError> {
+    let mut f1 = None;
+    for (i, c) in r.cases.iter().enumerate() {
+        check_case_prices(i, c, &mut f1).map_err(DesignError::BadResult)?;
+    }
+    Ok(())
+}
+
+fn check_case_prices(i: usize, c: &CaseResult, f1: &mut Option<f64>) -> Result<(), String> {
+    let want: Vec<(ConstraintName, f64)> = c
+        .optimiser
+        .iter()
+        .flat_map(|o| o.constraint_multipliers.iter().zip(&c.constraints))
+        .filter(|(l, _)| **l > MIN_PRICED_MULTIPLIER)
+        .map(|(l, k)| (k.name, *l))
+        .collect();
+    let got: Vec<(ConstraintName, f64)> = c
+        .prices
+        .iter()
+        .map(|p| (p.constraint, p.multiplier))
+        .collect();
+    if json(&want) != json(&got) {
+        return Err(format!(
+            "cases[{i}].prices: not the constraints whose multiplier \
+             (optimiser.constraint_multipliers) exceeds {MIN_PRICED_MULTIPLIER:e}, each with it"
+        ));
+    }
+    for (k, p) in c.prices.iter().enumerate() {
+        let Some(con) = c.constraints.iter().find(|q| q.name == p.constraint) else {
+            return Err(format!("cases[{i}].prices[{k}]: no such constraint"));
+        };
+        let implied = p.per_unit * con.scale / p.multiplier;
+        let same_run = f1.is_none_or(|f| (implied - f).abs() <= 1e-9 * f);
+        if !(OBJECTIVE_RANGE.0..=OBJECTIVE_RANGE.1).contains(&implied) || !same_run {
+            return Err(format!(
+                "cases[{i}].prices[{k}].per_unit = {:e}: not λ·f₁/s for the run's one case-1 \
+                 objective f₁ > 0",
+                p.per_unit
+            ));
+        }
+        f1.get_or_insert(implied);
+        let percent = p.per_unit * con.limit.abs() / c.objective.abs().max(1e-300);
+        if json(&percent) != json(&p.percent_per_percent) {
+            return Err(format!(
+                "cases[{i}].prices[{k}].percent_per_percent = {:e}: not per_unit·|limit|/objective",
+                p.percent_per_percent
+            ));
+        }
     }
     Ok(())
 }
@@ -1970,9 +2096,16 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
     // ever.
     let verify = DesignOptions::new(PathBuf::new()).verify;
     if r.settings.verification != verify {
+        let show = |s: &SimSettings| {
+            format!(
+                "{:?}, rtol {:e}, atol {:e}, max_steps {}, {} samples a step",
+                s.integrator, s.rtol, s.atol, s.max_steps, s.samples_per_step
+            )
+        };
         return Err(DesignError::BadResult(format!(
-            "settings.verification: {:?} is not what this build verifies with ({verify:?})",
-            r.settings.verification
+            "settings.verification: {} is not what this build verifies with ({})",
+            show(&r.settings.verification),
+            show(&verify)
         )));
     }
     // Valid settings always; this build's own when this build wrote the
@@ -2062,7 +2195,8 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
             ("objective", json(&objective) == json(&c.objective)),
             ("gears", json(&gears) == json(&c.gears)),
             // Prices are priced with the scoring slews' case-1 objective,
-            // which the file does not hold: only their names are checked.
+            // which the file does not hold: `check_prices` held them to
+            // their multipliers and to one such objective for the run.
             (
                 "prices",
                 c.prices
@@ -2090,6 +2224,9 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
             design_gears = plant.gears().into_iter().cloned().collect();
         }
     }
+    // After the objectives and constraints were found to follow from the
+    // slews: an edited one is named as that, not as its prices.
+    check_prices(r)?;
     for (field, ok) in [
         (
             "comparison",

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 /// One impulse of a shaper: at time `t` (s) the reference moves by
 /// `amplitude` of the whole slew.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Impulse {
     pub t: f64,
     pub amplitude: f64,
@@ -15,6 +16,7 @@ pub struct Impulse {
 
 /// The mode a ZVD shaper was designed for.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ShapedMode {
     /// Undamped natural frequency |λ| (rad/s).
     pub omega: f64,
@@ -25,6 +27,7 @@ pub struct ShapedMode {
 /// An input shaper: impulses in time order, amplitudes summing to one. The
 /// plain step is the single impulse (0, 1).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Shaper {
     pub impulses: Vec<Impulse>,
     /// The mode it was designed for (none for the plain step).

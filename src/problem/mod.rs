@@ -169,6 +169,11 @@ pub const MAX_MULTISTART: usize = 1024;
 /// smooth: a few hundred points describe any of them.
 pub const MAX_TABLE_POINTS: usize = 1000;
 
+/// A slew's step limit at most: ten million steps are tens of seconds of
+/// one slew (a 3-mode one-beam slew takes ~0.5 µs a step), where a limit
+/// of 10¹² on a stiff beam (E = 1e20 Pa) ran for days before it failed.
+pub const MAX_STEPS: usize = 10_000_000;
+
 /// The absolute tolerance at least (rad; rates ×10, integrals ×0.01).
 pub const MIN_ATOL: f64 = 1e-15;
 
@@ -444,8 +449,14 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
             }
         }
     }
-    if s.max_steps == 0 {
-        c.fail("simulation.max_steps", "must be at least 1");
+    if s.max_steps == 0 || s.max_steps > MAX_STEPS {
+        c.fail(
+            "simulation.max_steps",
+            format!(
+                "{} is outside 1 to {MAX_STEPS} (a slew that needs more steps is no design)",
+                s.max_steps
+            ),
+        );
     }
     if c.errors.is_empty() {
         check_uncertainty_ends(&mut c, p);
