@@ -388,16 +388,16 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
             "kept[0] = 9",
         ),
         // The own evaluations of disagreeing discretisation checks, and
-        // the futile ones in a row (a run ends at 3).
+        // the futile ones in a row (a run ends at 4).
         (
             "a disagreement with a negative infeasibility",
             |s| s["disagreed"] = serde_json::json!([[0.5, -1.0]]),
             "disagreed[0]",
         ),
         (
-            "futile checks at their limit",
-            |s| s["futile_checks"] = Value::from(3),
-            "futile_checks = 3",
+            "futile checks past their limit",
+            |s| s["futile_checks"] = Value::from(5),
+            "futile_checks = 5",
         ),
     ];
     for (what, edit, needle) in edits {

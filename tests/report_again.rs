@@ -299,6 +299,25 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
             edit(&|v| v["cases"][3]["zzz"] = serde_json::json!(1)),
             "unknown field `zzz`",
         ),
+        // The first price doubled (in range): it is the one named, not the
+        // correct ones after it (the run's case-1 objective is the one
+        // most prices imply).
+        (
+            "the first price's per-unit value doubled",
+            edit(&|v| {
+                let p = &mut v["cases"][2]["prices"][0]["per_unit"];
+                *p = serde_json::json!(2.0 * p.as_f64().unwrap());
+            }),
+            "cases[2].prices[0].per_unit",
+        ),
+        // An output label dropped is named as that, before G's shape.
+        (
+            "an output label dropped",
+            edit(&|v| {
+                v["outputs"].as_array_mut().unwrap().pop();
+            }),
+            "outputs:",
+        ),
     ];
     let cases: Vec<(&str, String, &str)> = price_edits
         .into_iter()

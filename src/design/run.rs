@@ -1971,7 +1971,35 @@ pub fn check_result(r: &DesignResult) -> Result<(), DesignError> {
 /// which the file does not hold) for every price of the run, within
 /// OBJECTIVE_RANGE; percent_per_percent = per_unit·|limit|/|f|, to the bit.
 fn check_prices(r: &DesignResult) -> Result<(), DesignError> {
-    let mut f1 = None;
+    // The case-1 objective most prices imply (the first of those on a
+    // tie): an edited price is named against it, not the prices after an
+    // edited first one.
+    let implied: Vec<f64> = r
+        .cases
+        .iter()
+        .flat_map(|c| {
+            c.prices.iter().filter_map(|p| {
+                let con = c.constraints.iter().find(|q| q.name == p.constraint)?;
+                Some(p.per_unit * con.scale / p.multiplier)
+            })
+        })
+        .collect();
+    let agreeing = |v: f64| {
+        implied
+            .iter()
+            .filter(|w| (*w - v).abs() <= 1e-9 * v.abs())
+            .count()
+    };
+    let mut f1 = implied
+        .iter()
+        .fold(None::<(f64, usize)>, |best, &v| {
+            let n = agreeing(v);
+            match best {
+                Some((_, m)) if m >= n => best,
+                _ => Some((v, n)),
+            }
+        })
+        .map(|(v, _)| v);
     for (i, c) in r.cases.iter().enumerate() {
         check_case_prices(i, c, &mut f1).map_err(DesignError::BadResult)?;
     }
@@ -2076,19 +2104,20 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
     let dp =
         SlewDesign::new(&study, GearVariables::Hyperbolic, 1.0).ok_or(DesignError::NoDesign)?;
     let (circular, noncircular) = (study.circular(), study.noncircular());
+    // The outputs first: G's shape is checked against them.
+    if r.outputs != circular.output_labels() {
+        return Err(DesignError::BadResult(format!(
+            "outputs: {:?} are not this plant's outputs {:?}",
+            r.outputs,
+            circular.output_labels()
+        )));
+    }
     check_result_shape(r, circular.joints(), design.robust.is_some())?;
     // What the report prints from the problem must be the problem's.
     if r.problem != problem.name {
         return Err(DesignError::BadResult(format!(
             "problem: `{}` is not this problem's name `{}`",
             r.problem, problem.name
-        )));
-    }
-    if r.outputs != circular.output_labels() {
-        return Err(DesignError::BadResult(format!(
-            "outputs: {:?} are not this plant's outputs {:?}",
-            r.outputs,
-            circular.output_labels()
         )));
     }
     // Only what `design` writes: another setting would be a result of

@@ -37,11 +37,13 @@
 //! merit by more than max(1, |φ₀|) (the replay it was judged on was no
 //! evaluation of it). A convergence test passed on a context is made
 //! again on the point's own discretisation, and where the two disagree the
-//! run goes on from the point's own; the third disagreement in a row at a
-//! point no better than an earlier disagreeing one (in the ℓ1
-//! merit, ρ the run's) ends it there, `unsettled`, on the point's own
-//! evaluation: it cycles between discretisations, each missing a peak the
-//! next one shows (`tests/sqp_unsettled.rs`).
+//! run goes on from the point's own; after three disagreements in a row
+//! at points no better than the best earlier disagreeing one (in the ℓ1
+//! merit, ρ the run's), a fourth ends it there, `unsettled`, on the
+//! point's own evaluation: it cycles between discretisations, each
+//! missing a peak the next one shows (`tests/sqp_unsettled.rs`). Each of
+//! the three still goes on from the point's own, so a point that is a
+//! KKT point of its own discretisation converges.
 //!
 //! When no step is accepted: forward differences become central (their
 //! error is the likely cause near a solution), then B is reset; after that
@@ -99,8 +101,8 @@ pub struct SqpState {
     /// infeasibility (see `own_discretisation_agrees`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub disagreed: Vec<(f64, f64)>,
-    /// Disagreements in a row at a point whose own merit improved on none
-    /// of those.
+    /// Disagreements in a row at a point whose own merit did not improve
+    /// on the best of those.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub futile_checks: u8,
     pub b: DMatrix<f64>,
@@ -190,10 +192,11 @@ impl SqpState {
                 show(self.disagreed[i].1)
             ));
         }
-        if self.futile_checks >= FUTILE_CHECKS {
+        if self.futile_checks > FUTILE_CHECKS + 1 {
             return Err(format!(
-                "futile_checks = {}: a run ends at {FUTILE_CHECKS}",
-                self.futile_checks
+                "futile_checks = {}: a run ends at {}",
+                self.futile_checks,
+                FUTILE_CHECKS + 1
             ));
         }
         if self.b.nrows() != n || self.b.ncols() != n {
@@ -552,6 +555,10 @@ impl Sqp {
         let mut remedies_left = true;
         let mut rejections = 0;
         let mut refreshed = false;
+        // Past the futile disagreements a run goes on from: the point's
+        // own discretisation gets one KKT test, and the run ends
+        // `unsettled` if it fails (a KKT point of its own converges).
+        let mut last_chance = s.futile_checks > FUTILE_CHECKS;
         loop {
             let viol = max_violation(&s.e);
             let Some(dir) = self.direction(s, lo, hi) else {
@@ -601,12 +608,23 @@ impl Sqp {
                         match self.own_discretisation_agrees(s, ctx) {
                             OwnCheck::Agrees => {}
                             OwnCheck::Disagrees => continue,
-                            OwnCheck::Unsettled => return Step::Stop(Status::Unsettled),
+                            OwnCheck::Futile => {
+                                last_chance = true;
+                                continue;
+                            }
                             OwnCheck::Failed => return Step::Stop(stall(viol, tol)),
                         }
                     }
                     return Step::Stop(Status::Converged);
                 }
+            }
+            if last_chance {
+                // The point's own discretisation failed its KKT test (or
+                // the box left none): the residual reported is its own.
+                if unboxed.is_none() && dir.at_trust {
+                    s.kkt = held_kkt(s, lo, hi);
+                }
+                return Step::Stop(Status::Unsettled);
             }
             let dnorm = dir
                 .d
@@ -858,11 +876,11 @@ impl Sqp {
     /// and every g and h): trivially so without a context or where the
     /// context is the point's own. When they disagree, the point's own
     /// evaluation and derivatives replace them ([`OwnCheck::Disagrees`], or
-    /// [`OwnCheck::Unsettled`] at the [`FUTILE_CHECKS`]th disagreement in a
-    /// row whose point's own merit improves on no earlier disagreeing
-    /// point's: discretisations that each miss a peak the next one shows
-    /// do not settle, and the design run's KS form reads no peaks at
-    /// samples).
+    /// [`OwnCheck::Futile`] once more than [`FUTILE_CHECKS`]
+    /// disagreements in a row came at points whose own merit did not
+    /// improve on the best earlier disagreeing point's: discretisations
+    /// that each miss a peak the next one shows do not settle, and the
+    /// design run's KS form reads no peaks at samples).
     fn own_discretisation_agrees<P: NlpProblem + ?Sized>(
         &self,
         s: &mut SqpState,
@@ -889,8 +907,8 @@ impl Sqp {
                 s.futile_checks + 1
             };
             s.disagreed.push(point);
-            if s.futile_checks >= FUTILE_CHECKS {
-                return OwnCheck::Unsettled;
+            if s.futile_checks > FUTILE_CHECKS {
+                return OwnCheck::Futile;
             }
             return OwnCheck::Disagrees;
         }
@@ -923,15 +941,7 @@ impl Sqp {
         // The residual of the multipliers held, at this point and on its
         // Jacobian: the one held may be of another point or discretisation
         // (a rebase since, or a QP that failed).
-        let sized = s.lambda_g.len() == s.e.g.len()
-            && s.lambda_h.len() == s.e.h.len()
-            && s.bound_multipliers.len() == s.x.len();
-        s.kkt = if sized {
-            let (lg, lh, mu) = (&s.lambda_g, &s.lambda_h, &s.bound_multipliers);
-            kkt_at(&s.x, &s.e, &s.jac, (lg, lh, mu), lo, hi)
-        } else {
-            f64::INFINITY
-        };
+        s.kkt = held_kkt(s, lo, hi);
         if let Some((lg, lh, mu)) = best_multipliers(&s.x, &s.e, &s.jac, lo, hi) {
             let kkt = kkt_residual(s, &lg, &lh, &mu, lo, hi);
             if !(kkt >= s.kkt) {
@@ -948,7 +958,8 @@ impl Sqp {
         match self.own_discretisation_agrees(s, ctx) {
             OwnCheck::Agrees => Some(Status::Converged),
             OwnCheck::Disagrees => None,
-            OwnCheck::Unsettled => Some(Status::Unsettled),
+            // Tested once more on the point's own (see `iterate`).
+            OwnCheck::Futile => None,
             OwnCheck::Failed => Some(Status::Stalled),
         }
     }
@@ -1322,8 +1333,9 @@ enum OwnCheck {
     Agrees,
     /// It replaced the frozen one: test again.
     Disagrees,
-    /// It disagreed once too often without progress: stop.
-    Unsettled,
+    /// It disagreed once too often without progress: the point's own
+    /// gets one KKT test, and the run ends `unsettled` if it fails.
+    Futile,
     /// It could not be evaluated.
     Failed,
 }
@@ -1358,8 +1370,8 @@ const GOOD_RATIO: f64 = 0.75;
 const POOR_RATIO: f64 = 0.25;
 
 /// Disagreeing discretisation checks in a row whose point's own merit is
-/// no better than that of one in `SqpState::disagreed`, after which the
-/// run ends `unsettled`: its convergence tests pass on each
+/// no better than the best in `SqpState::disagreed` that a run goes on
+/// from; one more ends it `unsettled`: its convergence tests pass on each
 /// discretisation and fail on the next, a cycle (w_narrow12, a 1.2 m
 /// beam 3 cm wide: case 3 in the candidate-peak form went round two
 /// points, each the other's missed peak, from iteration 100 to its limit
@@ -1434,6 +1446,22 @@ fn kkt_residual(s: &SqpState, lg: &[f64], lh: &[f64], mu: &[f64], lo: &[f64], hi
 }
 
 /// [`kkt_residual`] at a point x with its evaluation and Jacobians.
+/// The KKT residual of the multipliers the state holds, at its point and
+/// on its Jacobian (∞ where they are not of its sizes): what a run that
+/// ends on a point's own evaluation reports, not a residual measured on
+/// another discretisation.
+fn held_kkt(s: &SqpState, lo: &[f64], hi: &[f64]) -> f64 {
+    let sized = s.lambda_g.len() == s.e.g.len()
+        && s.lambda_h.len() == s.e.h.len()
+        && s.bound_multipliers.len() == s.x.len();
+    if sized {
+        let (lg, lh, mu) = (&s.lambda_g, &s.lambda_h, &s.bound_multipliers);
+        kkt_at(&s.x, &s.e, &s.jac, (lg, lh, mu), lo, hi)
+    } else {
+        f64::INFINITY
+    }
+}
+
 fn kkt_at(
     x: &[f64],
     e: &Evaluation,
