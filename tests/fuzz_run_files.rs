@@ -321,7 +321,7 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
         .and_then(|m| m.keys().next().cloned())
         .expect("a state in progress");
     type Edit = fn(&mut Value);
-    let edits: [(&str, Edit, &str); 13] = [
+    let edits: [(&str, Edit, &str); 14] = [
         (
             "negative multiplier",
             |s| s["lambda_g"][0] = Value::from(-1.0),
@@ -397,7 +397,12 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
         (
             "futile checks past their limit",
             |s| s["futile_checks"] = Value::from(5),
-            "futile_checks = 5",
+            "futile_checks = 5: a run ends at 4",
+        ),
+        (
+            "futile checks without the disagreements",
+            |s| s["futile_checks"] = Value::from(2),
+            "futile_checks = 2: more than the 0 disagreement(s)",
         ),
     ];
     for (what, edit, needle) in edits {

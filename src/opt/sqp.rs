@@ -199,6 +199,14 @@ impl SqpState {
                 FUTILE_CHECKS + 1
             ));
         }
+        // The first disagreement is never futile, and each is recorded.
+        if self.futile_checks > 0 && usize::from(self.futile_checks) >= self.disagreed.len() {
+            return Err(format!(
+                "futile_checks = {}: more than the {} disagreement(s) recorded after the first",
+                self.futile_checks,
+                self.disagreed.len().saturating_sub(1)
+            ));
+        }
         if self.b.nrows() != n || self.b.ncols() != n {
             return Err(format!(
                 "b: {}×{}, expected {n}×{n}",
