@@ -1990,7 +1990,7 @@ fn check_prices(r: &DesignResult) -> Result<(), DesignError> {
             .filter(|w| (*w - v).abs() <= 1e-9 * v.abs())
             .count()
     };
-    let mut f1 = implied
+    let f1 = implied
         .iter()
         .fold(None::<(f64, usize)>, |best, &v| {
             let n = agreeing(v);
@@ -2001,12 +2001,12 @@ fn check_prices(r: &DesignResult) -> Result<(), DesignError> {
         })
         .map(|(v, _)| v);
     for (i, c) in r.cases.iter().enumerate() {
-        check_case_prices(i, c, &mut f1).map_err(DesignError::BadResult)?;
+        check_case_prices(i, c, f1).map_err(DesignError::BadResult)?;
     }
     Ok(())
 }
 
-fn check_case_prices(i: usize, c: &CaseResult, f1: &mut Option<f64>) -> Result<(), String> {
+fn check_case_prices(i: usize, c: &CaseResult, f1: Option<f64>) -> Result<(), String> {
     let want: Vec<(ConstraintName, f64)> = c
         .optimiser
         .iter()
@@ -2038,7 +2038,6 @@ fn check_case_prices(i: usize, c: &CaseResult, f1: &mut Option<f64>) -> Result<(
                 p.per_unit
             ));
         }
-        f1.get_or_insert(implied);
         let percent = p.per_unit * con.limit.abs() / c.objective.abs().max(1e-300);
         if json(&percent) != json(&p.percent_per_percent) {
             return Err(format!(
