@@ -265,10 +265,12 @@ pub fn run(
         match e {
             DesignError::Study(e) => crate::simulate_cmd::study_fail(path, e),
             DesignError::NoDesign => no_design(path),
-            DesignError::Scenario(_) | DesignError::Objective(_) => Failure {
-                code: 2,
-                msg: format!("{file}: {e}"),
-            },
+            DesignError::Scenario(_) | DesignError::Objective(_) | DesignError::Unsimulable(_) => {
+                Failure {
+                    code: 2,
+                    msg: format!("{file}: {e}"),
+                }
+            }
             DesignError::BadCheckpoint(_) => Failure {
                 code: 2,
                 msg: e.to_string(),

@@ -1006,7 +1006,8 @@ fn reproduce(study: &crate::study::Study, cases: &[CaseRecord]) -> Result<(), St
     use crate::design::problem::weighted_objective;
     let dp = crate::design::SlewDesign::new(study, GearVariables::Hyperbolic, 1.0)
         .ok_or("the point's problem has no design section")?;
-    let verify = crate::design::DesignOptions::new(Default::default()).verify;
+    let verify =
+        crate::design::DesignOptions::new(Default::default()).verification_for(study.problem());
     let gains = |c: &CaseRecord| {
         let spec = problem::DesignFileSpec {
             format: None,

@@ -315,7 +315,7 @@ fn base_run(
             msg: format!("{}: base run: {e}", dir.display()),
         }),
         // The weights are the problem file's.
-        Err(e @ DesignError::Objective(_)) => Err(Failure {
+        Err(e @ (DesignError::Objective(_) | DesignError::Unsimulable(_))) => Err(Failure {
             code: 2,
             msg: format!("{}: {e}", file.display()),
         }),

@@ -12,8 +12,9 @@ use crate::opt::{
     Continuation, IterRecord, NlpProblem, OptResult, Sqp, SqpSettings, SqpState, Status,
 };
 use crate::problem::{Angle, DesignFileSpec, IntegratorSpec, LawSpec, ProblemSpec, TimeMaxima};
+use crate::sim::integrator::IntegrateError;
 use crate::sim::slew::HistoryRow;
-use crate::sim::SimSettings;
+use crate::sim::{RunOptions, SimError, SimSettings};
 use crate::study::{matrix_to_rows, Metrics, Plant, Study, StudyError};
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -60,6 +61,17 @@ pub struct WarmStart {
 }
 
 impl DesignOptions {
+    /// The verification settings for `problem`: [`DesignOptions::verify`]
+    /// with the problem's `simulation.max_steps` where that is larger (a
+    /// plant whose fastest mode needs more steps than the default allows
+    /// is verified as far as its file says it may be simulated).
+    pub fn verification_for(&self, problem: &ProblemSpec) -> SimSettings {
+        SimSettings {
+            max_steps: self.verify.max_steps.max(problem.simulation.max_steps),
+            ..self.verify.clone()
+        }
+    }
+
     pub fn new(out_dir: PathBuf) -> Self {
         DesignOptions {
             out_dir,
@@ -130,6 +142,11 @@ pub enum DesignError {
     /// design can be run on (bad input: `uncertainty`, `design.robust`).
     #[error("{0} (design.robust: narrow `uncertainty` or choose another seed)")]
     Scenario(String),
+    /// Case 1's slew cannot be integrated at the accuracy the run needs
+    /// (bad input: the plant or `simulation`), found by a pre-flight slew
+    /// before any optimisation.
+    #[error("{0}")]
+    Unsimulable(String),
     #[error("writing results: {0}")]
     Io(#[from] std::io::Error),
     /// A result.json that is not a finished run of this problem by this
@@ -522,6 +539,44 @@ fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
 
+/// Case 1's slew (the circular pair with G₀) at the run's verification
+/// accuracy, the tightest it simulates at. A plant that slew cannot be
+/// integrated for — a step limit too small for its fastest mode over the
+/// slew's duration, or values that make the state blow up — is refused
+/// before any optimisation, with what to change: every case would fail
+/// the same way, and the optimiser would report it as failed evaluations.
+fn preflight(study: &Study, g0: &DMatrix<f64>, verify: &SimSettings) -> Result<(), DesignError> {
+    let circular = study.circular();
+    let Err(e) = study.run(&circular, g0, RunOptions::default(), Some(verify)) else {
+        return Ok(());
+    };
+    let why = match e {
+        SimError::Integrate(IntegrateError::MaxSteps(n)) => {
+            let fastest = study
+                .closed_loop_eigs(&circular, g0)
+                .iter()
+                .map(|e| e.im.abs())
+                .fold(0.0f64, f64::max)
+                / std::f64::consts::TAU;
+            format!(
+                "it needs more than {n} steps (simulation.max_steps) at the accuracy the run \
+                 verifies with ({}, rtol {:e}): the closed loop's fastest mode, {:.3e} Hz, is \
+                 resolved over the whole {} s slew; raise simulation.max_steps (at most {}), \
+                 use fewer modes, or check the plant's values",
+                verify.integrator.name(),
+                verify.rtol,
+                fastest,
+                crate::num::show(study.problem().slew.duration_s.unwrap_or(f64::NAN)),
+                crate::problem::MAX_STEPS
+            )
+        }
+        other => format!("{other} (check the plant's values)"),
+    };
+    Err(DesignError::Unsimulable(format!(
+        "plant: case 1's slew (the circular pair with G₀) cannot be simulated: {why}"
+    )))
+}
+
 /// The scoring integrator: measured when the problem says `auto`
 /// (see [`super::accuracy`]), else the one it names.
 fn choose_integrator(
@@ -802,6 +857,7 @@ impl DesignError {
             | DesignError::BadResult(_)
             | DesignError::Scenario(_)
             | DesignError::Objective(_)
+            | DesignError::Unsimulable(_)
             | DesignError::NoDesign => 0,
             DesignError::Io(_) => 1,
             DesignError::Study(_) | DesignError::Failed(_) => 2,
@@ -1565,6 +1621,11 @@ pub fn run_design(
     let earlier_seconds = ck.seconds;
     let g0 = study.lqr().g0.clone();
     let circular = study.circular();
+    let opts = &DesignOptions {
+        verify: opts.verification_for(problem),
+        ..opts.clone()
+    };
+    preflight(&study, &g0, &opts.verify)?;
     let integrator = choose_integrator(&mut study, &g0)?;
     // Case 1 fixes the objective's normalisation.
     let probe = SlewDesign::new(&study, GearVariables::Ratio, 1.0).ok_or(DesignError::NoDesign)?;
@@ -2122,8 +2183,17 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
     // Only what `design` writes: another setting would be a result of
     // another build (or an edited one), and could make the slews run for
     // ever.
-    let verify = DesignOptions::new(PathBuf::new()).verify;
-    if r.settings.verification != verify {
+    // The step limit may be the default's or the problem's larger one (a
+    // run before session 24 verified with the default's; the slews it
+    // verified completed within it, so they are the same slews).
+    let build = DesignOptions::new(PathBuf::new());
+    let verify = build.verification_for(problem);
+    let limits = build.verify.max_steps..=verify.max_steps;
+    let same_but_limit = SimSettings {
+        max_steps: verify.max_steps,
+        ..r.settings.verification.clone()
+    } == verify;
+    if !(same_but_limit && limits.contains(&r.settings.verification.max_steps)) {
         let show = |s: &SimSettings| {
             format!(
                 "{:?}, rtol {:e}, atol {:e}, max_steps {}, {} samples a step",
@@ -2131,18 +2201,21 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
             )
         };
         return Err(DesignError::BadResult(format!(
-            "settings.verification: {} is not what this build verifies with ({})",
+            "settings.verification: {} is not what this build verifies with ({}; max_steps \
+             from {} to the problem's)",
             show(&r.settings.verification),
-            show(&verify)
+            show(&verify),
+            build.verify.max_steps
         )));
     }
+    let verify = r.settings.verification.clone();
     // Valid settings always; this build's own when this build wrote the
     // file (another version's defaults may differ, and report never
     // optimises).
     if let Err(e) = r.settings.optimiser.clone().validated() {
         return Err(DesignError::BadResult(format!("settings.optimiser: {e}")));
     }
-    let build = DesignOptions::new(PathBuf::new()).optimiser;
+    let build = build.optimiser;
     if r.crate_version == env!("CARGO_PKG_VERSION") && r.settings.optimiser != build {
         return Err(DesignError::BadResult(format!(
             "settings.optimiser: {:?} is not what this build (slewgear {}) optimises with \
@@ -2318,6 +2391,25 @@ mod tests {
             iterations: 3,
             checkpoint: "ck".into(),
         }
+    }
+
+    #[test]
+    fn verification_takes_a_problems_larger_step_limit_only() {
+        let mut p = crate::problem::load(Path::new("problems/one_beam.json")).unwrap();
+        let opts = DesignOptions::new(PathBuf::new());
+        assert_eq!(opts.verification_for(&p), opts.verify);
+        p.simulation.max_steps = 3_000_000;
+        let v = opts.verification_for(&p);
+        assert_eq!(v.max_steps, 3_000_000);
+        assert_eq!(
+            SimSettings {
+                max_steps: opts.verify.max_steps,
+                ..v
+            },
+            opts.verify
+        );
+        p.simulation.max_steps = 1000;
+        assert_eq!(opts.verification_for(&p), opts.verify);
     }
 
     #[test]
