@@ -350,11 +350,13 @@ fn regular_problems_reach_their_published_optima() {
         println!("{name}: evaluations {total}, SLSQP {slsqp}");
         assert!(failures.is_empty(), "{name}: {failures:#?}");
         if name == "sqp" {
-            // The goal was at most 1.5× SLSQP's count; SQP now
-            // needs no more than SLSQP itself (917 against 926; 957 before
-            // trials held back on the trust box were corrected).
+            // The goal was at most 1.5× SLSQP's count; SQP needs
+            // about SLSQP's own (917 against 926 before the start's scale
+            // guess checked a gradient-set scale with backward differences,
+            // 934 since; 957 before trials held back on the trust box were
+            // corrected). A guard 2 % above SLSQP's count.
             assert!(
-                total <= slsqp,
+                total as f64 <= 1.02 * slsqp as f64,
                 "{total} evaluations against SLSQP's {slsqp}"
             );
         }

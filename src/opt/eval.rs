@@ -5,6 +5,7 @@
 
 use super::fd::{jacobian, relative_step};
 use super::{DerivativeContext, EvalError, Evaluation, FdSettings, Jacobian, NlpProblem};
+use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 pub(crate) struct Counted<'a, P: NlpProblem + ?Sized> {
@@ -143,6 +144,41 @@ impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
             keep,
         )
         .map(|j| (j, kept))
+    }
+
+    /// ∇f at x by central differences with the forward step, for the
+    /// start's scale guess ([`super::scaled::guess_gradient`]): the
+    /// forward quotients `forward` averaged with backward ones (n more
+    /// evaluations, in parallel; a variable on its lower bound keeps its
+    /// forward quotient). None where the derivatives are analytic or central
+    /// already, or where the scale is not set by the gradient (‖∇f‖∞ ≤ |f|:
+    /// the guess is |f| then whatever the gradient's error).
+    pub fn central_gradient(&self, x: &[f64], e: &Evaluation, forward: &[f64]) -> Option<Vec<f64>> {
+        let norm = forward.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if norm <= e.f.abs() || self.central || self.fd.central || self.p.jacobian(x).is_some() {
+            return None;
+        }
+        let rel = relative_step(&self.fd, self.noise);
+        let (lo, _) = self.p.bounds();
+        let central = (0..x.len())
+            .into_par_iter()
+            .map(|j| {
+                let h = rel * x[j].abs().max(1.0);
+                if x[j] - h < lo[j] {
+                    return Some(forward[j]);
+                }
+                let mut minus = x.to_vec();
+                minus[j] -= h;
+                self.count.fetch_add(1, Ordering::Relaxed);
+                let b = match &self.base {
+                    Some(c) => self.p.evaluate_near(c, &minus),
+                    None => self.p.evaluate(&minus),
+                };
+                let back = (e.f - b.ok()?.f) / (x[j] - minus[j]);
+                back.is_finite().then_some(0.5 * (forward[j] + back))
+            })
+            .collect::<Option<Vec<f64>>>()?;
+        Some(central)
     }
 
     pub fn evaluations(&self) -> usize {

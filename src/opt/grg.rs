@@ -29,7 +29,7 @@
 use super::eval::Counted;
 use super::fd::estimate_noise;
 use super::qp::solve_qp;
-use super::scaled::{choose_scale, kkt_growth, Scaled};
+use super::scaled::{choose_scale, guess_gradient, kkt_growth, Scaled};
 use super::sqp::bfgs_update;
 use super::{
     max_violation, Evaluation, GrgSettings, IterRecord, Jacobian, NlpProblem, Observer, OptResult,
@@ -215,6 +215,7 @@ fn select_basis(
     for k in 0..pending.len() {
         let row = pending[k];
         let rowmax = mrows[k].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let original = jz[row][..n].iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let mut best: Option<(usize, f64)> = None;
         for c in 0..n {
             if used[c] {
@@ -244,9 +245,17 @@ fn select_basis(
             }
             None => {
                 // Degenerate row: keep a slack basic at its bound (an
-                // inequality), else the best x column regardless of weight.
+                // inequality), or the elastic of a row that elimination
+                // emptied (a linear combination of the rows before it: its
+                // multiplier is 0, and an x column taken for it would make
+                // the basis singular — x0 + x1 = 2 written twice then
+                // `converged` at f = 10 against f* = 2); else the best x
+                // column regardless of weight.
                 let own = lay.own(row)[0];
-                basis[row] = if lo[own] < hi[own] {
+                // Emptied to the differences' error (√ε ~ 1e-8 of the
+                // row), with a margin of 100.
+                let dependent = rowmax <= 1e-6 * original;
+                basis[row] = if lo[own] < hi[own] || dependent {
                     own
                 } else {
                     (0..n)
@@ -421,7 +430,12 @@ impl Grg {
         let Ok(mut jac) = ctx.derivatives(&x0, &e) else {
             return Err(fail(x0, ctx.evaluations()));
         };
-        let (scale, guessed_scale) = choose_scale(p.objective_scale(), e.f, &jac.df);
+        let central = match p.objective_scale() {
+            None => ctx.central_gradient(&x0, &e, &jac.df),
+            Some(_) => None,
+        };
+        let df = guess_gradient(&jac.df, central.as_deref());
+        let (scale, guessed_scale) = choose_scale(p.objective_scale(), e.f, df);
         e.f /= scale;
         for v in &mut jac.df {
             *v /= scale;

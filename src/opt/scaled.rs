@@ -33,11 +33,35 @@ pub fn choose_scale(declared: Option<f64>, f0: f64, df0: &[f64]) -> (f64, bool) 
     }
 }
 
-/// The factor on the KKT tolerance at the scaled objective f: max(1, |f|)
-/// where the scale was guessed (see the module doc), else 1.
+/// The gradient the start's scale is guessed from: the forward
+/// differences' unless central ones (`central`, with the same step) put
+/// ‖∇f‖∞ below half of it. At a stationary or strongly curved start a
+/// forward difference is mostly its truncation error h·f″/2, which central
+/// differences cancel (exactly on a quadratic): a quadratic cost at a zero
+/// start read as s = 1.6e-8, so f/s was 1e8 and no penalty could make the
+/// run feasible; a variable scaled by 1e4 gave s = 2.6e3 from f″ alone, and
+/// the true gradient then passed the KKT test at the start.
+pub fn guess_gradient<'a>(forward: &'a [f64], central: Option<&'a [f64]>) -> &'a [f64] {
+    let norm = |d: &[f64]| d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    match central {
+        Some(c) if norm(c) < 0.5 * norm(forward) => c,
+        _ => forward,
+    }
+}
+
+/// Largest factor [`kkt_growth`] gives: the start's guess may understate
+/// f's size by orders (HS080: 50×), but a run whose f has grown beyond
+/// this from its start's scale is leaving it, not resolving it — along an
+/// unbounded direction the stationarity residual stays at its size while
+/// an unlimited factor max(1, |f|) let min −x pass the KKT test at x = 1e7.
+pub const GROWTH_MAX: f64 = 1e3;
+
+/// The factor on the KKT tolerance at the scaled objective f:
+/// max(1, |f|), at most [`GROWTH_MAX`], where the scale was guessed (see
+/// the module doc), else 1.
 pub fn kkt_growth(guessed: bool, f: f64) -> f64 {
     if guessed {
-        f.abs().max(1.0)
+        f.abs().clamp(1.0, GROWTH_MAX)
     } else {
         1.0
     }

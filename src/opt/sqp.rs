@@ -63,7 +63,7 @@
 use super::eval::Counted;
 use super::fd::estimate_noise;
 use super::qp::solve_qp;
-use super::scaled::{choose_scale, kkt_growth, Scaled};
+use super::scaled::{choose_scale, guess_gradient, kkt_growth, Scaled};
 use super::{
     max_violation, project, Evaluation, IterRecord, Jacobian, NlpProblem, Observer, OptResult,
     SettingsError, SqpSettings, Status,
@@ -430,7 +430,12 @@ impl Sqp {
         let Ok(jac) = ctx.derivatives(&x0, &e) else {
             return Err(failed(x0, ctx.evaluations()));
         };
-        let (scale, guessed_scale) = choose_scale(p.objective_scale(), e.f, &jac.df);
+        let central = match p.objective_scale() {
+            None => ctx.central_gradient(&x0, &e, &jac.df),
+            Some(_) => None,
+        };
+        let df = guess_gradient(&jac.df, central.as_deref());
+        let (scale, guessed_scale) = choose_scale(p.objective_scale(), e.f, df);
         let mut e = e;
         let mut jac = jac;
         e.f /= scale;

@@ -1,0 +1,250 @@
+//! Problems a held-out probe (classic non-Hock–Schittkowski problems,
+//! session 24) found the solvers wrong on. Three through the start's
+//! objective-scale guess and the KKT test it sets: an unbounded objective
+//! reported `converged`, a quadratic cost at a zero start read its scale
+//! from the forward differences' truncation error (SQP then ended
+//! `infeasible` on linear constraints), and a variable scaled by 1e4 did
+//! the same and passed the KKT test at the start, far from the optimum.
+//! And one of GRG's basis: linearly dependent equality rows.
+
+use slewgear::opt::{
+    EvalError, Evaluation, Grg, GrgSettings, NlpProblem, OptResult, Sqp, SqpSettings, Status,
+};
+
+type Eval = dyn Fn(&[f64]) -> Evaluation + Sync;
+
+/// A problem from a closure: n variables in [lo, hi], mg rows g ≤ 0, mh
+/// rows h = 0.
+struct Fun {
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    mg: usize,
+    mh: usize,
+    eval: Box<Eval>,
+}
+
+impl NlpProblem for Fun {
+    fn num_vars(&self) -> usize {
+        self.lo.len()
+    }
+    fn num_ineq(&self) -> usize {
+        self.mg
+    }
+    fn num_eq(&self) -> usize {
+        self.mh
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (self.lo.clone(), self.hi.clone())
+    }
+    fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        Ok((self.eval)(x))
+    }
+}
+
+/// A solver run from a start.
+type Solve = Box<dyn Fn(&Fun, &[f64]) -> OptResult>;
+
+fn solvers() -> [(&'static str, Solve); 2] {
+    let sqp = Sqp::new(SqpSettings::default()).unwrap();
+    let grg = Grg::new(GrgSettings::default()).unwrap();
+    [
+        ("sqp", Box::new(move |p, x0| sqp.minimize(p, x0, &mut []))),
+        ("grg", Box::new(move |p, x0| grg.minimize(p, x0, &mut []))),
+    ]
+}
+
+const INF: f64 = f64::INFINITY;
+
+fn eval(f: f64, g: Vec<f64>, h: Vec<f64>) -> Evaluation {
+    Evaluation { f, g, h }
+}
+
+/// min −x (free) and min −x−y on the band |x − y| ≤ 1 have no minimum.
+/// Before, the KKT tolerance grew with |f| without limit, and the
+/// residual of 1 passed it once |f| was past 1e7: both solvers reported
+/// `converged` at x ≈ 1.2e7.
+#[test]
+fn an_unbounded_objective_is_never_converged() {
+    let line = Fun {
+        lo: vec![-INF],
+        hi: vec![INF],
+        mg: 0,
+        mh: 0,
+        eval: Box::new(|x| eval(-x[0], vec![], vec![])),
+    };
+    let band = Fun {
+        lo: vec![-INF; 2],
+        hi: vec![INF; 2],
+        mg: 2,
+        mh: 0,
+        eval: Box::new(|x| {
+            eval(
+                -x[0] - x[1],
+                vec![x[0] - x[1] - 1.0, x[1] - x[0] - 1.0],
+                vec![],
+            )
+        }),
+    };
+    for (name, solve) in solvers() {
+        for (what, p, x0) in [("min -x", &line, vec![0.0]), ("band", &band, vec![0.0; 2])] {
+            let r = solve(p, &x0);
+            assert_ne!(r.status, Status::Converged, "{name}, {what}: f = {}", r.f);
+        }
+    }
+}
+
+/// A double integrator driven from rest at 0 to rest at 1 in N steps of
+/// h = 1/N, min h·Σu², all constraints linear; f* from the normal
+/// equations (N = 2: u = (4, −4), f* = 16). The start, all zeros, is the
+/// cost's minimum, where forward differences of u² are their step:
+/// before, SQP guessed the scale s = 1.6e-8 from them, and no penalty on
+/// the violation could compete with f/s ~ 1e8: it ended `infeasible`.
+#[test]
+fn a_quadratic_cost_at_a_zero_start_reaches_its_optimum() {
+    for nn in [2usize, 10] {
+        let h = 1.0 / nn as f64;
+        // f* = h·bᵀ(AAᵀ)⁻¹b, A's rows the end position's and velocity's
+        // sensitivities to u: h²(N−1−j) and h; b = (1, 0).
+        let a_p: Vec<f64> = (0..nn).map(|j| h * h * (nn - 1 - j) as f64).collect();
+        let a_v = vec![h; nn];
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let (pp, pv, vv) = (dot(&a_p, &a_p), dot(&a_p, &a_v), dot(&a_v, &a_v));
+        let fstar = h * vv / (pp * vv - pv * pv);
+        // Variables: u (N), p (N), v (N); p_N = 1 and v_N = 0 fixed.
+        let n = 3 * nn;
+        let mut lo = vec![-INF; n];
+        let mut hi = vec![INF; n];
+        for j in 0..nn {
+            lo[j] = -10.0;
+            hi[j] = 10.0;
+        }
+        (lo[2 * nn - 1], hi[2 * nn - 1]) = (1.0, 1.0);
+        (lo[3 * nn - 1], hi[3 * nn - 1]) = (0.0, 0.0);
+        let p = Fun {
+            lo,
+            hi,
+            mg: 0,
+            mh: 2 * nn,
+            eval: Box::new(move |x| {
+                let (u, p, v) = (&x[..nn], &x[nn..2 * nn], &x[2 * nn..]);
+                let mut rows = Vec::with_capacity(2 * nn);
+                for k in 0..nn {
+                    let (pk, vk) = if k == 0 {
+                        (0.0, 0.0)
+                    } else {
+                        (p[k - 1], v[k - 1])
+                    };
+                    rows.push(p[k] - pk - h * vk);
+                    rows.push(v[k] - vk - h * u[k]);
+                }
+                eval(h * dot(u, u), vec![], rows)
+            }),
+        };
+        if nn == 2 {
+            assert!((fstar - 16.0).abs() < 1e-12, "{fstar}");
+        }
+        for (name, solve) in solvers() {
+            let r = solve(&p, &vec![0.0; n]);
+            // A quadratic on linear rows: KKT at 1e-7 puts f within ~1e-9
+            // relative; 1e-6 leaves room for the differences' noise.
+            assert_eq!(r.status, Status::Converged, "{name}, N = {nn}: f = {}", r.f);
+            assert!(
+                ((r.f - fstar) / fstar).abs() < 1e-6 && r.max_violation < 1e-7,
+                "{name}, N = {nn}: f = {} against {fstar}, violation {:e}",
+                r.f,
+                r.max_violation
+            );
+        }
+    }
+}
+
+/// Rosenbrock on the unit disk in variables scaled by 1e-4 and 1e4
+/// (x = 1e-4·u, y = 1e4·v; f* = 0.0456748 at u = 7864.15, v = 6.18e-5),
+/// from (0, 0). The forward difference in v there is f″'s truncation
+/// error alone (2.6e3; the true ∂f/∂v is 0), which set the scale, and
+/// the true gradient (−2e-4 in u) then passed the KKT test: both solvers
+/// reported `converged` at the start, f = 1. A `converged` must now be
+/// the optimum; any other status is free to be honest about not
+/// reaching it.
+#[test]
+fn a_steep_variable_does_not_make_the_start_look_stationary() {
+    let p = Fun {
+        lo: vec![-INF; 2],
+        hi: vec![INF; 2],
+        mg: 1,
+        mh: 0,
+        eval: Box::new(|x| {
+            let (a, b) = (1e-4 * x[0], 1e4 * x[1]);
+            let f = (1.0 - a).powi(2) + 100.0 * (b - a * a).powi(2);
+            eval(f, vec![a * a + b * b - 1.0], vec![])
+        }),
+    };
+    let fstar = 0.045_674_808_719_5;
+    for (name, solve) in solvers() {
+        let r = solve(&p, &[0.0, 0.0]);
+        if r.status == Status::Converged {
+            assert!(
+                ((r.f - fstar) / fstar).abs() < 1e-5,
+                "{name}: converged at f = {} (f* = {fstar}), x = {:?}",
+                r.f,
+                r.x
+            );
+        }
+        assert!(
+            r.iterations > 1,
+            "{name}: stopped at the start: {:?}",
+            r.status
+        );
+    }
+}
+
+/// Equality rows that are linear combinations of each other (a user's
+/// constraint written twice, once scaled): before, GRG took an x column
+/// as the basic variable of the dependent row too, a singular basis, and
+/// reported `converged` at the start after one iteration (min x0² + x1²
+/// on x0 + x1 = 2 twice: f = 10 at (3, −1), f* = 2) or at f = 6.53 (three
+/// variables, f* = 3). Now the emptied row keeps its own elastic variable.
+#[test]
+fn dependent_equality_rows_reach_the_optimum() {
+    let two = Fun {
+        lo: vec![-INF; 2],
+        hi: vec![INF; 2],
+        mg: 0,
+        mh: 2,
+        eval: Box::new(|x| {
+            let s = x[0] + x[1];
+            eval(
+                x[0] * x[0] + x[1] * x[1],
+                vec![],
+                vec![s - 2.0, 2.0 * s - 4.0],
+            )
+        }),
+    };
+    let three = Fun {
+        lo: vec![-INF; 3],
+        hi: vec![INF; 3],
+        mg: 0,
+        mh: 3,
+        eval: Box::new(|x| {
+            let s = x[0] + x[1] + x[2];
+            let f = x.iter().map(|v| v * v).sum();
+            eval(f, vec![], vec![s - 3.0, 2.0 * s - 6.0, x[0] - x[1]])
+        }),
+    };
+    for (name, solve) in solvers() {
+        for (what, p, x0, fstar) in [
+            ("two rows", &two, vec![3.0, -1.0], 2.0),
+            ("three rows", &three, vec![3.0, 0.0, -1.0], 3.0),
+        ] {
+            let r = solve(p, &x0);
+            // Convex quadratics on linear rows: f to ~1e-8 at KKT 1e-7.
+            assert!(
+                r.status == Status::Converged && ((r.f - fstar) / fstar).abs() < 1e-6,
+                "{name}, {what}: {:?}, f = {} (f* = {fstar}), x = {:?}",
+                r.status,
+                r.f,
+                r.x
+            );
+        }
+    }
+}
