@@ -804,42 +804,49 @@ fn a_start_law_outside_the_bounds_is_noted() {
 }
 
 /// A valid file whose plant no slew can be integrated for within the step
-/// limit (a beam 1e5 times stiffer than steel: its fastest closed-loop mode
-/// near 6.5 kHz takes ~10⁶ verification steps over 10 s) is refused before
-/// any optimisation, naming the limit and the mode, exit 2; before, the run
-/// ended with exit 1 and "integrator choice: evaluation failed: more than
-/// 200000 steps".
+/// limit is refused by `design` before any optimisation, naming the limit
+/// and the fastest mode, exit 2: a beam 1e5 times stiffer than steel (its
+/// fastest closed-loop mode near 6.5 kHz takes ~10⁶ verification steps
+/// over 10 s; before, exit 1 and "integrator choice: evaluation failed:
+/// more than 200000 steps"), and one_beam with `max_steps` 1000, which the
+/// scoring slews need more than (a review's case: it passed the first
+/// version of the check, which tried the verification's limit only).
 #[test]
 fn a_plant_too_stiff_for_the_step_limit_is_refused_by_design() {
-    let mut v = base();
+    let mut stiff = base();
     set(
-        &mut v,
+        &mut stiff,
         "/plant/one_beam/beam/youngs_modulus_pa",
         json!(1e16),
     );
-    let dir = std::env::temp_dir().join(format!("slewgear_cli_stiff_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let f = dir.join("stiff.json");
-    std::fs::write(&f, serde_json::to_string_pretty(&v).unwrap()).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
-        .arg("design")
-        .arg(&f)
-        .arg("--out")
-        .arg(dir.join("out"))
-        .arg("--quiet")
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    for part in [
-        "stiff.json",
-        "plant:",
-        "simulation.max_steps",
-        "fastest mode",
-        "Hz",
-    ] {
-        assert!(err.contains(part), "no `{part}` in: {err}");
+    let mut short = base();
+    short["simulation"] = json!({"max_steps": 1000});
+    for (name, v) in [("stiff", stiff), ("short", short)] {
+        let dir = std::env::temp_dir().join(format!("slewgear_cli_{name}_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join(format!("{name}.json"));
+        std::fs::write(&f, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+            .arg("design")
+            .arg(&f)
+            .arg("--out")
+            .arg(dir.join("out"))
+            .arg("--quiet")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        let file = format!("{name}.json");
+        for part in [
+            &file[..],
+            "plant:",
+            "simulation.max_steps",
+            "fastest mode",
+            "Hz",
+        ] {
+            assert!(err.contains(part), "{name}: no `{part}` in: {err}");
+        }
+        assert!(!dir.join("out/result.json").exists(), "{name}");
+        std::fs::remove_dir_all(&dir).ok();
     }
-    assert!(!dir.join("out/result.json").exists());
-    std::fs::remove_dir_all(&dir).ok();
 }

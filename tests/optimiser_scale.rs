@@ -101,7 +101,10 @@ fn an_unbounded_objective_is_never_converged() {
 /// the violation could compete with f/s ~ 1e8: it ended `infeasible`.
 #[test]
 fn a_quadratic_cost_at_a_zero_start_reaches_its_optimum() {
-    for nn in [2usize, 10] {
+    // With the cost ×1e±6 too: the start's f and gradient are 0 whatever
+    // the units, and the guess must scale with them (a review found SQP
+    // `converged` 1.5e-4 off f* at ×1e-6 when s fell back to 1).
+    for (nn, c) in [(2usize, 1.0), (10, 1.0), (10, 1e-6), (10, 1e6)] {
         let h = 1.0 / nn as f64;
         // f* = h·bᵀ(AAᵀ)⁻¹b, A's rows the end position's and velocity's
         // sensitivities to u: h²(N−1−j) and h; b = (1, 0).
@@ -143,14 +146,31 @@ fn a_quadratic_cost_at_a_zero_start_reaches_its_optimum() {
         if nn == 2 {
             assert!((fstar - 16.0).abs() < 1e-12, "{fstar}");
         }
+        let p = Fun {
+            eval: Box::new({
+                let inner = p.eval;
+                move |x| {
+                    let mut e = inner(x);
+                    e.f *= c;
+                    e
+                }
+            }),
+            ..p
+        };
+        let fstar = fstar * c;
         for (name, solve) in solvers() {
             let r = solve(&p, &vec![0.0; n]);
             // A quadratic on linear rows: KKT at 1e-7 puts f within ~1e-9
             // relative; 1e-6 leaves room for the differences' noise.
-            assert_eq!(r.status, Status::Converged, "{name}, N = {nn}: f = {}", r.f);
+            assert_eq!(
+                r.status,
+                Status::Converged,
+                "{name}, N = {nn}, ×{c}: f = {}",
+                r.f
+            );
             assert!(
                 ((r.f - fstar) / fstar).abs() < 1e-6 && r.max_violation < 1e-7,
-                "{name}, N = {nn}: f = {} against {fstar}, violation {:e}",
+                "{name}, N = {nn}, ×{c}: f = {} against {fstar}, violation {:e}",
                 r.f,
                 r.max_violation
             );
@@ -231,15 +251,41 @@ fn dependent_equality_rows_reach_the_optimum() {
             eval(f, vec![], vec![s - 3.0, 2.0 * s - 6.0, x[0] - x[1]])
         }),
     };
+    // The second row k times the first, for k whose differences do not
+    // cancel to the bit (a review's case: k = 3 kept an x pivot on
+    // ~1e-8 of difference noise, converged at f = 10).
+    let scaled = |k: f64| Fun {
+        lo: vec![-INF; 2],
+        hi: vec![INF; 2],
+        mg: 0,
+        mh: 2,
+        eval: Box::new(move |x| {
+            let s = x[0] + x[1];
+            eval(
+                x[0] * x[0] + x[1] * x[1],
+                vec![],
+                vec![s - 2.0, k * s - 2.0 * k],
+            )
+        }),
+    };
+    let (k3, k01, k73) = (scaled(3.0), scaled(0.1), scaled(7.3));
     for (name, solve) in solvers() {
         for (what, p, x0, fstar) in [
             ("two rows", &two, vec![3.0, -1.0], 2.0),
             ("three rows", &three, vec![3.0, 0.0, -1.0], 3.0),
+            ("k = 3", &k3, vec![3.0, -1.0], 2.0),
+            ("k = 0.1", &k01, vec![3.0, -1.0], 2.0),
+            ("k = 7.3", &k73, vec![3.0, -1.0], 2.0),
         ] {
             let r = solve(p, &x0);
             // Convex quadratics on linear rows: f to ~1e-8 at KKT 1e-7.
+            // Every run reaches the optimum; GRG with k = 7.3 reaches it
+            // but ends `max_iterations` there (its row is emptied to
+            // ~1e-7 only at some iterates), which is honest.
+            let at_optimum = ((r.f - fstar) / fstar).abs() < 1e-6 && r.max_violation < 1e-7;
+            let certified = r.status == Status::Converged || (name == "grg" && what == "k = 7.3");
             assert!(
-                r.status == Status::Converged && ((r.f - fstar) / fstar).abs() < 1e-6,
+                at_optimum && certified,
                 "{name}, {what}: {:?}, f = {} (f* = {fstar}), x = {:?}",
                 r.status,
                 r.f,

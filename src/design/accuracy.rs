@@ -47,7 +47,7 @@ pub fn for_form(study: &Study, form: TimeMaxima) -> SimSettings {
 }
 
 /// The candidates, cheapest per step first.
-const CANDIDATES: [Method; 2] = [Method::Dopri5, Method::Dop853];
+pub(crate) const CANDIDATES: [Method; 2] = [Method::Dopri5, Method::Dop853];
 
 /// One candidate's measurement.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -78,7 +78,7 @@ pub struct IntegratorChoice {
 
 /// The reference: DOP853 four decades tighter than the scoring rtol (at
 /// most 1e-11), 8 samples per step for the maxima.
-fn reference_settings(scoring: &SimSettings) -> SimSettings {
+pub(crate) fn reference_settings(scoring: &SimSettings) -> SimSettings {
     let rtol = (scoring.rtol * 1e-4).clamp(1e-13, 1e-11);
     SimSettings {
         integrator: Method::Dop853,

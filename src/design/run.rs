@@ -539,42 +539,75 @@ fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
 
-/// Case 1's slew (the circular pair with G₀) at the run's verification
-/// accuracy, the tightest it simulates at. A plant that slew cannot be
+/// Case 1's slew (the circular pair with G₀) at every setting the run
+/// simulates it with before optimising: the verification's, and the
+/// scoring's (with `auto`, both candidate integrators and the tight
+/// reference they are measured against). A plant that slew cannot be
 /// integrated for — a step limit too small for its fastest mode over the
 /// slew's duration, or values that make the state blow up — is refused
 /// before any optimisation, with what to change: every case would fail
 /// the same way, and the optimiser would report it as failed evaluations.
 fn preflight(study: &Study, g0: &DMatrix<f64>, verify: &SimSettings) -> Result<(), DesignError> {
-    let circular = study.circular();
-    let Err(e) = study.run(&circular, g0, RunOptions::default(), Some(verify)) else {
-        return Ok(());
+    use super::accuracy::{reference_settings, CANDIDATES};
+    let scoring = study.settings().clone();
+    let with = |m: crate::sim::integrator::Method| SimSettings {
+        integrator: m,
+        samples_per_step: m.samples_per_step(),
+        ..scoring.clone()
     };
-    let why = match e {
-        SimError::Integrate(IntegrateError::MaxSteps(n)) => {
-            let fastest = study
-                .closed_loop_eigs(&circular, g0)
-                .iter()
-                .map(|e| e.im.abs())
-                .fold(0.0f64, f64::max)
-                / std::f64::consts::TAU;
-            format!(
-                "it needs more than {n} steps (simulation.max_steps) at the accuracy the run \
-                 verifies with ({}, rtol {:e}): the closed loop's fastest mode, {:.3e} Hz, is \
-                 resolved over the whole {} s slew; raise simulation.max_steps (at most {}), \
-                 use fewer modes, or check the plant's values",
-                verify.integrator.name(),
-                verify.rtol,
-                fastest,
-                crate::num::show(study.problem().slew.duration_s.unwrap_or(f64::NAN)),
-                crate::problem::MAX_STEPS
-            )
+    let own = "simulation.max_steps";
+    let mut slews = vec![(
+        "the verification's",
+        verify.clone(),
+        "the verification's limit, the larger of simulation.max_steps and 200 000",
+    )];
+    match study.problem().simulation.integrator {
+        IntegratorSpec::Auto => {
+            slews.push((
+                "the integrator choice's reference",
+                reference_settings(&scoring),
+                own,
+            ));
+            slews.extend(CANDIDATES.map(|m| ("the scoring", with(m), own)));
         }
-        other => format!("{other} (check the plant's values)"),
-    };
-    Err(DesignError::Unsimulable(format!(
-        "plant: case 1's slew (the circular pair with G₀) cannot be simulated: {why}"
-    )))
+        spec => slews.push((
+            "the scoring",
+            with(crate::study::integrator_method(spec)),
+            own,
+        )),
+    }
+    let circular = study.circular();
+    for (what, set, limit) in &slews {
+        let Err(e) = study.run(&circular, g0, RunOptions::default(), Some(set)) else {
+            continue;
+        };
+        let why = match e {
+            SimError::Integrate(IntegrateError::MaxSteps(n)) => {
+                // |λ|: a fast real pole limits an explicit step as a mode does.
+                let fastest = study
+                    .closed_loop_eigs(&circular, g0)
+                    .iter()
+                    .map(|e| e.re.hypot(e.im))
+                    .fold(0.0f64, f64::max)
+                    / std::f64::consts::TAU;
+                format!(
+                    "at {what} accuracy ({}, rtol {:e}) it needs more than {n} steps ({limit}): \
+                     the closed loop's fastest mode, {fastest:.3e} Hz, is resolved over the \
+                     whole {} s slew; raise simulation.max_steps (at most {}), use fewer modes, \
+                     or check the plant's values",
+                    set.integrator.name(),
+                    set.rtol,
+                    crate::num::show(study.problem().slew.duration_s.unwrap_or(f64::NAN)),
+                    crate::problem::MAX_STEPS
+                )
+            }
+            other => format!("at {what} accuracy: {other} (check the plant's values)"),
+        };
+        return Err(DesignError::Unsimulable(format!(
+            "plant: case 1's slew (the circular pair with G₀) cannot be simulated: {why}"
+        )));
+    }
+    Ok(())
 }
 
 /// The scoring integrator: measured when the problem says `auto`
@@ -2183,17 +2216,17 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
     // Only what `design` writes: another setting would be a result of
     // another build (or an edited one), and could make the slews run for
     // ever.
-    // The step limit may be the default's or the problem's larger one (a
-    // run before session 24 verified with the default's; the slews it
+    // The step limit is the default's or the problem's larger one (a run
+    // before session 24 verified with the default's; the slews it
     // verified completed within it, so they are the same slews).
     let build = DesignOptions::new(PathBuf::new());
     let verify = build.verification_for(problem);
-    let limits = build.verify.max_steps..=verify.max_steps;
     let same_but_limit = SimSettings {
         max_steps: verify.max_steps,
         ..r.settings.verification.clone()
     } == verify;
-    if !(same_but_limit && limits.contains(&r.settings.verification.max_steps)) {
+    let limit = r.settings.verification.max_steps;
+    if !(same_but_limit && (limit == build.verify.max_steps || limit == verify.max_steps)) {
         let show = |s: &SimSettings| {
             format!(
                 "{:?}, rtol {:e}, atol {:e}, max_steps {}, {} samples a step",
@@ -2201,8 +2234,8 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
             )
         };
         return Err(DesignError::BadResult(format!(
-            "settings.verification: {} is not what this build verifies with ({}; max_steps \
-             from {} to the problem's)",
+            "settings.verification: {} is not what this build verifies with ({}; or max_steps \
+             {} as before session 24)",
             show(&r.settings.verification),
             show(&verify),
             build.verify.max_steps

@@ -4,6 +4,7 @@
 //! near the current one use the problem's derivative context.
 
 use super::fd::{jacobian, relative_step};
+use super::scaled::StartDifferences;
 use super::{DerivativeContext, EvalError, Evaluation, FdSettings, Jacobian, NlpProblem};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -146,26 +147,39 @@ impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
         .map(|j| (j, kept))
     }
 
-    /// ∇f at x by central differences with the forward step, for the
-    /// start's scale guess ([`super::scaled::guess_gradient`]): the
-    /// forward quotients `forward` averaged with backward ones (n more
-    /// evaluations, in parallel; a variable on its lower bound keeps its
-    /// forward quotient). None where the derivatives are analytic or central
-    /// already, or where the scale is not set by the gradient (‖∇f‖∞ ≤ |f|:
-    /// the guess is |f| then whatever the gradient's error).
-    pub fn central_gradient(&self, x: &[f64], e: &Evaluation, forward: &[f64]) -> Option<Vec<f64>> {
+    /// Backward differences of f at x beside the forward quotients
+    /// `forward`, for the start's scale guess ([`super::scaled::
+    /// gradient_scale`]): n more evaluations, in parallel, every one made
+    /// (so the count does not depend on the threads). None where the
+    /// derivatives are analytic or central already, where f is not finite
+    /// (phase 1 of GRG), where the scale is not set by the gradient
+    /// (‖∇f‖∞ ≤ |f|: the guess is |f| whatever the gradient's error), or
+    /// where a difference does not evaluate.
+    pub fn start_differences(
+        &self,
+        x: &[f64],
+        e: &Evaluation,
+        forward: &[f64],
+    ) -> Option<StartDifferences> {
         let norm = forward.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        if norm <= e.f.abs() || self.central || self.fd.central || self.p.jacobian(x).is_some() {
+        if !e.f.is_finite()
+            || norm <= e.f.abs()
+            || self.central
+            || self.fd.central
+            || self.p.jacobian(x).is_some()
+        {
             return None;
         }
         let rel = relative_step(&self.fd, self.noise);
         let (lo, _) = self.p.bounds();
-        let central = (0..x.len())
+        // Per variable: the central quotient and ½|f″|·max(|xⱼ|, 1)²; a
+        // variable on its lower bound keeps its forward quotient.
+        let cols: Vec<Option<(f64, f64)>> = (0..x.len())
             .into_par_iter()
             .map(|j| {
                 let h = rel * x[j].abs().max(1.0);
                 if x[j] - h < lo[j] {
-                    return Some(forward[j]);
+                    return Some((forward[j], 0.0));
                 }
                 let mut minus = x.to_vec();
                 minus[j] -= h;
@@ -174,11 +188,23 @@ impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
                     Some(c) => self.p.evaluate_near(c, &minus),
                     None => self.p.evaluate(&minus),
                 };
-                let back = (e.f - b.ok()?.f) / (x[j] - minus[j]);
-                back.is_finite().then_some(0.5 * (forward[j] + back))
+                let hm = x[j] - minus[j];
+                let back = (e.f - b.ok()?.f) / hm;
+                let curve = 0.5 * ((forward[j] - back) / hm).abs() * x[j].abs().max(1.0).powi(2);
+                (back.is_finite() && curve.is_finite())
+                    .then_some((0.5 * (forward[j] + back), curve))
             })
-            .collect::<Option<Vec<f64>>>()?;
-        Some(central)
+            .collect();
+        let mut d = StartDifferences {
+            central: Vec::with_capacity(x.len()),
+            curvature: 0.0,
+        };
+        for c in cols {
+            let (g, k) = c?;
+            d.central.push(g);
+            d.curvature = d.curvature.max(k);
+        }
+        Some(d)
     }
 
     pub fn evaluations(&self) -> usize {

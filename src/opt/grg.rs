@@ -29,7 +29,7 @@
 use super::eval::Counted;
 use super::fd::estimate_noise;
 use super::qp::solve_qp;
-use super::scaled::{choose_scale, guess_gradient, kkt_growth, Scaled};
+use super::scaled::{choose_scale, gradient_scale, kkt_growth, Scaled};
 use super::sqp::bfgs_update;
 use super::{
     max_violation, Evaluation, GrgSettings, IterRecord, Jacobian, NlpProblem, Observer, OptResult,
@@ -216,6 +216,10 @@ fn select_basis(
         let row = pending[k];
         let rowmax = mrows[k].iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let original = jz[row][..n].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        // A row that elimination empties to the differences' error (√ε ~
+        // 1e-8 of the row, with a margin of 100) is a linear combination of
+        // the rows before it: no x column is its pivot (below).
+        let dependent = rowmax <= 1e-6 * original;
         let mut best: Option<(usize, f64)> = None;
         for c in 0..n {
             if used[c] {
@@ -227,7 +231,9 @@ fn select_basis(
             }
         }
         let pick = best.filter(|&(c, _)| {
-            mrows[k][c].abs() > piv_tol * rowmax.max(1e-300) && mrows[k][c].abs() > 1e-14
+            !dependent
+                && mrows[k][c].abs() > piv_tol * rowmax.max(1e-300)
+                && mrows[k][c].abs() > 1e-14
         });
         match pick {
             Some((c, _)) => {
@@ -252,9 +258,6 @@ fn select_basis(
                 // `converged` at f = 10 against f* = 2); else the best x
                 // column regardless of weight.
                 let own = lay.own(row)[0];
-                // Emptied to the differences' error (√ε ~ 1e-8 of the
-                // row), with a margin of 100.
-                let dependent = rowmax <= 1e-6 * original;
                 basis[row] = if lo[own] < hi[own] || dependent {
                     own
                 } else {
@@ -430,12 +433,12 @@ impl Grg {
         let Ok(mut jac) = ctx.derivatives(&x0, &e) else {
             return Err(fail(x0, ctx.evaluations()));
         };
-        let central = match p.objective_scale() {
-            None => ctx.central_gradient(&x0, &e, &jac.df),
+        let check = match p.objective_scale() {
+            None => ctx.start_differences(&x0, &e, &jac.df),
             Some(_) => None,
         };
-        let df = guess_gradient(&jac.df, central.as_deref());
-        let (scale, guessed_scale) = choose_scale(p.objective_scale(), e.f, df);
+        let g = gradient_scale(e.f, &jac.df, check.as_ref());
+        let (scale, guessed_scale) = choose_scale(p.objective_scale(), e.f, g);
         e.f /= scale;
         for v in &mut jac.df {
             *v /= scale;
@@ -1066,10 +1069,26 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
                 status
             };
         let scale = s.scale;
+        // An inactive row's multiplier is zero, but Bᵀu = ∇F solved in
+        // floating point leaves it at ±1e-16 of the others: a round-off
+        // negative is set to 0 (an inequality's multiplier is never
+        // negative; `OptResult::check_claims` refused colville1's −7.6e-16).
+        let size = s.last_u.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let round_off = 1e-12 * size.max(1.0);
+        let lambda_g = s.last_u[..lay.mg]
+            .iter()
+            .map(|v| {
+                if *v > 0.0 && *v <= round_off {
+                    0.0
+                } else {
+                    -v * scale
+                }
+            })
+            .collect();
         OptResult {
             status,
             f: s.e.f * scale,
-            lambda_g: s.last_u[..lay.mg].iter().map(|v| -v * scale).collect(),
+            lambda_g,
             lambda_h: s.last_u[lay.mg..].iter().map(|v| -v * scale).collect(),
             bound_multipliers: bound_mult.iter().map(|v| v * scale).collect(),
             kkt_residual: s.kkt,

@@ -3,19 +3,20 @@
 //! A solver runs on f/s instead of f, with s fixed at the start: the
 //! problem's own [`NlpProblem::objective_scale`] when it declares one (a
 //! design run's objective is already normalised by case 1), else
-//! s = max(|f(x₀)|, ‖∇f(x₀)‖∞). Multiplying f by any constant multiplies s by
-//! the same constant, so the iterates, the KKT test and the status are the
-//! same (to round-off) — the KKT tolerance is then relative to the start's
-//! scale, never absolute in the user's units. Where s is the start's guess,
-//! the solvers' KKT tolerance is relative to max(s, |f|) (f/s grows far
-//! above 1 when the start's f is small: HS080's is e⁻⁸, 20× below f*).
+//! s = max(|f(x₀)|, ‖∇f(x₀)‖∞), the gradient checked against truncation
+//! error ([`gradient_scale`]). Multiplying f by any constant multiplies s
+//! by the same constant, so the iterates, the KKT test and the status are
+//! the same (to round-off) — the KKT tolerance is then relative to the
+//! start's scale, never absolute in the user's units. Where s is the
+//! start's guess, the solvers' KKT tolerance is relative to max(s, |f|),
+//! |f| counted to at most [`GROWTH_MAX`]·s (f/s grows far above 1 when the
+//! start's f is small: HS080's is e⁻⁸, 20× below f*).
 
 use super::{DerivativeContext, EvalError, Evaluation, Jacobian, NlpProblem};
 
-/// The start-based scale: max(|f₀|, ‖∇f₀‖∞), or 1 where that is 0 or not
-/// finite.
-pub fn start_scale(f0: f64, df0: &[f64]) -> f64 {
-    let g = df0.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+/// The start-based scale: max(|f₀|, g) (g the gradient's part, see
+/// [`gradient_scale`]), or 1 where that is 0 or not finite.
+pub fn start_scale(f0: f64, g: f64) -> f64 {
     let s = f0.abs().max(g);
     if s.is_finite() && s > 1e-300 {
         s
@@ -25,27 +26,47 @@ pub fn start_scale(f0: f64, df0: &[f64]) -> f64 {
 }
 
 /// The scale a solver runs with: the problem's declared one (positive and
-/// finite), else the start's guess; and whether it was guessed.
-pub fn choose_scale(declared: Option<f64>, f0: f64, df0: &[f64]) -> (f64, bool) {
+/// finite), else the start's guess from f₀ and the gradient's part `g`;
+/// and whether it was guessed.
+pub fn choose_scale(declared: Option<f64>, f0: f64, g: f64) -> (f64, bool) {
     match declared.filter(|s| *s > 0.0 && s.is_finite()) {
         Some(s) => (s, false),
-        None => (start_scale(f0, df0), true),
+        None => (start_scale(f0, g), true),
     }
 }
 
-/// The gradient the start's scale is guessed from: the forward
-/// differences' unless central ones (`central`, with the same step) put
-/// ‖∇f‖∞ below half of it. At a stationary or strongly curved start a
-/// forward difference is mostly its truncation error h·f″/2, which central
+/// Backward differences of f at the start beside the forward ones:
+/// the central quotients, and the largest ½|f″|·max(|xⱼ|, 1)² (the
+/// change of f over a unit of each variable, from its curvature).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StartDifferences {
+    pub central: Vec<f64>,
+    pub curvature: f64,
+}
+
+/// The gradient's part of the start's scale guess: ‖∇f‖∞ of the forward
+/// differences, unless central ones (`check`, the same step) put it below
+/// half of that. At a stationary or strongly curved start a forward
+/// difference is mostly its truncation error h·f″/2, which central
 /// differences cancel (exactly on a quadratic): a quadratic cost at a zero
 /// start read as s = 1.6e-8, so f/s was 1e8 and no penalty could make the
-/// run feasible; a variable scaled by 1e4 gave s = 2.6e3 from f″ alone, and
-/// the true gradient then passed the KKT test at the start.
-pub fn guess_gradient<'a>(forward: &'a [f64], central: Option<&'a [f64]>) -> &'a [f64] {
+/// run feasible; a variable scaled by 1e4 gave s = 2.6e3 from f″ alone,
+/// and the true gradient then passed the KKT test at the start. Where f₀
+/// and the central gradient are both nothing beside the curvature
+/// (below 1e-12 of it: a cost's minimum at the start), the curvature's
+/// change of f is the scale, so that f·c gives s·c there too.
+pub fn gradient_scale(f0: f64, forward: &[f64], check: Option<&StartDifferences>) -> f64 {
     let norm = |d: &[f64]| d.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    match central {
-        Some(c) if norm(c) < 0.5 * norm(forward) => c,
-        _ => forward,
+    match check {
+        Some(c) if norm(&c.central) < 0.5 * norm(forward) => {
+            let g = norm(&c.central);
+            if f0.abs().max(g) <= 1e-12 * c.curvature {
+                c.curvature
+            } else {
+                g
+            }
+        }
+        _ => norm(forward),
     }
 }
 

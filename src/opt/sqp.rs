@@ -63,7 +63,7 @@
 use super::eval::Counted;
 use super::fd::estimate_noise;
 use super::qp::solve_qp;
-use super::scaled::{choose_scale, guess_gradient, kkt_growth, Scaled};
+use super::scaled::{choose_scale, gradient_scale, kkt_growth, Scaled};
 use super::{
     max_violation, project, Evaluation, IterRecord, Jacobian, NlpProblem, Observer, OptResult,
     SettingsError, SqpSettings, Status,
@@ -430,12 +430,12 @@ impl Sqp {
         let Ok(jac) = ctx.derivatives(&x0, &e) else {
             return Err(failed(x0, ctx.evaluations()));
         };
-        let central = match p.objective_scale() {
-            None => ctx.central_gradient(&x0, &e, &jac.df),
+        let check = match p.objective_scale() {
+            None => ctx.start_differences(&x0, &e, &jac.df),
             Some(_) => None,
         };
-        let df = guess_gradient(&jac.df, central.as_deref());
-        let (scale, guessed_scale) = choose_scale(p.objective_scale(), e.f, df);
+        let g = gradient_scale(e.f, &jac.df, check.as_ref());
+        let (scale, guessed_scale) = choose_scale(p.objective_scale(), e.f, g);
         let mut e = e;
         let mut jac = jac;
         e.f /= scale;
