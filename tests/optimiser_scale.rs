@@ -294,3 +294,88 @@ fn dependent_equality_rows_reach_the_optimum() {
         }
     }
 }
+
+/// Colville's first problem (HS086: a cubic objective on ten linear rows
+/// Σⱼ aᵢⱼxⱼ ≥ bᵢ, x ≥ 0; f* = −32.34867897) from its start and perturbed
+/// ones. An inactive row's multiplier is zero, and GRG's Bᵀu = ∇F left
+/// some at −1e-16 (colville1 from two of the probe's starts), which
+/// `OptResult::check_claims` refuses: a reported inequality multiplier is
+/// never negative, and each run reaches f*.
+#[test]
+fn inactive_rows_report_no_negative_multiplier() {
+    const E: [f64; 5] = [-15.0, -27.0, -36.0, -18.0, -12.0];
+    const C: [[f64; 5]; 5] = [
+        [30.0, -20.0, -10.0, 32.0, -10.0],
+        [-20.0, 39.0, -6.0, -31.0, 32.0],
+        [-10.0, -6.0, 10.0, -6.0, -10.0],
+        [32.0, -31.0, -6.0, 39.0, -20.0],
+        [-10.0, 32.0, -10.0, -20.0, 30.0],
+    ];
+    const D: [f64; 5] = [4.0, 8.0, 10.0, 6.0, 2.0];
+    const A: [[f64; 5]; 10] = [
+        [-16.0, 2.0, 0.0, 1.0, 0.0],
+        [0.0, -2.0, 0.0, 0.4, 2.0],
+        [-3.5, 0.0, 2.0, 0.0, 0.0],
+        [0.0, -2.0, 0.0, -4.0, -1.0],
+        [0.0, -9.0, -2.0, 1.0, -2.8],
+        [2.0, 0.0, -4.0, 0.0, 0.0],
+        [-1.0, -1.0, -1.0, -1.0, -1.0],
+        [-1.0, -2.0, -3.0, -2.0, -1.0],
+        [1.0, 2.0, 3.0, 4.0, 5.0],
+        [1.0, 1.0, 1.0, 1.0, 1.0],
+    ];
+    const B: [f64; 10] = [-40.0, -2.0, -0.25, -4.0, -4.0, -1.0, -40.0, -60.0, 5.0, 1.0];
+    let p = Fun {
+        lo: vec![0.0; 5],
+        hi: vec![INF; 5],
+        mg: 10,
+        mh: 0,
+        eval: Box::new(|x| {
+            let mut f = 0.0;
+            for j in 0..5 {
+                f += E[j] * x[j] + D[j] * x[j].powi(3);
+                for i in 0..5 {
+                    f += C[i][j] * x[i] * x[j];
+                }
+            }
+            let g = (0..10)
+                .map(|i| B[i] - (0..5).map(|j| A[i][j] * x[j]).sum::<f64>())
+                .collect();
+            eval(f, g, vec![])
+        }),
+    };
+    let fstar = -32.348_678_97;
+    let x0: [f64; 5] = [0.0, 0.0, 0.0, 0.0, 1.0];
+    // The published start and eight perturbed by a fixed LCG, ±10 % and
+    // ±30 % of max(1, |x₀|), clamped to x ≥ 0.
+    let mut starts = vec![x0.to_vec()];
+    let mut s: u64 = 0x9E37_79B9_7F4A_7C15;
+    for k in 0..8 {
+        let amp = if k % 2 == 0 { 0.1 } else { 0.3 };
+        starts.push(
+            x0.iter()
+                .map(|v| {
+                    s = s
+                        .wrapping_mul(6_364_136_223_846_793_005)
+                        .wrapping_add(1_442_695_040_888_963_407);
+                    let r = ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0;
+                    (v + amp * r * v.abs().max(1.0)).max(0.0)
+                })
+                .collect(),
+        );
+    }
+    for (name, solve) in solvers() {
+        for x0 in &starts {
+            let r = solve(&p, x0);
+            assert!(
+                r.status == Status::Converged && ((r.f - fstar) / fstar).abs() < 1e-7,
+                "{name} from {x0:?}: {:?}, f = {}",
+                r.status,
+                r.f
+            );
+            if let Some(i) = r.lambda_g.iter().position(|l| *l < 0.0) {
+                panic!("{name} from {x0:?}: λ_g[{i}] = {:e}", r.lambda_g[i]);
+            }
+        }
+    }
+}
