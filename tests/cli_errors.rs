@@ -836,13 +836,13 @@ fn a_plant_too_stiff_for_the_step_limit_is_refused_by_design() {
             .unwrap();
         let err = String::from_utf8_lossy(&out.stderr).into_owned();
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
-        let file = format!("{name}.json");
+        // Named by the field to change, after the file.
+        let field = format!("{name}.json: simulation.max_steps: case 1's slew");
         for part in [
-            &file[..],
-            "plant:",
-            "simulation.max_steps",
+            &field[..],
             "fastest mode",
             "Hz",
+            "raise simulation.max_steps",
         ] {
             assert!(err.contains(part), "{name}: no `{part}` in: {err}");
         }

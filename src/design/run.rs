@@ -581,7 +581,9 @@ fn preflight(study: &Study, g0: &DMatrix<f64>, verify: &SimSettings) -> Result<(
         let Err(e) = study.run(&circular, g0, RunOptions::default(), Some(set)) else {
             continue;
         };
-        let why = match e {
+        // Named by the field to change: the step limit where that was
+        // reached, else the plant.
+        let (field, why) = match e {
             SimError::Integrate(IntegrateError::MaxSteps(n)) => {
                 // |λ|: a fast real pole limits an explicit step as a mode does.
                 let fastest = study
@@ -590,7 +592,7 @@ fn preflight(study: &Study, g0: &DMatrix<f64>, verify: &SimSettings) -> Result<(
                     .map(|e| e.re.hypot(e.im))
                     .fold(0.0f64, f64::max)
                     / std::f64::consts::TAU;
-                format!(
+                let why = format!(
                     "at {what} accuracy ({}, rtol {:e}) it needs more than {n} steps ({limit}): \
                      the closed loop's fastest mode, {fastest:.3e} Hz, is resolved over the \
                      whole {} s slew; raise simulation.max_steps (at most {}), use fewer modes, \
@@ -599,12 +601,16 @@ fn preflight(study: &Study, g0: &DMatrix<f64>, verify: &SimSettings) -> Result<(
                     set.rtol,
                     crate::num::show(study.problem().slew.duration_s.unwrap_or(f64::NAN)),
                     crate::problem::MAX_STEPS
-                )
+                );
+                ("simulation.max_steps", why)
             }
-            other => format!("at {what} accuracy: {other} (check the plant's values)"),
+            other => (
+                "plant",
+                format!("at {what} accuracy: {other} (check the plant's values)"),
+            ),
         };
         return Err(DesignError::Unsimulable(format!(
-            "plant: case 1's slew (the circular pair with G₀) cannot be simulated: {why}"
+            "{field}: case 1's slew (the circular pair with G₀) cannot be simulated: {why}"
         )));
     }
     Ok(())
