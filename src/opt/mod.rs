@@ -506,6 +506,12 @@ impl OptResult {
     /// violation the one its g and h give, multipliers finite (λ of an
     /// inequality never negative), an objective unless the start failed,
     /// and at least one evaluation per iteration. The error names the field.
+    ///
+    /// `kkt_tolerance` is the one the run was judged with: the settings'
+    /// where the problem declares its objective scale (every design run),
+    /// else the settings' times [`scaled::kkt_growth`]`(true, f / s)` with
+    /// s = `objective_scale` — the solvers grow it with |f/s| where s is
+    /// the start's guess, and the bare setting would refuse a true claim.
     pub fn check_claims(
         &self,
         kkt_tolerance: f64,
