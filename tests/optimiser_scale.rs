@@ -226,34 +226,9 @@ fn a_steep_variable_does_not_make_the_start_look_stationary() {
 /// variables, f* = 3). Now the emptied row keeps its own elastic variable.
 #[test]
 fn dependent_equality_rows_reach_the_optimum() {
-    let two = Fun {
-        lo: vec![-INF; 2],
-        hi: vec![INF; 2],
-        mg: 0,
-        mh: 2,
-        eval: Box::new(|x| {
-            let s = x[0] + x[1];
-            eval(
-                x[0] * x[0] + x[1] * x[1],
-                vec![],
-                vec![s - 2.0, 2.0 * s - 4.0],
-            )
-        }),
-    };
-    let three = Fun {
-        lo: vec![-INF; 3],
-        hi: vec![INF; 3],
-        mg: 0,
-        mh: 3,
-        eval: Box::new(|x| {
-            let s = x[0] + x[1] + x[2];
-            let f = x.iter().map(|v| v * v).sum();
-            eval(f, vec![], vec![s - 3.0, 2.0 * s - 6.0, x[0] - x[1]])
-        }),
-    };
-    // The second row k times the first, for k whose differences do not
-    // cancel to the bit (a review's case: k = 3 kept an x pivot on
-    // ~1e-8 of difference noise, converged at f = 10).
+    // The second row k times the first: k = 2 cancels to the bit; for
+    // other k the differences do not (a review's case: k = 3 kept an x
+    // pivot on ~1e-8 of difference noise, converged at f = 10).
     let scaled = |k: f64| Fun {
         lo: vec![-INF; 2],
         hi: vec![INF; 2],
@@ -266,6 +241,18 @@ fn dependent_equality_rows_reach_the_optimum() {
                 vec![],
                 vec![s - 2.0, k * s - 2.0 * k],
             )
+        }),
+    };
+    let two = scaled(2.0);
+    let three = Fun {
+        lo: vec![-INF; 3],
+        hi: vec![INF; 3],
+        mg: 0,
+        mh: 3,
+        eval: Box::new(|x| {
+            let s = x[0] + x[1] + x[2];
+            let f = x.iter().map(|v| v * v).sum();
+            eval(f, vec![], vec![s - 3.0, 2.0 * s - 6.0, x[0] - x[1]])
         }),
     };
     let (k3, k01, k73) = (scaled(3.0), scaled(0.1), scaled(7.3));

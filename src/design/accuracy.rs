@@ -37,11 +37,7 @@ pub fn for_form(study: &Study, form: TimeMaxima) -> SimSettings {
             TimeMaxima::Peaks | TimeMaxima::Both | TimeMaxima::PeaksThenKs
         )
     {
-        return SimSettings {
-            integrator: Method::Dopri5,
-            samples_per_step: Method::Dopri5.samples_per_step(),
-            ..s
-        };
+        return s.with_method(Method::Dopri5);
     }
     s
 }
@@ -119,11 +115,7 @@ pub fn choose(
         .collect::<Result<Vec<_>, _>>()?;
     let mut trials = Vec::new();
     for method in CANDIDATES {
-        let s = SimSettings {
-            integrator: method,
-            samples_per_step: method.samples_per_step(),
-            ..scoring.clone()
-        };
+        let s = scoring.with_method(method);
         let (mut evaluations, mut fe, mut ce) = (0, 0.0f64, 0.0f64);
         for ((p, g), r) in probes.iter().zip(&refs) {
             let e = eval(p, g, &s)?;

@@ -550,11 +550,6 @@ fn is_zero(v: &f64) -> bool {
 fn preflight(study: &Study, g0: &DMatrix<f64>, verify: &SimSettings) -> Result<(), DesignError> {
     use super::accuracy::{reference_settings, CANDIDATES};
     let scoring = study.settings().clone();
-    let with = |m: crate::sim::integrator::Method| SimSettings {
-        integrator: m,
-        samples_per_step: m.samples_per_step(),
-        ..scoring.clone()
-    };
     let own = "simulation.max_steps";
     let mut slews = vec![(
         "the verification's",
@@ -568,11 +563,11 @@ fn preflight(study: &Study, g0: &DMatrix<f64>, verify: &SimSettings) -> Result<(
                 reference_settings(&scoring),
                 own,
             ));
-            slews.extend(CANDIDATES.map(|m| ("the scoring", with(m), own)));
+            slews.extend(CANDIDATES.map(|m| ("the scoring", scoring.with_method(m), own)));
         }
         spec => slews.push((
             "the scoring",
-            with(crate::study::integrator_method(spec)),
+            scoring.with_method(crate::study::integrator_method(spec)),
             own,
         )),
     }

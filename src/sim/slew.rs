@@ -42,6 +42,17 @@ impl Default for SimSettings {
     }
 }
 
+impl SimSettings {
+    /// These settings with another integrator and its dense sampling.
+    pub fn with_method(&self, method: Method) -> SimSettings {
+        SimSettings {
+            integrator: method,
+            samples_per_step: method.samples_per_step(),
+            ..self.clone()
+        }
+    }
+}
+
 /// A complete slew's result.
 #[derive(Clone, Debug, Serialize)]
 pub struct SlewResult {
