@@ -178,6 +178,9 @@ mod robust_cmd;
 mod simulate_cmd;
 mod sweep_cmd;
 
+/// Field errors listed for one invalid file; the count says how many more.
+const MAX_ERRORS_SHOWN: usize = 50;
+
 /// A failure with its exit code.
 pub(crate) struct Failure {
     pub(crate) code: u8,
@@ -193,8 +196,17 @@ impl From<problem::ProblemError> for Failure {
         let msg = match &e {
             problem::ProblemError::Invalid { file, errors } => {
                 let mut s = format!("{file}: invalid ({} error(s))", errors.len());
-                for er in errors {
+                for er in errors.iter().take(MAX_ERRORS_SHOWN) {
                     s.push_str(&format!("\n  {er}"));
+                }
+                // A million-entry array has a million bad entries: the
+                // first ones say what is wrong (the length check among
+                // them), and the rest would be hundreds of MB of stderr.
+                if errors.len() > MAX_ERRORS_SHOWN {
+                    s.push_str(&format!(
+                        "\n  … and {} more",
+                        errors.len() - MAX_ERRORS_SHOWN
+                    ));
                 }
                 s
             }

@@ -850,3 +850,130 @@ fn a_plant_too_stiff_for_the_step_limit_is_refused_by_design() {
         std::fs::remove_dir_all(&dir).ok();
     }
 }
+
+/// c1 and c2 each positive whose quotient rounds to 0 (found by a
+/// session-25 probe): before, `check` passed the law, `gear --out` wrote
+/// CSV and DXF full of NaN and `simulate` and `design` failed with exit 1.
+#[test]
+fn a_ratio_that_rounds_to_zero_is_refused() {
+    // Under- and overflow (c1 just past the 5° design margin, 0.0873 rad).
+    for (c1, c2) in [(1e200, 1e-200), (1e308, 1e-308), (0.0873, 1e306)] {
+        let mut v = base();
+        set(
+            &mut v,
+            "/pairs/0/law",
+            json!({"hyperbolic": {"c1": {"rad": c1}, "c2": {"rad": c2}}}),
+        );
+        rejected(
+            "ratio_zero",
+            v,
+            "pairs[0].law.hyperbolic",
+            "not a positive finite number",
+        );
+    }
+}
+
+/// The model's clamped–free modes have no curvature at x = L, so a gauge
+/// at the tip measures nothing (its G₀ column was 1e-17), with or
+/// without a payload; refused as the field it is.
+#[test]
+fn a_gauge_at_the_tip_is_refused() {
+    let mut v = base();
+    let length = v["plant"]["one_beam"]["beam"]["length_m"].clone();
+    set(
+        &mut v,
+        "/plant/one_beam/sensors/gauge_positions_m/2",
+        length,
+    );
+    rejected(
+        "gauge_tip",
+        v,
+        "plant.one_beam.sensors.gauge_positions_m[2]",
+        "reads zero strain in every mode",
+    );
+    let mut v: Value =
+        serde_json::from_str(&std::fs::read_to_string("problems/two_beam.json").unwrap()).unwrap();
+    set(
+        &mut v,
+        "/plant/two_beam/sensors/0/gauge_positions_fraction/2",
+        json!(1.0),
+    );
+    rejected(
+        "gauge_tip_two_beam",
+        v,
+        "plant.two_beam.sensors[0].gauge_positions_fraction[2]",
+        "reads zero strain in every mode",
+    );
+}
+
+/// T_req = T − 0.1 s leaves exactly the minimum dwell; it was refused
+/// because 10 − 9.9 rounds to 0.0999…96. An absurd horizon is named in
+/// a readable number (it was printed with all 301 digits).
+#[test]
+fn the_dwell_and_the_horizon_are_judged_as_written() {
+    let mut v = base();
+    let t = v["slew"]["duration_s"].as_f64().unwrap();
+    set(&mut v, "/slew/required_time_s", json!(t - 0.1));
+    let (code, err) = check_text("dwell", &serde_json::to_string_pretty(&v).unwrap());
+    assert_eq!(code, 0, "{err}");
+    let mut v = base();
+    set(&mut v, "/slew/duration_s", json!(1e300));
+    let (code, err) = check_text("horizon", &serde_json::to_string_pretty(&v).unwrap());
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("slew.duration_s: 1e300 s is outside"), "{err}");
+}
+
+/// A million-entry array is refused by its length, and the listing stops
+/// after 50 errors with their count (it wrote a line per entry: 64 MB).
+#[test]
+fn a_flood_of_field_errors_is_cut_short() {
+    let mut v = base();
+    set(
+        &mut v,
+        "/plant/one_beam/sensors/gauge_positions_m",
+        json!(vec![0.5; 100_000]),
+    );
+    let (code, err) = check_text("flood", &serde_json::to_string(&v).unwrap());
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("at most 16"),
+        "{}",
+        &err[..err.len().min(2000)]
+    );
+    assert!(err.lines().count() <= 53, "{} lines", err.lines().count());
+    assert!(err.contains("more"), "{}", &err[..err.len().min(2000)]);
+}
+
+/// Design boxes no design can live in (session 25's probe: `check`
+/// passed them and `design` optimised for minutes): gains bounded below
+/// the LQR start itself or not at all, and a c2 box where every law's
+/// ratio is below the ratio rule's 1e-3.
+#[test]
+fn design_boxes_without_a_design_are_refused() {
+    for f in [0.5, 1e300] {
+        let mut v = base();
+        set(&mut v, "/design/gain_bound_factor", json!(f));
+        rejected(
+            "gain_factor",
+            v,
+            "design.gain_bound_factor",
+            "must be in [1, 1e6]",
+        );
+    }
+    let mut v = base();
+    set(&mut v, "/design/c2_bounds", json!({"rad": [1e-6, 1e-5]}));
+    rejected(
+        "c2_box",
+        v,
+        "design.c2_bounds",
+        "every law's ratio stays below",
+    );
+    let mut v = base();
+    set(&mut v, "/design/c2_bounds", json!({"rad": [1e5, 1e6]}));
+    rejected(
+        "c2_box_high",
+        v,
+        "design.c2_bounds",
+        "at the start is above",
+    );
+}

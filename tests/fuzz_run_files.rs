@@ -269,7 +269,7 @@ fn a_finished_run_in_a_checkpoint_is_checked_against_its_problem() {
     }
     // Claims a finished run's own numbers contradict, re-signed: each was
     // carried into result.json (exit 0), where `report` then refused it.
-    let claims: [(&str, Edit, &str); 4] = [
+    let claims: [(&str, Edit, &str); 6] = [
         (
             "converged far from a KKT point",
             |c| {
@@ -289,6 +289,41 @@ fn a_finished_run_in_a_checkpoint_is_checked_against_its_problem() {
             "max_violation",
         ),
         ("agreement past the starts", |_| {}, "agreement"),
+        // Session 25's probe: each of these was resumed to a result.
+        (
+            "a status its own violation contradicts",
+            |c| {
+                let feasible = c["max_violation"].as_f64().unwrap() <= 1e-6;
+                let other = if feasible { "infeasible" } else { "stalled" };
+                c["status"] = Value::from(other);
+            },
+            "at max_violation",
+        ),
+        (
+            "converged with multipliers on inactive rows",
+            |c| {
+                c["status"] = Value::from("converged");
+                c["kkt_residual"] = Value::from(0.0);
+                let g: Vec<f64> = c["g"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect();
+                for (l, gi) in c["lambda_g"].as_array_mut().unwrap().iter_mut().zip(g) {
+                    *l = Value::from(if gi < -1e-3 { 1e100 } else { 0.0 });
+                }
+                // Feasible, so the converged claim's other tests pass.
+                c["max_violation"] = Value::from(0.0);
+                for gi in c["g"].as_array_mut().unwrap() {
+                    *gi = Value::from(gi.as_f64().unwrap().min(-1e-2));
+                }
+                for hi in c["h"].as_array_mut().unwrap() {
+                    *hi = Value::from(0.0);
+                }
+            },
+            "λ·|g|",
+        ),
     ];
     for (what, edit, needle) in claims {
         let mut v = ck.clone();

@@ -62,9 +62,14 @@ fn eval(f: f64, g: Vec<f64>, h: Vec<f64>) -> Evaluation {
 /// min −x (free) and min −x−y on the band |x − y| ≤ 1 have no minimum.
 /// Before, the KKT tolerance grew with |f| without limit, and the
 /// residual of 1 passed it once |f| was past 1e7: both solvers reported
-/// `converged` at x ≈ 1.2e7.
+/// `converged` at x ≈ 1.2e7. With the growth capped (session 24) they
+/// ended `stalled` or `max_iterations`; on the band GRG then crawled in
+/// unit steps from x ≈ 1e7, where Clarabel could not solve its direction
+/// QP (a trust box of 2e8 beside rows of width 1). Now that QP is solved
+/// again in scaled variables, and the runs end `unbounded` past f = −1e12
+/// (SQP on the band: see below).
 #[test]
-fn an_unbounded_objective_is_never_converged() {
+fn an_unbounded_objective_is_reported_unbounded() {
     let line = Fun {
         lo: vec![-INF],
         hi: vec![INF],
@@ -88,7 +93,21 @@ fn an_unbounded_objective_is_never_converged() {
     for (name, solve) in solvers() {
         for (what, p, x0) in [("min -x", &line, vec![0.0]), ("band", &band, vec![0.0; 2])] {
             let r = solve(p, &x0);
-            assert_ne!(r.status, Status::Converged, "{name}, {what}: f = {}", r.f);
+            assert!(r.max_violation <= 1e-6, "{name}, {what}: {r:?}");
+            if (name, what) == ("sqp", "band") {
+                // SQP's B grows ill-conditioned along (1, 1), its QP fails,
+                // B is reset and the steps start again from 1: it stalls
+                // near −1e9, honestly (the QP's scaled retry is GRG's only).
+                assert!(
+                    matches!(r.status, Status::Unbounded | Status::Stalled) && r.f < -1e8,
+                    "{name}, {what}: {:?} at f = {}",
+                    r.status,
+                    r.f
+                );
+                continue;
+            }
+            assert_eq!(r.status, Status::Unbounded, "{name}, {what}: f = {}", r.f);
+            assert!(r.f <= -1e12, "{name}, {what}: {r:?}");
         }
     }
 }

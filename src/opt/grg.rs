@@ -28,8 +28,8 @@
 
 use super::eval::Counted;
 use super::fd::estimate_noise;
-use super::qp::solve_qp;
-use super::scaled::{choose_scale, gradient_scale, kkt_growth, Scaled};
+use super::qp::solve_qp_rescued;
+use super::scaled::{choose_scale, gradient_scale, is_unbounded, kkt_growth, Scaled};
 use super::sqp::bfgs_update;
 use super::{
     max_violation, Evaluation, GrgSettings, IterRecord, Jacobian, NlpProblem, Observer, OptResult,
@@ -667,6 +667,10 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
             }
         }
         *restored = false;
+        let tol = self.solver.settings.feasibility_tolerance;
+        if self.s.phase == 2 && is_unbounded(self.s.e.f, max_violation(&self.s.e), tol) {
+            return self.stop(observers, Status::Unbounded);
+        }
         let red = match self.reduce(&b) {
             Ok(red) => red,
             Err(st) => return Next::Stop(st),
@@ -675,6 +679,16 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
         let grown = kkt_growth(self.s.guessed_scale && self.s.phase == 2, self.s.e.f);
         if self.s.kkt <= self.solver.settings.kkt_tolerance * grown {
             if self.s.phase == 2 {
+                // Converged means feasible too: a restoration that gave up
+                // (a row whose gradient vanishes at the solution, as
+                // (x² + y² − 1)² = 0's does) leaves a residual the KKT
+                // test does not see; `finish` names the stall infeasible.
+                if max_violation(&self.s.e) > tol {
+                    return self.stop(observers, Status::Stalled);
+                }
+                if self.differences_too_coarse(grown) {
+                    return Next::Again;
+                }
                 return self.stop(observers, Status::Converged);
             }
             if self.lay.elastic_sum(&self.s.z) <= self.phase1_done {
@@ -927,7 +941,7 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
                 push(drow.iter().map(|v| -v).collect(), z[bj] - lo[bj]);
             }
         }
-        let qp = solve_qp(&hq, r, &arows, &bvec);
+        let qp = solve_qp_rescued(&hq, r, &arows, &bvec);
         let mut d = qp.d;
         let mut slope: f64 = r.iter().zip(&d).map(|(a, b)| a * b).sum();
         if !qp.solved || !(slope < 0.0) {
@@ -944,6 +958,32 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
             slope = r.iter().zip(&d).map(|(a, b)| a * b).sum();
         }
         (d, slope)
+    }
+
+    /// Whether the KKT test that just passed rests on forward differences
+    /// too coarse for it (as SQP's test of the same name): a forward
+    /// difference of step hⱼ errs in ∂L/∂xⱼ by about ½hⱼ|∂²L/∂xⱼ²|, W
+    /// being the estimate of ∇²L. If so they become central, the Jacobian
+    /// is made again and the test must pass again. Osborne's first
+    /// problem (MGH17) was `converged` at f 41 % above f*: on x₄ = 0.0116
+    /// that error (0.034) cancelled ∂f/∂x₄ = −0.037.
+    fn differences_too_coarse(&mut self, grown: f64) -> bool {
+        let n = self.lay.n;
+        let x = &self.s.z[..n];
+        let Some(h) = self.ctx.forward_step(x) else {
+            return false;
+        };
+        let error = (0..n)
+            .map(|j| 0.5 * h * x[j].abs().max(1.0) * self.s.w[(j, j)].abs())
+            .fold(0.0, f64::max);
+        let tol = self.solver.settings.kkt_tolerance * grown;
+        if self.s.w_fresh || !(error > tol) || !self.ctx.go_central(x) {
+            return false;
+        }
+        if let Ok(j) = self.ctx.derivatives(&self.s.z[..n], &self.s.e) {
+            self.s.jac = j;
+        }
+        true
     }
 
     /// No acceptable step: forward differences become central (the likely

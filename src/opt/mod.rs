@@ -108,6 +108,11 @@ pub enum Status {
     Stalled,
     /// No acceptable step, and the point violates the constraints.
     StalledInfeasible,
+    /// The objective fell below −[`scaled::UNBOUNDED`] times its scale at
+    /// a feasible point: unbounded below along the path taken (or with a
+    /// minimum beyond any useful size). The point is feasible, not a
+    /// minimum.
+    Unbounded,
     /// The convergence test passed on one frozen discretisation after
     /// another (a problem's derivative context) and failed on the point's
     /// own each time, without progress in the merit: a cycle (SQP). The
@@ -132,6 +137,7 @@ impl Status {
             Status::MaxIterations => "ran out of iterations",
             Status::Stalled => "stalled (no acceptable step, feasible)",
             Status::StalledInfeasible => "stalled at an infeasible point",
+            Status::Unbounded => "unbounded below (f fell past -1e12 times its scale, feasible)",
             Status::Unsettled => "unsettled (each discretisation's optimum fails on the next)",
             Status::EvaluationFailed => "the start could not be evaluated",
             Status::Interrupted => "interrupted",
@@ -531,6 +537,39 @@ impl OptResult {
             g: self.g.clone(),
             h: self.h.clone(),
         });
+        // The statuses that name the point's feasibility must agree with
+        // it (a re-signed checkpoint's case 3 turned `infeasible` at a
+        // feasible point was run again, to another result).
+        let feasible = self.max_violation <= feasibility_tolerance;
+        let says = match self.status {
+            Status::Stalled | Status::Unbounded => Some(true),
+            Status::Infeasible | Status::StalledInfeasible => Some(false),
+            _ => None,
+        };
+        if says.is_some_and(|f| f != feasible) {
+            return Err(format!(
+                "status: `{}` at max_violation {:e} against the tolerance {feasibility_tolerance:e}",
+                self.status.describe(),
+                self.max_violation
+            ));
+        }
+        if self.status.is_converged() {
+            // Complementarity is part of the KKT residual (scaled units):
+            // an inactive row's multiplier times its slack is within it.
+            let s = self.objective_scale;
+            for (i, (l, g)) in self.lambda_g.iter().zip(&self.g).enumerate() {
+                let term = (l / s * g.min(0.0)).abs();
+                if !(term <= kkt_tolerance * (1.0 + 1e-9)) {
+                    return Err(format!(
+                        "lambda_g[{i}] = {} on a row with slack {}: λ·|g| = {term:e} is beyond the \
+                         KKT tolerance {kkt_tolerance:e} a `converged` run meets",
+                        show(*l),
+                        show(-g)
+                    ));
+                }
+            }
+        }
+
         if self.status != Status::EvaluationFailed
             && !((own - self.max_violation).abs() <= 1e-12 * own.abs().max(1.0))
         {

@@ -77,6 +77,20 @@ pub fn gradient_scale(f0: f64, forward: &[f64], check: Option<&StartDifferences>
 /// an unlimited factor max(1, |f|) let min −x pass the KKT test at x = 1e7.
 pub const GROWTH_MAX: f64 = 1e3;
 
+/// How far below zero, in units of the scale, a feasible point's f ends
+/// a run [`Status::Unbounded`](super::Status::Unbounded): no minimum a
+/// user states in units of its scale lies 1e12 of them down, and an
+/// unbounded direction gets there in some 40 iterations (the trust box
+/// doubles the step each time), where it otherwise ran to its iteration
+/// limit or stalled on round-off, reported as if it were a stopping point.
+pub const UNBOUNDED: f64 = 1e12;
+
+/// Whether a point with scaled objective `f` and violation `viol` ends a
+/// run as unbounded (feasible within `tol`, f ≤ −[`UNBOUNDED`]).
+pub fn is_unbounded(f: f64, viol: f64, tol: f64) -> bool {
+    f <= -UNBOUNDED && viol <= tol
+}
+
 /// The factor on the KKT tolerance at the scaled objective f:
 /// max(1, |f|), at most [`GROWTH_MAX`], where the scale was guessed (see
 /// the module doc), else 1.

@@ -63,7 +63,7 @@
 use super::eval::Counted;
 use super::fd::estimate_noise;
 use super::qp::solve_qp;
-use super::scaled::{choose_scale, gradient_scale, kkt_growth, Scaled};
+use super::scaled::{choose_scale, gradient_scale, is_unbounded, kkt_growth, Scaled};
 use super::{
     max_violation, project, Evaluation, IterRecord, Jacobian, NlpProblem, Observer, OptResult,
     SettingsError, SqpSettings, Status,
@@ -511,7 +511,13 @@ impl Sqp {
             }
             s.iteration += 1;
             match self.iterate(&mut s, &mut ctx, &lo, &hi) {
-                Step::Accepted { step } => self.record(&mut s, observers, &ctx, step, 1.0),
+                Step::Accepted { step } => {
+                    self.record(&mut s, observers, &ctx, step, 1.0);
+                    if is_unbounded(s.e.f, max_violation(&s.e), set.feasibility_tolerance) {
+                        status = Status::Unbounded;
+                        break;
+                    }
+                }
                 Step::Stop(st) => {
                     let st = match st {
                         Status::Stalled => self.certify(&mut s, &mut ctx, &lo, &hi),
@@ -601,7 +607,7 @@ impl Sqp {
                 s.lambda_g.clone_from(&m.lambda_g);
                 s.lambda_h.clone_from(&m.lambda_h);
                 s.bound_multipliers.clone_from(&m.mu);
-                if s.kkt <= s.kkt_tolerance(set) && viol <= tol {
+                if s.kkt <= s.kkt_tolerance(set) && viol <= tol && !cancelling(s, m, set) {
                     match self.difference_kept_columns(s, ctx) {
                         Some(true) => continue,
                         Some(false) => {}
@@ -1473,6 +1479,42 @@ fn held_kkt(s: &SqpState, lo: &[f64], hi: &[f64]) -> f64 {
     } else {
         f64::INFINITY
     }
+}
+
+/// How many times ∇f's size the rows' terms Jᵀλ may reach before a
+/// small stationarity residual is their cancellation, not a KKT point.
+/// Regular KKT points stay within a few orders (the rows balance ∇f);
+/// a difference Jacobian is good to some 8 digits, so rows that cancel to
+/// 6 leave a residual made of its errors.
+const CANCELLATION_MAX: f64 = 1e6;
+
+/// Whether the multipliers of a passed KKT test balance ∇f by rows that
+/// cancel each other beyond [`CANCELLATION_MAX`]: a circle written twice,
+/// h₂ = h₁(1 + x²) — dependent at every feasible point —, was `converged`
+/// at a non-stationary point of it with λ = (3.0e9, −1.7e9), its residual
+/// the differences' error times those multipliers. The run goes on (and
+/// ends as it can: stalled or out of iterations).
+fn cancelling(s: &SqpState, m: &Direction, set: &SqpSettings) -> bool {
+    let jac = &s.jac;
+    let rows = (0..s.x.len())
+        .map(|i| {
+            let g: f64 = jac
+                .dg
+                .iter()
+                .zip(&m.lambda_g)
+                .map(|(r, l)| (r[i] * l).abs())
+                .sum();
+            let h: f64 = jac
+                .dh
+                .iter()
+                .zip(&m.lambda_h)
+                .map(|(r, l)| (r[i] * l).abs())
+                .sum();
+            g + h
+        })
+        .fold(0.0f64, f64::max);
+    let df = jac.df.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    rows > CANCELLATION_MAX * df.max(s.kkt_tolerance(set))
 }
 
 fn kkt_at(

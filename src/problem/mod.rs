@@ -360,8 +360,9 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
                     Some(v) if !(MIN_SLEW_TIME..=MAX_SLEW_TIME).contains(&v) => c.fail(
                         field,
                         format!(
-                            "{v} s is outside [{MIN_SLEW_TIME}, {MAX_SLEW_TIME}] s (a slew's windows, \
-                             samples and steps grow with its time)"
+                            "{} s is outside [{MIN_SLEW_TIME}, {MAX_SLEW_TIME}] s (a slew's windows, \
+                             samples and steps grow with its time)",
+                            show(v)
                         ),
                     ),
                     Some(_) => {}
@@ -371,18 +372,26 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
                 if tr > t {
                     c.fail(
                         "slew.required_time_s",
-                        format!("T_req = {tr} s is after the horizon T = {t} s"),
+                        format!(
+                            "T_req = {} s is after the horizon T = {} s",
+                            show(tr),
+                            show(t)
+                        ),
                     );
-                } else if t - tr < MIN_DWELL_S {
+                } else if t - tr < MIN_DWELL_S - 1e-12 * t {
+                    // (T − T_req is rounded: 10 − 9.9 is 0.0999…96, and a
+                    // dwell written as exactly 0.1 s holds.)
                     // The residual and settle-band limits hold on [T_req, T]:
                     // an empty or shorter span than one residual window
                     // holds nothing after arrival.
                     c.fail(
                         "slew.required_time_s",
                         format!(
-                            "T_req = {tr} s leaves {} s of the horizon T = {t} s after arrival: the \
+                            "T_req = {} s leaves {} s of the horizon T = {} s after arrival: the \
                              residual limits are checked over [T_req, T], so it needs at least {MIN_DWELL_S} s",
-                            show(t - tr)
+                            show(tr),
+                            show(t - tr),
+                            show(t)
                         ),
                     );
                 }
@@ -589,6 +598,20 @@ pub fn check_law(path: &str, law: &LawSpec, m: f64, span: Option<f64>) -> Vec<Fi
                 // n falls from c2/(c1 − m) to c2/(c1 + span + m).
                 let end = c1.rad() + span.unwrap_or(0.0) + m;
                 for n in [c2.rad() / (c1.rad() - m), c2.rad() / end] {
+                    // c1 and c2 each positive, their quotient can still
+                    // round to 0 or overflow (c1 = 1e200, c2 = 1e-200):
+                    // the ratio rule's range check skips what is not a
+                    // positive finite number, so it is refused here.
+                    let valid = c1.rad().is_finite() && c2.rad() > 0.0 && c2.rad().is_finite();
+                    if valid && !(n.is_finite() && n > 0.0) {
+                        c.fail(
+                            format!("{path}.hyperbolic"),
+                            format!(
+                                "the ratio c2/(c1 + θ) reaches {} over the design range:                                  not a positive finite number, so no gear",
+                                show(n)
+                            ),
+                        );
+                    }
                     c.ratio(&format!("{path}.hyperbolic"), n);
                 }
             }
@@ -964,6 +987,8 @@ fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> us
                             show(length)
                         ),
                     );
+                } else if xi >= length * (1.0 - 1e-9) {
+                    c.fail(format!("{path}.gauge_positions_m[{i}]"), AT_FREE_TIP);
                 }
             }
             repeated(c, &format!("{path}.gauge_positions_m"), x);
@@ -977,6 +1002,8 @@ fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> us
                         format!("{path}.gauge_positions_fraction[{i}]"),
                         format!("fraction {} is outside the beam [0, 1]", show(fi)),
                     );
+                } else if fi >= 1.0 - 1e-9 {
+                    c.fail(format!("{path}.gauge_positions_fraction[{i}]"), AT_FREE_TIP);
                 }
             }
             repeated(c, &format!("{path}.gauge_positions_fraction"), f);
@@ -992,6 +1019,14 @@ fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> us
         }
     }
 }
+
+/// The modes are clamped–free (MODEL.md §3), whose curvature is zero at
+/// x = L whatever the beam carries there: a gauge at the tip reads zero
+/// strain in every mode, and its gains would be design variables that do
+/// nothing (G₀'s column for it came out 1e-17).
+const AT_FREE_TIP: &str = "a gauge at the beam's tip reads zero strain in every mode (the model's \
+     clamped–free modes have no curvature at x = L, MODEL.md §3): it measures nothing; place it \
+     inboard";
 
 /// Returns (degrees of freedom, motors, outputs).
 fn check_plant(c: &mut Checker, plant: &PlantSpec, pairs: usize) -> (usize, usize, usize) {
@@ -1198,7 +1233,58 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
             }
         }
     }
-    c.positive("design.gain_bound_factor", d.gain_bound_factor);
+    // Below 1, the LQR start G₀ itself lies outside the gains' box; above
+    // 1e6 × |G₀| no gain is bounded (the cap a design file's gains keep).
+    let gf = d.gain_bound_factor;
+    if !(gf.is_finite() && (1.0..=1e6).contains(&gf)) {
+        c.fail(
+            "design.gain_bound_factor",
+            format!(
+                "must be in [1, 1e6] (gains are bounded by ±factor·|G₀|: below 1 the LQR start \
+                 lies outside its own box), got {}",
+                show(gf)
+            ),
+        );
+    }
+    // A c1/c2 box in which every law breaks the ratio rule (the checks
+    // below are certain, not sampled: each bounds the ratio over every law
+    // in the box): the run would optimise laws no gear can follow.
+    let (b1, b2) = (d.c1_bounds, d.c2_bounds);
+    let boxed = b1.lo.is_finite() && b1.hi.is_finite() && b2.lo.is_finite() && b2.hi.is_finite();
+    for (i, p) in pairs.iter().enumerate() {
+        let m = p.design_margin.rad();
+        if !(boxed && b1.lo > m && b2.lo > 0.0) {
+            break;
+        }
+        // The largest ratio any law reaches is at θ = −m: c2/(c1 − m).
+        let largest = b2.hi / (b1.lo - m);
+        // At θ = 0 every law's ratio is c2/c1, at least c2_lo/c1_hi.
+        let at_start = b2.lo / b1.hi;
+        let why = if largest < MIN_RATIO {
+            Some(format!("every law's ratio stays below {}", show(largest)))
+        } else if at_start > MAX_RATIO {
+            Some(format!(
+                "every law's ratio at the start is above {}",
+                show(at_start)
+            ))
+        } else {
+            None
+        };
+        if let Some(why) = why {
+            c.fail(
+                "design.c2_bounds",
+                format!(
+                    "no law in c1 ∈ [{}, {}], c2 ∈ [{}, {}] rad keeps pairs[{i}]'s ratio within \
+                     [{MIN_RATIO}, {MAX_RATIO}]: {why}",
+                    show(b1.lo),
+                    show(b1.hi),
+                    show(b2.lo),
+                    show(b2.hi)
+                ),
+            );
+            break;
+        }
+    }
     if d.objective.is_empty() {
         c.fail("design.objective", "give at least one weighted metric");
     } else if d.objective.values().all(|w| *w == 0.0) {
