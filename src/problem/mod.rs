@@ -604,13 +604,16 @@ pub fn check_law(path: &str, law: &LawSpec, m: f64, span: Option<f64>) -> Vec<Fi
                     // positive finite number, so it is refused here.
                     let valid = c1.rad().is_finite() && c2.rad() > 0.0 && c2.rad().is_finite();
                     if valid && !(n.is_finite() && n > 0.0) {
+                        // One message for the law (both ends may fail).
                         c.fail(
                             format!("{path}.hyperbolic"),
                             format!(
-                                "the ratio c2/(c1 + θ) reaches {} over the design range:                                  not a positive finite number, so no gear",
+                                "the ratio c2/(c1 + θ) reaches {} over the design range: not a positive \
+                                 finite number, so no gear",
                                 show(n)
                             ),
                         );
+                        break;
                     }
                     c.ratio(&format!("{path}.hyperbolic"), n);
                 }
