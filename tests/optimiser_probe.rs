@@ -177,3 +177,48 @@ fn multipliers_that_cancel_each_other_are_not_a_kkt_point() {
         }
     }
 }
+
+/// min |x − (1, 2, 3)|² on xyz ≥ 6, Σx = 6: the unconstrained minimum
+/// lies on both rows, so their multipliers are 0 and the inequality's is
+/// only the differences' noise. GRG reported λ = −6.7e-9 and −1.7e-8
+/// (from the two starts), which `OptResult::check_claims` refuses as a
+/// negative inequality multiplier: its own result failed its own check.
+#[test]
+fn a_degenerate_active_row_reports_no_negative_multiplier() {
+    struct Target;
+    impl NlpProblem for Target {
+        fn num_vars(&self) -> usize {
+            3
+        }
+        fn num_ineq(&self) -> usize {
+            1
+        }
+        fn num_eq(&self) -> usize {
+            1
+        }
+        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+            (vec![f64::NEG_INFINITY; 3], vec![f64::INFINITY; 3])
+        }
+        fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+            let d = [x[0] - 1.0, x[1] - 2.0, x[2] - 3.0];
+            Ok(Evaluation {
+                f: d.iter().map(|v| v * v).sum(),
+                g: vec![6.0 - x[0] * x[1] * x[2]],
+                h: vec![x[0] + x[1] + x[2] - 6.0],
+            })
+        }
+    }
+    let set = GrgSettings::default();
+    let grg = Grg::new(set.clone()).unwrap();
+    for x0 in [[0.0, 0.0, 0.0], [3.0, 3.0, 3.0]] {
+        let r = grg.minimize(&Target, &x0, &mut []);
+        assert_eq!(r.status, Status::Converged, "{x0:?}");
+        let growth = slewgear::opt::scaled::kkt_growth(true, r.f / r.objective_scale);
+        assert_eq!(
+            r.check_claims(set.kkt_tolerance * growth, set.feasibility_tolerance),
+            Ok(()),
+            "{x0:?}: λ_g = {:?}",
+            r.lambda_g
+        );
+    }
+}

@@ -1113,8 +1113,12 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
         // floating point leaves it at ±1e-16 of the others: a round-off
         // negative is set to 0 (an inequality's multiplier is never
         // negative; `OptResult::check_claims` refused colville1's −7.6e-16).
+        // So is one within the KKT tolerance (scaled units): an active row
+        // whose true multiplier is 0 (the unconstrained minimum on it, a
+        // degenerate vertex) carries the differences' noise, −6.7e-9 on
+        // xyz ≥ 6 at (1, 2, 3), which the test cannot tell from 0.
         let size = s.last_u.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        let round_off = 1e-12 * size.max(1.0);
+        let round_off = (1e-12 * size.max(1.0)).max(solver.settings.kkt_tolerance);
         let lambda_g = s.last_u[..lay.mg]
             .iter()
             .map(|v| {
