@@ -46,14 +46,13 @@ fn converged_is_never_claimed_at_an_infeasible_point() {
             if r.status == Status::Converged {
                 assert!(r.max_violation <= 1e-8, "{name} from {x0:?}: {r:?}");
             }
-            if r.status == Status::Stalled {
-                assert!(
-                    r.max_violation <= 1e-8,
-                    "{name} from {x0:?}: stalled, {r:?}"
-                );
-            }
         }
     }
+    // The probe's run itself: GRG ends there short of feasibility, and
+    // says so.
+    let r = grg.minimize(&SquaredCircle, &[-0.7, -0.7], &mut []);
+    assert!(r.max_violation > 1e-8, "{r:?}");
+    assert_eq!(r.status, Status::StalledInfeasible);
 }
 
 /// A problem from a closure: free variables, `mh` equality rows.
@@ -161,6 +160,10 @@ fn multipliers_that_cancel_each_other_are_not_a_kkt_point() {
     };
     let sqp = Sqp::new(SqpSettings::default()).unwrap();
     let grg = Grg::new(GrgSettings::default()).unwrap();
+    // The probe's run: not `converged` any more (it ends out of
+    // iterations, the multipliers still growing).
+    let r = sqp.minimize(&p, &[10.0, 5.0], &mut []);
+    assert_ne!(r.status, Status::Converged, "f = {}", r.f);
     for x0 in [[10.0, 5.0], [1.0, 0.5], [-3.0, 2.0]] {
         for (name, r) in [
             ("sqp", sqp.minimize(&p, &x0, &mut [])),
@@ -221,4 +224,46 @@ fn a_degenerate_active_row_reports_no_negative_multiplier() {
             r.lambda_g
         );
     }
+}
+
+/// Rosenbrock's function on the line x + y = 2, which touches the disk
+/// x² + y² ≤ 2 at (1, 1), its minimum: ∇f = 0 there, the two rows'
+/// gradients are parallel, and the direction QP's multipliers (103,
+/// −206) cancel each other. A KKT test on them alone is not taken (the
+/// circle-twice test above); the least-norm multipliers of the rows taken
+/// as dependent, λ ≈ 0, pass it, so SQP still ends `converged` at (1, 1).
+#[test]
+fn a_kkt_point_with_dependent_rows_is_still_converged() {
+    struct Tangent;
+    impl NlpProblem for Tangent {
+        fn num_vars(&self) -> usize {
+            2
+        }
+        fn num_ineq(&self) -> usize {
+            1
+        }
+        fn num_eq(&self) -> usize {
+            1
+        }
+        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+            (vec![f64::NEG_INFINITY; 2], vec![f64::INFINITY; 2])
+        }
+        fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+            let (a, b) = (10.0 * (x[1] - x[0] * x[0]), 1.0 - x[0]);
+            Ok(Evaluation {
+                f: a * a + b * b,
+                g: vec![x[0] * x[0] + x[1] * x[1] - 2.0],
+                h: vec![x[0] + x[1] - 2.0],
+            })
+        }
+    }
+    let r = Sqp::new(SqpSettings::default())
+        .unwrap()
+        .minimize(&Tangent, &[-1.2, 1.0], &mut []);
+    assert_eq!(r.status, Status::Converged, "{r:?}");
+    assert!(
+        (r.x[0] - 1.0).abs() < 1e-6 && (r.x[1] - 1.0).abs() < 1e-6,
+        "{:?}",
+        r.x
+    );
 }

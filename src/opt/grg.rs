@@ -686,8 +686,12 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
                 if max_violation(&self.s.e) > tol {
                     return self.stop(observers, Status::Stalled);
                 }
-                if self.differences_too_coarse(grown) {
-                    return Next::Again;
+                match self.differences_too_coarse(grown) {
+                    Some(true) => return Next::Again,
+                    Some(false) => {}
+                    // No central Jacobian at the point: the test rests on
+                    // the forward one just judged too coarse.
+                    None => return self.stop(observers, Status::Stalled),
                 }
                 return self.stop(observers, Status::Converged);
             }
@@ -966,24 +970,25 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
     /// being the estimate of ∇²L. If so they become central, the Jacobian
     /// is made again and the test must pass again. Osborne's first
     /// problem (MGH17) was `converged` at f 41 % above f*: on x₄ = 0.0116
-    /// that error (0.034) cancelled ∂f/∂x₄ = −0.037.
-    fn differences_too_coarse(&mut self, grown: f64) -> bool {
+    /// that error (0.034) cancelled ∂f/∂x₄ = −0.037. `None`: the central
+    /// Jacobian could not be made. The iteration made again is
+    /// checkpointed again under its number (resumable: the state holds
+    /// `central` and the new Jacobian); the switch happens once.
+    fn differences_too_coarse(&mut self, grown: f64) -> Option<bool> {
         let n = self.lay.n;
         let x = &self.s.z[..n];
         let Some(h) = self.ctx.forward_step(x) else {
-            return false;
+            return Some(false);
         };
         let error = (0..n)
             .map(|j| 0.5 * h * x[j].abs().max(1.0) * self.s.w[(j, j)].abs())
             .fold(0.0, f64::max);
         let tol = self.solver.settings.kkt_tolerance * grown;
         if self.s.w_fresh || !(error > tol) || !self.ctx.go_central(x) {
-            return false;
+            return Some(false);
         }
-        if let Ok(j) = self.ctx.derivatives(&self.s.z[..n], &self.s.e) {
-            self.s.jac = j;
-        }
-        true
+        self.s.jac = self.ctx.derivatives(&self.s.z[..n], &self.s.e).ok()?;
+        Some(true)
     }
 
     /// No acceptable step: forward differences become central (the likely
@@ -1101,13 +1106,15 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
             }
         }
         let violation = max_violation(&s.e);
-        let status =
-            if status == Status::Stalled && violation > solver.settings.feasibility_tolerance {
-                // Stalled means a feasible point; say so when it is not.
-                Status::StalledInfeasible
-            } else {
-                status
-            };
+        let tol = solver.settings.feasibility_tolerance;
+        let status = match status {
+            // Stalled means a feasible point; say so when it is not.
+            Status::Stalled if violation > tol => Status::StalledInfeasible,
+            // Phase 1 without progress at a point within the tolerance
+            // (its elastic sum above its own target) is no infeasibility.
+            Status::Infeasible if violation <= tol => Status::Stalled,
+            other => other,
+        };
         let scale = s.scale;
         // An inactive row's multiplier is zero, but Bᵀu = ∇F solved in
         // floating point leaves it at ±1e-16 of the others: a round-off
@@ -1118,7 +1125,8 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
         // degenerate vertex) carries the differences' noise, −6.7e-9 on
         // xyz ≥ 6 at (1, 2, 3), which the test cannot tell from 0.
         let size = s.last_u.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        let round_off = (1e-12 * size.max(1.0)).max(solver.settings.kkt_tolerance);
+        let grown = kkt_growth(s.guessed_scale && s.phase == 2, s.e.f);
+        let round_off = (1e-12 * size.max(1.0)).max(solver.settings.kkt_tolerance * grown);
         let lambda_g = s.last_u[..lay.mg]
             .iter()
             .map(|v| {

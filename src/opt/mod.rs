@@ -553,12 +553,30 @@ impl OptResult {
                 self.max_violation
             ));
         }
+        if !(self.objective_scale > 0.0 && self.objective_scale.is_finite()) {
+            return Err(format!(
+                "objective_scale: {} must be positive and finite",
+                show(self.objective_scale)
+            ));
+        }
+        for (name, v) in [
+            ("lambda_g", &self.lambda_g),
+            ("lambda_h", &self.lambda_h),
+            ("bound_multipliers", &self.bound_multipliers),
+        ] {
+            if let Some(i) = v.iter().position(|a| !a.is_finite()) {
+                return Err(format!("{name}[{i}] = {} is not finite", show(v[i])));
+            }
+        }
         if self.status.is_converged() {
-            // Complementarity is part of the KKT residual (scaled units):
-            // an inactive row's multiplier times its slack is within it.
+            // Complementarity: an inactive row's multiplier times its slack
+            // is within the KKT tolerance (scaled units). SQP's residual
+            // holds that term; GRG counts a row within its activity
+            // tolerance (1e-7) as active, so rows within 1e-6 of their
+            // limit are not judged.
             let s = self.objective_scale;
             for (i, (l, g)) in self.lambda_g.iter().zip(&self.g).enumerate() {
-                let term = (l / s * g.min(0.0)).abs();
+                let term = if *g < -1e-6 { (l / s * g).abs() } else { 0.0 };
                 if !(term <= kkt_tolerance * (1.0 + 1e-9)) {
                     return Err(format!(
                         "lambda_g[{i}] = {} on a row with slack {}: λ·|g| = {term:e} is beyond the \
@@ -577,15 +595,6 @@ impl OptResult {
                 "max_violation: {:e}, but its g and h give {own:e}",
                 self.max_violation
             ));
-        }
-        for (name, v) in [
-            ("lambda_g", &self.lambda_g),
-            ("lambda_h", &self.lambda_h),
-            ("bound_multipliers", &self.bound_multipliers),
-        ] {
-            if let Some(i) = v.iter().position(|a| !a.is_finite()) {
-                return Err(format!("{name}[{i}] = {} is not finite", show(v[i])));
-            }
         }
         if let Some(i) = self.lambda_g.iter().position(|l| *l < 0.0) {
             return Err(format!(

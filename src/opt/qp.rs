@@ -34,8 +34,8 @@ pub fn solve_qp_rescued(h: &[Vec<f64>], r: &[f64], a: &[Vec<f64>], b: &[f64]) ->
     solve_equilibrated(h, r, a, b).unwrap_or(first)
 }
 
-/// The QP in variables u = d/D, with D each variable's box half-width
-/// (from its single-variable rows; 1 where it has none), the rows
+/// The QP in variables u = d/D, with D each variable's widest one-sided
+/// extent (from its single-variable rows; 1 where it has none), the rows
 /// divided by their largest entry and the objective by its largest
 /// gradient entry. A trust box of 2e8 beside rows of width 1 (min −x−y on
 /// the band |x − y| ≤ 1, far out) left Clarabel with `InsufficientProgress`
@@ -58,9 +58,9 @@ fn solve_equilibrated(h: &[Vec<f64>], r: &[f64], a: &[Vec<f64>], b: &[f64]) -> O
         .map(|i| (0..n).map(|j| h[i][j] * dscale[i] * dscale[j]).collect())
         .collect();
     let rs: Vec<f64> = (0..n).map(|j| r[j] * dscale[j]).collect();
-    // The gradient to unit size, so that the objective at the solution is
-    // of order one (by H's largest entry it was 1e-9 here, within the
-    // duality gap's tolerance, and the step came out half its size).
+    // The gradient to unit size (by H's largest entry the objective at
+    // the band's solution was 1e-9, within the duality gap's tolerance,
+    // and the step came out half its size).
     let rmax = rs.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let c = if rmax > 0.0 {
         rmax
@@ -90,8 +90,18 @@ fn solve_equilibrated(h: &[Vec<f64>], r: &[f64], a: &[Vec<f64>], b: &[f64]) -> O
         bs.push(bi * wi);
         w.push(wi);
     }
+    // A round-off entry alone in a row can set a scale of 1e20 and H's
+    // entries past f64: such a scaling is no rescue.
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    if !(hs.iter().all(|r| finite(r))
+        && finite(&rs)
+        && as_.iter().all(|r| finite(r))
+        && finite(&bs))
+    {
+        return None;
+    }
     let sol = solve_as_posed(&hs, &rs, &as_, &bs);
-    if !sol.solved {
+    if !(sol.solved && finite(&sol.duals)) {
         return None;
     }
     Some(QpSolution {

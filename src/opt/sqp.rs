@@ -607,7 +607,9 @@ impl Sqp {
                 s.lambda_g.clone_from(&m.lambda_g);
                 s.lambda_h.clone_from(&m.lambda_h);
                 s.bound_multipliers.clone_from(&m.mu);
-                if s.kkt <= s.kkt_tolerance(set) && viol <= tol && !cancelling(s, m, set) {
+                let analytic = ctx.p.jacobian(&s.x).is_some();
+                let ktol = s.kkt_tolerance(set);
+                if s.kkt <= ktol && viol <= tol && !cancels_unsettled(s, lo, hi, ktol, analytic) {
                     match self.difference_kept_columns(s, ctx) {
                         Some(true) => continue,
                         Some(false) => {}
@@ -961,14 +963,16 @@ impl Sqp {
         // Jacobian: the one held may be of another point or discretisation
         // (a rebase since, or a QP that failed).
         s.kkt = held_kkt(s, lo, hi);
-        if let Some((lg, lh, mu)) = best_multipliers(&s.x, &s.e, &s.jac, lo, hi) {
+        if let Some((lg, lh, mu)) = best_multipliers(&s.x, &s.e, &s.jac, lo, hi, ROUND_OFF_CUT) {
             let kkt = kkt_residual(s, &lg, &lh, &mu, lo, hi);
             if !(kkt >= s.kkt) {
                 s.kkt = kkt;
                 (s.lambda_g, s.lambda_h, s.bound_multipliers) = (lg, lh, mu);
             }
         }
-        if !(s.kkt <= s.kkt_tolerance(&self.settings)) {
+        let tol = s.kkt_tolerance(&self.settings);
+        let analytic = ctx.p.jacobian(&s.x).is_some();
+        if !(s.kkt <= tol) || cancels_unsettled(s, lo, hi, tol, analytic) {
             return Some(Status::Stalled);
         }
         if self.differences_too_coarse(s, ctx) {
@@ -1488,33 +1492,55 @@ fn held_kkt(s: &SqpState, lo: &[f64], hi: &[f64]) -> f64 {
 /// 6 leave a residual made of its errors.
 const CANCELLATION_MAX: f64 = 1e6;
 
-/// Whether the multipliers of a passed KKT test balance ∇f by rows that
-/// cancel each other beyond [`CANCELLATION_MAX`]: a circle written twice,
-/// h₂ = h₁(1 + x²) — dependent at every feasible point —, was `converged`
-/// at a non-stationary point of it with λ = (3.0e9, −1.7e9), its residual
-/// the differences' error times those multipliers. The run goes on (and
-/// ends as it can: stalled or out of iterations).
-fn cancelling(s: &SqpState, m: &Direction, set: &SqpSettings) -> bool {
+/// Whether the multipliers `lg`, `lh` of a passed KKT test balance ∇f by
+/// rows that cancel each other beyond [`CANCELLATION_MAX`]: a circle
+/// written twice, h₂ = h₁(1 + x²) — dependent at every feasible point —,
+/// was `converged` at a non-stationary point of it with λ = (3.0e9,
+/// −1.7e9), its residual the differences' error times those multipliers.
+/// Such a test is not taken (the run goes on, or a stall stays a stall).
+/// Differenced Jacobians only: an analytic one has no such error, and a
+/// true KKT point in a narrow wedge of rows has large multipliers too.
+fn cancelling(s: &SqpState, lg: &[f64], lh: &[f64], tol: f64, analytic: bool) -> bool {
+    if analytic {
+        return false;
+    }
     let jac = &s.jac;
+    let term = |rows: &[Vec<f64>], l: &[f64], i: usize| -> f64 {
+        rows.iter().zip(l).map(|(r, l)| (r[i] * l).abs()).sum()
+    };
     let rows = (0..s.x.len())
-        .map(|i| {
-            let g: f64 = jac
-                .dg
-                .iter()
-                .zip(&m.lambda_g)
-                .map(|(r, l)| (r[i] * l).abs())
-                .sum();
-            let h: f64 = jac
-                .dh
-                .iter()
-                .zip(&m.lambda_h)
-                .map(|(r, l)| (r[i] * l).abs())
-                .sum();
-            g + h
-        })
+        .map(|i| term(&jac.dg, lg, i) + term(&jac.dh, lh, i))
         .fold(0.0f64, f64::max);
     let df = jac.df.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    rows > CANCELLATION_MAX * df.max(s.kkt_tolerance(set))
+    rows > CANCELLATION_MAX * df.max(tol)
+}
+
+/// The relative singular-value cut of [`best_multipliers`]' polish:
+/// round-off only.
+const ROUND_OFF_CUT: f64 = 1e-12;
+
+/// Whether the multipliers the state holds cancel (see [`cancelling`])
+/// with no other set to take their place: rows dependent to within
+/// 1/[`CANCELLATION_MAX`] are then treated as dependent — the least-squares
+/// multipliers are polished with that singular-value cut, the smallest
+/// that fit — and if those pass the KKT test without cancelling they are
+/// the point's (Rosenbrock on the line x + y = 2 tangent to x² + y² ≤ 2:
+/// at (1, 1) ∇f = 0, the QP's λ = (103, −206) cancel, λ = 0 is the KKT
+/// point's).
+fn cancels_unsettled(s: &mut SqpState, lo: &[f64], hi: &[f64], tol: f64, analytic: bool) -> bool {
+    if !cancelling(s, &s.lambda_g, &s.lambda_h, tol, analytic) {
+        return false;
+    }
+    let Some(m) = best_multipliers(&s.x, &s.e, &s.jac, lo, hi, 1.0 / CANCELLATION_MAX) else {
+        return true;
+    };
+    let kkt = kkt_residual(s, &m.0, &m.1, &m.2, lo, hi);
+    if kkt <= tol && !cancelling(s, &m.0, &m.1, tol, analytic) {
+        s.kkt = kkt;
+        (s.lambda_g, s.lambda_h, s.bound_multipliers) = m;
+        return false;
+    }
+    true
 }
 
 fn kkt_at(
@@ -1566,6 +1592,7 @@ fn best_multipliers(
     jac: &Jacobian,
     lo: &[f64],
     hi: &[f64],
+    cut: f64,
 ) -> Option<Multipliers> {
     let n = x.len();
     let rows: Vec<usize> = (0..e.g.len()).filter(|&i| e.g[i] >= -NEAR_ACTIVE).collect();
@@ -1649,12 +1676,15 @@ fn best_multipliers(
         let am = DMatrix::from_fn(m, support.len(), |r, c| a[r][support[c]]);
         let rhs = -DVector::from_column_slice(&b);
         let svd = am.svd(true, true);
-        let cut = 1e-12 * svd.singular_values.max();
-        if let Ok(zs) = svd.solve(&rhs, cut) {
-            let ok = support
-                .iter()
-                .zip(zs.iter())
-                .all(|(&p, v)| v.is_finite() && ((kg..kg + kh).contains(&p) || *v >= 0.0));
+        let abs_cut = cut * svd.singular_values.max();
+        if let Ok(zs) = svd.solve(&rhs, abs_cut) {
+            let ok = support.iter().zip(zs.iter()).all(|(&p, v)| {
+                // Past round-off (dependent rows taken as such) the
+                // least-norm solution's round-off negatives are
+                // clamped to 0, and the residual judges the result.
+                let signed_ok = (kg..kg + kh).contains(&p) || *v >= 0.0 || cut > ROUND_OFF_CUT;
+                v.is_finite() && signed_ok
+            });
             if ok {
                 z.iter_mut().for_each(|v| *v = 0.0);
                 for (&p, v) in support.iter().zip(zs.iter()) {
@@ -1677,11 +1707,16 @@ fn best_multipliers(
     };
     let residual = |m: &Multipliers| kkt_at(x, e, jac, (&m.0, &m.1, &m.2), lo, hi);
     let (polished, raw) = (unpack(&z), unpack(&ipm));
-    Some(if residual(&polished) <= residual(&raw) {
-        polished
-    } else {
-        raw
-    })
+    // Past round-off the least-norm set is what was asked for (the
+    // interior point's, on dependent rows, is any point of their null
+    // space).
+    Some(
+        if cut > ROUND_OFF_CUT || residual(&polished) <= residual(&raw) {
+            polished
+        } else {
+            raw
+        },
+    )
 }
 
 /// What the direction QP adds to B's diagonal: round-off's share of its
@@ -1776,7 +1811,7 @@ mod tests {
             dh: vec![],
         };
         let (lo, hi) = ([-10.0, 0.0], [10.0, 10.0]);
-        let (lg, lh, mu) = best_multipliers(&x, &e, &jac, &lo, &hi).unwrap();
+        let (lg, lh, mu) = best_multipliers(&x, &e, &jac, &lo, &hi, ROUND_OFF_CUT).unwrap();
         let kkt = kkt_at(&x, &e, &jac, (&lg, &lh, &mu), &lo, &hi);
         assert!(kkt < 1e-12, "kkt {kkt}: λ {lg:?}, μ {mu:?}");
         assert!((lg[0] + lg[1] - 1.0).abs() < 1e-6, "{lg:?}");
@@ -1804,7 +1839,7 @@ mod tests {
             dh: vec![],
         };
         let (lo, hi) = ([0.0, 0.0], [1.0, 2.0]);
-        let (lg, lh, mu) = best_multipliers(&x, &e, &jac, &lo, &hi).unwrap();
+        let (lg, lh, mu) = best_multipliers(&x, &e, &jac, &lo, &hi, ROUND_OFF_CUT).unwrap();
         assert!(lg.is_empty() && lh.is_empty());
         assert!(
             (mu[0] - 1.0).abs() < 1e-9 && (mu[1] + 1.0).abs() < 1e-9,

@@ -602,7 +602,11 @@ pub fn check_law(path: &str, law: &LawSpec, m: f64, span: Option<f64>) -> Vec<Fi
                     // round to 0 or overflow (c1 = 1e200, c2 = 1e-200):
                     // the ratio rule's range check skips what is not a
                     // positive finite number, so it is refused here.
-                    let valid = c1.rad().is_finite() && c2.rad() > 0.0 && c2.rad().is_finite();
+                    let valid = c1.rad().is_finite()
+                        && c2.rad() > 0.0
+                        && c2.rad().is_finite()
+                        && m.is_finite()
+                        && end.is_finite();
                     if valid && !(n.is_finite() && n > 0.0) {
                         // One message for the law (both ends may fail).
                         c.fail(
@@ -1239,7 +1243,7 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
     // Below 1, the LQR start G₀ itself lies outside the gains' box; above
     // 1e6 × |G₀| no gain is bounded (the cap a design file's gains keep).
     let gf = d.gain_bound_factor;
-    if !(gf.is_finite() && (1.0..=1e6).contains(&gf)) {
+    if !(gf.is_finite() && (1.0..=crate::study::MAX_GAIN_OVER_G0).contains(&gf)) {
         c.fail(
             "design.gain_bound_factor",
             format!(
