@@ -44,10 +44,14 @@ pub fn starting_points(x0: &[f64], lo: &[f64], hi: &[f64], count: usize) -> Vec<
 /// when ranking.
 const FEASIBLE: f64 = 1e-6;
 
-/// (class, f): 0 converged and feasible within `tol`, 1 feasible, 2 neither.
+/// (class, f): 0 converged (or unbounded) and feasible within `tol`, 1
+/// feasible, 2 neither. An unbounded start outranks every converged one
+/// by its f: the problem has no minimum, and the local one another start
+/// found must not be reported as the best.
 pub fn rank(r: &OptResult, tol: f64) -> (u8, f64) {
     let feasible = r.is_feasible(tol) && r.status != Status::EvaluationFailed;
-    let class = if r.status.is_converged() && feasible {
+    let ended = r.status.is_converged() || r.status == Status::Unbounded;
+    let class = if ended && feasible {
         0
     } else if feasible {
         1
@@ -81,4 +85,27 @@ pub fn multistart<S: Minimizer + Sync, P: NlpProblem + ?Sized>(
         .collect();
     let best = best_index(&results, FEASIBLE);
     (results, best)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ended(status: Status, f: f64) -> OptResult {
+        let mut r = OptResult::failed(vec![0.0], 1, 0.0);
+        (r.status, r.f, r.max_violation) = (status, f, 0.0);
+        r
+    }
+
+    /// min x³ − 3x on the line: a local minimum at x = 1 (f = −2) from one
+    /// start, f → −∞ from another: the unbounded run is the best.
+    #[test]
+    fn an_unbounded_start_outranks_a_local_minimum() {
+        let runs = [
+            ended(Status::Converged, -2.0),
+            ended(Status::Unbounded, -3e12),
+            ended(Status::Stalled, -5.0),
+        ];
+        assert_eq!(best_index(&runs, 1e-6), 1);
+    }
 }
