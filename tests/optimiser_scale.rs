@@ -385,3 +385,30 @@ fn inactive_rows_report_no_negative_multiplier() {
         }
     }
 }
+
+/// min −exp(−|x|²) from (6, 6): the start is flat (f₀ = −5e-32), so the
+/// guessed scale is 6e-31 and the minimum, −1, lies 1e30 scales down —
+/// yet the problem is bounded and x stays within 6. f alone called it
+/// `unbounded`; the status now also needs a variable past 1e6 on an open
+/// side of its box.
+#[test]
+fn a_deep_minimum_below_a_flat_start_is_not_unbounded() {
+    let well = Fun {
+        lo: vec![-INF; 2],
+        hi: vec![INF; 2],
+        mg: 0,
+        mh: 0,
+        eval: Box::new(|x| eval(-(-(x[0] * x[0] + x[1] * x[1])).exp(), vec![], vec![])),
+    };
+    for (name, solve) in solvers() {
+        let r = solve(&well, &[6.0, 6.0]);
+        assert_ne!(
+            r.status,
+            Status::Unbounded,
+            "{name}: f = {}, x = {:?}",
+            r.f,
+            r.x
+        );
+        assert!(r.f >= -1.0 - 1e-12, "{name}: f = {}", r.f);
+    }
+}

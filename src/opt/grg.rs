@@ -668,7 +668,9 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
         }
         *restored = false;
         let tol = self.solver.settings.feasibility_tolerance;
-        if self.s.phase == 2 && is_unbounded(self.s.e.f, max_violation(&self.s.e), tol) {
+        let n = self.lay.n;
+        let (x, lo, hi) = (&self.s.z[..n], &self.lo[..n], &self.hi[..n]);
+        if self.s.phase == 2 && is_unbounded(self.s.e.f, max_violation(&self.s.e), tol, x, lo, hi) {
             return self.stop(observers, Status::Unbounded);
         }
         let red = match self.reduce(&b) {

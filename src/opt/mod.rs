@@ -109,9 +109,10 @@ pub enum Status {
     /// No acceptable step, and the point violates the constraints.
     StalledInfeasible,
     /// The objective fell below −[`scaled::UNBOUNDED`] times its scale at
-    /// a feasible point: unbounded below along the path taken (or with a
-    /// minimum beyond any useful size). The point is feasible, not a
-    /// minimum.
+    /// a feasible point with a variable far out on an open side of its box
+    /// ([`scaled::is_unbounded`]): unbounded below along the path taken (or
+    /// with a minimum beyond any useful size). The point is feasible, not
+    /// a minimum.
     Unbounded,
     /// The convergence test passed on one frozen discretisation after
     /// another (a problem's derivative context) and failed on the point's
@@ -137,7 +138,9 @@ impl Status {
             Status::MaxIterations => "ran out of iterations",
             Status::Stalled => "stalled (no acceptable step, feasible)",
             Status::StalledInfeasible => "stalled at an infeasible point",
-            Status::Unbounded => "unbounded below (f fell past -1e12 times its scale, feasible)",
+            Status::Unbounded => {
+                "unbounded below (f past -1e12 times its scale, x far out, feasible)"
+            }
             Status::Unsettled => "unsettled (each discretisation's optimum fails on the next)",
             Status::EvaluationFailed => "the start could not be evaluated",
             Status::Interrupted => "interrupted",

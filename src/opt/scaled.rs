@@ -78,17 +78,29 @@ pub fn gradient_scale(f0: f64, forward: &[f64], check: Option<&StartDifferences>
 pub const GROWTH_MAX: f64 = 1e3;
 
 /// How far below zero, in units of the scale, a feasible point's f ends
-/// a run [`Status::Unbounded`](super::Status::Unbounded): no minimum a
+/// a run [`Status::Unbounded`](super::Status::Unbounded) (with x far
+/// out, see [`is_unbounded`]): no minimum a
 /// user states in units of its scale lies 1e12 of them down, and an
 /// unbounded direction gets there in some 40 iterations (the trust box
 /// doubles the step each time), where it otherwise ran to its iteration
 /// limit or stalled on round-off, reported as if it were a stopping point.
 pub const UNBOUNDED: f64 = 1e12;
 
-/// Whether a point with scaled objective `f` and violation `viol` ends a
-/// run as unbounded (feasible within `tol`, f ≤ −[`UNBOUNDED`]).
-pub fn is_unbounded(f: f64, viol: f64, tol: f64) -> bool {
-    f <= -UNBOUNDED && viol <= tol
+/// A variable this far out, on a side its box leaves open, is how a
+/// descent without a minimum shows in x.
+pub const FAR_OUT: f64 = 1e6;
+
+/// Whether a point x (in the box `lo`, `hi`) with scaled objective `f`
+/// and violation `viol` ends a run as unbounded: feasible within `tol`,
+/// f ≤ −[`UNBOUNDED`], and some variable past ±[`FAR_OUT`] on an open
+/// side of its box. f alone is no evidence where the scale is a flat
+/// start's: −exp(−|x|²) from (6, 6) guesses s = 6e-31, and its minimum
+/// −1 is then 1e30 scales down, yet bounded (x stays within 6).
+pub fn is_unbounded(f: f64, viol: f64, tol: f64, x: &[f64], lo: &[f64], hi: &[f64]) -> bool {
+    let far = x.iter().zip(lo.iter().zip(hi)).any(|(&v, (&l, &h))| {
+        (v >= FAR_OUT && h == f64::INFINITY) || (v <= -FAR_OUT && l == f64::NEG_INFINITY)
+    });
+    f <= -UNBOUNDED && viol <= tol && far
 }
 
 /// The factor on the KKT tolerance at the scaled objective f:

@@ -513,7 +513,8 @@ impl Sqp {
             match self.iterate(&mut s, &mut ctx, &lo, &hi) {
                 Step::Accepted { step } => {
                     self.record(&mut s, observers, &ctx, step, 1.0);
-                    if is_unbounded(s.e.f, max_violation(&s.e), set.feasibility_tolerance) {
+                    let viol = max_violation(&s.e);
+                    if is_unbounded(s.e.f, viol, set.feasibility_tolerance, &s.x, &lo, &hi) {
                         status = Status::Unbounded;
                         break;
                     }
