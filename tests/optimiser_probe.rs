@@ -6,58 +6,11 @@ use slewgear::opt::{
     EvalError, Evaluation, Grg, GrgSettings, NlpProblem, Sqp, SqpSettings, Status,
 };
 
-/// min x + y on the circle written as (x² + y² − 1)² = 0: the row's
-/// gradient vanishes on the circle, so GRG's restoration cannot remove
-/// the last of its residual. From (−0.7, −0.7) GRG reported `converged`
-/// with a violation of 3.9e-7, 39× its feasibility tolerance of 1e-8:
-/// its phase 2 ended on the KKT test alone.
-#[test]
-fn converged_is_never_claimed_at_an_infeasible_point() {
-    struct SquaredCircle;
-    impl NlpProblem for SquaredCircle {
-        fn num_vars(&self) -> usize {
-            2
-        }
-        fn num_ineq(&self) -> usize {
-            0
-        }
-        fn num_eq(&self) -> usize {
-            1
-        }
-        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-            (vec![f64::NEG_INFINITY; 2], vec![f64::INFINITY; 2])
-        }
-        fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
-            let q = x[0] * x[0] + x[1] * x[1] - 1.0;
-            Ok(Evaluation {
-                f: x[0] + x[1],
-                g: vec![],
-                h: vec![q * q],
-            })
-        }
-    }
-    let grg = Grg::new(GrgSettings::default()).unwrap();
-    let sqp = Sqp::new(SqpSettings::default()).unwrap();
-    for x0 in [[-0.7, -0.7], [-0.5, -0.9], [0.6, -0.9], [-1.2, 0.1]] {
-        for (name, r) in [
-            ("grg", grg.minimize(&SquaredCircle, &x0, &mut [])),
-            ("sqp", sqp.minimize(&SquaredCircle, &x0, &mut [])),
-        ] {
-            if r.status == Status::Converged {
-                assert!(r.max_violation <= 1e-8, "{name} from {x0:?}: {r:?}");
-            }
-        }
-    }
-    // The probe's run itself: GRG ends there short of feasibility, and
-    // says so.
-    let r = grg.minimize(&SquaredCircle, &[-0.7, -0.7], &mut []);
-    assert!(r.max_violation > 1e-8, "{r:?}");
-    assert_eq!(r.status, Status::StalledInfeasible);
-}
-
-/// A problem from a closure: free variables, `mh` equality rows.
+/// A problem from a function: `n` free variables, `mg` rows g ≤ 0, `mh`
+/// rows h = 0.
 struct Free {
     n: usize,
+    mg: usize,
     mh: usize,
     eval: fn(&[f64]) -> Evaluation,
 }
@@ -67,7 +20,7 @@ impl NlpProblem for Free {
         self.n
     }
     fn num_ineq(&self) -> usize {
-        0
+        self.mg
     }
     fn num_eq(&self) -> usize {
         self.mh
@@ -78,6 +31,45 @@ impl NlpProblem for Free {
     fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
         Ok((self.eval)(x))
     }
+}
+
+/// min x + y on the circle written as (x² + y² − 1)² = 0: the row's
+/// gradient vanishes on the circle, so GRG's restoration cannot remove
+/// the last of its residual. From (−0.7, −0.7) GRG reported `converged`
+/// with a violation of 3.9e-7, 39× its feasibility tolerance of 1e-8:
+/// its phase 2 ended on the KKT test alone.
+#[test]
+fn converged_is_never_claimed_at_an_infeasible_point() {
+    let squared_circle = Free {
+        n: 2,
+        mg: 0,
+        mh: 1,
+        eval: |x| {
+            let q = x[0] * x[0] + x[1] * x[1] - 1.0;
+            Evaluation {
+                f: x[0] + x[1],
+                g: vec![],
+                h: vec![q * q],
+            }
+        },
+    };
+    let grg = Grg::new(GrgSettings::default()).unwrap();
+    let sqp = Sqp::new(SqpSettings::default()).unwrap();
+    for x0 in [[-0.7, -0.7], [-0.5, -0.9], [0.6, -0.9], [-1.2, 0.1]] {
+        for (name, r) in [
+            ("grg", grg.minimize(&squared_circle, &x0, &mut [])),
+            ("sqp", sqp.minimize(&squared_circle, &x0, &mut [])),
+        ] {
+            if r.status == Status::Converged {
+                assert!(r.max_violation <= 1e-8, "{name} from {x0:?}: {r:?}");
+            }
+        }
+    }
+    // The probe's run itself: GRG ends there short of feasibility, and
+    // says so.
+    let r = grg.minimize(&squared_circle, &[-0.7, -0.7], &mut []);
+    assert!(r.max_violation > 1e-8, "{r:?}");
+    assert_eq!(r.status, Status::StalledInfeasible);
 }
 
 /// Osborne's data (Moré, Garbow & Hillstrom 1981, problem 17).
@@ -113,6 +105,7 @@ fn osborne1(x: &[f64]) -> Evaluation {
 fn a_kkt_test_on_too_coarse_differences_is_made_again() {
     let p = Free {
         n: 5,
+        mg: 0,
         mh: 0,
         eval: osborne1,
     };
@@ -148,6 +141,7 @@ fn a_kkt_test_on_too_coarse_differences_is_made_again() {
 fn multipliers_that_cancel_each_other_are_not_a_kkt_point() {
     let p = Free {
         n: 2,
+        mg: 0,
         mh: 2,
         eval: |x| {
             let q = x[0] * x[0] + x[1] * x[1] - 1.0;
@@ -188,33 +182,23 @@ fn multipliers_that_cancel_each_other_are_not_a_kkt_point() {
 /// negative inequality multiplier: its own result failed its own check.
 #[test]
 fn a_degenerate_active_row_reports_no_negative_multiplier() {
-    struct Target;
-    impl NlpProblem for Target {
-        fn num_vars(&self) -> usize {
-            3
-        }
-        fn num_ineq(&self) -> usize {
-            1
-        }
-        fn num_eq(&self) -> usize {
-            1
-        }
-        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-            (vec![f64::NEG_INFINITY; 3], vec![f64::INFINITY; 3])
-        }
-        fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+    let target = Free {
+        n: 3,
+        mg: 1,
+        mh: 1,
+        eval: |x| {
             let d = [x[0] - 1.0, x[1] - 2.0, x[2] - 3.0];
-            Ok(Evaluation {
+            Evaluation {
                 f: d.iter().map(|v| v * v).sum(),
                 g: vec![6.0 - x[0] * x[1] * x[2]],
                 h: vec![x[0] + x[1] + x[2] - 6.0],
-            })
-        }
-    }
+            }
+        },
+    };
     let set = GrgSettings::default();
     let grg = Grg::new(set.clone()).unwrap();
     for x0 in [[0.0, 0.0, 0.0], [3.0, 3.0, 3.0]] {
-        let r = grg.minimize(&Target, &x0, &mut []);
+        let r = grg.minimize(&target, &x0, &mut []);
         assert_eq!(r.status, Status::Converged, "{x0:?}");
         let growth = slewgear::opt::scaled::kkt_growth(true, r.f / r.objective_scale);
         assert_eq!(
@@ -234,32 +218,22 @@ fn a_degenerate_active_row_reports_no_negative_multiplier() {
 /// as dependent, λ ≈ 0, pass it, so SQP still ends `converged` at (1, 1).
 #[test]
 fn a_kkt_point_with_dependent_rows_is_still_converged() {
-    struct Tangent;
-    impl NlpProblem for Tangent {
-        fn num_vars(&self) -> usize {
-            2
-        }
-        fn num_ineq(&self) -> usize {
-            1
-        }
-        fn num_eq(&self) -> usize {
-            1
-        }
-        fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
-            (vec![f64::NEG_INFINITY; 2], vec![f64::INFINITY; 2])
-        }
-        fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+    let tangent = Free {
+        n: 2,
+        mg: 1,
+        mh: 1,
+        eval: |x| {
             let (a, b) = (10.0 * (x[1] - x[0] * x[0]), 1.0 - x[0]);
-            Ok(Evaluation {
+            Evaluation {
                 f: a * a + b * b,
                 g: vec![x[0] * x[0] + x[1] * x[1] - 2.0],
                 h: vec![x[0] + x[1] - 2.0],
-            })
-        }
-    }
+            }
+        },
+    };
     let r = Sqp::new(SqpSettings::default())
         .unwrap()
-        .minimize(&Tangent, &[-1.2, 1.0], &mut []);
+        .minimize(&tangent, &[-1.2, 1.0], &mut []);
     assert_eq!(r.status, Status::Converged, "{r:?}");
     assert!(
         (r.x[0] - 1.0).abs() < 1e-6 && (r.x[1] - 1.0).abs() < 1e-6,

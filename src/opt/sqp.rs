@@ -608,9 +608,13 @@ impl Sqp {
                 s.lambda_g.clone_from(&m.lambda_g);
                 s.lambda_h.clone_from(&m.lambda_h);
                 s.bound_multipliers.clone_from(&m.mu);
-                let analytic = ctx.p.jacobian(&s.x).is_some();
+                // (An analytic Jacobian is asked for only where the test
+                // passes: it may cost an evaluation.)
                 let ktol = s.kkt_tolerance(set);
-                if s.kkt <= ktol && viol <= tol && !cancels_unsettled(s, lo, hi, ktol, analytic) {
+                if s.kkt <= ktol
+                    && viol <= tol
+                    && !cancels_unsettled(s, lo, hi, ktol, ctx.p.jacobian(&s.x).is_some())
+                {
                     match self.difference_kept_columns(s, ctx) {
                         Some(true) => continue,
                         Some(false) => {}
@@ -972,8 +976,7 @@ impl Sqp {
             }
         }
         let tol = s.kkt_tolerance(&self.settings);
-        let analytic = ctx.p.jacobian(&s.x).is_some();
-        if !(s.kkt <= tol) || cancels_unsettled(s, lo, hi, tol, analytic) {
+        if !(s.kkt <= tol) || cancels_unsettled(s, lo, hi, tol, ctx.p.jacobian(&s.x).is_some()) {
             return Some(Status::Stalled);
         }
         if self.differences_too_coarse(s, ctx) {
