@@ -171,6 +171,31 @@ fn unshipped_variants_converge_and_verify() {
     });
 }
 
+/// A slew from 90° back to 0 is one_beam's mirrored (no gravity, the
+/// pair its mirror image, the gains' signs unchanged): each optimised case
+/// reaches the positive slew's optimum. The two runs take different
+/// floating-point paths, so their converged optima agree to the KKT test's
+/// reach, not to the bit: 1e-4 relative (seen 2e-6); a sign slip in the
+/// gear, the reference or the target would cost percent.
+#[test]
+fn a_negative_slew_designs_to_the_mirrored_optimum() {
+    let pos = design_changed("positive", |_| {});
+    let neg = design_changed("negative", |v| {
+        let j = &mut v["slew"]["joints"][0];
+        (j["start"]["deg"], j["target"]["deg"]) = (serde_json::json!(90.0), serde_json::json!(0.0));
+    });
+    for (p, n) in pos.cases[2..5].iter().zip(&neg.cases[2..5]) {
+        let rel = (n.objective - p.objective).abs() / p.objective;
+        assert!(
+            rel <= 1e-4,
+            "case {}: {:e} against {:e} ({rel:e})",
+            p.id,
+            n.objective,
+            p.objective
+        );
+    }
+}
+
 /// The default choice of form (`peaks_then_ks`) runs the candidate peaks,
 /// and KS only for a case the peaks did not bring to a converged, verified
 /// optimum. On the tiny problem every case the peaks alone converge and
