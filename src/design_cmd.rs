@@ -79,10 +79,24 @@ fn no_design(path: &Path) -> Failure {
 
 /// One run per output folder: its lock (a folder held by a live run is
 /// refused, exit 2), and what a killed run left there cleared.
+/// Whether an I/O error is the path's (what the user gave) rather than
+/// the machine's.
+fn user_path_error(kind: std::io::ErrorKind) -> bool {
+    use std::io::ErrorKind::*;
+    matches!(
+        kind,
+        IsADirectory | NotADirectory | PermissionDenied | ReadOnlyFilesystem | InvalidFilename
+    )
+}
+
 pub(crate) fn claim_output(dir: &Path) -> Result<OutputLock, Failure> {
     let lock = OutputLock::claim(dir).map_err(|e| Failure {
         code: match e {
             LockError::Held { .. } => 2,
+            // A folder that cannot hold the lock as given (the lock's
+            // name taken by a folder, no permission) is the --out the
+            // user chose; a failing disk is not.
+            LockError::Io(ref e) if user_path_error(e.kind()) => 2,
             LockError::Io(_) => 1,
         },
         msg: format!("cannot use the output folder: {e}"),

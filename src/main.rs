@@ -66,10 +66,10 @@ enum Cmd {
         #[arg(long)]
         resume: bool,
         /// Worker threads for the parallel finite differences (default: all cores).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         threads: Option<usize>,
         /// Stop after this many optimiser iterations, as if killed (testing).
-        #[arg(long, hide = true)]
+        #[arg(long, hide = true, allow_negative_numbers = true)]
         stop_after: Option<usize>,
         /// No progress bar.
         #[arg(long)]
@@ -107,10 +107,10 @@ enum Cmd {
         #[arg(long)]
         design: PathBuf,
         /// Number of quasi-random samples.
-        #[arg(long, default_value_t = 256)]
+        #[arg(long, default_value_t = 256, allow_negative_numbers = true)]
         samples: usize,
         /// Seed of the scrambled Sobol sequence.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
         seed: u32,
         /// Output directory (default: results/<problem file's stem>/robust).
         #[arg(long, value_parser = slewgear::fsutil::output_folder)]

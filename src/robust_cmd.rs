@@ -5,6 +5,7 @@
 
 use crate::{io_fail, Failure};
 use indicatif::{ProgressBar, ProgressStyle};
+use slewgear::design::run::CASES;
 use slewgear::fsutil::write_atomic;
 use slewgear::model::Shaper;
 use slewgear::plot::{chart_svg, Chart, Series};
@@ -101,14 +102,6 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
     // problem's — evaluating a design under another one is what `robust`
     // is for — so its problem hash is not required to match; the design
     // must fit the problem (name, shapes: checked below).
-    const NAMES: [&str; 6] = [
-        "circular_lqr",
-        "noncircular_lqr",
-        "circular_optimised",
-        "design",
-        "circular_shaped",
-        "robust_design",
-    ];
     let ids: Vec<u64> = r.cases.iter().map(|c| c.id).collect();
     if ids != (1..=5).collect::<Vec<u64>>() && ids != (1..=6).collect::<Vec<u64>>() {
         return Err(bad(
@@ -118,11 +111,11 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
         ));
     }
     for (i, c) in r.cases.iter().enumerate() {
-        if c.name != NAMES[i] {
+        if c.name != CASES[i].0 {
             return Err(bad(
                 path,
                 &format!("cases[{i}].name"),
-                format!("`{}`: case {} is `{}`", c.name, c.id, NAMES[i]),
+                format!("`{}`: case {} is `{}`", c.name, c.id, CASES[i].0),
             ));
         }
         let prices = c

@@ -17,7 +17,7 @@ use crate::sim::JointMetrics;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 /// Format tag of a shard's manifest (`shard.json`).
@@ -681,6 +681,8 @@ pub struct ShardOutput {
     pub dir: String,
     pub manifest: ShardManifest,
     pub points: Vec<PointRecord>,
+    /// The folder each point was read from, in `points`' order.
+    pub folders: Vec<PathBuf>,
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, MergeError> {
@@ -690,7 +692,7 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, MergeErro
     };
     let text =
         crate::fsutil::read_input_text(path).map_err(|e| bad(format!("cannot read: {e}")))?;
-    crate::problem::read_object(&text).map_err(|e| bad(format!("{}: {}", e.path, e.reason)))
+    crate::problem::read_object(&text).map_err(|e| bad(e.to_string()))
 }
 
 /// Reads a shard folder: `shard.json` and every `points/*/point.json`.
@@ -714,7 +716,7 @@ pub fn read_shard(dir: &Path) -> Result<ShardOutput, MergeError> {
     if s.n == 0 || s.k == 0 || s.k > s.n || s.n > MAX_POINTS {
         return Err(bad(format!("shard: {}/{} is not 1 ≤ K ≤ N", s.k, s.n)));
     }
-    let mut points = Vec::new();
+    let (mut points, mut folders) = (Vec::new(), Vec::new());
     let pdir = dir.join("points");
     if pdir.is_dir() {
         let mut entries: Vec<_> = std::fs::read_dir(&pdir)
@@ -723,7 +725,9 @@ pub fn read_shard(dir: &Path) -> Result<ShardOutput, MergeError> {
                 reason: e.to_string(),
             })?
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.join("point.json").exists())
+            // A point.json that is there but cannot be read (a dangling
+            // link) is refused when read, not passed over as missing.
+            .filter(|p| p.join("point.json").symlink_metadata().is_ok())
             .collect();
         entries.sort();
         for p in entries {
@@ -736,12 +740,14 @@ pub fn read_shard(dir: &Path) -> Result<ShardOutput, MergeError> {
                 });
             }
             points.push(r);
+            folders.push(p);
         }
     }
     Ok(ShardOutput {
         dir: dir.display().to_string(),
         manifest,
         points,
+        folders,
     })
 }
 
@@ -787,8 +793,8 @@ pub fn merge(shards: Vec<ShardOutput>) -> Result<SweepResult, MergeError> {
     let hashes = points.hashes();
     let mut pending: Vec<(PointRecord, String)> = Vec::new();
     for s in shards {
-        for r in s.points {
-            let at = format!("{}/points/p{:04}", s.dir, r.index);
+        for (r, folder) in s.points.into_iter().zip(s.folders) {
+            let at = folder.display().to_string();
             if r.sweep_hash != points.sweep_hash {
                 return Err(MergeError::Refused(format!(
                     "{at}: a point of another sweep ({})",
@@ -802,6 +808,16 @@ pub fn merge(shards: Vec<ShardOutput>) -> Result<SweepResult, MergeError> {
                     hashes.len()
                 )));
             };
+            let named = format!("p{:04}", r.index);
+            if folder
+                .file_name()
+                .is_none_or(|n| n.to_string_lossy() != named)
+            {
+                return Err(MergeError::Refused(format!(
+                    "{at}/point.json: index {} belongs in {}/points/{named} (moved or edited?)",
+                    r.index, s.dir
+                )));
+            }
             if r.started_from
                 .as_ref()
                 .is_some_and(|h| *h != start_hash(m0.warm_start.as_ref()))
@@ -811,7 +827,15 @@ pub fn merge(shards: Vec<ShardOutput>) -> Result<SweepResult, MergeError> {
                      sweep with another --start)"
                 )));
             }
-            if &r.problem_hash != expected || r.values != grid.values(r.index) {
+            if r.values != grid.values(r.index) {
+                return Err(MergeError::Refused(format!(
+                    "{at}/point.json: values {:?} are not point {}'s ({})",
+                    r.values,
+                    r.index,
+                    points.describe(r.index)
+                )));
+            }
+            if &r.problem_hash != expected {
                 return Err(MergeError::Refused(format!(
                     "{at}: computed from another problem (hash {}; point {} of this sweep, {}, is {})",
                     r.problem_hash,

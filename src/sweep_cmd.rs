@@ -29,7 +29,7 @@ pub struct SweepArgs {
     #[arg(long, required = true)]
     pub vary: Vec<String>,
     /// Run only shard K of N (points i with i mod N = K − 1).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub shard: Option<String>,
     /// Sweep folder (default: results/<problem stem>-sweep-<field>).
     #[arg(long, value_parser = slewgear::fsutil::output_folder)]
@@ -42,13 +42,13 @@ pub struct SweepArgs {
     #[arg(long)]
     pub resume: bool,
     /// Worker threads of each design run (default: all cores).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub threads: Option<usize>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
     /// Stop after this many points, as if killed (testing).
-    #[arg(long, hide = true)]
+    #[arg(long, hide = true, allow_negative_numbers = true)]
     pub stop_after_points: Option<usize>,
 }
 

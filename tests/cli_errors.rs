@@ -268,6 +268,43 @@ fn design_options_are_checked_before_any_work() {
     let (code, err) = run(&["design", "problems/one_beam.json", "--threads", "100000000"]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--threads"), "{err}");
+    // A negative count is the option's value, refused by name (clap took
+    // `-1` for a flag and suggested `-- -1`).
+    for args in [
+        &["design", "problems/one_beam.json", "--threads", "-1"][..],
+        &[
+            "robust",
+            "problems/one_beam_uncertain.json",
+            "--design",
+            "x",
+            "--seed",
+            "-1",
+        ],
+        &[
+            "robust",
+            "problems/one_beam_uncertain.json",
+            "--design",
+            "x",
+            "--samples",
+            "-4",
+        ],
+        &[
+            "sweep",
+            "problems/one_beam.json",
+            "--vary",
+            "slew.required_time_s=5:7:2",
+            "--shard",
+            "-1/2",
+        ],
+    ] {
+        let (code, err) = run(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        let option = args[args.len() - 2];
+        assert!(
+            err.contains(option) && !err.contains("-- -"),
+            "{args:?}: {err}"
+        );
+    }
     // An output folder under a file: a bad option, the path named.
     let file = std::env::temp_dir().join(format!("slewgear_file_{}", std::process::id()));
     std::fs::write(&file, "x").unwrap();
@@ -771,6 +808,107 @@ fn two_gauges_at_one_place_are_refused() {
         v,
         "plant.one_beam.sensors.gauge_positions_m[2]",
         "repeats plant.one_beam.sensors.gauge_positions_m[0]",
+    );
+}
+
+#[test]
+fn two_gauges_a_rounding_apart_are_refused() {
+    let mut v = base();
+    let x = v["plant"]["one_beam"]["sensors"]["gauge_positions_m"][0]
+        .as_f64()
+        .unwrap();
+    set(
+        &mut v,
+        "/plant/one_beam/sensors/gauge_positions_m/1",
+        json!(x + 1e-15),
+    );
+    rejected(
+        "gauge_near_twice",
+        v,
+        "plant.one_beam.sensors.gauge_positions_m[1]",
+        "repeats plant.one_beam.sensors.gauge_positions_m[0]",
+    );
+}
+
+/// A section that names its kind by its only key (the plant, a pair's law)
+/// with none or two is told which kinds there are, not "expected value".
+#[test]
+fn a_kind_section_with_no_kind_or_two_names_the_kinds() {
+    let mut v = base();
+    set(&mut v, "/plant", json!({}));
+    rejected(
+        "plant_none",
+        v,
+        "plant",
+        "empty: name one kind (`one_beam` or `two_beam`)",
+    );
+    let mut v = base();
+    let beam = v["plant"]["one_beam"].clone();
+    set(
+        &mut v,
+        "/plant",
+        json!({"one_beam": beam.clone(), "two_beam": beam}),
+    );
+    rejected(
+        "plant_two",
+        v,
+        "plant",
+        "2 kinds given (one_beam, two_beam): name one kind (`one_beam` or `two_beam`)",
+    );
+    let mut v = base();
+    let law = v["pairs"][0]["law"]["hyperbolic"].clone();
+    set(
+        &mut v,
+        "/pairs/0/law",
+        json!({"hyperbolic": law, "constant": {"ratio": 1.0}}),
+    );
+    rejected(
+        "law_two",
+        v,
+        "pairs[0].law",
+        "2 kinds given (constant, hyperbolic): name one kind (one of `hyperbolic`, `constant`",
+    );
+}
+
+/// Overshoot and undershoot limits are fractions of the slew: above 1 is
+/// a percentage written as a number (5 for 5 %), refused.
+#[test]
+fn a_percentage_limit_is_refused() {
+    for field in ["max_overshoot", "max_undershoot"] {
+        let mut v = base();
+        set(&mut v, &format!("/design/constraints/{field}"), json!(5.0));
+        rejected(
+            field,
+            v,
+            &format!("design.constraints.{field}"),
+            "a fraction of the slew, at most 1 (0.05 for 5 %)",
+        );
+    }
+    let mut v = base();
+    set(&mut v, "/design/constraints/max_overshoot", json!(1.0));
+    let (code, err) = check_text("overshoot_1", &v.to_string());
+    assert_eq!(code, 0, "{err}");
+}
+
+/// A rule checked at both ends of a range says so once.
+#[test]
+fn an_error_is_listed_once() {
+    let mut v = base();
+    set(&mut v, "/pairs/0/law/hyperbolic/c1", json!({"rad": 1e300}));
+    let (code, err) = check_text("c1_huge", &v.to_string());
+    assert_eq!(code, 2, "{err}");
+    let line = "the ratio reaches";
+    assert_eq!(err.matches(line).count(), 1, "{err}");
+}
+
+/// An empty file is called empty.
+#[test]
+fn an_empty_file_is_called_empty() {
+    let (code, err) = check_text("empty", "  \n");
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("empty: the file holds one JSON object"),
+        "{err}"
     );
 }
 

@@ -202,4 +202,17 @@ fn a_result_of_another_version_of_the_problem_is_noted() {
             assert_eq!(err.contains(note), noted, "{cmd} {problem}: {err}");
         }
     }
+    // Another problem's result is refused by its name, with no note that
+    // it would be used as given.
+    let (code, _, err) = run(&[
+        "simulate",
+        "problems/one_beam_long.json",
+        "--design",
+        "results/one_beam/result.json",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("design is for `one_beam`, not `one_beam_long`") && !err.contains("note:"),
+        "{err}"
+    );
 }

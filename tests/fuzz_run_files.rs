@@ -356,7 +356,7 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
         .and_then(|m| m.keys().next().cloned())
         .expect("a state in progress");
     type Edit = fn(&mut Value);
-    let edits: [(&str, Edit, &str); 14] = [
+    let edits: [(&str, Edit, &str); 16] = [
         (
             "negative multiplier",
             |s| s["lambda_g"][0] = Value::from(-1.0),
@@ -398,6 +398,18 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
             "negative seconds",
             |s| s["seconds"] = Value::from(-5.0),
             "seconds = -5",
+        ),
+        // A wall time of 1e308 s reached result.json and the console as
+        // 309 digits; a trust box past its initial size changed the run.
+        (
+            "seconds of 1e308",
+            |s| s["seconds"] = Value::from(1e308),
+            "seconds = 1e308: a wall time is a number from 0 to 1e9",
+        ),
+        (
+            "a trust box past its initial size",
+            |s| s["trust"] = Value::from(12345.5),
+            "trust = 12345.5: the box never grows past its initial 1",
         ),
         ("negative KKT", |s| s["kkt"] = Value::from(-1.0), "kkt = -1"),
         (
@@ -461,4 +473,12 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("iterations: 9223372036854775808"), "{err}");
+    // The run's wall time so far, past any run's.
+    let mut v = ck.clone();
+    v["seconds"] = Value::from(1e308);
+    v["checksum"] = Value::String(checkpoint_digest(&v));
+    let o = resume_from(&v, &case_dir("state"), stop + 2);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("seconds = 1e308"), "{err}");
 }

@@ -289,6 +289,13 @@ fn the_output_folder_is_locked_cleaned_and_never_left_stale() {
     let o = design(&prob, &out, &["--stop-after", "1"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("pid 1"), "{}", stderr(&o));
+    // A folder where the lock goes: the --out given cannot be used (exit 2,
+    // not 1: the machine did not fail).
+    let odd = dir.join("odd");
+    std::fs::create_dir_all(odd.join(".slewgear.lock")).unwrap();
+    let o = design(&prob, &odd, &["--stop-after", "1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains(".slewgear.lock"), "{}", stderr(&o));
     // A stale lock, a killed run's temporaries and an older result: the
     // lock is taken over, the temporaries removed, the old result removed
     // before the (interrupted) run writes anything.

@@ -186,6 +186,16 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     negative_price["cases"][2]["optimiser"]["constraint_multipliers"][0] = serde_json::json!(-1e6);
     let mut negative_time = good.clone();
     negative_time["timing"]["wall_seconds"] = serde_json::json!(-5.5);
+    // A case's name and description are the run's (the report prints
+    // them), a count beyond any run's is named by its own field, and the
+    // file is one object.
+    let mut renamed_case = good.clone();
+    renamed_case["cases"][3]["name"] = serde_json::json!("bogus");
+    let mut redescribed_case = good.clone();
+    redescribed_case["cases"][2]["description"] = serde_json::json!("the best");
+    let mut endless_iterations = good.clone();
+    endless_iterations["cases"][3]["optimiser"]["iterations"] = serde_json::json!(1u64 << 60);
+    let in_array = serde_json::json!([good.clone()]);
     let mut few_evaluations = good.clone();
     few_evaluations["cases"][2]["optimiser"]["evaluations"] = serde_json::json!(0);
     // The optimiser's account against its own design (session 16: each
@@ -383,6 +393,26 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
                 "comparison",
             ),
             ("an edited verdict", edited_verdict.to_string(), "verdict"),
+            (
+                "a case renamed",
+                renamed_case.to_string(),
+                "cases[3]: `bogus` (noncircular pairs and gains optimised together): case 4 is `design`",
+            ),
+            (
+                "a case described otherwise",
+                redescribed_case.to_string(),
+                "cases[2]: `circular_optimised` (the best): case 3 is",
+            ),
+            (
+                "2⁶⁰ iterations",
+                endless_iterations.to_string(),
+                "cases[3].optimiser.iterations",
+            ),
+            (
+                "the result inside an array",
+                in_array.to_string(),
+                "not a JSON object",
+            ),
             (
                 "no start at the best",
                 no_start_at_best.to_string(),

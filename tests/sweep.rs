@@ -231,6 +231,47 @@ fn sharded_and_resumed_sweeps_equal_the_whole_one_and_merge_refuses_bad_sets() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("p0001/point.json"), "{}", stderr(&o));
+    // ... and each refusal names what is wrong where it is: values that
+    // are not the point's, a record in another point's folder, a
+    // point.json that cannot be read (not passed over as missing).
+    let edited = |tag: &str, edit: &dyn Fn(&Path)| {
+        let d = dir.join(tag).join("shard-2-of-2");
+        copy_dir(&shard2, &d);
+        edit(&d.join("points"));
+        let o = slewgear(&[
+            "merge",
+            s(&shard1),
+            s(&d),
+            "--out",
+            s(&dir.join(tag).join("m")),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{tag}: {}", stderr(&o));
+        stderr(&o)
+    };
+    let err = edited("values", &|p| {
+        let rec = p.join("p0001/point.json");
+        let mut v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&rec).unwrap()).unwrap();
+        v["values"] = serde_json::json!([6.5]);
+        std::fs::write(&rec, serde_json::to_vec(&v).unwrap()).unwrap();
+    });
+    assert!(
+        err.contains("p0001/point.json: values [6.5] are not point 1's (slew.required_time_s = 6)"),
+        "{err}"
+    );
+    let err = edited("moved", &|p| {
+        std::fs::rename(p.join("p0001"), p.join("p0002")).unwrap();
+    });
+    assert!(
+        err.contains("p0002/point.json: index 1 belongs in") && err.contains("points/p0001"),
+        "{err}"
+    );
+    let err = edited("dangling", &|p| {
+        let rec = p.join("p0001/point.json");
+        std::fs::remove_file(&rec).unwrap();
+        std::os::unix::fs::symlink(p.join("p0001/nothing.json"), &rec).unwrap();
+    });
+    assert!(err.contains("p0001/point.json: cannot read"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

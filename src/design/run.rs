@@ -667,7 +667,10 @@ pub fn problem_hash(p: &ProblemSpec) -> String {
 pub fn foreign_result_notice(file: &Path, p: &ProblemSpec) -> Option<String> {
     let text = crate::fsutil::read_input_text(file).ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-    if v.get("format")?.as_str()? != crate::problem::RESULT_FORMAT {
+    // Another problem's result is refused by its name, not noted.
+    if v.get("format")?.as_str()? != crate::problem::RESULT_FORMAT
+        || v.get("problem")?.as_str()? != p.name
+    {
         return None;
     }
     let hash = v.get("problem_hash")?.as_str()?;
@@ -752,10 +755,11 @@ impl Checkpoint {
                 "its checksum does not match its content (edited or damaged)".into(),
             ));
         }
-        if !(c.seconds >= 0.0 && c.seconds.is_finite()) {
+        if !(c.seconds >= 0.0 && c.seconds <= crate::opt::MAX_SECONDS) {
             return Err(bad(format!(
-                "seconds = {}: the run's wall time so far is a finite number ≥ 0",
-                crate::num::show(c.seconds)
+                "seconds = {}: the run's wall time so far is a number from 0 to {} (30 years)",
+                crate::num::show(c.seconds),
+                crate::num::show(crate::opt::MAX_SECONDS)
             )));
         }
         crate::opt::counts_within(&[("iterations", c.iterations)]).map_err(bad)?;
@@ -1049,12 +1053,14 @@ fn optimise_case(
     // load they did, and such a checkpoint was only interrupted).
     let resumed = run.ck().in_progress.get(key).cloned();
     if let Some(s) = &resumed {
-        s.validate(dp).map_err(|e| {
-            DesignError::BadCheckpoint(format!(
-                "{}: in_progress ({key}): {e}; remove it or run without --resume",
-                run.ck_path.display()
-            ))
-        })?;
+        s.validate(dp)
+            .and_then(|()| s.fits(&run.opts.optimiser))
+            .map_err(|e| {
+                DesignError::BadCheckpoint(format!(
+                    "{}: in_progress ({key}): {e}; remove it or run without --resume",
+                    run.ck_path.display()
+                ))
+            })?;
     }
     // Stopped (a signal, `stop_after`, a failed sibling) before this one
     // began: it stops here, with nothing of it to save.
@@ -1783,42 +1789,28 @@ pub fn run_design(
     let optimisation_seconds = earlier_seconds + opt_start.elapsed().as_secs_f64();
     let v = &opts.verify;
     let cases = [
-        (
-            1u8,
-            "circular_lqr",
-            "circular gears, LQR output feedback G₀",
-            &circular,
-            &g0,
-            None,
-        ),
-        (
-            2,
-            "noncircular_lqr",
-            "the optimal noncircular pairs (case 4) with G₀",
-            &plant4,
-            &g0,
-            None,
-        ),
+        (1u8, CASES[0].0, CASES[0].1, &circular, &g0, None),
+        (2, CASES[1].0, CASES[1].1, &plant4, &g0, None),
         (
             3,
-            "circular_optimised",
-            "the best circular design: ratio n0 and gains optimised",
+            CASES[2].0,
+            CASES[2].1,
             &plant3,
             &g3,
             Some(summary(&r3, starts, agree3, refine3, &dp3)),
         ),
         (
             4,
-            "design",
-            "noncircular pairs and gains optimised together",
+            CASES[3].0,
+            CASES[3].1,
             &plant4,
             &g4,
             Some(summary(&r4, starts, agree4, refine4, &dp4)),
         ),
         (
             5,
-            "circular_shaped",
-            "case 3's circular pairs, ZVD-shaped reference, gains re-optimised",
+            CASES[4].0,
+            CASES[4].1,
             &plant5,
             &g5,
             Some(summary(&r5, starts, agree5, refine5, &dp5)),
@@ -1836,8 +1828,8 @@ pub fn run_design(
         let (c, h) = verify_case(
             dp6,
             6,
-            "robust_design",
-            "noncircular pairs and gains for mean + κ·std over the scenario set, every constraint on every scenario",
+            CASES[5].0,
+            CASES[5].1,
             &plant6,
             &g6,
             Some(summary(r6, 1, *agree6, *refine6, dp6)),
@@ -1891,6 +1883,16 @@ pub fn run_design(
 /// robust design, exactly when the problem has one), an optimiser summary
 /// on the optimised ones, and per joint one law, one gear check and one
 /// set of metrics, every case with case 1's constraints.
+/// The cases a run writes, by id − 1: name and description.
+pub const CASES: [(&str, &str); 6] = [
+    ("circular_lqr", "circular gears, LQR output feedback G₀"),
+    ("noncircular_lqr", "the optimal noncircular pairs (case 4) with G₀"),
+    ("circular_optimised", "the best circular design: ratio n0 and gains optimised"),
+    ("design", "noncircular pairs and gains optimised together"),
+    ("circular_shaped", "case 3's circular pairs, ZVD-shaped reference, gains re-optimised"),
+    ("robust_design", "noncircular pairs and gains for mean + κ·std over the scenario set, every constraint on every scenario"),
+];
+
 fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(), DesignError> {
     let bad = |m: String| Err(DesignError::BadResult(m));
     let ids: Vec<u8> = r.cases.iter().map(|c| c.id).collect();
@@ -1903,6 +1905,15 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
         return bad(format!(
             "cases: the ids are {ids:?}, a run of this problem writes {want:?}"
         ));
+    }
+    for (i, c) in r.cases.iter().enumerate() {
+        let (name, description) = CASES[i];
+        if c.name != name || c.description != description {
+            return bad(format!(
+                "cases[{i}]: `{}` ({}): case {} is `{name}` ({description})",
+                c.name, c.description, c.id
+            ));
+        }
     }
     let names = super::constraint_names(joints);
     let set = &r.settings.optimiser;
@@ -1950,6 +1961,14 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
                     ));
                 }
             }
+            // Each count within what a run can count first, so that an
+            // impossible one is named by its own field.
+            crate::opt::counts_within(&[
+                ("iterations", o.iterations),
+                ("phase1_iterations", o.phase1_iterations),
+                ("evaluations", o.evaluations),
+            ])
+            .map_err(|e| DesignError::BadResult(format!("cases[{i}].optimiser.{e}")))?;
             if o.evaluations < o.iterations {
                 return bad(format!(
                     "cases[{i}].optimiser.evaluations: {} for {} iterations",
@@ -2160,6 +2179,12 @@ pub fn load_result(path: &Path) -> Result<DesignResult, crate::problem::ProblemE
     };
     let value: serde_json::Value = serde_json::from_str(&text)
         .map_err(|e| invalid(String::new(), format!("not JSON: {e}")))?;
+    if !value.is_object() {
+        return Err(invalid(
+            String::new(),
+            "not a JSON object (a result.json holds one `{…}`)".into(),
+        ));
+    }
     match value.get("format").and_then(|f| f.as_str()) {
         Some(RESULT_FORMAT) => {}
         Some(other) => {

@@ -623,6 +623,10 @@ impl OptResult {
     }
 }
 
+/// The most wall time a saved state may say a run has taken (1e9 s, some
+/// 30 years): more is an edited file (and would print as 300 digits).
+pub const MAX_SECONDS: f64 = 1e9;
+
 /// A count read back is one a run can reach: far below where adding to it
 /// wraps (a re-signed checkpoint's 2⁶⁴ − 1 evaluations wrapped to a small
 /// count in the result).

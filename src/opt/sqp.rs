@@ -148,6 +148,20 @@ impl SqpState {
         set.kkt_tolerance * kkt_growth(self.guessed_scale, self.e.f)
     }
 
+    /// What a state saved by a run with `settings` can hold beyond
+    /// [`SqpState::validate`]: a trust box that never grows past its
+    /// initial size.
+    pub fn fits(&self, settings: &SqpSettings) -> Result<(), String> {
+        if self.trust > settings.initial_trust {
+            return Err(format!(
+                "trust = {}: the box never grows past its initial {}",
+                show(self.trust),
+                show(settings.initial_trust)
+            ));
+        }
+        Ok(())
+    }
+
     /// Checks a state read from outside (a checkpoint) against the problem's
     /// sizes and the solver's invariants; the error names the field.
     pub fn validate<P: NlpProblem + ?Sized>(&self, p: &P) -> Result<(), String> {
@@ -303,10 +317,11 @@ impl SqpState {
                 ));
             }
         }
-        if !(self.seconds >= 0.0 && self.seconds.is_finite()) {
+        if !(self.seconds >= 0.0 && self.seconds <= super::MAX_SECONDS) {
             return Err(format!(
-                "seconds = {}: a wall time is a finite number ≥ 0",
-                show(self.seconds)
+                "seconds = {}: a wall time is a number from 0 to {}",
+                show(self.seconds),
+                show(super::MAX_SECONDS)
             ));
         }
         if !(self.kkt >= 0.0) {

@@ -60,6 +60,12 @@ impl ProblemError {
 /// stops at the end of the first value); errors carry the field path.
 pub fn read_object<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, FieldError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    if text.trim().is_empty() {
+        return Err(FieldError {
+            path: String::new(),
+            reason: "empty: the file holds one JSON object `{…}`".into(),
+        });
+    }
     if !text.trim_start().starts_with('{') {
         return Err(FieldError {
             path: String::new(),
@@ -74,16 +80,59 @@ pub fn read_object<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, Fiel
         while let Some(p) = path.strip_suffix(".?").or(path.strip_suffix('?')) {
             path = p.to_string();
         }
-        FieldError {
-            path,
-            reason: e.into_inner().to_string(),
-        }
+        let reason = e.into_inner().to_string();
+        let reason = match reason.starts_with("expected value") {
+            true => one_kind_reason::<T>(text, &path).unwrap_or(reason),
+            false => reason,
+        };
+        FieldError { path, reason }
     })?;
     de.end().map_err(|e| FieldError {
         path: String::new(),
         reason: format!("text after the object: {e}"),
     })?;
     Ok(value)
+}
+
+/// A section that names one kind by its only key (`"plant": {"one_beam":
+/// …}`, a pair's `law`) but holds none or several: serde says only
+/// "expected value" at the closing brace or the second key. The kinds
+/// there are are asked of the schema itself, by reading the file again
+/// with an unknown kind in that place.
+fn one_kind_reason<T: serde::de::DeserializeOwned>(text: &str, path: &str) -> Option<String> {
+    let mut root: serde_json::Value = serde_json::from_str(text).ok()?;
+    let mut at = &mut root;
+    for seg in path.split('.').filter(|s| !s.is_empty()) {
+        let mut parts = seg.split('[');
+        let key = parts.next()?;
+        if !key.is_empty() {
+            at = at.get_mut(key)?;
+        }
+        for ix in parts {
+            at = at.get_mut(ix.strip_suffix(']')?.parse::<usize>().ok()?)?;
+        }
+    }
+    let keys: Vec<String> = at.as_object()?.keys().cloned().collect();
+    const PROBE: &str = "\u{1}";
+    *at = serde_json::json!({ PROBE: null });
+    let kinds = match serde_path_to_error::deserialize::<_, T>(&root) {
+        Err(e) if e.path().to_string() == path => {
+            let m = e.into_inner().to_string();
+            m.split_once("expected ").map(|(_, k)| format!(" ({k})"))
+        }
+        _ => None,
+    }
+    .unwrap_or_default();
+    match keys.len() {
+        0 => Some(format!(
+            "empty: name one kind{kinds} as the object's only key"
+        )),
+        1 => None,
+        n => Some(format!(
+            "{n} kinds given ({}): name one kind{kinds} as the object's only key",
+            keys.join(", ")
+        )),
+    }
 }
 
 /// Every section of a file that the schema holds as an object is written
@@ -284,11 +333,16 @@ struct Checker {
 }
 
 impl Checker {
+    /// Records an error once (a rule checked at both ends of a range can
+    /// fail the same way at both).
     fn fail(&mut self, path: impl Into<String>, reason: impl Into<String>) {
-        self.errors.push(FieldError {
+        let e = FieldError {
             path: path.into(),
             reason: reason.into(),
-        });
+        };
+        if !self.errors.contains(&e) {
+            self.errors.push(e);
+        }
     }
     /// A pair's ratio within [`MIN_RATIO`, `MAX_RATIO`] (beyond, one cam's
     /// radius is below a thousandth of the other's: no gear).
@@ -487,18 +541,23 @@ impl fmt::Display for Deg1 {
     }
 }
 
-/// A gauge at the place of an earlier one measures the same strain: its
+/// A gauge at the place of an earlier one (to 1e-9 of the place, as the
+/// free tip is judged) measures the same strain: its
 /// output column repeats, and the feedback's gains on the two can trade
 /// against each other without changing the loop (a direction the design
 /// cannot fix).
 fn repeated(c: &mut Checker, path: &str, positions: &[f64]) {
     for (i, xi) in positions.iter().enumerate() {
-        if let Some(k) = positions[..i].iter().position(|xk| xk == xi) {
+        if let Some(k) = positions[..i]
+            .iter()
+            .position(|xk| (xk - xi).abs() <= 1e-9 * xk.abs().max(xi.abs()))
+        {
             c.fail(
                 format!("{path}[{i}]"),
                 format!(
-                    "{} repeats {path}[{k}]: two gauges at one place measure the same strain",
-                    show(*xi)
+                    "{} repeats {path}[{k}] ({}): two gauges at one place measure the same strain",
+                    show(*xi),
+                    show(positions[k])
                 ),
             );
         }
@@ -1319,6 +1378,22 @@ fn check_design(c: &mut Checker, d: &DesignSpec, pairs: &[PairSpec]) {
     let k = &d.constraints;
     c.positive("design.constraints.max_undershoot", k.max_undershoot);
     c.non_negative("design.constraints.max_overshoot", k.max_overshoot);
+    // Fractions of the slew: a limit above the slew itself holds nothing,
+    // and is most likely a percentage (5 for 5 %).
+    for (field, v) in [
+        ("max_undershoot", k.max_undershoot),
+        ("max_overshoot", k.max_overshoot),
+    ] {
+        if v > 1.0 {
+            c.fail(
+                format!("design.constraints.{field}"),
+                format!(
+                    "{}: a fraction of the slew, at most 1 (0.05 for 5 %)",
+                    show(v)
+                ),
+            );
+        }
+    }
     c.positive(
         "design.constraints.max_residual_tip_m",
         k.max_residual_tip_m,
