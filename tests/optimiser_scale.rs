@@ -301,6 +301,78 @@ fn dependent_equality_rows_reach_the_optimum() {
     }
 }
 
+/// A row that is the sum of two others, from a feasible vertex (GRG's
+/// first basis took an x column for the middle row without eliminating it,
+/// so the third row was not seen to be dependent, the basis was singular,
+/// and GRG `converged` at the start with multipliers that miss
+/// stationarity by 0.5). Two cases a probe found: three variables
+/// (f* = 0 at (¼, ¼, ½)) and HS055's six rows (r₂ + r₃ = r₄ + r₅ + r₆) with
+/// the objective (x₁ − ½)² and −x₁ (f* = 0 and −1 on its segment).
+#[test]
+fn a_row_that_sums_others_is_dependent_from_a_vertex() {
+    let three = Fun {
+        lo: vec![0.0; 3],
+        hi: vec![INF; 3],
+        mg: 0,
+        mh: 3,
+        eval: Box::new(|x| {
+            eval(
+                (x[0] - 0.25).powi(2),
+                vec![],
+                vec![
+                    x[0] + x[1] + x[2] - 1.0,
+                    x[0] - x[1],
+                    2.0 * x[0] + x[2] - 1.0,
+                ],
+            )
+        }),
+    };
+    let hs055 = |f: fn(&[f64]) -> f64| Fun {
+        lo: vec![0.0; 6],
+        hi: vec![1.0, INF, INF, 1.0, INF, INF],
+        mg: 0,
+        mh: 6,
+        eval: Box::new(move |x| {
+            eval(
+                f(x),
+                vec![],
+                vec![
+                    x[0] + 2.0 * x[1] + 5.0 * x[4] - 6.0,
+                    x[0] + x[1] + x[2] - 3.0,
+                    x[3] + x[4] + x[5] - 2.0,
+                    x[0] + x[3] - 1.0,
+                    x[1] + x[4] - 2.0,
+                    x[2] + x[5] - 2.0,
+                ],
+            )
+        }),
+    };
+    let (square, linear) = (hs055(|x| (x[0] - 0.5).powi(2)), hs055(|x| -x[0]));
+    // t = 0 on HS055's segment x(t) = (t, (4+t)/3, (5−4t)/3, 1−t, (2−t)/3,
+    // (1+4t)/3): a vertex (x₁ = 0 on its bound).
+    let vertex = vec![0.0, 4.0 / 3.0, 5.0 / 3.0, 1.0, 2.0 / 3.0, 1.0 / 3.0];
+    for (name, solve) in solvers() {
+        for (what, p, x0, fstar) in [
+            ("three rows", &three, vec![0.0, 0.0, 1.0], 0.0),
+            ("HS055 rows, (x1 − 1/2)²", &square, vertex.clone(), 0.0),
+            ("HS055 rows, −x1", &linear, vertex.clone(), -1.0),
+        ] {
+            let r = solve(p, &x0);
+            // Linear rows, a convex objective: f* to 1e-7 (absolute; f* is
+            // 0 or −1) at a violation the KKT test's.
+            assert!(
+                r.status == Status::Converged
+                    && (r.f - fstar).abs() < 1e-7
+                    && r.max_violation < 1e-7,
+                "{name}, {what}: {:?}, f = {} (f* = {fstar}), x = {:?}",
+                r.status,
+                r.f,
+                r.x
+            );
+        }
+    }
+}
+
 /// Colville's first problem (HS086: a cubic objective on ten linear rows
 /// Σⱼ aᵢⱼxⱼ ≥ bᵢ, x ≥ 0; f* = −32.34867897) from its start and perturbed
 /// ones. An inactive row's multiplier is zero, and GRG's Bᵀu = ∇F left

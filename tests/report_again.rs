@@ -396,12 +396,12 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
             (
                 "a case renamed",
                 renamed_case.to_string(),
-                "cases[3]: `bogus` (noncircular pairs and gains optimised together): case 4 is `design`",
+                "cases[3].name: `bogus`: case 4 is `design`",
             ),
             (
                 "a case described otherwise",
                 redescribed_case.to_string(),
-                "cases[2]: `circular_optimised` (the best): case 3 is",
+                "cases[2].description: `the best`: case 3 is \"the best circular design",
             ),
             (
                 "2⁶⁰ iterations",

@@ -1908,10 +1908,16 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
     }
     for (i, c) in r.cases.iter().enumerate() {
         let (name, description) = CASES[i];
-        if c.name != name || c.description != description {
+        if c.name != name {
             return bad(format!(
-                "cases[{i}]: `{}` ({}): case {} is `{name}` ({description})",
-                c.name, c.description, c.id
+                "cases[{i}].name: `{}`: case {} is `{name}`",
+                c.name, c.id
+            ));
+        }
+        if c.description != description {
+            return bad(format!(
+                "cases[{i}].description: `{}`: case {} is \"{description}\"",
+                c.description, c.id
             ));
         }
     }

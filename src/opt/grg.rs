@@ -235,19 +235,28 @@ fn select_basis(
                 && mrows[k][c].abs() > piv_tol * rowmax.max(1e-300)
                 && mrows[k][c].abs() > 1e-14
         });
+        // Eliminates column c of row k from the rows after it (whichever
+        // way c was chosen: a later row that depends on this one must be
+        // found empty, or its own x column makes the basis singular).
+        let eliminate = |mrows: &mut Vec<Vec<f64>>, c: usize| {
+            let pivot_row = mrows[k].clone();
+            if pivot_row[c] == 0.0 {
+                return;
+            }
+            for other in mrows.iter_mut().skip(k + 1) {
+                let f = other[c] / pivot_row[c];
+                if f != 0.0 {
+                    for (o, p) in other.iter_mut().zip(&pivot_row) {
+                        *o -= f * p;
+                    }
+                }
+            }
+        };
         match pick {
             Some((c, _)) => {
                 basis[row] = c;
                 used[c] = true;
-                let pivot_row = mrows[k].clone();
-                for other in mrows.iter_mut().skip(k + 1) {
-                    let f = other[c] / pivot_row[c];
-                    if f != 0.0 {
-                        for (o, p) in other.iter_mut().zip(&pivot_row) {
-                            *o -= f * p;
-                        }
-                    }
-                }
+                eliminate(&mut mrows, c);
             }
             None => {
                 // Degenerate row: keep a slack basic at its bound (an
@@ -268,6 +277,7 @@ fn select_basis(
                 };
                 if basis[row] < n {
                     used[basis[row]] = true;
+                    eliminate(&mut mrows, basis[row]);
                 }
             }
         }
