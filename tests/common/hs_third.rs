@@ -1,4 +1,4 @@
-//! A third Hock–Schittkowski set, never seen by the solvers: 31 problems of
+//! A third Hock–Schittkowski set, never seen by the solvers: 32 problems of
 //! 2–9 variables, their published starts, optima and (where published)
 //! optimal points (Hock & Schittkowski 1981).
 //!
@@ -37,8 +37,15 @@ pub struct Case {
 /// - HS106: the book's 7049.330923 at a 7-digit x* is above the optimum
 ///   7049.24802052867 (CEC 2006 problem g10, the same problem with the same
 ///   coefficients; TOMLAB's second HS106 entry gives 7049.248021).
-pub const DOCUMENTED_OTHER: [(&str, f64); 4] = [
+/// - HS055 (added in session 26 from a probe): the feasible set is the
+///   segment x(t) = (t, (4+t)/3, (5−4t)/3, 1−t, (2−t)/3, (1+4t)/3), t ∈
+///   [0, 1], with f(t) = 16/3 + t/3 + e^(t−t²); the published f* = 19/3 is
+///   at t = 0, and t = 1 (x₁ on its bound 1, f′ = −2/3 < 0 there) is a
+///   strict local minimum, f = 20/3 — where the published start (x₁ = 1)
+///   leads (derived here, not from a source).
+pub const DOCUMENTED_OTHER: [(&str, f64); 5] = [
     ("HS020", 40.198729810778),
+    ("HS055", 20.0 / 3.0),
     ("HS047", -0.026714182694062),
     ("HS061", -81.919096094627),
     ("HS106", 7049.24802052867),
@@ -404,6 +411,33 @@ pub fn third() -> Vec<Case> {
                     .map(|v| v / 43.0)
                     .collect(),
             ),
+        },
+        // Its six rows are dependent (r₂ + r₃ = r₄ + r₅ + r₆): GRG's basis
+        // missed that from a vertex until session 26.
+        Case {
+            p: Hs {
+                name: "HS055",
+                n: 6,
+                f: |x| x[0] + 2.0 * x[1] + 4.0 * x[4] + (x[0] * x[3]).exp(),
+                g: none,
+                mg: 0,
+                h: |x| {
+                    vec![
+                        x[0] + 2.0 * x[1] + 5.0 * x[4] - 6.0,
+                        x[0] + x[1] + x[2] - 3.0,
+                        x[3] + x[4] + x[5] - 2.0,
+                        x[0] + x[3] - 1.0,
+                        x[1] + x[4] - 2.0,
+                        x[2] + x[5] - 2.0,
+                    ]
+                },
+                mh: 6,
+                lo: vec![0.0; 6],
+                hi: vec![1.0, INF, INF, 1.0, INF, INF],
+                x0: vec![1.0, 2.0, 0.0, 0.0, 0.0, 2.0],
+                fstar: 19.0 / 3.0,
+            },
+            xstar: Some(vec![0.0, 4.0 / 3.0, 5.0 / 3.0, 1.0, 2.0 / 3.0, 1.0 / 3.0]),
         },
         Case {
             p: Hs {
