@@ -890,6 +890,25 @@ fn a_percentage_limit_is_refused() {
     assert_eq!(code, 0, "{err}");
 }
 
+/// A beam a tenth of its length thick is not slender: the Euler–Bernoulli
+/// model does not hold (a 1 m block passed `check`, and `simulate` then
+/// blamed max_steps).
+#[test]
+fn a_block_is_no_beam() {
+    let mut v = base();
+    set(&mut v, "/plant/one_beam/beam/thickness_m", json!(1.0));
+    rejected(
+        "block",
+        v,
+        "plant.one_beam.beam.thickness_m",
+        "1 m for a 1 m beam: the model is a slender (Euler–Bernoulli) beam",
+    );
+    let mut v = base();
+    set(&mut v, "/plant/one_beam/beam/thickness_m", json!(0.1));
+    let (code, err) = check_text("tenth", &v.to_string());
+    assert_eq!(code, 0, "{err}");
+}
+
 /// A rule checked at both ends of a range says so once.
 #[test]
 fn an_error_is_listed_once() {

@@ -746,6 +746,21 @@ fn check_beam(c: &mut Checker, path: &str, b: &BeamSpec) {
     ] {
         c.positive(&format!("{path}.{f}"), v);
     }
+    // The Euler–Bernoulli model (MODEL.md §3) is a slender beam's: shear
+    // and rotary inertia are left out, which holds for a thickness well
+    // below the length (a tenth is where the first mode's error reaches
+    // percent); a block is no beam.
+    if b.thickness_m > 0.1 * b.length_m && b.length_m > 0.0 {
+        c.fail(
+            format!("{path}.thickness_m"),
+            format!(
+                "{} m for a {} m beam: the model is a slender (Euler–Bernoulli) beam, \
+                 thickness at most a tenth of the length",
+                show(b.thickness_m),
+                show(b.length_m)
+            ),
+        );
+    }
     if b.modes == 0 {
         c.fail(
             format!("{path}.modes"),
