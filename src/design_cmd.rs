@@ -77,8 +77,6 @@ fn no_design(path: &Path) -> Failure {
     }
 }
 
-/// One run per output folder: its lock (a folder held by a live run is
-/// refused, exit 2), and what a killed run left there cleared.
 /// Whether an I/O error is the path's (what the user gave) rather than
 /// the machine's.
 fn user_path_error(kind: std::io::ErrorKind) -> bool {
@@ -89,6 +87,8 @@ fn user_path_error(kind: std::io::ErrorKind) -> bool {
     )
 }
 
+/// One run per output folder: its lock (a folder held by a live run is
+/// refused, exit 2), and what a killed run left there cleared.
 pub(crate) fn claim_output(dir: &Path) -> Result<OutputLock, Failure> {
     let lock = OutputLock::claim(dir).map_err(|e| Failure {
         code: match e {

@@ -145,7 +145,7 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
     let held = if manifest_path.exists() {
         let held = read_shard(&dir).map_err(|e| Failure {
             code: 2,
-            msg: format!("{e} (use another --out)"),
+            msg: format!("{e} (mend or remove that file to resume, or use another --out)"),
         })?;
         if held.manifest.sweep_hash != points.sweep_hash || held.manifest.shard != shard {
             return Err(Failure {

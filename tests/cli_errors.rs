@@ -868,6 +868,26 @@ fn a_kind_section_with_no_kind_or_two_names_the_kinds() {
         "pairs[0].law",
         "2 kinds given (constant, hyperbolic): name one kind (one of `hyperbolic`, `constant`",
     );
+    // A kind without fields is written as a string, and the message says so.
+    let mut v = base();
+    v["simulation"]["integrator"] = json!({});
+    rejected(
+        "integrator_none",
+        v,
+        "simulation.integrator",
+        "as a string for a kind without fields (\"auto\"), else as an object's only key",
+    );
+    // One kind twice (a JSON object keeps one of a repeated key).
+    let text = std::fs::read_to_string("problems/one_beam.json").unwrap();
+    let beam = base()["plant"]["one_beam"].to_string();
+    let twice = text.replacen(
+        "\"plant\": {",
+        &format!("\"plant\": {{\"one_beam\": {beam},"),
+        1,
+    );
+    let (code, err) = check_text("plant_twice", &twice);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("plant: `one_beam` given twice"), "{err}");
 }
 
 /// Overshoot and undershoot limits are fractions of the slew: above 1 is

@@ -1879,10 +1879,6 @@ pub fn run_design(
     Ok(result)
 }
 
-/// The cases a report reads by position: ids 1 to 5 in order (and 6, the
-/// robust design, exactly when the problem has one), an optimiser summary
-/// on the optimised ones, and per joint one law, one gear check and one
-/// set of metrics, every case with case 1's constraints.
 /// The cases a run writes, by id − 1: name and description.
 pub const CASES: [(&str, &str); 6] = [
     ("circular_lqr", "circular gears, LQR output feedback G₀"),
@@ -1893,6 +1889,10 @@ pub const CASES: [(&str, &str); 6] = [
     ("robust_design", "noncircular pairs and gains for mean + κ·std over the scenario set, every constraint on every scenario"),
 ];
 
+/// The cases a report reads by position: ids 1 to 5 in order (and 6, the
+/// robust design, exactly when the problem has one), an optimiser summary
+/// on the optimised ones, and per joint one law, one gear check and one
+/// set of metrics, every case with case 1's constraints.
 fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(), DesignError> {
     let bad = |m: String| Err(DesignError::BadResult(m));
     let ids: Vec<u8> = r.cases.iter().map(|c| c.id).collect();

@@ -276,8 +276,13 @@ fn select_basis(
                         .unwrap_or(own)
                 };
                 if basis[row] < n {
-                    used[basis[row]] = true;
-                    eliminate(&mut mrows, basis[row]);
+                    let c = basis[row];
+                    used[c] = true;
+                    // (Only on a pivot of some size: a tiny one would
+                    // scale the rows after it by its inverse.)
+                    if mrows[k][c].abs() > (piv_tol * rowmax).max(1e-14) {
+                        eliminate(&mut mrows, c);
+                    }
                 }
             }
         }

@@ -101,7 +101,56 @@ pub fn read_object<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, Fiel
 /// with an unknown kind in that place.
 fn one_kind_reason<T: serde::de::DeserializeOwned>(text: &str, path: &str) -> Option<String> {
     let mut root: serde_json::Value = serde_json::from_str(text).ok()?;
-    let mut at = &mut root;
+    let at = value_at(&mut root, path)?;
+    let keys: Vec<String> = at.as_object()?.keys().cloned().collect();
+    if keys.len() == 1 {
+        // serde_json's Value keeps one of a repeated key.
+        return Some(format!("`{}` given twice: name one kind once", keys[0]));
+    }
+    // The kinds, from the schema's refusal of an unknown one; and whether
+    // a kind without fields is written as a string here (`"dopri5"`).
+    const PROBE: &str = "\u{1}";
+    *at = serde_json::json!({ PROBE: null });
+    let refusal = |root: &serde_json::Value| match serde_path_to_error::deserialize::<_, T>(root) {
+        Err(e) if e.path().to_string() == path => Some(e.into_inner().to_string()),
+        _ => None,
+    };
+    let listed = refusal(&root).and_then(|m| m.split_once("expected ").map(|(_, k)| k.to_string()));
+    let names = listed
+        .as_deref()
+        .unwrap_or("")
+        .split('`')
+        .skip(1)
+        .step_by(2);
+    let as_string = names.into_iter().find(|name| {
+        let mut probe = root.clone();
+        if let Some(at) = value_at(&mut probe, path) {
+            *at = serde_json::Value::String(name.to_string());
+        }
+        refusal(&probe).is_none()
+    });
+    let kinds = listed
+        .as_ref()
+        .map(|k| format!(" ({k})"))
+        .unwrap_or_default();
+    let how = match as_string {
+        Some(k) => {
+            format!("as a string for a kind without fields (\"{k}\"), else as an object's only key")
+        }
+        None => "as the object's only key".to_string(),
+    };
+    Some(match keys.len() {
+        0 => format!("empty: name one kind{kinds} {how}"),
+        n => format!(
+            "{n} kinds given ({}): name one kind{kinds} {how}",
+            keys.join(", ")
+        ),
+    })
+}
+
+/// The value at a field path as errors write it (`pairs[0].law`).
+fn value_at<'a>(root: &'a mut serde_json::Value, path: &str) -> Option<&'a mut serde_json::Value> {
+    let mut at = root;
     for seg in path.split('.').filter(|s| !s.is_empty()) {
         let mut parts = seg.split('[');
         let key = parts.next()?;
@@ -112,27 +161,7 @@ fn one_kind_reason<T: serde::de::DeserializeOwned>(text: &str, path: &str) -> Op
             at = at.get_mut(ix.strip_suffix(']')?.parse::<usize>().ok()?)?;
         }
     }
-    let keys: Vec<String> = at.as_object()?.keys().cloned().collect();
-    const PROBE: &str = "\u{1}";
-    *at = serde_json::json!({ PROBE: null });
-    let kinds = match serde_path_to_error::deserialize::<_, T>(&root) {
-        Err(e) if e.path().to_string() == path => {
-            let m = e.into_inner().to_string();
-            m.split_once("expected ").map(|(_, k)| format!(" ({k})"))
-        }
-        _ => None,
-    }
-    .unwrap_or_default();
-    match keys.len() {
-        0 => Some(format!(
-            "empty: name one kind{kinds} as the object's only key"
-        )),
-        1 => None,
-        n => Some(format!(
-            "{n} kinds given ({}): name one kind{kinds} as the object's only key",
-            keys.join(", ")
-        )),
-    }
+    Some(at)
 }
 
 /// Every section of a file that the schema holds as an object is written
