@@ -808,6 +808,17 @@ pub fn merge(shards: Vec<ShardOutput>) -> Result<SweepResult, MergeError> {
                     hashes.len()
                 )));
             };
+            let sh = s.manifest.shard;
+            if !sh.owns(r.index) {
+                return Err(MergeError::Refused(format!(
+                    "{at}/point.json: point {} is not shard {}/{}'s (its points are i mod {} = {})",
+                    r.index,
+                    sh.k,
+                    sh.n,
+                    sh.n,
+                    sh.k - 1
+                )));
+            }
             let named = format!("p{:04}", r.index);
             if folder
                 .file_name()

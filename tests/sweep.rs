@@ -266,6 +266,13 @@ fn sharded_and_resumed_sweeps_equal_the_whole_one_and_merge_refuses_bad_sets() {
         err.contains("p0002/point.json: index 1 belongs in") && err.contains("points/p0001"),
         "{err}"
     );
+    let err = edited("foreign_point", &|p| {
+        copy_dir(&shard1.join("points/p0000"), &p.join("p0000"));
+    });
+    assert!(
+        err.contains("p0000/point.json: point 0 is not shard 2/2's (its points are i mod 2 = 1)"),
+        "{err}"
+    );
     let err = edited("dangling", &|p| {
         let rec = p.join("p0001/point.json");
         std::fs::remove_file(&rec).unwrap();
