@@ -196,6 +196,41 @@ fn a_negative_slew_designs_to_the_mirrored_optimum() {
     }
 }
 
+/// Convergence under mode refinement: with 0.5 % structural damping, 6
+/// modes design to within 5 % of 3 modes in every optimised case (seen:
+/// case 3 0.2 %, case 4 1.5 %, case 5 0.1 %; the higher modes' share of
+/// the tip is small). Undamped, 6 modes cost 3.3× in tip_ise: modes 4–6
+/// have no damping but what the gauges' feedback gives them, and the
+/// stability margin (0.05 /s) binds on them — the 3-mode design run on
+/// the 6-mode plant has −0.0086 /s — which is the problem as posed, not
+/// the model's error, so the comparison is made damped.
+#[test]
+fn a_damped_design_converges_under_mode_refinement() {
+    let damped = |modes: usize| {
+        move |v: &mut serde_json::Value| {
+            let b = &mut v["plant"]["one_beam"]["beam"];
+            b["modes"] = serde_json::json!(modes);
+            b["damping_ratios"] = serde_json::json!(vec![0.005; modes]);
+            let mut q = vec![1.0];
+            q.extend(vec![100.0; modes]);
+            q.extend(vec![1.0; modes + 1]);
+            v["control"]["lqr"]["q_diag"] = serde_json::json!(q);
+        }
+    };
+    let three = design_changed("modes3_damped", damped(3));
+    let six = design_changed("modes6_damped", damped(6));
+    for (a, b) in three.cases[2..5].iter().zip(&six.cases[2..5]) {
+        let rel = (b.objective - a.objective).abs() / a.objective;
+        assert!(
+            rel <= 0.05,
+            "case {}: 6 modes {:e} against 3 modes {:e} ({rel:e})",
+            a.id,
+            b.objective,
+            a.objective
+        );
+    }
+}
+
 /// The default choice of form (`peaks_then_ks`) runs the candidate peaks,
 /// and KS only for a case the peaks did not bring to a converged, verified
 /// optimum. On the tiny problem every case the peaks alone converge and
