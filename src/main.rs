@@ -137,9 +137,10 @@ enum Cmd {
     Sweep(sweep_cmd::SweepArgs),
     /// Merge shard folders of a sweep into sweep.json, sweep.md and figures.
     ///
-    /// Refuses shards of different sweeps, missing or duplicated points and
-    /// points computed from another problem. The output is the same bytes
-    /// however the sweep was sharded.
+    /// Refuses shards of different sweeps, missing or duplicated points,
+    /// points computed from another problem and points in a folder or
+    /// shard that is not theirs. The output is the same bytes however the
+    /// sweep was sharded.
     ///
     /// Example: slewgear merge /tmp/sw/shard-*-of-4 --out /tmp/sw
     Merge {
