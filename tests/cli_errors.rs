@@ -34,6 +34,14 @@ fn rejected(name: &str, v: Value, path: &str, reason: &str) {
     );
 }
 
+/// `base()` with one field changed passes `check`.
+fn accepted(name: &str, pointer: &str, new: Value) {
+    let mut v = base();
+    set(&mut v, pointer, new);
+    let (code, err) = check_text(name, &v.to_string());
+    assert_eq!(code, 0, "{name}: {err}");
+}
+
 fn set(v: &mut Value, pointer: &str, new: Value) {
     *v.pointer_mut(pointer)
         .unwrap_or_else(|| panic!("{pointer}")) = new;
@@ -777,10 +785,7 @@ fn a_slew_no_band_wrapped_pair_can_make_is_refused() {
         "the driven cam turns the slew (330.0°) plus the design margin at both ends (2 × 5.0°), 340.0°",
     );
     // 290° + 10° is exactly the limit: accepted.
-    let mut v = base();
-    set(&mut v, "/slew/joints/0/target", json!({"deg": 290.0}));
-    let (code, err) = check_text("slew290", &v.to_string());
-    assert_eq!(code, 0, "{err}");
+    accepted("slew290", "/slew/joints/0/target", json!({"deg": 290.0}));
 }
 
 #[test]
@@ -904,10 +909,11 @@ fn a_percentage_limit_is_refused() {
             "a fraction of the slew, at most 1 (0.05 for 5 %)",
         );
     }
-    let mut v = base();
-    set(&mut v, "/design/constraints/max_overshoot", json!(1.0));
-    let (code, err) = check_text("overshoot_1", &v.to_string());
-    assert_eq!(code, 0, "{err}");
+    accepted(
+        "overshoot_1",
+        "/design/constraints/max_overshoot",
+        json!(1.0),
+    );
 }
 
 /// A beam a tenth of its length thick is not slender: the Euler–Bernoulli
@@ -923,10 +929,7 @@ fn a_block_is_no_beam() {
         "plant.one_beam.beam.thickness_m",
         "1 m for a 1 m beam: the model is a slender (Euler–Bernoulli) beam",
     );
-    let mut v = base();
-    set(&mut v, "/plant/one_beam/beam/thickness_m", json!(0.1));
-    let (code, err) = check_text("tenth", &v.to_string());
-    assert_eq!(code, 0, "{err}");
+    accepted("tenth", "/plant/one_beam/beam/thickness_m", json!(0.1));
 }
 
 /// A rule checked at both ends of a range says so once.

@@ -465,20 +465,22 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
             "{what}: {err}"
         );
     }
-    // The finished optimisations' count, past what any run counts.
-    let mut v = ck.clone();
-    v["iterations"] = Value::from(1u64 << 63);
-    v["checksum"] = Value::String(checkpoint_digest(&v));
-    let o = resume_from(&v, &case_dir("state"), stop + 2);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("iterations: 9223372036854775808"), "{err}");
-    // The run's wall time so far, past any run's.
-    let mut v = ck.clone();
-    v["seconds"] = Value::from(1e308);
-    v["checksum"] = Value::String(checkpoint_digest(&v));
-    let o = resume_from(&v, &case_dir("state"), stop + 2);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("seconds = 1e308"), "{err}");
+    // The checkpoint's own fields past what any run writes: the finished
+    // optimisations' count, and the run's wall time so far.
+    for (field, value, needle) in [
+        (
+            "iterations",
+            Value::from(1u64 << 63),
+            "iterations: 9223372036854775808",
+        ),
+        ("seconds", Value::from(1e308), "seconds = 1e308"),
+    ] {
+        let mut v = ck.clone();
+        v[field] = value;
+        v["checksum"] = Value::String(checkpoint_digest(&v));
+        let o = resume_from(&v, &case_dir("state"), stop + 2);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(needle), "{err}");
+    }
 }

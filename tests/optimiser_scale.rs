@@ -7,6 +7,9 @@
 //! the same and passed the KKT test at the start, far from the optimum.
 //! And one of GRG's basis: linearly dependent equality rows.
 
+mod common;
+
+use common::hs_third::hs055_rows;
 use slewgear::opt::{
     EvalError, Evaluation, Grg, GrgSettings, NlpProblem, OptResult, Sqp, SqpSettings, Status,
 };
@@ -332,20 +335,7 @@ fn a_row_that_sums_others_is_dependent_from_a_vertex() {
         hi: vec![1.0, INF, INF, 1.0, INF, INF],
         mg: 0,
         mh: 6,
-        eval: Box::new(move |x| {
-            eval(
-                f(x),
-                vec![],
-                vec![
-                    x[0] + 2.0 * x[1] + 5.0 * x[4] - 6.0,
-                    x[0] + x[1] + x[2] - 3.0,
-                    x[3] + x[4] + x[5] - 2.0,
-                    x[0] + x[3] - 1.0,
-                    x[1] + x[4] - 2.0,
-                    x[2] + x[5] - 2.0,
-                ],
-            )
-        }),
+        eval: Box::new(move |x| eval(f(x), vec![], hs055_rows(x))),
     };
     let (square, linear) = (hs055(|x| (x[0] - 0.5).powi(2)), hs055(|x| -x[0]));
     // t = 0 on HS055's segment x(t) = (t, (4+t)/3, (5−4t)/3, 1−t, (2−t)/3,
