@@ -346,7 +346,8 @@ fn a_finished_run_in_a_checkpoint_is_checked_against_its_problem() {
 /// A signed checkpoint whose optimiser state in progress breaks the
 /// solver's invariants is refused by name, not resumed: a negative
 /// inequality multiplier, a B that is not positive definite, a derivative
-/// base outside the bounds (each resumed before).
+/// base outside the bounds, values its point does not evaluate to (each
+/// resumed before).
 #[test]
 fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
     let f = fixture();
@@ -356,7 +357,7 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
         .and_then(|m| m.keys().next().cloned())
         .expect("a state in progress");
     type Edit = fn(&mut Value);
-    let edits: [(&str, Edit, &str); 16] = [
+    let edits: [(&str, Edit, &str); 18] = [
         (
             "negative multiplier",
             |s| s["lambda_g"][0] = Value::from(-1.0),
@@ -445,6 +446,18 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
             "futile checks past their limit",
             |s| s["futile_checks"] = Value::from(5),
             "futile_checks = 5: a run ends at 4",
+        ),
+        // Values the point does not evaluate to (each resumed before, and
+        // the run went on from them to another result).
+        (
+            "an edited objective",
+            |s| s["e"]["f"] = Value::from(0.5 * s["e"]["f"].as_f64().unwrap()),
+            "e.f = ",
+        ),
+        (
+            "an edited constraint value",
+            |s| s["e"]["g"][0] = Value::from(s["e"]["g"][0].as_f64().unwrap() + 0.25),
+            "e.g[0] = ",
         ),
         (
             "futile checks without the disagreements",

@@ -1055,6 +1055,7 @@ fn optimise_case(
     if let Some(s) = &resumed {
         s.validate(dp)
             .and_then(|()| s.fits(&run.opts.optimiser))
+            .and_then(|()| s.reproduces(dp))
             .map_err(|e| {
                 DesignError::BadCheckpoint(format!(
                     "{}: in_progress ({key}): {e}; remove it or run without --resume",

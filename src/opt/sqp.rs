@@ -162,6 +162,47 @@ impl SqpState {
         Ok(())
     }
 
+    /// Whether the state's point evaluates to the values it holds, as the
+    /// run would see them on going on (in the derivative context made
+    /// afresh at `base_x`, or on the point's own slew where x is the base):
+    /// f, every g and h within [`REPRODUCE_TOLERANCE`] relative. A state
+    /// whose checksum was made again after its values were edited (or
+    /// written by a build whose arithmetic differs) would go on to another
+    /// result than the run it claims to continue; this costs one or two
+    /// evaluations, not counted (the resumed run counts as the one that
+    /// was not interrupted). Call after [`SqpState::validate`].
+    pub fn reproduces<P: NlpProblem + ?Sized>(&self, p: &P) -> Result<(), String> {
+        let sp = Scaled {
+            inner: p,
+            scale: self.scale,
+        };
+        let e = match sp.derivative_context(&self.base_x) {
+            Some(ctx) if self.base_x != self.x => sp.evaluate_near(&ctx, &self.x),
+            _ => sp.evaluate(&self.x),
+        }
+        .map_err(|_| "x cannot be evaluated: the state is not one a run reached".to_string())?;
+        let off = |name: String, held: f64, fresh: f64| {
+            if (held - fresh).abs() <= REPRODUCE_TOLERANCE * held.abs().max(fresh.abs()).max(1e-300)
+            {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{name} = {}, but x evaluates to {}: the values were edited or made by another build",
+                    show(held),
+                    show(fresh)
+                ))
+            }
+        };
+        off("e.f".into(), self.e.f, e.f)?;
+        for (i, (a, b)) in self.e.g.iter().zip(&e.g).enumerate() {
+            off(format!("e.g[{i}]"), *a, *b)?;
+        }
+        for (i, (a, b)) in self.e.h.iter().zip(&e.h).enumerate() {
+            off(format!("e.h[{i}]"), *a, *b)?;
+        }
+        Ok(())
+    }
+
     /// Checks a state read from outside (a checkpoint) against the problem's
     /// sizes and the solver's invariants; the error names the field.
     pub fn validate<P: NlpProblem + ?Sized>(&self, p: &P) -> Result<(), String> {
@@ -1425,6 +1466,11 @@ const KEPT_MAX: u8 = 3;
 /// Relative distance to a bound within which a variable is on it (the
 /// direction QP's interior-point solution stops ~1e-12 short).
 const ON_BOUND: f64 = 1e-9;
+
+/// How far a checkpointed state's values may lie from its point's
+/// evaluation on resuming (relative): the same build evaluates the same
+/// point to the same bits; the margin covers a context made afresh.
+const REPRODUCE_TOLERANCE: f64 = 1e-9;
 
 /// The trust box's relative half-width below which no step is tried.
 const TRUST_MIN: f64 = 1e-12;
