@@ -165,7 +165,7 @@ impl SqpState {
     /// Whether the state's point evaluates to the values it holds, as the
     /// run would see them on going on (in the derivative context made
     /// afresh at `base_x`, or on the point's own slew where x is the base):
-    /// f, every g and h within [`REPRODUCE_TOLERANCE`] relative. A state
+    /// f, every g and h within 1e-9 relative (`REPRODUCE_TOLERANCE`). A state
     /// whose checksum was made again after its values were edited (or
     /// written by a build whose arithmetic differs) would go on to another
     /// result than the run it claims to continue; this costs one or two
