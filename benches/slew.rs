@@ -105,16 +105,29 @@ fn bench_slew(c: &mut Criterion) {
     // A replay of the recorded steps, and what a design run's difference
     // columns run: the replay that also reads the windowed maxima at the
     // base run's candidate peaks.
+    // The last is what a design run's difference columns run since session
+    // 27: the same replay without the motion signals (the objective weighs
+    // no motion peak).
     let probes = [base.joint.windows.probes.clone()];
-    for (name, probes) in [
-        ("noncircular_3_modes_replay", None),
-        ("noncircular_3_modes_replay_probes", Some(&probes[..])),
+    for (name, probes, without_motion) in [
+        ("noncircular_3_modes_replay", None, false),
+        (
+            "noncircular_3_modes_replay_probes",
+            Some(&probes[..]),
+            false,
+        ),
+        (
+            "noncircular_3_modes_scoring_replay",
+            Some(&probes[..]),
+            true,
+        ),
     ] {
         group.bench_function(name, |b| {
             b.iter(|| {
                 let opts = RunOptions {
                     replay: Some(&trace.steps),
                     probes,
+                    without_motion,
                     ..RunOptions::default()
                 };
                 black_box(s.simulate(&s.noncircular, &g, opts).unwrap())

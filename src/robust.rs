@@ -170,7 +170,7 @@ fn evaluate_design(
         None,
         TimeMaxima::Peaks,
         settings,
-        false,
+        crate::design::problem::Record::Metrics,
     )
     .map_err(|e| e.to_string())
 }

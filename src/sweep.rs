@@ -1085,7 +1085,7 @@ fn reproduce(study: &crate::study::Study, cases: &[CaseRecord]) -> Result<(), St
                 None,
                 problem::TimeMaxima::Peaks,
                 Some(&verify),
-                true,
+                crate::design::problem::Record::Histories,
             )
             .map_err(|e| format!("{at}: its verification slew fails with this build ({e})"))?;
         let objective = weighted_objective(&dp.weights, &pe.outcome.metrics);

@@ -118,3 +118,38 @@ fn replayed_derivatives_are_the_fresh_slews_for_every_integrator() {
         }
     }
 }
+
+/// The optimiser's slews sample the motion signals only for an objective
+/// that weighs one of their peaks: with `peak_current` in the objective
+/// the scoring evaluation is the full one to the bit (not NaN), and with
+/// `tip_ise` alone it gives the same f and g as the full one.
+#[test]
+fn scoring_slews_sample_what_the_objective_weighs() {
+    use slewgear::design::problem::Record;
+    use slewgear::problem::Metric;
+    let x0 = case4_optimum();
+    for weights in [
+        vec![(Metric::TipIse, 1.0)],
+        vec![(Metric::TipIse, 1.0), (Metric::PeakCurrent, 1e-4)],
+    ] {
+        let mut p = common::one_beam_problem();
+        if let Some(d) = p.design.as_mut() {
+            d.objective = weights.iter().copied().collect();
+        }
+        let study = Study::new(&p).unwrap();
+        let dp = SlewDesign::new(&study, GearVariables::Hyperbolic, 1.0).unwrap();
+        let (plant, g) = dp.point(&x0);
+        let form = TimeMaxima::Peaks;
+        let scoring = dp
+            .evaluate_with(&plant, &g, None, form, None, Record::Scoring)
+            .unwrap();
+        let full = dp
+            .evaluate_with(&plant, &g, None, form, None, Record::Metrics)
+            .unwrap();
+        assert_eq!(scoring.objective.to_bits(), full.objective.to_bits());
+        assert_eq!(scoring.rows, full.rows, "{weights:?}");
+        let current = scoring.outcome.metrics.joints[0].peak_current;
+        let motion = weights.iter().any(|(m, _)| m.needs_motion());
+        assert_eq!(current.is_nan(), !motion, "{weights:?}: {current}");
+    }
+}

@@ -400,7 +400,7 @@ fn the_robust_design_holds_on_every_scenario() {
             None,
             slewgear::problem::TimeMaxima::Peaks,
             Some(&verify),
-            false,
+            slewgear::design::problem::Record::Metrics,
         )
         .unwrap();
         for c in &pe.constraints {

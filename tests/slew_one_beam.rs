@@ -254,3 +254,54 @@ fn the_exponential_integrator_stays_accurate_on_a_stiff_loop() {
     assert!((a.joint.residual_tip - b.joint.residual_tip).abs() < 1e-4 * b.joint.tip_peak);
     assert!(((a.joint.tip_ise - b.joint.tip_ise) / b.joint.tip_ise).abs() < 1e-5);
 }
+
+/// A scoring slew that leaves out the motion signals (`without_motion`:
+/// no rate row, acceleration, ratio or voltage per sample) gives every
+/// other metric to the bit — the windowed maxima and their candidate
+/// peaks too, which the optimiser reads — with the rate, voltage, current
+/// and torque peaks NaN; a run keeping a history samples them anyway.
+/// For each integrator (the exponential one maps its samples its own way).
+#[test]
+fn leaving_out_the_motion_signals_changes_no_other_metric() {
+    let s = common::one_beam_study();
+    let g = s.lqr.g0.clone();
+    for method in [Method::Dopri5, Method::Dop853, Method::Lawson5] {
+        let set = SimSettings::default().with_method(method);
+        let run = |without_motion: bool, history: bool| {
+            let opts = RunOptions {
+                without_motion,
+                history,
+                ..RunOptions::default()
+            };
+            slewgear::sim::simulate_one_beam(&s.noncircular, &g, &s.q_diag, s.r, &set, opts)
+                .unwrap()
+                .0
+        };
+        let (full, lean) = (run(false, false), run(true, false));
+        let j = &lean.joint;
+        for (name, v) in [
+            ("peak_rate", j.peak_rate),
+            ("peak_voltage", j.peak_voltage),
+            ("peak_current", j.peak_current),
+            ("peak_torque", j.peak_torque),
+        ] {
+            assert!(v.is_nan(), "{method:?}: {name} = {v} without motion");
+        }
+        let mut filled = lean.joint.clone();
+        filled.peak_rate = full.joint.peak_rate;
+        filled.peak_voltage = full.joint.peak_voltage;
+        filled.peak_current = full.joint.peak_current;
+        filled.peak_torque = full.joint.peak_torque;
+        assert_eq!(filled, full.joint, "{method:?}");
+        assert_eq!(
+            lean.quadratic_index.to_bits(),
+            full.quadratic_index.to_bits()
+        );
+        assert_eq!(
+            (lean.steps, lean.evaluations),
+            (full.steps, full.evaluations)
+        );
+        let with_history = run(true, true);
+        assert_eq!(with_history.joint, full.joint, "{method:?}: a history run");
+    }
+}

@@ -7,7 +7,7 @@
 //! within [`SCORING_ACCURACY`] of the reference is kept; if none is, the
 //! most accurate one.
 
-use super::problem::{evaluate_point, PointEvaluation};
+use super::problem::{evaluate_point, PointEvaluation, Record};
 use crate::problem::{ConstraintSpec, IntegratorSpec, TimeMaxima};
 use crate::sim::integrator::Method;
 use crate::sim::SimSettings;
@@ -106,7 +106,7 @@ pub fn choose(
             None,
             TimeMaxima::Peaks,
             Some(s),
-            false,
+            Record::Scoring,
         )
     };
     let refs = probes

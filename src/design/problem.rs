@@ -335,6 +335,20 @@ fn row_counts(base: &Plant, form: TimeMaxima) -> Vec<usize> {
     rows
 }
 
+/// What a point's slew keeps beyond the optimiser's values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Record {
+    /// What the objective and the constraints read (the optimiser's
+    /// slews): the motion signals are sampled only where the objective
+    /// weighs one of their peaks ([`Metric::needs_motion`]); the peaks
+    /// left out are NaN.
+    Scoring,
+    /// Every metric (verification, reports, studies).
+    Metrics,
+    /// Every metric and the time histories.
+    Histories,
+}
+
 /// The weighted objective of a slew's metrics (unnormalised): per-joint
 /// metrics are summed over the joints (links), MODEL.md §7.
 pub fn weighted_objective(weights: &BTreeMap<Metric, f64>, m: &Metrics) -> f64 {
@@ -577,7 +591,14 @@ impl<'a> SlewDesign<'a> {
         g: &DMatrix<f64>,
         replay: Option<&Frozen>,
     ) -> Result<PointEvaluation, EvalError> {
-        self.evaluate_with(plant, g, replay, self.form, Some(&self.scoring), false)
+        self.evaluate_with(
+            plant,
+            g,
+            replay,
+            self.form,
+            Some(&self.scoring),
+            Record::Scoring,
+        )
     }
 
     /// Evaluation of a point in `form` at `settings` (None: the study's):
@@ -590,7 +611,7 @@ impl<'a> SlewDesign<'a> {
         replay: Option<&Frozen>,
         form: TimeMaxima,
         settings: Option<&SimSettings>,
-        history: bool,
+        record: Record,
     ) -> Result<PointEvaluation, EvalError> {
         let nominal = evaluate_point(
             self.study,
@@ -602,7 +623,7 @@ impl<'a> SlewDesign<'a> {
             replay,
             form,
             settings,
-            history,
+            record,
         )?;
         if self.scenarios.is_empty() {
             return Ok(nominal);
@@ -620,7 +641,11 @@ impl<'a> SlewDesign<'a> {
                 replay.and_then(|r| r.scenarios.get(k)),
                 form,
                 settings,
-                false,
+                // The histories are the nominal plant's.
+                match record {
+                    Record::Histories => Record::Metrics,
+                    other => other,
+                },
             )
             .map_err(|e| EvalError(format!("scenario {}: {}", k + 1, e.0)))?;
             each.push(pe);
@@ -690,7 +715,7 @@ pub fn evaluate_point(
     replay: Option<&Frozen>,
     form: TimeMaxima,
     settings: Option<&SimSettings>,
-    history: bool,
+    record: Record,
 ) -> Result<PointEvaluation, EvalError> {
     let gears = plant.gears();
     for gear in &gears {
@@ -736,8 +761,9 @@ pub fn evaluate_point(
         replay: replay.map(|r| &r.plan),
         probes: replay.map(|r| r.probes.as_slice()),
         record_steps: replay.is_none(),
-        history,
+        history: record == Record::Histories,
         step_states: false,
+        without_motion: record == Record::Scoring && !weights.keys().any(|m| m.needs_motion()),
     };
     let outcome = study
         .run(plant, g, opts, settings)

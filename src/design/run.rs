@@ -3,7 +3,8 @@
 //! tolerance, and the result written atomically.
 
 use super::problem::{
-    weighted_objective, ConstraintName, ConstraintValue, GearVariables, PointEvaluation, SlewDesign,
+    weighted_objective, ConstraintName, ConstraintValue, GearVariables, PointEvaluation, Record,
+    SlewDesign,
 };
 use crate::fsutil::write_atomic;
 use crate::gear::{GearReport, Law};
@@ -1272,7 +1273,14 @@ fn verify_point(
     verify: &SimSettings,
 ) -> Result<PointEvaluation, crate::opt::EvalError> {
     let (plant, g) = dp.point(x);
-    dp.evaluate_with(&plant, &g, None, TimeMaxima::Peaks, Some(verify), false)
+    dp.evaluate_with(
+        &plant,
+        &g,
+        None,
+        TimeMaxima::Peaks,
+        Some(verify),
+        Record::Metrics,
+    )
 }
 
 /// The problem's choice of form for the time maxima (the candidate peaks
@@ -1560,7 +1568,14 @@ fn verify_case(
     // Cases 1–5 on the nominal plant; case 6 on its whole scenario set
     // (constraints at their worst scenario, metrics of the nominal plant).
     let pe: PointEvaluation = dp
-        .evaluate_with(plant, g, None, TimeMaxima::Peaks, Some(verify), true)
+        .evaluate_with(
+            plant,
+            g,
+            None,
+            TimeMaxima::Peaks,
+            Some(verify),
+            Record::Histories,
+        )
         .map_err(|e| DesignError::Failed(format!("case {id} verification: {e}")))?;
     let scenarios = pe.spread.map(|(mean, std)| ScenarioSummary {
         count: 1 + dp.scenarios.len(),
@@ -2336,7 +2351,14 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
             plant = plant.with_shaper(shaper.clone());
         }
         let pe = dp
-            .evaluate_with(&plant, &g, None, TimeMaxima::Peaks, Some(&verify), true)
+            .evaluate_with(
+                &plant,
+                &g,
+                None,
+                TimeMaxima::Peaks,
+                Some(&verify),
+                Record::Histories,
+            )
             .map_err(|e| {
                 DesignError::BadResult(format!(
                     "cases[{i}]: its verification slew fails with this build ({e})"

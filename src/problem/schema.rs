@@ -647,6 +647,16 @@ pub enum Metric {
 }
 
 impl Metric {
+    /// Whether the metric is a peak of a motion signal (voltage, current,
+    /// torque), which a slew samples only when asked (the others come from
+    /// the positions and the integrals).
+    pub fn needs_motion(self) -> bool {
+        matches!(
+            self,
+            Metric::PeakCurrent | Metric::PeakTorque | Metric::PeakVoltage
+        )
+    }
+
     /// Every metric, in order.
     pub const ALL: [Metric; 11] = [
         Metric::ElectricalEnergy,

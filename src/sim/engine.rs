@@ -183,6 +183,24 @@ fn samples<S: Structure<D, J>, const D: usize, const J: usize>(
     })
 }
 
+/// Every joint's position signals at a state (θ and the tip; the motion
+/// signals NaN, see `RunOptions::without_motion`).
+#[inline]
+fn positions<S: Structure<D, J>, const D: usize, const J: usize>(
+    s: &S,
+    xi: &SVector<f64, D>,
+) -> [JointSample; J] {
+    let tips = s.tip_rows();
+    std::array::from_fn(|j| JointSample {
+        theta: xi[j],
+        rate: f64::NAN,
+        tip: tips[j].dot(xi),
+        ea: f64::NAN,
+        current: f64::NAN,
+        torque: f64::NAN,
+    })
+}
+
 /// Integrates one slew of `structure` (M must be 2D and N 2D + 4J + 1)
 /// from rest at the start, or from `init` ([ξ; ξ̇]) when given.
 pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, const N: usize>(
@@ -198,8 +216,9 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
     let mut dp = integrator_settings::<D, N>(settings);
     let horizon = slew.horizon;
     let t_req = slew.required_time.min(horizon);
+    let motion = !opts.without_motion || opts.history;
     let mut accs: [JointAccumulator; J] = std::array::from_fn(|j| {
-        JointAccumulator::new(
+        let a = JointAccumulator::new(
             slew.start[j],
             slew.target[j],
             t_req,
@@ -207,7 +226,12 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
             slew.joint_ranges[j],
             opts.probes.and_then(|p| p.get(j)),
             opts.ks.and_then(|k| k.get(j)),
-        )
+        );
+        if motion {
+            a
+        } else {
+            a.without_motion()
+        }
     });
     let mut y0 = SVector::<f64, N>::zeros();
     match init {
@@ -242,8 +266,12 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
     structure.set_reference(slew.reference(0.0));
     {
         let (xi, v) = split::<D, N>(&y0);
-        let (a0, ..) = structure.accelerations(&xi, &v);
-        let s = samples(structure, &xi, &v, std::array::from_fn(|j| a0[j]));
+        let s = if motion {
+            let (a0, ..) = structure.accelerations(&xi, &v);
+            samples(structure, &xi, &v, std::array::from_fn(|j| a0[j]))
+        } else {
+            positions(structure, &xi)
+        };
         for j in 0..J {
             accs[j].push(0.0, &s[j]);
         }
@@ -256,16 +284,24 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
         let ns = st.samples(ns);
         for k in 1..=ns {
             let th = k as f64 / ns as f64;
-            let (xi, v, acc) = if st.is_exponential() {
+            let (xi, s) = if st.is_exponential() {
                 let (y, acc) = st.sample::<M, J>(th, D);
                 let (xi, v) = split::<D, M>(&y);
-                (xi, v, std::array::from_fn(|j| acc[j]))
-            } else {
+                let s = if motion {
+                    samples(structure, &xi, &v, std::array::from_fn(|j| acc[j]))
+                } else {
+                    positions(structure, &xi)
+                };
+                (xi, s)
+            } else if motion {
                 let xi = st.state_rows::<D>(th, 0);
                 let v = st.state_rows::<D>(th, D);
-                (xi, v, std::array::from_fn(|j| st.derivative_at(th, D + j)))
+                let acc = std::array::from_fn(|j| st.derivative_at(th, D + j));
+                (xi, samples(structure, &xi, &v, acc))
+            } else {
+                let xi = st.state_rows::<D>(th, 0);
+                (xi, positions(structure, &xi))
             };
-            let s = samples(structure, &xi, &v, acc);
             let t = st.t0 + th * st.h;
             for j in 0..J {
                 accs[j].push(t, &s[j]);

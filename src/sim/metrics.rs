@@ -482,6 +482,9 @@ pub struct JointAccumulator {
     w_theta_lo: WindowedPeak,
     /// Samples pushed so far (the windows' sample numbers).
     samples: u64,
+    /// Whether the motion signals (rate, voltage, current, torque) are
+    /// sampled; their peaks are NaN where not.
+    motion: bool,
     last_out_of_band: Option<f64>,
     prev: Option<(f64, f64)>,
     exit: Option<f64>,
@@ -539,11 +542,19 @@ impl JointAccumulator {
             w_theta_hi: windowed(whole, probes.map(|p| &p.theta_max), ks.map(|k| k.theta_max)),
             w_theta_lo: windowed(whole, probes.map(|p| &p.theta_min), ks.map(|k| k.theta_min)),
             samples: 0,
+            motion: true,
             last_out_of_band: None,
             prev: None,
             exit: None,
             final_theta: start,
         }
+    }
+
+    /// This accumulator with the motion signals left out (see
+    /// `RunOptions::without_motion`).
+    pub fn without_motion(mut self) -> Self {
+        self.motion = false;
+        self
     }
 
     #[inline]
@@ -556,11 +567,13 @@ impl JointAccumulator {
         self.w_over.push(t, over, k);
         self.w_theta_hi.push(t, s.theta, k);
         self.w_theta_lo.push(t, -s.theta, k);
-        self.rate.push(t, s.rate.abs());
+        if self.motion {
+            self.rate.push(t, s.rate.abs());
+            self.volt.push(t, s.ea.abs());
+            self.current.push(t, s.current.abs());
+            self.torque.push(t, s.torque.abs());
+        }
         self.tip.push(t, s.tip.abs());
-        self.volt.push(t, s.ea.abs());
-        self.current.push(t, s.current.abs());
-        self.torque.push(t, s.torque.abs());
         self.theta_hi.push(t, s.theta);
         self.theta_lo.push(t, -s.theta);
         if t >= self.t_req {
@@ -615,6 +628,7 @@ impl JointAccumulator {
         settled_at_end: bool,
     ) -> JointMetrics {
         let _ = self.start;
+        let motion = |p: &PeakTracker| if self.motion { p.max } else { f64::NAN };
         JointMetrics {
             final_error: (self.final_theta - self.target).abs(),
             settle_band_error: self.band_late.max,
@@ -625,15 +639,15 @@ impl JointAccumulator {
                 None
             },
             overshoot: self.over.max.max(0.0),
-            peak_rate: self.rate.max,
+            peak_rate: motion(&self.rate),
             tip_peak: self.tip.max,
             tip_rms: (tip_ise / horizon).sqrt(),
             tip_ise,
             residual_tip: self.tip_late.max,
-            peak_voltage: self.volt.max,
-            peak_current: self.current.max,
+            peak_voltage: motion(&self.volt),
+            peak_current: motion(&self.current),
             electrical_energy: energy,
-            peak_torque: self.torque.max,
+            peak_torque: motion(&self.torque),
             motor_angle_final: motor,
             driver_angle_final: driver,
             gear_range_exit: self.exit,

@@ -225,6 +225,14 @@ pub struct RunOptions<'a> {
     /// Per joint, the KS sharpness of the windowed signals: the windows
     /// then report KS values (see [`super::metrics::WindowedPeak::new_ks`]).
     pub ks: Option<&'a [super::metrics::JointKs]>,
+    /// Sample only what the positions give — θ and the tip, which every
+    /// windowed maximum, the settling and the tip's peaks read — and leave
+    /// out the motion signals (rate, voltage, current, torque: a rate row,
+    /// an acceleration, a ratio and a voltage per sample): their peaks come
+    /// out NaN. For scoring slews whose objective weighs none of them
+    /// (`Metric::needs_motion`); a run that keeps a history samples
+    /// everything. The other metrics are the same to the bit.
+    pub without_motion: bool,
 }
 
 /// What a run returns besides the metrics.
