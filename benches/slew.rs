@@ -9,7 +9,7 @@ use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use slewgear::problem::{self, PlantSpec};
 use slewgear::sim::integrator::Method;
-use slewgear::sim::two_beam::simulate_two_beam;
+use slewgear::sim::two_beam::{simulate_two_beam, simulate_two_beam_with};
 use slewgear::sim::{simulate_one_beam, RunOptions, SimSettings};
 use slewgear::study::OneBeamStudy;
 use std::hint::black_box;
@@ -153,6 +153,21 @@ fn bench_slew(c: &mut Criterion) {
             },
         );
     }
+    // What a design run's slews are (two_beam's objective weighs no motion
+    // peak): lawson5 without the motion signals.
+    let set = with(&s2.settings, Method::Lawson5, 1e-7);
+    g2.bench_function("noncircular_3_plus_3_modes_lawson5_scoring", |b| {
+        let opts = RunOptions {
+            without_motion: true,
+            ..RunOptions::default()
+        };
+        b.iter(|| {
+            black_box(
+                simulate_two_beam_with(&s2.noncircular, &s2.lqr.g0, &s2.q_diag, s2.r, &set, opts)
+                    .unwrap(),
+            )
+        })
+    });
     g2.finish();
 }
 

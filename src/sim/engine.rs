@@ -284,23 +284,21 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
         let ns = st.samples(ns);
         for k in 1..=ns {
             let th = k as f64 / ns as f64;
-            let (xi, s) = if st.is_exponential() {
+            // (An exponential step's rows are the same to the bit whether
+            // mapped with its rates or without.)
+            let (xi, s) = if !motion {
+                let xi = st.state_rows::<D>(th, 0);
+                (xi, positions(structure, &xi))
+            } else if st.is_exponential() {
                 let (y, acc) = st.sample::<M, J>(th, D);
                 let (xi, v) = split::<D, M>(&y);
-                let s = if motion {
-                    samples(structure, &xi, &v, std::array::from_fn(|j| acc[j]))
-                } else {
-                    positions(structure, &xi)
-                };
-                (xi, s)
-            } else if motion {
+                let acc = std::array::from_fn(|j| acc[j]);
+                (xi, samples(structure, &xi, &v, acc))
+            } else {
                 let xi = st.state_rows::<D>(th, 0);
                 let v = st.state_rows::<D>(th, D);
                 let acc = std::array::from_fn(|j| st.derivative_at(th, D + j));
                 (xi, samples(structure, &xi, &v, acc))
-            } else {
-                let xi = st.state_rows::<D>(th, 0);
-                (xi, positions(structure, &xi))
             };
             let t = st.t0 + th * st.h;
             for j in 0..J {
