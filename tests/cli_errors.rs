@@ -845,8 +845,33 @@ fn a_kind_section_with_no_kind_or_two_names_the_kinds() {
         "plant_none",
         v,
         "plant",
-        "empty: name one kind (`one_beam` or `two_beam`)",
+        "empty: name one kind (`one_beam` or `two_beam`) as the object's only key",
     );
+    // The kinds are asked of the section alone: an error in a section read
+    // before it (`control`, `design` sort first) hid them, and a kind with
+    // fields was advised as a string (`"one_beam"`, which the schema
+    // refuses inside the kind, not at `plant`).
+    for (pointer, bad) in [
+        ("/control/lqr/q_diag", json!("x")),
+        ("/design/objective", json!({"tip_ise": "a"})),
+    ] {
+        let mut v = base();
+        set(&mut v, pointer, bad);
+        // The plant first in the text, as in the shipped files (serde
+        // reports the first error it reads).
+        let rest = v.as_object_mut().unwrap();
+        rest.remove("plant");
+        let rest = Value::Object(rest.clone()).to_string();
+        let text = format!("{{\"plant\": {{}}, {}", &rest[1..]);
+        let (code, err) = check_text("plant_none_beside", &text);
+        assert_eq!(code, 2, "{err}");
+        assert!(
+            err.contains(
+                "plant: empty: name one kind (`one_beam` or `two_beam`) as the object's only key"
+            ),
+            "{pointer}: {err}"
+        );
+    }
     let mut v = base();
     let beam = v["plant"]["one_beam"].clone();
     set(

@@ -97,10 +97,14 @@ pub fn read_object<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, Fiel
 /// A section that names one kind by its only key (`"plant": {"one_beam":
 /// …}`, a pair's `law`) but holds none or several: serde says only
 /// "expected value" at the closing brace or the second key. The kinds
-/// there are are asked of the schema itself, by reading the file again
-/// with an unknown kind in that place.
+/// there are are asked of the schema itself, by reading the section again
+/// with an unknown kind in that place — alone in a document pruned to its
+/// path ([`pruned_to`]), so that an error elsewhere in the file (read
+/// first: a section sorts before it) does not hide the answer.
 fn one_kind_reason<T: serde::de::DeserializeOwned>(text: &str, path: &str) -> Option<String> {
-    let mut root: serde_json::Value = serde_json::from_str(text).ok()?;
+    let root: serde_json::Value = serde_json::from_str(text).ok()?;
+    let (mut root, path) = pruned_to(&root, path)?;
+    let path = path.as_str();
     let at = value_at(&mut root, path)?;
     let keys: Vec<String> = at.as_object()?.keys().cloned().collect();
     if keys.len() == 1 {
@@ -111,11 +115,18 @@ fn one_kind_reason<T: serde::de::DeserializeOwned>(text: &str, path: &str) -> Op
     // a kind without fields is written as a string here (`"dopri5"`).
     const PROBE: &str = "\u{1}";
     *at = serde_json::json!({ PROBE: null });
+    // The error a document gives at the section or inside it (the pruned
+    // document's missing fields are reported at its top, after the
+    // section is read).
     let refusal = |root: &serde_json::Value| match serde_path_to_error::deserialize::<_, T>(root) {
-        Err(e) if e.path().to_string() == path => Some(e.into_inner().to_string()),
+        Err(e) if within(&e.path().to_string(), path) => {
+            Some((e.path().to_string(), e.into_inner().to_string()))
+        }
         _ => None,
     };
-    let listed = refusal(&root).and_then(|m| m.split_once("expected ").map(|(_, k)| k.to_string()));
+    let listed = refusal(&root)
+        .filter(|(at, _)| at == path)
+        .and_then(|(_, m)| m.split_once("expected ").map(|(_, k)| k.to_string()));
     let names = listed
         .as_deref()
         .unwrap_or("")
@@ -146,6 +157,58 @@ fn one_kind_reason<T: serde::de::DeserializeOwned>(text: &str, path: &str) -> Op
             keys.join(", ")
         ),
     })
+}
+
+/// Whether an error's field path is `path` or inside it.
+fn within(at: &str, path: &str) -> bool {
+    at == path
+        || at
+            .strip_prefix(path)
+            .is_some_and(|rest| rest.starts_with('.') || rest.starts_with('['))
+}
+
+/// The document cut down to the chain of fields that leads to `path`: at
+/// each level only the key on the way, and an array only its element on
+/// the way, moved to index 0 (so no other element is read first). Returns
+/// the document and the path in it (indices 0).
+fn pruned_to(root: &serde_json::Value, path: &str) -> Option<(serde_json::Value, String)> {
+    use serde_json::Value;
+    fn prune(v: &Value, steps: &[Step<'_>]) -> Option<Value> {
+        let Some((step, rest)) = steps.split_first() else {
+            return Some(v.clone());
+        };
+        match step {
+            Step::Key(k) => {
+                let inner = prune(v.get(*k)?, rest)?;
+                let mut m = serde_json::Map::new();
+                m.insert((*k).to_string(), inner);
+                Some(Value::Object(m))
+            }
+            Step::Index(i) => Some(Value::Array(vec![prune(v.get(*i)?, rest)?])),
+        }
+    }
+    enum Step<'a> {
+        Key(&'a str),
+        Index(usize),
+    }
+    let mut steps = Vec::new();
+    let mut out = String::new();
+    for seg in path.split('.').filter(|s| !s.is_empty()) {
+        let mut parts = seg.split('[');
+        let key = parts.next()?;
+        if !key.is_empty() {
+            steps.push(Step::Key(key));
+            if !out.is_empty() {
+                out.push('.');
+            }
+            out.push_str(key);
+        }
+        for ix in parts {
+            steps.push(Step::Index(ix.strip_suffix(']')?.parse().ok()?));
+            out.push_str("[0]");
+        }
+    }
+    Some((prune(root, &steps)?, out))
 }
 
 /// The value at a field path as errors write it (`pairs[0].law`).
