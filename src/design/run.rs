@@ -90,8 +90,8 @@ impl DesignOptions {
                 feasibility_tolerance: 1e-6,
                 initial_trust: 1.0,
                 min_penalty: 1.0,
-                // The scoring slews' step sequence is frozen within 0.1 of
-                // where it was made (scaled variables), so the last
+                // The scoring slews' step sequence is frozen within 0.5 of
+                // where it was made (relative, per variable), so the last
                 // iterations see one smooth function: a fresh sequence
                 // moves the maxima by ~1e-4 of their limits, more than the
                 // KKT tolerance.
