@@ -1,6 +1,7 @@
 //! The documents cannot drift from the code: every section the sources,
-//! the README and the tests cite exists in the project's MODEL.md, and every
-//! field of the problem schema appears in the README's problem-file
+//! the README, the engineering notes (NOTES.md) and the tests cite exists
+//! in the project's MODEL.md, and every field of the problem schema
+//! appears in the README's problem-file
 //! reference.
 
 use std::collections::BTreeSet;
@@ -53,7 +54,10 @@ fn every_cited_model_section_exists() {
         sections.contains("6") && sections.contains("7a"),
         "{sections:?}"
     );
-    let mut paths = vec![Path::new("README.md").to_path_buf()];
+    let mut paths = vec![
+        Path::new("README.md").to_path_buf(),
+        Path::new("NOTES.md").to_path_buf(),
+    ];
     for d in ["src", "tests", "benches"] {
         files(Path::new(d), &mut paths);
     }

@@ -105,7 +105,7 @@ impl DesignOptions {
             },
             // DOP853 at rtol 1e-10 with 8 dense samples per step: within
             // ~1e-7 of a converged reference on the one beam and ~5e-6 on
-            // the two beam (README, integrators), at the cost DOPRI5 had
+            // the two beam (NOTES.md, Speed), at the cost DOPRI5 had
             // at rtol 1e-9.
             verify: SimSettings {
                 integrator: crate::sim::integrator::Method::Dop853,
