@@ -321,11 +321,19 @@ fn cmd_check(files: &[PathBuf]) -> Result<(), Failure> {
     let mut failed: Vec<Failure> = Vec::new();
     for f in files {
         // A file every command would refuse is not ok: with a plant, the
-        // study is built too (models, LQR), as `simulate` and `design` do.
+        // study is built too (models, LQR), as `simulate` and `design` do,
+        // and G₀ must settle the loop where it is what runs (a design run's
+        // start, `simulate` without the problem's own gains).
         let study = |p: &ProblemSpec| match p.plant {
-            Some(_) => slewgear::study::Study::new(p)
-                .map(|_| ())
-                .map_err(|e| simulate_cmd::study_fail(f, e)),
+            Some(_) => {
+                let s =
+                    slewgear::study::Study::new(p).map_err(|e| simulate_cmd::study_fail(f, e))?;
+                let own_gains = p.control.as_ref().is_some_and(|c| c.gains.is_some());
+                if p.design.is_some() || !own_gains {
+                    s.check_g0().map_err(|e| simulate_cmd::study_fail(f, e))?;
+                }
+                Ok(())
+            }
             None => Ok(()),
         };
         match problem::load(f) {

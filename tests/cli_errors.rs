@@ -398,7 +398,13 @@ fn absurd_sizes_are_refused() {
             "tiny_rtol",
             "/simulation/rtol",
             json!(1e-300),
-            "must be in [1e-14, 0.1]",
+            "must be in [1e-14, 0.01]",
+        ),
+        (
+            "loose_rtol",
+            "/simulation/rtol",
+            json!(0.03),
+            "must be in [1e-14, 0.01]",
         ),
     ] {
         let mut v = base();
@@ -1128,8 +1134,9 @@ fn the_dwell_and_the_horizon_are_judged_as_written() {
     assert!(err.contains("slew.duration_s: 1e300 s is outside"), "{err}");
 }
 
-/// A million-entry array is refused by its length, and the listing stops
-/// after 50 errors with their count (it wrote a line per entry: 64 MB).
+/// A huge array is refused by its length alone (its 100 000 entries are
+/// not checked one by one), and a listing of many errors stops after 50
+/// with their count (it wrote a line per entry: 64 MB).
 #[test]
 fn a_flood_of_field_errors_is_cut_short() {
     let mut v = base();
@@ -1145,6 +1152,14 @@ fn a_flood_of_field_errors_is_cut_short() {
         "{}",
         &err[..err.len().min(2000)]
     );
+    assert!(err.lines().count() <= 3, "{} lines", err.lines().count());
+    // A table of 1000 points, each wrong twice (a ratio that is not
+    // positive, an angle that does not increase).
+    let mut v = base();
+    v["pairs"][0]["law"] = json!({"ratio_table": {"angle_unit": "rad",
+        "points": vec![[0.5, -1.0]; 1000]}});
+    let (code, err) = check_text("flood2", &serde_json::to_string(&v).unwrap());
+    assert_eq!(code, 2);
     assert!(err.lines().count() <= 53, "{} lines", err.lines().count());
     assert!(err.contains("more"), "{}", &err[..err.len().min(2000)]);
 }
@@ -1181,4 +1196,67 @@ fn design_boxes_without_a_design_are_refused() {
         "design.c2_bounds",
         "at the start is above",
     );
+}
+
+/// Inputs a probe found let through (nonsense results, or a parse that took
+/// hours), each refused with its field (session 28).
+#[test]
+fn inputs_that_ran_into_nonsense_or_for_hours_are_refused() {
+    // Knots 1e308 apart: the interpolation overflowed (simulate exited 1
+    // naming no file, gear printed NaN).
+    let mut v = base();
+    v["pairs"][0]["law"] = json!({"ratio_table": {"angle_unit": "rad",
+        "points": [[-1e308, 1.0], [1e308, 2.0]]}});
+    rejected(
+        "huge_table_knots",
+        v,
+        "pairs[0].law.ratio_table.points[0]",
+        "within ±100 rad",
+    );
+    // 100 000 gauges: the count is the error, before the repeat check
+    // compared every pair (17 s; 2 000 000 ran for hours).
+    let mut v = base();
+    v["plant"]["one_beam"]["sensors"]["gauge_positions_m"] = json!(vec![0.1; 100_000]);
+    let t = std::time::Instant::now();
+    rejected(
+        "many_gauges",
+        v,
+        "gauge_positions_m",
+        "100000 gauges: at most",
+    );
+    assert!(t.elapsed().as_secs_f64() < 10.0, "{:?}", t.elapsed());
+    let uncertain = || -> Value {
+        serde_json::from_str(&std::fs::read_to_string("problems/one_beam_uncertain.json").unwrap())
+            .unwrap()
+    };
+    // An index written as a field (`.0`) named the `[0]` parameter past the
+    // repeat check: robust listed both, and the other ratio lost its entry.
+    let mut v = uncertain();
+    assert_eq!(
+        v["uncertainty"][3]["path"],
+        json!("plant.one_beam.beam.damping_ratios[1]")
+    );
+    v["uncertainty"][3]["path"] = json!("plant.one_beam.beam.damping_ratios.0");
+    rejected(
+        "index_as_field",
+        v,
+        "uncertainty[3].path",
+        "names no number of this problem file",
+    );
+    let mut v = uncertain();
+    let one = v["uncertainty"][0].clone();
+    v["uncertainty"] = json!(vec![one; 20_000]);
+    rejected(
+        "many_uncertain",
+        v,
+        "uncertainty",
+        "20000 uncertain parameters: at most 256",
+    );
+    // A beam of 0.5 kg/m³ builds its LQR, but G₀ does not settle the loop:
+    // `simulate` and `design` refused it while `check` said ok.
+    let mut v = base();
+    set(&mut v, "/plant/one_beam/beam/density_kg_m3", json!(0.5));
+    let (code, err) = check_text("unsettled_g0", &v.to_string());
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("does not settle the loop"), "{err}");
 }

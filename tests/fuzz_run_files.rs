@@ -357,7 +357,7 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
         .and_then(|m| m.keys().next().cloned())
         .expect("a state in progress");
     type Edit = fn(&mut Value);
-    let edits: [(&str, Edit, &str); 18] = [
+    let edits: [(&str, Edit, &str); 20] = [
         (
             "negative multiplier",
             |s| s["lambda_g"][0] = Value::from(-1.0),
@@ -373,6 +373,22 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
                 }
             },
             "positive definite",
+        ),
+        // The QP's regularisation makes even a zero B factor (a re-signed
+        // one was resumed).
+        (
+            "a zero B",
+            |s| {
+                for v in s["b"][0].as_array_mut().unwrap().iter_mut() {
+                    *v = Value::from(0.0);
+                }
+            },
+            "b[0][0] = 0: a positive definite B has a positive diagonal",
+        ),
+        (
+            "a trust box of nothing",
+            |s| s["trust"] = Value::from(5e-324),
+            "trust = 5e-324: the box never shrinks below",
         ),
         (
             "base outside the bounds",

@@ -416,8 +416,14 @@ fn scaled_objectives_give_the_same_answer_and_honest_statuses() {
     // identical to iteration 3, then their line searches part by
     // round-off, and on this badly scaled problem whether it ends within
     // 200 iterations depends on the path (74, 150, over 200).
+    //
+    // SQP's HS106 converges in every scaling, but its rows of 1e6 make the
+    // optimum ill-conditioned: the three runs end 1e-4 apart in x along a
+    // valley over which f changes by 3e-8 of itself, so f is compared
+    // there (1e-7 relative, below what the KKT tolerance resolves).
     const DEGENERATE: [&str; 1] = ["HS046"];
     const PATH_DEPENDENT: [(&str, &str); 1] = [("grg", "HS106")];
+    const ILL_CONDITIONED: [(&str, &str); 1] = [("sqp", "HS106")];
     for (name, solve) in solvers() {
         for p in all_problems() {
             let base = solve(&p, &p.x0);
@@ -433,6 +439,16 @@ fn scaled_objectives_give_the_same_answer_and_honest_statuses() {
                     continue;
                 }
                 assert_eq!(r.status, base.status, "{name} {} ×{k}", p.name);
+                if ILL_CONDITIONED.contains(&(name, p.name)) {
+                    assert!(
+                        ((r.f / k - base.f) / base.f).abs() <= 1e-7,
+                        "{name} {} ×{k}: f {} vs {}",
+                        p.name,
+                        r.f / k,
+                        base.f
+                    );
+                    continue;
+                }
                 if DEGENERATE.contains(&p.name) {
                     assert!(
                         (r.f / k - base.f).abs() <= 1e-8,
@@ -794,18 +810,17 @@ fn the_third_sets_published_points_hold_their_optima() {
 ///   6e-10 of f (central differences), so both solvers stop at once at a
 ///   point that is first-order stationary to any difference's resolution
 ///   (f = 32.835; from (100, 12.5, 2) both reach f ≈ 1e-11).
-/// - HS106 (SQP): rows of size 1e6 with coefficients up to 1e4 and no row
-///   scaling; at iteration 4 the QP, at a feasible point, returns elastic
-///   variables of 3e-6 (its own round-off on rows of 1e6), the predicted
-///   decrease is negative, and the run ends `stalled` at a feasible point.
+/// - (HS106 with SQP was listed here until session 28, `stalled`: at a
+///   feasible point its direction QP, on rows of 1e6, came back worse than
+///   standing still; such a QP is now solved again in scaled variables,
+///   and the run converges to the true optimum, 7049.2480.)
 /// - HS108 (GRG): phase 1 ends at a degenerate point (x₉ = 0 where two
 ///   rows and a bound are active with parallel gradients); the
 ///   multipliers are of 1e7 and cancel, and GRG crawls to its iteration
 ///   limit (SQP solves it).
-const THIRD_SET_LIMITS: [(&str, &str, Status); 4] = [
+const THIRD_SET_LIMITS: [(&str, &str, Status); 3] = [
     ("sqp", "HS025", Status::Converged),
     ("grg", "HS025", Status::Converged),
-    ("sqp", "HS106", Status::Stalled),
     ("grg", "HS108", Status::MaxIterations),
 ];
 

@@ -239,6 +239,18 @@ fn damaged_edited_and_random_checkpoints_are_refused() {
         );
         assert!(stderr(&o).contains(why), "{name}: {}", stderr(&o));
     }
+    // A link whose target is gone is a checkpoint that cannot be read, not
+    // a run that never made one (it started afresh).
+    std::fs::remove_file(&ck).unwrap();
+    std::os::unix::fs::symlink(dir.join("gone.json"), &ck).unwrap();
+    let o = design(&prob, &out, &["--resume"]);
+    assert_eq!(o.status.code(), Some(2), "dangling: {}", stderr(&o));
+    assert!(
+        stderr(&o).contains("checkpoint.json: cannot read"),
+        "dangling: {}",
+        stderr(&o)
+    );
+    std::fs::remove_file(&ck).unwrap();
     // The intact checkpoint resumes to the end.
     std::fs::write(&ck, &good).unwrap();
     let o = design(&prob, &out, &["--resume"]);

@@ -635,3 +635,83 @@ fn a_remedy_is_tried_from_a_reopened_box() {
         }
     }
 }
+
+/// HS084's data (Hock & Schittkowski 1981): f and its three two-sided rows
+/// are bilinear in x₁ and x₂…x₅ with coefficients up to 9e6.
+const A084: [f64; 21] = [
+    -24345.0,
+    -8720288.849,
+    150512.5253,
+    -156.6950325,
+    476470.3222,
+    729482.8271,
+    -145421.402,
+    2931.1506,
+    -40.427932,
+    5106.192,
+    15711.36,
+    -155011.1084,
+    4360.53352,
+    12.9492344,
+    10236.884,
+    13176.786,
+    -326669.5104,
+    7390.68412,
+    -27.8986976,
+    16643.076,
+    30988.146,
+];
+
+fn hs084_row(x: &[f64], k: usize) -> f64 {
+    A084[k] * x[0]
+        + x[0] * (A084[k + 1] * x[1] + A084[k + 2] * x[2] + A084[k + 3] * x[3] + A084[k + 4] * x[4])
+}
+
+fn hs084() -> Hs {
+    Hs {
+        name: "HS084",
+        n: 5,
+        f: |x| {
+            -A084[0]
+                - x[0]
+                    * (A084[1] + A084[2] * x[1] + A084[3] * x[2] + A084[4] * x[3] + A084[5] * x[4])
+        },
+        g: |x| {
+            let (a, b, c) = (hs084_row(x, 6), hs084_row(x, 11), hs084_row(x, 16));
+            vec![-a, a - 294000.0, -b, b - 294000.0, -c, c - 277200.0]
+        },
+        mg: 6,
+        h: common::hs::none,
+        mh: 0,
+        lo: vec![0.0, 1.2, 20.0, 9.0, 6.5],
+        hi: vec![1000.0, 2.4, 60.0, 9.3, 7.0],
+        x0: vec![2.52, 2.0, 37.5, 9.25, 6.8],
+        fstar: -5280335.133,
+    }
+}
+
+/// A direction QP that Clarabel reports solved can still be answered
+/// worse than a point known to be feasible (d = 0 with the elastic
+/// variables at the violations): on HS084 (held out of every suite; rows
+/// with gradients of 1e5 and slacks of 3e5) its objective came out
+/// +7.5e-7 against 0, with duals on bounds that were not active, so the
+/// predicted reduction was negative, no trial was made, and SQP ended
+/// `stalled` after four iterations at f = −5.2422e6, 0.7 % above the
+/// optimum, whose KKT test it fails. Such a QP is now solved again in
+/// scaled variables. HS084 reaches its published optimum to 1e-7
+/// (relative; the data's digits), as a KKT point.
+#[test]
+fn a_direction_qp_worse_than_standing_still_is_solved_again() {
+    let p = hs084();
+    let r = Sqp::new(SqpSettings::default())
+        .unwrap()
+        .minimize(&p, &p.x0, &mut []);
+    assert_eq!(r.status, Status::Converged, "{r:?}");
+    assert!(
+        ((r.f - p.fstar) / p.fstar).abs() < 1e-7,
+        "f = {} against {}",
+        r.f,
+        p.fstar
+    );
+    common::hs::is_kkt_point(&p, &r).unwrap();
+}

@@ -729,7 +729,13 @@ impl Checkpoint {
     fn load(path: &Path, problem_hash: &str) -> Result<Option<Self>, DesignError> {
         let bytes = match crate::fsutil::read_input(path) {
             Ok(b) => b,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            // A link whose target is gone is a checkpoint that cannot be
+            // read, not a run that never made one.
+            Err(e)
+                if e.kind() == std::io::ErrorKind::NotFound && path.symlink_metadata().is_err() =>
+            {
+                return Ok(None)
+            }
             Err(e) => {
                 return Err(DesignError::BadCheckpoint(format!(
                     "{}: cannot read: {e}",

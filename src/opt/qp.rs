@@ -20,7 +20,7 @@ pub fn solve_qp(h: &[Vec<f64>], r: &[f64], a: &[Vec<f64>], b: &[f64]) -> QpSolut
 }
 
 /// [`solve_qp`], and where Clarabel cannot solve the QP as posed, once
-/// more in scaled variables (see `solve_equilibrated`); a QP solved as
+/// more in scaled variables (see [`solve_qp_equilibrated`]); a QP solved as
 /// posed is that answer. GRG's direction QP uses it, whose failure leaves
 /// a projected-gradient step. SQP's does not: a failed direction QP there
 /// resets B or raises the penalty, and a design run's restart of a stalled
@@ -31,7 +31,7 @@ pub fn solve_qp_rescued(h: &[Vec<f64>], r: &[f64], a: &[Vec<f64>], b: &[f64]) ->
     if first.solved {
         return first;
     }
-    solve_equilibrated(h, r, a, b).unwrap_or(first)
+    solve_qp_equilibrated(h, r, a, b).unwrap_or(first)
 }
 
 /// The QP in variables u = d/D, with D each variable's widest one-sided
@@ -40,7 +40,12 @@ pub fn solve_qp_rescued(h: &[Vec<f64>], r: &[f64], a: &[Vec<f64>], b: &[f64]) ->
 /// gradient entry. A trust box of 2e8 beside rows of width 1 (min −x−y on
 /// the band |x − y| ≤ 1, far out) left Clarabel with `InsufficientProgress`
 /// at every tolerance, and GRG fell back to a unit step there, forever.
-fn solve_equilibrated(h: &[Vec<f64>], r: &[f64], a: &[Vec<f64>], b: &[f64]) -> Option<QpSolution> {
+pub fn solve_qp_equilibrated(
+    h: &[Vec<f64>],
+    r: &[f64],
+    a: &[Vec<f64>],
+    b: &[f64],
+) -> Option<QpSolution> {
     let n = r.len();
     let mut dscale = vec![0.0f64; n];
     for (row, &bi) in a.iter().zip(b) {

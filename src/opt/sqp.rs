@@ -62,7 +62,7 @@
 
 use super::eval::Counted;
 use super::fd::estimate_noise;
-use super::qp::solve_qp;
+use super::qp::{solve_qp, solve_qp_equilibrated};
 use super::scaled::{choose_scale, gradient_scale, is_unbounded, kkt_growth, Scaled};
 use super::{
     max_violation, project, Evaluation, IterRecord, Jacobian, NlpProblem, Observer, OptResult,
@@ -152,6 +152,12 @@ impl SqpState {
     /// [`SqpState::validate`]: a trust box that never grows past its
     /// initial size.
     pub fn fits(&self, settings: &SqpSettings) -> Result<(), String> {
+        if !(self.trust >= TRUST_MIN) {
+            return Err(format!(
+                "trust = {}: the box never shrinks below {TRUST_MIN:e}",
+                show(self.trust)
+            ));
+        }
         if self.trust > settings.initial_trust {
             return Err(format!(
                 "trust = {}: the box never grows past its initial {}",
@@ -317,6 +323,14 @@ impl SqpState {
             return Err(format!("b is not symmetric (|B − Bᵀ| up to {asym:e})"));
         }
         let n = self.b.nrows();
+        // (The regularisation makes even B = 0 factor; no update or reset
+        // leaves a diagonal entry that is not positive.)
+        if let Some(i) = (0..n).find(|&i| !(self.b[(i, i)] > 0.0)) {
+            return Err(format!(
+                "b[{i}][{i}] = {}: a positive definite B has a positive diagonal",
+                show(self.b[(i, i)])
+            ));
+        }
         let reg = DMatrix::identity(n, n) * regularisation(&self.b);
         if ((&self.b + self.b.transpose()).scale(0.5) + reg)
             .cholesky()
@@ -1358,9 +1372,34 @@ impl Sqp {
             for v in &mut lin[n..] {
                 *v = rho;
             }
-            let qp = solve_qp(&h, &lin, &rows, &rhs);
+            let mut qp = solve_qp(&h, &lin, &rows, &rhs);
             if !qp.solved {
                 return None;
+            }
+            // A QP reported solved can be answered worse than standing
+            // still (d = 0, the elastic variables at the violations, always
+            // feasible): Clarabel's tolerances are relative, and rows of
+            // 1e5 beside slacks of 3e5 (HS084) left its objective at +7.5e-7
+            // against 0, duals on inactive bounds, and a negative predicted
+            // reduction that ended the run. Such a QP is solved again in
+            // scaled variables and the better answer kept.
+            let still = rho
+                * (kept.iter().map(|&i| gc[i].max(0.0)).sum::<f64>()
+                    + hc.iter().map(|v| v.abs()).sum::<f64>());
+            let objective = |u: &[f64]| {
+                let quad: f64 = (0..nv)
+                    .map(|i| u[i] * (0..nv).map(|k| h[i][k] * u[k]).sum::<f64>())
+                    .sum();
+                let linear: f64 = lin.iter().zip(u).map(|(a, b)| a * b).sum();
+                (0.5 * quad + linear, quad.abs() + linear.abs())
+            };
+            let (q, size) = objective(&qp.d);
+            if q > still + QP_ANSWER_SLACK * (size + still.abs()) {
+                if let Some(again) = solve_qp_equilibrated(&h, &lin, &rows, &rhs) {
+                    if objective(&again.d).0 < q {
+                        qp = again;
+                    }
+                }
             }
             let elastic: f64 = qp.d[n..].iter().map(|v| v.max(0.0)).sum();
             let mut lambda_g = vec![0.0; s.e.g.len()];
@@ -1488,6 +1527,13 @@ const REPRODUCE_TOLERANCE: f64 = 1e-9;
 
 /// The trust box's relative half-width below which no step is tried.
 const TRUST_MIN: f64 = 1e-12;
+
+/// How far (relative to the size of its terms) a direction QP's answer may
+/// exceed the objective of standing still before it is solved again:
+/// well above Clarabel's gap tolerance of 1e-12 (its fallback 1e-8 is
+/// absolute on a problem it scales itself), far below a genuine step's
+/// gain.
+const QP_ANSWER_SLACK: f64 = 1e-9;
 
 fn stall(viol: f64, tol: f64) -> Status {
     if viol <= tol {

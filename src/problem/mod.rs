@@ -565,12 +565,14 @@ pub fn validate(p: &ProblemSpec) -> Vec<FieldError> {
     }
     check_uncertainty(&mut c, p);
     let s = &p.simulation;
-    if !(1e-14..=0.1).contains(&s.rtol) {
+    if !(1e-14..=MAX_RTOL).contains(&s.rtol) {
         c.fail(
             "simulation.rtol",
             format!(
-                "must be in [1e-14, 0.1] (tighter is below round-off), got {}",
-                s.rtol
+                "must be in [1e-14, {MAX_RTOL}] (tighter is below round-off; looser lets the \
+                 step control lose the structure's modes: one_beam at 0.03 slewed its tip to \
+                 1.6 km), got {}",
+                show(s.rtol)
             ),
         );
     }
@@ -794,8 +796,16 @@ pub fn check_law(path: &str, law: &LawSpec, m: f64, span: Option<f64>) -> Vec<Fi
                 );
             }
             for (i, pt) in points.iter().enumerate() {
-                if !pt[0].is_finite() {
-                    c.fail(format!("{lp}[{i}]"), "angle must be finite");
+                if !(angle_unit.to_rad(pt[0]).abs() <= MAX_TABLE_ANGLE_RAD) {
+                    c.fail(
+                        format!("{lp}[{i}]"),
+                        format!(
+                            "angle must be finite and within ±{MAX_TABLE_ANGLE_RAD} rad (a cam \
+                             turns less than a revolution; knots 1e308 apart overflowed the \
+                             interpolation), got {}",
+                            show(pt[0])
+                        ),
+                    );
                 }
                 if !(pt[1].is_finite() && pt[1] > 0.0) {
                     c.fail(format!("{lp}[{i}]"), "ratio must be positive");
@@ -892,7 +902,12 @@ pub fn pointer(path: &str) -> Option<String> {
     let mut out = String::new();
     for part in path.split('.') {
         let (name, rest) = part.split_once('[').unwrap_or((part, ""));
-        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        // A field name, never an index: `a.0` would reach an array's
+        // element past the `a[0]` spelling every check compares.
+        if name.is_empty()
+            || name.starts_with(|c: char| c.is_ascii_digit())
+            || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        {
             return None;
         }
         out.push('/');
@@ -910,6 +925,18 @@ pub fn pointer(path: &str) -> Option<String> {
     }
     Some(out)
 }
+
+/// A ratio table's angles lie within ± this (rad).
+pub const MAX_TABLE_ANGLE_RAD: f64 = 100.0;
+
+/// The loosest relative tolerance a slew may be run at: DOPRI5 at 0.03
+/// lets one_beam's slew diverge (a tip peak of 1.6e3 m, a negative
+/// tip_ise), at 0.01 its metrics are within 0.1 % of rtol 1e-7's.
+pub const MAX_RTOL: f64 = 1e-2;
+
+/// At most this many uncertain parameters (a plant has a few dozen
+/// numbers; each duplicate check compares every pair).
+pub const MAX_UNCERTAIN: usize = 256;
 
 /// Scenario sets of 1 to this many samples: each costs a slew per
 /// evaluation of case 6.
@@ -956,11 +983,26 @@ fn check_uncertainty(c: &mut Checker, p: &ProblemSpec) {
     if p.uncertainty.is_empty() {
         return;
     }
+    if p.uncertainty.len() > MAX_UNCERTAIN {
+        c.fail(
+            "uncertainty",
+            format!(
+                "{} uncertain parameters: at most {MAX_UNCERTAIN} (a plant has far fewer numbers)",
+                p.uncertainty.len()
+            ),
+        );
+        return;
+    }
     let value = nominal_value(p);
+    let pointers: Vec<Option<String>> = p.uncertainty.iter().map(|u| pointer(&u.path)).collect();
     for (k, u) in p.uncertainty.iter().enumerate() {
         let at = format!("uncertainty[{k}]");
-        // The same parameter twice: the second would silently win.
-        if let Some(j) = p.uncertainty[..k].iter().position(|w| w.path == u.path) {
+        // The same parameter twice (in any spelling of its path): the second
+        // would silently win.
+        if let Some(j) = pointers[..k]
+            .iter()
+            .position(|w| w.is_some() && *w == pointers[k])
+        {
             c.fail(
                 format!("{at}.path"),
                 format!("`{}` is uncertain already (uncertainty[{j}])", u.path),
@@ -1136,6 +1178,8 @@ fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> us
         &format!("{path}.strain_gauge_v_per_strain"),
         s.strain_gauge_v_per_strain,
     );
+    // Too many gauges is the error: their positions are not checked (the
+    // repeat check compares every pair).
     let many = |c: &mut Checker, field: &str, n: usize| {
         if n > MAX_GAUGES {
             c.fail(
@@ -1146,10 +1190,13 @@ fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> us
                 ),
             );
         }
+        n > MAX_GAUGES
     };
     match (&s.gauge_positions_m, &s.gauge_positions_fraction) {
         (Some(x), None) => {
-            many(c, "gauge_positions_m", x.len());
+            if many(c, "gauge_positions_m", x.len()) {
+                return x.len();
+            }
             for (i, &xi) in x.iter().enumerate() {
                 if !(xi >= 0.0 && xi <= length) {
                     c.fail(
@@ -1168,7 +1215,9 @@ fn check_sensors(c: &mut Checker, path: &str, s: &SensorSpec, length: f64) -> us
             x.len()
         }
         (None, Some(f)) => {
-            many(c, "gauge_positions_fraction", f.len());
+            if many(c, "gauge_positions_fraction", f.len()) {
+                return f.len();
+            }
             for (i, &fi) in f.iter().enumerate() {
                 if !(0.0..=1.0).contains(&fi) {
                     c.fail(
