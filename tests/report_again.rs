@@ -186,6 +186,13 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     negative_price["cases"][2]["optimiser"]["constraint_multipliers"][0] = serde_json::json!(-1e6);
     let mut negative_time = good.clone();
     negative_time["timing"]["wall_seconds"] = serde_json::json!(-5.5);
+    // 1e308 s reached the console as 309 digits; an optimisation longer
+    // than the run that held it.
+    let mut endless_time = good.clone();
+    endless_time["timing"]["wall_seconds"] = serde_json::json!(1e308);
+    let mut inside_out_time = good.clone();
+    inside_out_time["timing"]["optimisation_seconds"] =
+        serde_json::json!(good["timing"]["wall_seconds"].as_f64().unwrap() + 1.0);
     // A case's name and description are the run's (the report prints
     // them), a count beyond any run's is named by its own field, and the
     // file is one object.
@@ -501,6 +508,16 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
                 "a negative wall time",
                 negative_time.to_string(),
                 "timing.wall_seconds",
+            ),
+            (
+                "a wall time of 1e308 s",
+                endless_time.to_string(),
+                "timing.wall_seconds: 1e308 is not a duration",
+            ),
+            (
+                "an optimisation longer than its run",
+                inside_out_time.to_string(),
+                "timing.optimisation_seconds",
             ),
             (
                 "fewer evaluations than iterations",

@@ -1949,12 +1949,22 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
         ("wall_seconds", r.timing.wall_seconds),
         ("optimisation_seconds", r.timing.optimisation_seconds),
     ] {
-        if !(v >= 0.0 && v.is_finite()) {
+        if !(0.0..=crate::opt::MAX_SECONDS).contains(&v) {
             return bad(format!(
-                "timing.{field}: {} is not a duration",
-                crate::num::show(v)
+                "timing.{field}: {} is not a duration (0 to {} s, as a checkpoint's)",
+                crate::num::show(v),
+                crate::num::show(crate::opt::MAX_SECONDS)
             ));
         }
+    }
+    // The optimisations run inside the run's wall time (a resumed run
+    // counts both in its segments alike).
+    if r.timing.optimisation_seconds > r.timing.wall_seconds {
+        return bad(format!(
+            "timing.optimisation_seconds: {} exceeds the run's wall_seconds {}",
+            crate::num::show(r.timing.optimisation_seconds),
+            crate::num::show(r.timing.wall_seconds)
+        ));
     }
     for (i, c) in r.cases.iter().enumerate() {
         // `converged` is a claim about the stored KKT residual and
