@@ -173,7 +173,9 @@ pub fn run(
         msg: e.to_string(),
     };
     let result_path = dir.join("result.json");
-    if resume && !dir.join("checkpoint.json").exists() && result_path.exists() {
+    // (A checkpoint link whose target is gone is not "no checkpoint": the
+    // resume reads it and refuses it.)
+    if resume && dir.join("checkpoint.json").symlink_metadata().is_err() && result_path.exists() {
         // Nothing to resume: the folder holds a finished run. Say whether it
         // is this problem's (then there is nothing to do) or another's.
         let done = slewgear::fsutil::read_input_text(&result_path)

@@ -383,7 +383,7 @@ fn an_optimiser_state_in_a_checkpoint_keeps_its_invariants() {
                     *v = Value::from(0.0);
                 }
             },
-            "b[0][0] = 0: a positive definite B has a positive diagonal",
+            "b has no positive diagonal entry",
         ),
         (
             "a trust box of nothing",

@@ -206,6 +206,15 @@ fn settings_are_validated_when_the_solver_is_built() {
             ..
         })
     ));
+    // A box that starts below the floor it never shrinks under: the run's
+    // first checkpoint would be refused on resume.
+    assert!(matches!(
+        SqpSettings::builder().initial_trust(1e-13).build(),
+        Err(SettingsError::BelowMinimum {
+            field: "initial_trust",
+            ..
+        })
+    ));
     let bad = GrgSettings {
         feasibility_tolerance: f64::NAN,
         ..GrgSettings::default()

@@ -157,7 +157,17 @@ pub enum SettingsError {
     ZeroLimit { field: &'static str },
     #[error("{field} must be below 1, got {value}")]
     NotBelowOne { field: &'static str, value: f64 },
+    #[error("{field} must be at least {min:e}, got {value:e}")]
+    BelowMinimum {
+        field: &'static str,
+        value: f64,
+        min: f64,
+    },
 }
+
+/// SQP's trust box never shrinks below this (relative to max(1, |xⱼ|)),
+/// nor starts there.
+pub const MIN_TRUST: f64 = 1e-12;
 
 fn positive(field: &'static str, value: f64) -> Result<(), SettingsError> {
     if value > 0.0 && value.is_finite() {
@@ -255,6 +265,13 @@ impl SqpSettings {
         below_one("kkt_tolerance", self.kkt_tolerance)?;
         below_one("feasibility_tolerance", self.feasibility_tolerance)?;
         positive("initial_trust", self.initial_trust)?;
+        if self.initial_trust < MIN_TRUST {
+            return Err(SettingsError::BelowMinimum {
+                field: "initial_trust",
+                value: self.initial_trust,
+                min: MIN_TRUST,
+            });
+        }
         below_one("armijo", self.armijo)?;
         if !(self.min_penalty >= 0.0 && self.min_penalty.is_finite()) {
             return Err(SettingsError::NotPositive {

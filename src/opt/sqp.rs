@@ -323,15 +323,13 @@ impl SqpState {
             return Err(format!("b is not symmetric (|B − Bᵀ| up to {asym:e})"));
         }
         let n = self.b.nrows();
-        // (The regularisation makes even B = 0 factor; no update or reset
-        // leaves a diagonal entry that is not positive.)
-        if let Some(i) = (0..n).find(|&i| !(self.b[(i, i)] > 0.0)) {
-            return Err(format!(
-                "b[{i}][{i}] = {}: a positive definite B has a positive diagonal",
-                show(self.b[(i, i)])
-            ));
-        }
+        // The regularisation makes even B = 0 factor, which no update or
+        // reset writes; a diagonal entry within round-off of 0 may be a
+        // run's (a near-null direction along one variable).
         let reg = DMatrix::identity(n, n) * regularisation(&self.b);
+        if !((0..n).any(|i| self.b[(i, i)] > 0.0)) {
+            return Err("b has no positive diagonal entry: it is not positive definite".into());
+        }
         if ((&self.b + self.b.transpose()).scale(0.5) + reg)
             .cholesky()
             .is_none()
@@ -1394,9 +1392,13 @@ impl Sqp {
                 (0.5 * quad + linear, quad.abs() + linear.abs())
             };
             let (q, size) = objective(&qp.d);
-            if q > still + QP_ANSWER_SLACK * (size + still.abs()) {
+            // (Near a solution both are ~1e-12: the absolute floor keeps
+            // Clarabel's gap tolerance from triggering it, and a re-solved
+            // answer replaces the first only where it is clearly better.)
+            let slack = QP_ANSWER_SLACK * (size + still.abs()) + QP_ANSWER_FLOOR;
+            if q > still + slack {
                 if let Some(again) = solve_qp_equilibrated(&h, &lin, &rows, &rhs) {
-                    if objective(&again.d).0 < q {
+                    if objective(&again.d).0 < q - slack {
                         qp = again;
                     }
                 }
@@ -1526,7 +1528,7 @@ const ON_BOUND: f64 = 1e-9;
 const REPRODUCE_TOLERANCE: f64 = 1e-9;
 
 /// The trust box's relative half-width below which no step is tried.
-const TRUST_MIN: f64 = 1e-12;
+const TRUST_MIN: f64 = super::MIN_TRUST;
 
 /// How far (relative to the size of its terms) a direction QP's answer may
 /// exceed the objective of standing still before it is solved again:
@@ -1534,6 +1536,9 @@ const TRUST_MIN: f64 = 1e-12;
 /// absolute on a problem it scales itself), far below a genuine step's
 /// gain.
 const QP_ANSWER_SLACK: f64 = 1e-9;
+/// Its absolute floor, in the scaled objective's units (|∇f| ~ 1): a
+/// hundred times Clarabel's absolute gap tolerance.
+const QP_ANSWER_FLOOR: f64 = 1e-10;
 
 fn stall(viol: f64, tol: f64) -> Status {
     if viol <= tol {
