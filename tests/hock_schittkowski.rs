@@ -1,8 +1,8 @@
 //! The SQP and GRG optimisers on problems of the Hock–Schittkowski
 //! collection, with their published starting points and optima,
 //! finite-difference gradients: the development set below, a held-out set
-//! (`common::hs_more`) and a third set added later still
-//! (`common::hs_third`). Tolerance: f to 1e-6 relative (absolute where
+//! (`common::hs_more`), a third set added later still
+//! (`common::hs_third`) and a fourth from a probe (`common::hs_fourth`). Tolerance: f to 1e-6 relative (absolute where
 //! f* = 0) and violation ≤ 1e-6 on every regular problem.
 
 mod common;
@@ -12,6 +12,7 @@ use slewgear::opt::{
 };
 
 use common::hs::{is_honest, is_kkt_point, max_violation_of, none, Hs, Modified, INF};
+use common::hs_fourth::fourth;
 use common::hs_more::{held_out, LOCAL_SOLUTIONS};
 use common::hs_third::{third, DOCUMENTED_OTHER};
 
@@ -856,4 +857,61 @@ fn the_third_set_reaches_published_or_documented_optima() {
         }
         assert!(failures.is_empty(), "{name}: {failures:#?}");
     }
+}
+
+/// The fourth set (session 28's probe; never tuned on), both solvers. From
+/// the published start each run `converged` with f within 1e-6 of f* (the
+/// published digits) at a KKT point (an independent difference of the
+/// Lagrangian); with the objective ×1e-6 and ×1e6 the same status and f;
+/// from the start moved by ±3 % (a fixed pattern) a KKT point or a status
+/// that says why not (SQP's HS099 ends `stalled` at f* to 6e-10, GRG's
+/// HS101 at its iteration limit, infeasible: both honest).
+#[test]
+fn the_fourth_set_converges_to_its_optima_in_every_scaling() {
+    let mut failures = Vec::new();
+    for (name, solve) in solvers() {
+        for c in fourth() {
+            let p = &c.p;
+            let moved: Vec<f64> =
+                p.x0.iter()
+                    .enumerate()
+                    .map(|(i, v)| {
+                        let u = ((i as u64 * 2654435761 + 7) % 1000) as f64 / 1000.0 - 0.5;
+                        let w = if *v != 0.0 { v.abs() } else { 0.1 };
+                        (v + 0.06 * u * w).clamp(p.lo[i], p.hi[i])
+                    })
+                    .collect();
+            for (what, k, x0) in [
+                ("start", 1.0, &p.x0),
+                ("×1e-6", 1e-6, &p.x0),
+                ("×1e6", 1e6, &p.x0),
+                ("moved start", 1.0, &moved),
+            ] {
+                let m = Modified {
+                    p,
+                    k,
+                    nan_ball: None,
+                };
+                let r = solve(&m, x0);
+                let f = r.f / k;
+                let ok = if what == "moved start" {
+                    is_honest(&m, &r).is_ok()
+                        && (r.status != Status::Converged || is_kkt_point(&m, &r).is_ok())
+                } else {
+                    r.status == Status::Converged && f_ok(p, f) && is_kkt_point(&m, &r).is_ok()
+                };
+                if !ok {
+                    failures.push(format!(
+                        "{name} {} {what}: {:?}, f = {f} (f* = {}), {:?}, {:?}",
+                        p.name,
+                        r.status,
+                        p.fstar,
+                        is_kkt_point(&m, &r),
+                        is_honest(&m, &r)
+                    ));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
 }
