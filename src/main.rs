@@ -361,7 +361,7 @@ fn cmd_check(files: &[PathBuf]) -> Result<(), Failure> {
 /// design must be for this problem and its laws must obey the problem-file
 /// rules (same messages, paths under `laws[k]`).
 fn pairs_with_design(p: &ProblemSpec, path: &Path) -> Result<Vec<problem::PairSpec>, Failure> {
-    let d = problem::load_design(path)?;
+    let d = simulate_cmd::load_design_file(path)?;
     simulate_cmd::design_notices(path, &d, p);
     // A design file is one thing for every command: with a plant, its
     // gains are checked as `simulate` checks them (shape, size), though

@@ -25,6 +25,27 @@ pub(crate) fn design_notices(file: &Path, d: &problem::DesignFileSpec, p: &probl
     }
 }
 
+/// A design file as `simulate --design` and `gear --design` read it: a
+/// `design.json`, or a `result.json` held to what `report` and `robust`
+/// hold one to before using it (the cases a run writes, their summaries,
+/// prices and shapes, a design that is its case 4's): an edited result is
+/// refused by field, not run.
+pub(crate) fn load_design_file(path: &Path) -> Result<problem::DesignFileSpec, Failure> {
+    let design = problem::load_design(path)?;
+    let is_result = slewgear::fsutil::read_input_text(path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| v.get("format").and_then(|f| f.as_str()) == Some(problem::RESULT_FORMAT));
+    if is_result {
+        let whole = slewgear::design::load_result(path)?;
+        slewgear::design::check_result(&whole).map_err(|e| Failure {
+            code: 2,
+            msg: format!("{}: {e}", path.display()),
+        })?;
+    }
+    Ok(design)
+}
+
 pub(crate) fn study_fail(path: &Path, e: StudyError) -> Failure {
     let field = match e {
         StudyError::Lqr(_) => "control.lqr: ",
@@ -94,7 +115,7 @@ pub fn run(
     let study = Study::new(&p).map_err(|e| study_fail(path, e))?;
     let (nc_plant, nc_gains, source) = match design {
         Some(d) => {
-            let spec = problem::load_design(d)?;
+            let spec = load_design_file(d)?;
             design_notices(d, &spec, &p);
             let (pl, g) = study.apply_design(&spec).map_err(|e| Failure {
                 code: 2,

@@ -226,3 +226,38 @@ fn cam_dxf_round_trips_the_pitch_curves_and_closes_the_outline() {
         }
     }
 }
+
+/// A result.json is held to what `report` and `robust` hold it to before
+/// `simulate --design` or `gear --design` use its design: one whose design
+/// gains were edited (no longer its case 4's) ran with no word (a probe
+/// found it, session 28), as did one with no cases at all.
+#[test]
+fn an_edited_result_is_refused_as_a_design_file() {
+    let dir = tmp("edited_result");
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("results/one_beam/result.json").unwrap())
+            .unwrap();
+    let mut gains = good.clone();
+    gains["design"]["gains"][0][0] = serde_json::json!(1e5);
+    let mut no_cases = good.clone();
+    no_cases["cases"] = serde_json::json!([]);
+    for (name, v, needle) in [
+        ("gains", gains, "design: not case 4's laws and gains"),
+        ("no_cases", no_cases, "cases"),
+    ] {
+        let f = dir.join(format!("{name}.json"));
+        std::fs::write(&f, serde_json::to_string(&v).unwrap()).unwrap();
+        for cmd in ["simulate", "gear"] {
+            let o = slewgear(&[
+                cmd,
+                "problems/one_beam.json",
+                "--design",
+                f.to_str().unwrap(),
+            ]);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{cmd} {name}: {err}");
+            assert!(err.contains(f.to_str().unwrap()), "{cmd} {name}: {err}");
+            assert!(err.contains(needle), "{cmd} {name}: {err}");
+        }
+    }
+}
