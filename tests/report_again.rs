@@ -190,6 +190,16 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
     // than the run that held it.
     let mut endless_time = good.clone();
     endless_time["timing"]["wall_seconds"] = serde_json::json!(1e308);
+    // The integrator's choice as the report prints it: an accuracy no run
+    // uses, a trial's verdict against its own errors.
+    let mut loose_accuracy = good.clone();
+    loose_accuracy["settings"]["integrator"]["accuracy"] = serde_json::json!(1e308);
+    let mut flipped_trial = good.clone();
+    let meets = flipped_trial["settings"]["integrator"]["trials"][0]["meets_accuracy"]
+        .as_bool()
+        .unwrap();
+    flipped_trial["settings"]["integrator"]["trials"][0]["meets_accuracy"] =
+        serde_json::json!(!meets);
     let mut inside_out_time = good.clone();
     inside_out_time["timing"]["optimisation_seconds"] =
         serde_json::json!(good["timing"]["wall_seconds"].as_f64().unwrap() + 1.0);
@@ -513,6 +523,16 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
                 "a wall time of 1e308 s",
                 endless_time.to_string(),
                 "timing.wall_seconds: 1e308 is not a duration",
+            ),
+            (
+                "an accuracy of 1e308",
+                loose_accuracy.to_string(),
+                "settings.integrator.accuracy: 1e308",
+            ),
+            (
+                "a trial's verdict flipped",
+                flipped_trial.to_string(),
+                "settings.integrator.trials[0].meets_accuracy",
             ),
             (
                 "an optimisation longer than its run",

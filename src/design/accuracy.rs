@@ -133,13 +133,7 @@ pub fn choose(
             meets_accuracy: fe <= SCORING_ACCURACY && ce <= SCORING_ACCURACY,
         });
     }
-    let error = |t: &IntegratorTrial| t.objective_error.max(t.constraint_error);
-    let chosen = trials
-        .iter()
-        .filter(|t| t.meets_accuracy)
-        .min_by_key(|t| t.evaluations)
-        .or_else(|| trials.iter().min_by(|a, b| error(a).total_cmp(&error(b))))
-        .map_or(Method::Dop853, |t| t.method);
+    let chosen = cheapest_accurate(&trials);
     Ok(IntegratorChoice {
         chosen,
         measured: true,
@@ -148,4 +142,73 @@ pub fn choose(
         trials,
         peaks_form: Method::Dopri5,
     })
+}
+
+/// The cheapest trial within the accuracy, else the most accurate one.
+fn cheapest_accurate(trials: &[IntegratorTrial]) -> Method {
+    let error = |t: &IntegratorTrial| t.objective_error.max(t.constraint_error);
+    trials
+        .iter()
+        .filter(|t| t.meets_accuracy)
+        .min_by_key(|t| t.evaluations)
+        .or_else(|| trials.iter().min_by(|a, b| error(a).total_cmp(&error(b))))
+        .map_or(Method::Dop853, |t| t.method)
+}
+
+impl IntegratorChoice {
+    /// Whether a choice read back from a result is one a run makes: this
+    /// build's accuracy, each trial's verdict its errors', the choice the
+    /// rule's, a reference that can be run. (A result with the accuracy
+    /// edited to 1e308 was reported as "the cheaper one within 1e308".)
+    pub fn check(&self) -> Result<(), String> {
+        if self.accuracy != SCORING_ACCURACY {
+            return Err(format!(
+                "accuracy: {} is not the scoring accuracy {SCORING_ACCURACY:e}",
+                crate::num::show(self.accuracy)
+            ));
+        }
+        let r = &self.reference;
+        if !(r.rtol > 0.0 && r.rtol < 1.0 && r.atol > 0.0 && r.atol.is_finite())
+            || r.samples_per_step == 0
+            || r.max_steps == 0
+        {
+            return Err("reference: not settings a slew runs with".into());
+        }
+        if !self.measured {
+            return if self.trials.is_empty() && self.peaks_form == self.chosen {
+                Ok(())
+            } else {
+                Err("trials: an integrator the problem names is not measured".into())
+            };
+        }
+        let methods: Vec<Method> = self.trials.iter().map(|t| t.method).collect();
+        if methods != CANDIDATES {
+            return Err(format!(
+                "trials: {methods:?}, a run measures {CANDIDATES:?}"
+            ));
+        }
+        for (i, t) in self.trials.iter().enumerate() {
+            let (fe, ce) = (t.objective_error, t.constraint_error);
+            if !(fe >= 0.0 && fe.is_finite() && ce >= 0.0 && ce.is_finite()) {
+                return Err(format!(
+                    "trials[{i}]: errors must be finite and non-negative"
+                ));
+            }
+            if t.meets_accuracy != (fe <= SCORING_ACCURACY && ce <= SCORING_ACCURACY) {
+                return Err(format!(
+                    "trials[{i}].meets_accuracy: {} against errors {} and {}",
+                    t.meets_accuracy,
+                    crate::num::show(fe),
+                    crate::num::show(ce)
+                ));
+            }
+        }
+        if self.chosen != cheapest_accurate(&self.trials) {
+            return Err(format!(
+                "chosen: {:?} is not the cheapest trial within the accuracy",
+                self.chosen
+            ));
+        }
+        Ok(())
+    }
 }

@@ -1943,6 +1943,10 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
             ));
         }
     }
+    r.settings
+        .integrator
+        .check()
+        .map_err(|e| DesignError::BadResult(format!("settings.integrator.{e}")))?;
     let names = super::constraint_names(joints);
     let set = &r.settings.optimiser;
     for (field, v) in [
