@@ -50,11 +50,7 @@ pub(crate) fn candidates(path: &Path) -> Result<Vec<Candidate>, Failure> {
     // Held to what a run writes, as `report` holds it (prices, the
     // optimiser's summaries, shapes, the design: an edited file is refused
     // by field, not evaluated).
-    let whole = slewgear::design::load_result(path)?;
-    slewgear::design::check_result(&whole).map_err(|e| Failure {
-        code: 2,
-        msg: format!("{}: {e}", path.display()),
-    })?;
+    crate::simulate_cmd::check_result_file(path)?;
     // The typed read from the text (not from the parsed value, whose
     // objects keep only the last of duplicated keys): a duplicate of a
     // field read here is refused with its path, as `design` and `report`

@@ -37,13 +37,19 @@ pub(crate) fn load_design_file(path: &Path) -> Result<problem::DesignFileSpec, F
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         .is_some_and(|v| v.get("format").and_then(|f| f.as_str()) == Some(problem::RESULT_FORMAT));
     if is_result {
-        let whole = slewgear::design::load_result(path)?;
-        slewgear::design::check_result(&whole).map_err(|e| Failure {
-            code: 2,
-            msg: format!("{}: {e}", path.display()),
-        })?;
+        check_result_file(path)?;
     }
     Ok(design)
+}
+
+/// A result.json read for its designs is held to what a run writes, as
+/// `report` holds it (`design::check_result`).
+pub(crate) fn check_result_file(path: &Path) -> Result<(), Failure> {
+    let whole = slewgear::design::load_result(path)?;
+    slewgear::design::check_result(&whole).map_err(|e| Failure {
+        code: 2,
+        msg: format!("{}: {e}", path.display()),
+    })
 }
 
 pub(crate) fn study_fail(path: &Path, e: StudyError) -> Failure {
