@@ -526,6 +526,7 @@ impl PlantModel for OneBeam {
                 steps: r.steps,
                 rejected_steps: r.rejected_steps,
                 evaluations: r.evaluations,
+                samples: r.samples,
             },
             plan: t.steps,
             histories: vec![t.history],
@@ -620,6 +621,7 @@ impl PlantModel for TwoBeam {
                 steps: res.steps,
                 rejected_steps: res.rejected_steps,
                 evaluations: res.evaluations,
+                samples: res.samples,
             },
             plan: t.steps,
             histories: vec![h1, h2],
@@ -638,6 +640,11 @@ pub struct Metrics {
     pub steps: usize,
     pub rejected_steps: usize,
     pub evaluations: usize,
+    /// Dense samples the metrics read: a cost `auto` weighs (not written
+    /// with the metrics, so results of every integrator the problem names
+    /// keep their form).
+    #[serde(skip)]
+    pub samples: usize,
 }
 
 /// A slew's metrics with its step plan and (if asked) histories per joint.

@@ -80,16 +80,26 @@ fn design_is_verified_reproducible_and_resumable() {
             c.id
         );
     }
-    // `auto` measured both integrators and kept one that meets the scoring
-    // accuracy (on one_beam DOPRI5 at rtol 1e-7 is ~4e-4 off, DOP853 ~5e-5).
+    // `auto` measured the three integrators and kept the one of least work
+    // that meets the scoring accuracy (on one_beam DOPRI5 at rtol 1e-7 is
+    // ~4e-4 off, DOP853 and lawson5 ~6e-5), and the candidate-peak form
+    // scores with it unless it is DOP853.
     let choice = &a.settings.integrator;
-    assert!(choice.measured && choice.trials.len() == 2, "{choice:?}");
+    assert!(choice.measured && choice.trials.len() == 3, "{choice:?}");
     let kept = choice
         .trials
         .iter()
         .find(|t| t.method == choice.chosen)
         .unwrap();
     assert!(kept.meets_accuracy, "{choice:?}");
+    for t in choice.trials.iter().filter(|t| t.meets_accuracy) {
+        assert!(t.work() >= kept.work(), "{choice:?}");
+        assert!(t.samples > 0 && t.evaluations > 0, "{choice:?}");
+    }
+    assert_eq!(
+        choice.peaks_form,
+        slewgear::design::accuracy::peaks_method(choice.chosen)
+    );
     assert_eq!(a.settings.simulation.integrator, choice.chosen);
     assert_eq!(
         a.settings.verification.integrator,

@@ -200,6 +200,20 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
         .unwrap();
     flipped_trial["settings"]["integrator"]["trials"][0]["meets_accuracy"] =
         serde_json::json!(!meets);
+    // The candidate-peak form's integrator follows from the choice; a
+    // trial's work is what the choice ranks.
+    let mut other_peaks_form = good.clone();
+    other_peaks_form["settings"]["integrator"]["peaks_form"] = serde_json::json!("dop853");
+    let mut cheaper_trial = good.clone();
+    for t in cheaper_trial["settings"]["integrator"]["trials"]
+        .as_array_mut()
+        .unwrap()
+    {
+        if t["method"] == "dop853" {
+            t["evaluations"] = serde_json::json!(1);
+            t["samples"] = serde_json::json!(1);
+        }
+    }
     let mut inside_out_time = good.clone();
     inside_out_time["timing"]["optimisation_seconds"] =
         serde_json::json!(good["timing"]["wall_seconds"].as_f64().unwrap() + 1.0);
@@ -533,6 +547,16 @@ fn damaged_and_foreign_results_are_refused_with_file_and_field() {
                 "a trial's verdict flipped",
                 flipped_trial.to_string(),
                 "settings.integrator.trials[0].meets_accuracy",
+            ),
+            (
+                "another integrator for the candidate-peak form",
+                other_peaks_form.to_string(),
+                "settings.integrator.peaks_form",
+            ),
+            (
+                "a trial made cheaper than the choice",
+                cheaper_trial.to_string(),
+                "settings.integrator.chosen",
             ),
             (
                 "an optimisation longer than its run",

@@ -1007,6 +1007,7 @@ mod tests {
                     steps: 0,
                     rejected_steps: 0,
                     evaluations: 0,
+                    samples: 0,
                 },
                 plan: StepPlan::default(),
                 histories: Vec::new(),

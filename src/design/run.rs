@@ -496,7 +496,7 @@ pub struct DesignResult {
 }
 
 /// The checkpoint format this build writes and reads.
-pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-5";
+pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-6";
 
 /// The checksum of a checkpoint: FNV-1a of its JSON value (`checksum`
 /// empty), so a fuzzer can sign an edited one and reach the validation
@@ -542,14 +542,19 @@ fn is_zero(v: &f64) -> bool {
 
 /// Case 1's slew (the circular pair with G₀) at every setting the run
 /// simulates it with before optimising: the verification's, and the
-/// scoring's (with `auto`, both candidate integrators and the tight
-/// reference they are measured against). A plant that slew cannot be
+/// scoring's (with `auto`, the two Runge–Kutta candidates and the tight
+/// reference they are measured against; lawson5 is measured where it
+/// runs, and left out of the choice where it does not). A plant that slew cannot be
 /// integrated for — a step limit too small for its fastest mode over the
 /// slew's duration, or values that make the state blow up — is refused
 /// before any optimisation, with what to change: every case would fail
 /// the same way, and the optimiser would report it as failed evaluations.
 fn preflight(study: &Study, g0: &DMatrix<f64>, verify: &SimSettings) -> Result<(), DesignError> {
-    use super::accuracy::{reference_settings, CANDIDATES};
+    use super::accuracy::reference_settings;
+    // (lawson5, the third candidate, is measured where it runs: see
+    // `accuracy::choose`.)
+    use crate::sim::integrator::Method;
+    const CANDIDATES: [Method; 2] = [Method::Dopri5, Method::Dop853];
     let scoring = study.settings().clone();
     let own = "simulation.max_steps";
     let mut slews = vec![(
@@ -2326,6 +2331,22 @@ pub fn restore_report_data(problem: &ProblemSpec, r: &mut DesignResult) -> Resul
         )));
     }
     let (s, want) = (&r.settings.simulation, &problem.simulation);
+    let choice = &r.settings.integrator;
+    if s.integrator != choice.chosen || s.samples_per_step != choice.chosen.samples_per_step() {
+        return Err(DesignError::BadResult(format!(
+            "settings.simulation: {} with {} samples a step is not the integrator chosen \
+             (settings.integrator.chosen: {})",
+            s.integrator.name(),
+            s.samples_per_step,
+            choice.chosen.name()
+        )));
+    }
+    if choice.measured != (want.integrator == IntegratorSpec::Auto) {
+        return Err(DesignError::BadResult(format!(
+            "settings.integrator.measured: {}, where the problem's simulation.integrator is {:?}",
+            choice.measured, want.integrator
+        )));
+    }
     if s.rtol != want.rtol || s.atol != want.atol || s.max_steps != want.max_steps {
         return Err(DesignError::BadResult(format!(
             "settings.simulation: rtol {:e}, atol {:e}, max_steps {} are not the problem's \

@@ -579,9 +579,10 @@ impl Default for ConstraintSpec {
 #[serde(deny_unknown_fields)]
 pub struct SimulationSpec {
     /// The integrator of the scoring slews: `auto` (default: a design run
-    /// measures DOPRI5 and DOP853 against a tight reference and keeps the
-    /// cheaper one that meets the scoring accuracy; single slews use
-    /// DOP853), `dopri5`, `dop853` or `lawson5` (the exponential one).
+    /// measures DOPRI5, DOP853 and lawson5 against a tight reference and
+    /// keeps the one of least work that meets the scoring accuracy — see
+    /// `design::accuracy`; single slews use DOP853), `dopri5`, `dop853` or
+    /// `lawson5` (the exponential one).
     #[serde(default)]
     pub integrator: IntegratorSpec,
     /// Relative tolerance of the step control (1e-7).

@@ -764,24 +764,63 @@ fn integrator_line(
         .trials
         .iter()
         .map(|t| {
-            format!(
-                "{} {} evaluations, off by {:.1e}",
-                t.method.name(),
-                t.evaluations,
-                t.objective_error.max(t.constraint_error)
-            )
+            if t.failed {
+                format!(
+                    "{} could not run a probe slew ({})",
+                    t.method.name(),
+                    t.reason.as_deref().unwrap_or("no reason kept")
+                )
+            } else if t.samples == 0 {
+                format!(
+                    "{} {} evaluations, off by {:.1e}",
+                    t.method.name(),
+                    t.evaluations,
+                    t.objective_error.max(t.constraint_error)
+                )
+            } else {
+                format!(
+                    "{} {} evaluations and {} samples (work {}), off by {:.1e}",
+                    t.method.name(),
+                    t.evaluations,
+                    t.samples,
+                    crate::num::show(t.work() as f64 / 2.0),
+                    t.objective_error.max(t.constraint_error)
+                )
+            }
         })
         .collect();
+    let peaks_why = if c.peaks_form == c.chosen {
+        "the same"
+    } else {
+        "in place of DOP853: that form reads its maxima at the candidate samples of a frozen \
+         step sequence, and on DOP853's longer steps the optimiser crawled"
+    };
+    let rule = if !c.trials.iter().any(|t| t.meets_accuracy) {
+        format!(
+            "none was within {:.0e}, so the most accurate that ran is kept",
+            c.accuracy
+        )
+    } else if c.trials.iter().all(|t| t.samples == 0 && !t.failed) {
+        // (A result written before lawson5 was a candidate.)
+        format!(
+            "the cheaper one within {:.0e} by evaluations is kept",
+            c.accuracy
+        )
+    } else {
+        format!(
+            "the least work within {:.0e} is kept, lawson5's evaluations and samples \
+             counting 2.5 of the pairs'",
+            c.accuracy
+        )
+    };
     format!(
         "Scoring slews at rtol {:.0e}: **{}** in the KS form, chosen by measurement against a \
-         tight reference ({}; the cheaper one within {:.0e} is kept); the candidate-peak form \
-         (the `form` of each case below) scores with **{}** whatever the measurement: it reads \
-         its maxima at the candidate samples of a frozen step sequence, and on DOP853's longer \
-         steps the optimiser crawled. The verification slews (DOP853, below) judge every case.",
+         tight reference ({}; {rule}); the candidate-peak form (the `form` of each case below) \
+         scores with **{}** ({peaks_why}). The verification slews (DOP853, below) judge every \
+         case.",
         sim.rtol,
         c.chosen.name(),
         trials.join("; "),
-        c.accuracy,
         c.peaks_form.name()
     )
 }

@@ -81,6 +81,8 @@ pub struct EngineRun<const J: usize> {
     pub steps: usize,
     pub rejected_steps: usize,
     pub evaluations: usize,
+    /// Dense samples taken (the metrics' reads), besides the start.
+    pub samples: usize,
     pub plan: StepPlan,
     /// Per joint: its signals with its link's modal coordinates.
     pub histories: [Vec<HistoryRow>; J],
@@ -280,8 +282,10 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
         }
     }
     let ns = settings.samples_per_step.max(1);
+    let mut sampled = 0usize;
     let mut observe = |st: &Step<'_, N>| {
         let ns = st.samples(ns);
+        sampled += ns;
         for k in 1..=ns {
             let th = k as f64 / ns as f64;
             // (An exponential step's rows are the same to the bit whether
@@ -353,6 +357,7 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
         steps: total.accepted,
         rejected_steps: total.rejected,
         evaluations: total.evaluations,
+        samples: sampled,
         plan,
         histories,
         final_state: yt.iter().take(2 * D).copied().collect(),

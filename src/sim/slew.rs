@@ -62,6 +62,9 @@ pub struct SlewResult {
     pub steps: usize,
     pub rejected_steps: usize,
     pub evaluations: usize,
+    /// Dense samples the metrics read (a cost, not a metric: not written).
+    #[serde(skip)]
+    pub samples: usize,
 }
 
 /// One row of a recorded time history.
@@ -276,6 +279,7 @@ fn run_fixed<const D: usize, const M: usize, const N: usize>(
             steps: run.steps,
             rejected_steps: run.rejected_steps,
             evaluations: run.evaluations,
+            samples: run.samples,
         },
         RunTrace {
             steps: run.plan,

@@ -24,6 +24,9 @@ pub struct TwoBeamResult {
     pub steps: usize,
     pub rejected_steps: usize,
     pub evaluations: usize,
+    /// Dense samples the metrics read (a cost, not a metric: not written).
+    #[serde(skip)]
+    pub samples: usize,
 }
 
 /// The closed loop on fixed-size types.
@@ -212,6 +215,7 @@ fn run_fixed<const D: usize, const M: usize, const N: usize>(
             steps: run.steps,
             rejected_steps: run.rejected_steps,
             evaluations: run.evaluations,
+            samples: run.samples,
         },
         TwoBeamTrace {
             steps: run.plan,
