@@ -68,7 +68,7 @@ const CANDIDATES_BEFORE_LAWSON5: [Method; 2] = [Method::Dopri5, Method::Dop853];
 /// three as their times do on all four (3 modes: lawson5 1.49 ms, DOP853
 /// 1.84, DOPRI5 1.93; 6: 7.1, 10.3, 9.3; 12: 55, 23, 48; two beam: 19,
 /// 41, 38).
-const LAWSON5_WORK_HALVES: u64 = 5;
+pub const LAWSON5_WORK_HALVES: u64 = 5;
 
 /// One candidate's measurement.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
