@@ -827,7 +827,9 @@ fn integrator_line(
 
 /// The design's gains as a table: one row per output (its sensor), one
 /// column per motor, with the gains that sit on their ±factor·|G₀| box
-/// marked.
+/// marked, and those whose box is empty — G₀ is 0 there (a sensor the
+/// LQR's output map gives no weight, say one with a vanishing gain) — said
+/// to be held at 0: the optimiser cannot use them.
 fn gains_table(r: &DesignResult) -> String {
     let at_bound = |i: usize, j: usize| {
         r.cases[3].optimiser.as_ref().and_then(|o| {
@@ -856,7 +858,9 @@ fn gains_table(r: &DesignResult) -> String {
             .unwrap_or_else(|| format!("output {}", j + 1));
         t.push_str(&format!("| {label} |"));
         for (i, row) in r.design.gains.iter().enumerate() {
+            let g0 = r.cases[0].gains.get(i).and_then(|g| g.get(j)).copied();
             let mark = match at_bound(i, j) {
+                _ if g0 == Some(0.0) => " (held at 0: G₀ is 0 there)".to_string(),
                 Some(side) => format!(" (at its {side} bound)"),
                 None => String::new(),
             };
@@ -948,5 +952,20 @@ mod tests {
         assert!(!html.contains("href") && !html.contains("<img"), "{html}");
         assert!(html.contains("click"), "{html}");
         assert_eq!(escape_html("a<b>&\"c\""), "a&lt;b&gt;&amp;&quot;c&quot;");
+    }
+
+    /// A gain whose G₀ entry is 0 has an empty box: the table says it is
+    /// held there rather than showing a 0 like any other.
+    #[test]
+    fn a_gain_with_an_empty_box_is_said_to_be_held_at_0() {
+        let mut r =
+            crate::design::load_result(std::path::Path::new("results/one_beam/result.json"))
+                .unwrap();
+        let t = gains_table(&r);
+        assert!(!t.contains("held at 0"), "{t}");
+        r.cases[0].gains[0][1] = 0.0;
+        r.design.gains[0][1] = 0.0;
+        let t = gains_table(&r);
+        assert_eq!(t.matches("held at 0: G₀ is 0 there").count(), 1, "{t}");
     }
 }
