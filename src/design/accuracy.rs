@@ -56,8 +56,10 @@ pub fn peaks_method(chosen: Method) -> Method {
 
 /// The candidates, cheapest per step first.
 pub(crate) const CANDIDATES: [Method; 3] = [Method::Dopri5, Method::Dop853, Method::Lawson5];
-/// The candidates of results written before lawson5 was one.
-const CANDIDATES_BEFORE_LAWSON5: [Method; 2] = [Method::Dopri5, Method::Dop853];
+/// The Runge–Kutta candidates: those of results written before lawson5
+/// was one, and those a design run's preflight runs (they run wherever
+/// the reference does).
+pub(crate) const CANDIDATES_BEFORE_LAWSON5: [Method; 2] = [Method::Dopri5, Method::Dop853];
 
 /// The work of a sample or right-hand-side evaluation of lawson5 in units
 /// of a Runge–Kutta pair's, halved (so work stays an integer): measured on
@@ -81,11 +83,9 @@ pub struct IntegratorTrial {
     /// before they were counted, and from a failed trial's).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub samples: usize,
-    /// The candidate could not run a probe slew (its counts and errors
-    /// are then 0 and it does not meet the accuracy).
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub failed: bool,
-    /// Why it could not.
+    /// Why the candidate could not run a probe slew, where it could not
+    /// (its counts and errors are then 0 and it does not meet the
+    /// accuracy).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
     /// Largest relative error of the objective over the probes.
@@ -100,6 +100,11 @@ fn is_zero(v: &usize) -> bool {
 }
 
 impl IntegratorTrial {
+    /// Whether it could not run a probe slew.
+    pub fn failed(&self) -> bool {
+        self.reason.is_some()
+    }
+
     /// The trial's work, in halves of a Runge–Kutta pair's evaluation:
     /// every right-hand-side evaluation and every dense sample (each maps
     /// the state and feeds the metrics) counts one, lawson5's
@@ -203,7 +208,6 @@ pub fn choose(
             method,
             evaluations,
             samples,
-            failed,
             reason,
             objective_error: fe,
             constraint_error: ce,
@@ -232,7 +236,7 @@ fn cheapest_accurate(trials: &[IntegratorTrial]) -> Method {
         .or_else(|| {
             trials
                 .iter()
-                .filter(|t| !t.failed)
+                .filter(|t| !t.failed())
                 .min_by(|a, b| error(a).total_cmp(&error(b)))
         })
         .map_or(Method::Dop853, |t| t.method)
@@ -283,20 +287,15 @@ impl IntegratorChoice {
                 format!("trials[{i}].samples"),
             );
             crate::opt::counts_within(&[(ev.as_str(), t.evaluations), (sa.as_str(), t.samples)])?;
-            if before && (t.samples > 0 || t.failed || t.reason.is_some()) {
+            if before && (t.samples > 0 || t.failed()) {
                 return Err(format!(
                     "trials[{i}]: samples or a failure in a two-candidate measurement \
                      (written before lawson5 was a candidate, which counted neither)"
                 ));
             }
-            if !before && !t.failed && (t.samples == 0 || t.evaluations == 0) {
+            if !before && !t.failed() && (t.samples == 0 || t.evaluations == 0) {
                 return Err(format!(
                     "trials[{i}]: a trial that ran counts its evaluations and samples"
-                ));
-            }
-            if t.failed != t.reason.is_some() {
-                return Err(format!(
-                    "trials[{i}].reason: a failed trial says why, and only a failed one"
                 ));
             }
             let (fe, ce) = (t.objective_error, t.constraint_error);
@@ -305,7 +304,7 @@ impl IntegratorChoice {
                     "trials[{i}]: errors must be finite and non-negative"
                 ));
             }
-            if t.failed
+            if t.failed()
                 && (t.method != Method::Lawson5
                     || t.evaluations > 0
                     || t.samples > 0
@@ -313,11 +312,11 @@ impl IntegratorChoice {
                     || t.constraint_error != 0.0)
             {
                 return Err(format!(
-                    "trials[{i}].failed: only lawson5 may fail a probe, and then counts no \
+                    "trials[{i}].reason: only lawson5 may have failed a probe, and then counts no \
                      work and no error"
                 ));
             }
-            let meets = !t.failed && fe <= SCORING_ACCURACY && ce <= SCORING_ACCURACY;
+            let meets = !t.failed() && fe <= SCORING_ACCURACY && ce <= SCORING_ACCURACY;
             if t.meets_accuracy != meets {
                 return Err(format!(
                     "trials[{i}].meets_accuracy: {} against errors {} and {}",
@@ -359,7 +358,6 @@ mod tests {
             method,
             evaluations,
             samples,
-            failed: false,
             reason: None,
             objective_error: error,
             constraint_error: 0.0,
@@ -406,7 +404,6 @@ mod tests {
             trial(Method::Dop853, 1, 1, 2e-4),
             trial(Method::Lawson5, 0, 0, 0.0),
         ];
-        none[2].failed = true;
         none[2].reason = Some("the step limit".into());
         none[2].meets_accuracy = false;
         assert_eq!(cheapest_accurate(&none), Method::Dop853);
@@ -426,7 +423,6 @@ mod tests {
         assert!(peaks.check().unwrap_err().starts_with("peaks_form"));
         // A failed trial counts no work, and only lawson5 may fail.
         let mut failed = good.clone();
-        failed.trials[0].failed = true;
         failed.trials[0].reason = Some("the step limit".into());
         failed.trials[0].meets_accuracy = false;
         assert!(failed.check().unwrap_err().contains("failed"));

@@ -550,11 +550,9 @@ fn is_zero(v: &f64) -> bool {
 /// before any optimisation, with what to change: every case would fail
 /// the same way, and the optimiser would report it as failed evaluations.
 fn preflight(study: &Study, g0: &DMatrix<f64>, verify: &SimSettings) -> Result<(), DesignError> {
-    use super::accuracy::reference_settings;
     // (lawson5, the third candidate, is measured where it runs: see
     // `accuracy::choose`.)
-    use crate::sim::integrator::Method;
-    const CANDIDATES: [Method; 2] = [Method::Dopri5, Method::Dop853];
+    use super::accuracy::{reference_settings, CANDIDATES_BEFORE_LAWSON5 as CANDIDATES};
     let scoring = study.settings().clone();
     let own = "simulation.max_steps";
     let mut slews = vec![(

@@ -764,7 +764,7 @@ fn integrator_line(
         .trials
         .iter()
         .map(|t| {
-            if t.failed {
+            if t.failed() {
                 format!(
                     "{} could not run a probe slew ({})",
                     t.method.name(),
@@ -800,7 +800,7 @@ fn integrator_line(
             "none was within {:.0e}, so the most accurate that ran is kept",
             c.accuracy
         )
-    } else if c.trials.iter().all(|t| t.samples == 0 && !t.failed) {
+    } else if c.trials.iter().all(|t| t.samples == 0 && !t.failed()) {
         // (A result written before lawson5 was a candidate.)
         format!(
             "the cheaper one within {:.0e} by evaluations is kept",
