@@ -52,3 +52,62 @@ fn rows_that_cannot_bind_do_not_change_the_run() {
         plain.x
     );
 }
+
+/// min −(x₀ + x₁) over the polygon of 360 tangent rows
+/// x₀ cos θₖ + x₁ sin θₖ ≤ 1 (θₖ = k°) in [−10, 10]², from the centre.
+/// Every row can bind inside the box, and none is near its limit at the
+/// start: the direction QP's working set begins empty and must take in
+/// each row its answer violates, else the run steps out of the polygon.
+struct Polygon;
+
+impl NlpProblem for Polygon {
+    fn num_vars(&self) -> usize {
+        2
+    }
+    fn num_ineq(&self) -> usize {
+        360
+    }
+    fn bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        (vec![-10.0; 2], vec![10.0; 2])
+    }
+    fn evaluate(&self, x: &[f64]) -> Result<Evaluation, EvalError> {
+        let g = (0..360)
+            .map(|k| {
+                let t = (k as f64).to_radians();
+                x[0] * t.cos() + x[1] * t.sin() - 1.0
+            })
+            .collect();
+        Ok(Evaluation {
+            f: -(x[0] + x[1]),
+            g,
+            h: vec![],
+        })
+    }
+}
+
+#[test]
+fn rows_outside_the_working_set_are_taken_in_when_the_step_violates_them() {
+    let sqp = Sqp::new(SqpSettings::builder().build().unwrap()).unwrap();
+    let r = sqp.minimize(&Polygon, &[0.0, 0.0], &mut []);
+    assert_eq!(r.status, Status::Converged, "{r:?}");
+    // The vertex on the 45° row: x = (1, 1)/√2, its multiplier √2 (the
+    // gradient (−1, −1) against the row's (cos 45°, sin 45°)); the
+    // tolerances are the KKT test's 1e-7 with margin.
+    let v = std::f64::consts::FRAC_1_SQRT_2;
+    assert!(
+        (r.x[0] - v).abs() < 1e-6 && (r.x[1] - v).abs() < 1e-6,
+        "{:?}",
+        r.x
+    );
+    assert!(r.max_violation <= 1e-8, "violation {}", r.max_violation);
+    assert!(
+        (r.lambda_g[45] - std::f64::consts::SQRT_2).abs() < 1e-6,
+        "λ₄₅ = {}",
+        r.lambda_g[45]
+    );
+    let others: f64 = (0..360)
+        .filter(|&k| k != 45)
+        .map(|k| r.lambda_g[k].abs())
+        .sum();
+    assert!(others < 1e-6, "other multipliers sum to {others}");
+}

@@ -1305,66 +1305,73 @@ impl Sqp {
                 !(gc[i] + most < -REDUNDANT_ROW)
             })
             .collect();
-        let mg = kept.len();
-        let nv = n + mg + mh;
-        // A regularised B (Powell's damping keeps it positive definite; the
-        // floor guards round-off).
-        let reg = regularisation(&s.b);
-        let mut h = vec![vec![0.0; nv]; nv];
-        for (i, row) in h.iter_mut().enumerate().take(n) {
-            for (k, v) in row.iter_mut().enumerate().take(n) {
-                *v = s.b[(i, k)];
-            }
-            row[i] += reg;
-        }
-        let mut rows: Vec<Vec<f64>> = Vec::new();
-        let mut rhs: Vec<f64> = Vec::new();
-        for (k, &i) in kept.iter().enumerate() {
-            let mut r = vec![0.0; nv];
-            r[..n].copy_from_slice(&s.jac.dg[i]);
-            r[n + k] = -1.0;
-            rows.push(r);
-            rhs.push(-gc[i]);
-        }
-        for j in 0..mh {
-            let mut r = vec![0.0; nv];
-            r[..n].copy_from_slice(&s.jac.dh[j]);
-            r[n + mg + j] = -1.0;
-            rows.push(r.clone());
-            rhs.push(-hc[j]);
-            for v in &mut r[..n] {
-                *v = -*v;
-            }
-            rows.push(r);
-            rhs.push(hc[j]);
-        }
-        for k in n..nv {
-            let mut r = vec![0.0; nv];
-            r[k] = -1.0;
-            rows.push(r);
-            rhs.push(0.0);
-        }
-        // Bounds and the trust box, one row per side: (variable, sign,
-        // whether the bound is the binding side of the row).
-        let first_box = rows.len();
-        let mut box_rows = Vec::new();
-        for j in 0..n {
-            let tr = s.trust * s.x[j].abs().max(1.0);
-            for (sign, room) in [(1.0, hi[j] - s.x[j]), (-1.0, s.x[j] - lo[j])] {
-                let room = room.max(0.0);
-                if !room.min(tr).is_finite() {
-                    // Neither a bound nor a box on this side (Clarabel takes
-                    // finite rows only).
-                    continue;
+        // The QP on a working set of the rows (each with its elastic
+        // variable): a row left out that the answer violates is added
+        // and the QP solved again, so the answer is the QP's on every
+        // kept row (an optimum that meets the rows left out is optimal
+        // with them, their elastic variables and duals 0). A design
+        // keeps ~150 rows of which a handful bind, and Clarabel's time
+        // grows with the rows and their elastic variables.
+        let solve_on = |kept: &[usize], rho: f64| -> Option<Direction> {
+            let mg = kept.len();
+            let nv = n + mg + mh;
+            // A regularised B (Powell's damping keeps it positive definite; the
+            // floor guards round-off).
+            let reg = regularisation(&s.b);
+            let mut h = vec![vec![0.0; nv]; nv];
+            for (i, row) in h.iter_mut().enumerate().take(n) {
+                for (k, v) in row.iter_mut().enumerate().take(n) {
+                    *v = s.b[(i, k)];
                 }
-                let mut r = vec![0.0; nv];
-                r[j] = sign;
-                rows.push(r);
-                rhs.push(room.min(tr));
-                box_rows.push((j, sign, room <= tr));
+                row[i] += reg;
             }
-        }
-        let solve = |rho: f64| -> Option<Direction> {
+            let mut rows: Vec<Vec<f64>> = Vec::new();
+            let mut rhs: Vec<f64> = Vec::new();
+            for (k, &i) in kept.iter().enumerate() {
+                let mut r = vec![0.0; nv];
+                r[..n].copy_from_slice(&s.jac.dg[i]);
+                r[n + k] = -1.0;
+                rows.push(r);
+                rhs.push(-gc[i]);
+            }
+            for j in 0..mh {
+                let mut r = vec![0.0; nv];
+                r[..n].copy_from_slice(&s.jac.dh[j]);
+                r[n + mg + j] = -1.0;
+                rows.push(r.clone());
+                rhs.push(-hc[j]);
+                for v in &mut r[..n] {
+                    *v = -*v;
+                }
+                rows.push(r);
+                rhs.push(hc[j]);
+            }
+            for k in n..nv {
+                let mut r = vec![0.0; nv];
+                r[k] = -1.0;
+                rows.push(r);
+                rhs.push(0.0);
+            }
+            // Bounds and the trust box, one row per side: (variable, sign,
+            // whether the bound is the binding side of the row).
+            let first_box = rows.len();
+            let mut box_rows = Vec::new();
+            for j in 0..n {
+                let tr = s.trust * s.x[j].abs().max(1.0);
+                for (sign, room) in [(1.0, hi[j] - s.x[j]), (-1.0, s.x[j] - lo[j])] {
+                    let room = room.max(0.0);
+                    if !room.min(tr).is_finite() {
+                        // Neither a bound nor a box on this side (Clarabel takes
+                        // finite rows only).
+                        continue;
+                    }
+                    let mut r = vec![0.0; nv];
+                    r[j] = sign;
+                    rows.push(r);
+                    rhs.push(room.min(tr));
+                    box_rows.push((j, sign, room <= tr));
+                }
+            }
             let mut lin = vec![0.0; nv];
             lin[..n].copy_from_slice(&s.jac.df);
             for v in &mut lin[n..] {
@@ -1435,6 +1442,35 @@ impl Sqp {
                 at_trust,
             })
         };
+        let solve = |rho: f64| -> Option<Direction> {
+            let mut working: Vec<usize> = kept
+                .iter()
+                .copied()
+                .filter(|&i| gc[i] > -WORKING_BAND || s.lambda_g.get(i).is_some_and(|l| *l > 0.0))
+                .collect();
+            loop {
+                let dir = solve_on(&working, rho)?;
+                let missing: Vec<usize> = kept
+                    .iter()
+                    .copied()
+                    .filter(|i| working.binary_search(i).is_err())
+                    .filter(|&i| {
+                        gc[i]
+                            + s.jac.dg[i]
+                                .iter()
+                                .zip(&dir.d)
+                                .map(|(a, d)| a * d)
+                                .sum::<f64>()
+                            > 0.0
+                    })
+                    .collect();
+                if missing.is_empty() {
+                    return Some(dir);
+                }
+                working.extend(missing);
+                working.sort_unstable();
+            }
+        };
         let lmax = |d: &Direction| {
             d.lambda_g
                 .iter()
@@ -1484,6 +1520,10 @@ enum Step {
 
 /// Crawling iterations before B is started afresh.
 const SLOW_LIMIT: usize = 10;
+
+/// Rows within this of their limit (scaled) start the direction QP's
+/// working set, with the rows the last QP's multipliers held.
+const WORKING_BAND: f64 = 1e-3;
 
 /// How far (scaled) below zero a linearised row must stay over the whole
 /// box to be left out of the direction QP: well above round-off in g and
