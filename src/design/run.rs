@@ -495,8 +495,10 @@ pub struct DesignResult {
     pub design_gears: Vec<crate::gear::SlewGear>,
 }
 
-/// The checkpoint format this build writes and reads.
-pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-6";
+/// The checkpoint format this build writes and reads (7: session 30's
+/// direction QP and refinement rule, under which a run resumed from an
+/// earlier build's state would follow neither build's path).
+pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-7";
 
 /// The checksum of a checkpoint: FNV-1a of its JSON value (`checksum`
 /// empty), so a fuzzer can sign an edited one and reach the validation
@@ -1220,11 +1222,8 @@ const SLACK_TOLERANCE: f64 = 3.0 * super::problem::SIMULATION_BACKOFF;
 /// round, whose optimum is verified only by the run's final check.
 const REFINEMENTS: usize = 8;
 
-/// Optimises a case, then verifies its optimum at the verification
-/// settings; where a constraint fails there (the scoring slews were
-/// optimistic by more than the back-off), that constraint's back-off grows
-/// by the measured excess plus the standard margin and the optimisation
-/// continues from the optimum. Returns the result and the rounds used.
+/// Optimises a case, then refines its back-offs against verification
+/// slews ([`refine`]). Returns the result and the rounds used.
 fn optimise_verified_form(
     run: &CaseRun<'_>,
     key: &str,
@@ -1232,46 +1231,118 @@ fn optimise_verified_form(
     multistarts: usize,
     x0: &[f64],
 ) -> Result<(OptResult, usize, usize), DesignError> {
-    let mut r = optimise_case_restarting(run, key, dp, x0, multistarts)?;
+    let r = optimise_case_restarting(run, key, dp, x0, multistarts)?;
     let tol = run.feasibility_tolerance();
+    let (r, rounds) = refine(&mut CaseRefinement { run, key, dp }, r, tol)?;
+    Ok((r, rounds, agreement(run, key)))
+}
+
+/// What the refinement rounds ([`refine`]) need of a case.
+trait Refinable {
+    /// The constraints' extra back-offs (scaled units), one per constraint.
+    fn backoff(&mut self) -> &mut Vec<f64>;
+    /// Each constraint's g (≤ 0 holds) in a verification slew of x.
+    fn verify(&mut self, x: &[f64]) -> Result<Vec<f64>, DesignError>;
+    /// The case optimised again from `from` under the back-offs at hand.
+    fn reoptimise(&mut self, round: usize, from: &OptResult) -> Result<OptResult, DesignError>;
+}
+
+/// A design case's refinement: its verification slews and optimiser.
+struct CaseRefinement<'r, 'a, 'd> {
+    run: &'r CaseRun<'a>,
+    key: &'r str,
+    dp: &'r mut SlewDesign<'d>,
+}
+
+impl Refinable for CaseRefinement<'_, '_, '_> {
+    fn backoff(&mut self) -> &mut Vec<f64> {
+        &mut self.dp.extra_backoff
+    }
+    fn verify(&mut self, x: &[f64]) -> Result<Vec<f64>, DesignError> {
+        let pe = verify_point(self.dp, x, &self.run.opts.verify)
+            .map_err(|e| DesignError::Failed(format!("{} verification: {e}", self.key)))?;
+        Ok(pe.constraints.iter().map(|c| c.g).collect())
+    }
+    fn reoptimise(&mut self, round: usize, from: &OptResult) -> Result<OptResult, DesignError> {
+        let key = format!("{}_refine{round}", self.key);
+        optimise_case_restarting(self.run, &key, self.dp, &from.x, 1)
+    }
+}
+
+/// Verifies an optimum at the verification settings; where a constraint
+/// fails there (the scoring slews were optimistic by more than the
+/// back-off), that constraint's back-off grows by the measured excess plus
+/// the standard margin, and the optimisation continues from the optimum
+/// (at most [`REFINEMENTS`] rounds). Two-sided: a constraint that holds
+/// with more slack than [`SLACK_TOLERANCE`] gets the slack taken off again
+/// (the KS form sits below the exact maximum by a gap that moves with the
+/// design, so its back-off is iterated until the exact maximum meets the
+/// limit) — until it is violated a second time: each violation after the
+/// first doubles the margin of the last raise, and the constraint is
+/// never loosened again (two_beam_payload's
+/// case 4 once traded violations of 1e-4 between three constraints for all
+/// eight rounds, each raise undone by the next round's loosening). When
+/// the rounds run out on an optimum that fails its verification, the last
+/// round's optimum that passed stands, with every round's cost. Returns
+/// the result and the rounds it took.
+fn refine(
+    case: &mut impl Refinable,
+    mut r: OptResult,
+    tol: f64,
+) -> Result<(OptResult, usize), DesignError> {
+    let sb = super::problem::SIMULATION_BACKOFF;
+    let mut violated = vec![0u32; case.backoff().len()];
+    // (result, back-offs, rounds before it)
+    let mut passed: Option<(OptResult, Vec<f64>, usize)> = None;
+    let holds = |g: &[f64]| g.iter().all(|&v| v <= 0.0);
     for round in 1..=REFINEMENTS {
         // A back-off moves the limits of a point the optimiser found
         // feasible; one it could not make feasible is no nearer to a
         // design with tighter limits (an unreachable stability margin
         // went through eleven rounds, 875 iterations, to the same end).
         if !r.is_feasible(tol) {
-            return Ok((r, round - 1, agreement(run, key)));
+            return Ok((r, round - 1));
         }
-        let pe = verify_point(dp, &r.x, &run.opts.verify)
-            .map_err(|e| DesignError::Failed(format!("{key} verification: {e}")))?;
-        // Two-sided: a constraint the verification finds violated gets the
-        // excess added to its back-off; one that holds with more slack than
-        // the back-off's own tolerance gets the slack taken off again (the
-        // KS form sits below the exact maximum by a gap that moves with the
-        // design, so its back-off is iterated until the exact maximum meets
-        // the limit).
-        let sb = super::problem::SIMULATION_BACKOFF;
+        let g = case.verify(&r.x)?;
+        if r.status.is_converged() && holds(&g) {
+            passed = Some((r.clone(), case.backoff().clone(), round - 1));
+        }
+        let backoff = case.backoff();
         let mut changed = false;
-        for (i, c) in pe.constraints.iter().enumerate() {
-            let b = dp.extra_backoff[i];
-            if c.g > 0.0 || (b > 0.0 && c.g < -SLACK_TOLERANCE) {
-                dp.extra_backoff[i] = (b + c.g + sb).max(0.0);
+        for (i, &gi) in g.iter().enumerate() {
+            let b = backoff[i];
+            if gi > 0.0 {
+                let margin = sb * f64::from(1u32 << violated[i].min(10));
+                backoff[i] = b + gi + margin;
+                violated[i] += 1;
+                changed = true;
+            } else if b > 0.0 && gi < -SLACK_TOLERANCE && violated[i] <= 1 {
+                backoff[i] = (b + gi + sb).max(0.0);
                 changed = true;
             }
         }
         if !changed {
-            return Ok((r, round - 1, agreement(run, key)));
+            return Ok((r, round - 1));
         }
         let before = r;
-        let mut next =
-            optimise_case_restarting(run, &format!("{key}_refine{round}"), dp, &before.x, 1)?;
+        let mut next = case.reoptimise(round, &before)?;
         next.continue_from(&before, Continuation::Refinement);
         // The case's cost is every round's.
         next.iterations += before.iterations;
         next.evaluations += before.evaluations;
         r = next;
     }
-    Ok((r, REFINEMENTS, agreement(run, key)))
+    // Out of rounds: the last optimum has had no verification of its own.
+    let last_ok =
+        r.status.is_converged() && r.is_feasible(tol) && case.verify(&r.x).is_ok_and(|g| holds(&g));
+    if !last_ok {
+        if let Some((mut p, backoff, rounds)) = passed {
+            (p.iterations, p.evaluations) = (r.iterations, r.evaluations);
+            *case.backoff() = backoff;
+            return Ok((p, rounds));
+        }
+    }
+    Ok((r, REFINEMENTS))
 }
 
 /// A point of `dp` evaluated by a fresh slew at the verification
@@ -2512,6 +2583,87 @@ pub fn write_result(result: &DesignResult, dir: &Path) -> Result<(), DesignError
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A scripted case for [`refine`]: x holds the back-offs it was
+    /// optimised under and its round, and the verification's g is
+    /// `g(round, back-offs)`.
+    struct Scripted {
+        backoff: Vec<f64>,
+        g: fn(usize, &[f64]) -> Vec<f64>,
+    }
+
+    fn optimum(x: Vec<f64>) -> OptResult {
+        let mut r = OptResult::failed(x, 1, 0.0);
+        (r.status, r.max_violation, r.iterations, r.f) = (Status::Converged, 0.0, 1, 0.0);
+        r
+    }
+
+    impl Refinable for Scripted {
+        fn backoff(&mut self) -> &mut Vec<f64> {
+            &mut self.backoff
+        }
+        fn verify(&mut self, x: &[f64]) -> Result<Vec<f64>, DesignError> {
+            let n = self.backoff.len();
+            Ok((self.g)(x[n] as usize, &x[..n]))
+        }
+        fn reoptimise(&mut self, round: usize, _: &OptResult) -> Result<OptResult, DesignError> {
+            let mut x = self.backoff.clone();
+            x.push(round as f64);
+            Ok(optimum(x))
+        }
+    }
+
+    #[test]
+    fn a_constraint_violated_again_is_no_longer_loosened() {
+        // A KS gap of 0.02 that moves by ±4e-4 from round to round: raised
+        // by its excess plus 2e-4, the back-off leaves 1e-3 of slack a
+        // round later (above the loosening tolerance), and loosened it is
+        // violated again — for ever under a rule that loosens every time.
+        // The second violation stops the loosening, with twice the
+        // margin, and the rounds end on a verified optimum.
+        let mut case = Scripted {
+            backoff: vec![0.0],
+            g: |round, b| {
+                let wobble = if round % 2 == 0 { 4e-4 } else { -4e-4 };
+                vec![0.02 + wobble - b[0]]
+            },
+        };
+        let (r, rounds) = refine(&mut case, optimum(vec![0.0, 0.0]), 1e-6).unwrap();
+        assert!(rounds < REFINEMENTS, "{rounds} rounds");
+        let g = case.verify(&r.x).unwrap();
+        assert!(g[0] <= 0.0, "the optimum kept fails by {}", g[0]);
+        assert!(
+            g[0] > -4.0 * SLACK_TOLERANCE,
+            "the back-off ran away: g = {}",
+            g[0]
+        );
+        // Every round's cost is counted.
+        assert_eq!(r.iterations, rounds + 1);
+    }
+
+    #[test]
+    fn a_last_optimum_that_fails_verification_gives_way_to_the_last_that_passed() {
+        // Violated once (g = 0.1), then 1e-3 of slack whatever the
+        // back-off, so it is loosened every round and every round changes
+        // a back-off; the eighth optimum, which no round verifies, fails.
+        let mut case = Scripted {
+            backoff: vec![0.0],
+            g: |round, _| match round {
+                0 => vec![0.1],
+                REFINEMENTS => vec![1e-5],
+                _ => vec![-1e-3],
+            },
+        };
+        let (r, rounds) = refine(&mut case, optimum(vec![0.0, 0.0]), 1e-6).unwrap();
+        assert_eq!(
+            rounds,
+            REFINEMENTS - 1,
+            "the seventh round's optimum stands"
+        );
+        assert_eq!(r.x[1] as usize, REFINEMENTS - 1, "{:?}", r.x);
+        assert_eq!(case.backoff[..], r.x[..1], "its back-offs are restored");
+        assert_eq!(r.iterations, REFINEMENTS + 1, "every round's cost");
+    }
 
     fn interrupted() -> DesignError {
         DesignError::Interrupted {
