@@ -1449,7 +1449,17 @@ impl Sqp {
                 .filter(|&i| gc[i] > -WORKING_BAND || s.lambda_g.get(i).is_some_and(|l| *l > 0.0))
                 .collect();
             loop {
-                let dir = solve_on(&working, rho)?;
+                // Clarabel fails on some working sets whose whole QP it
+                // solves (the tiny problem's case 3 ended
+                // `stalled_infeasible` on such failures): the whole QP is
+                // the answer then.
+                let Some(dir) = solve_on(&working, rho) else {
+                    return if working.len() < kept.len() {
+                        solve_on(&kept, rho)
+                    } else {
+                        None
+                    };
+                };
                 let missing: Vec<usize> = kept
                     .iter()
                     .copied()
