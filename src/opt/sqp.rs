@@ -1443,6 +1443,12 @@ impl Sqp {
             })
         };
         let solve = |rho: f64| -> Option<Direction> {
+            // (A problem of few rows is solved whole, as before the
+            // working set: it costs little, and the badly scaled HS106
+            // stalled ×1e6 on the working set's round-off.)
+            if s.e.g.len() < WORKING_SET_ROWS {
+                return solve_on(&kept, rho);
+            }
             let mut working: Vec<usize> = kept
                 .iter()
                 .copied()
@@ -1534,6 +1540,9 @@ const SLOW_LIMIT: usize = 10;
 /// Rows within this of their limit (scaled) start the direction QP's
 /// working set, with the rows the last QP's multipliers held.
 const WORKING_BAND: f64 = 1e-3;
+/// Problems with fewer inequality rows solve the direction QP whole; a
+/// design has a row per window of every time maximum (~160 for one_beam).
+const WORKING_SET_ROWS: usize = 64;
 
 /// How far (scaled) below zero a linearised row must stay over the whole
 /// box to be left out of the direction QP: well above round-off in g and
