@@ -38,12 +38,21 @@ fn rows_that_cannot_bind_do_not_change_the_run() {
     let sqp = Sqp::new(SqpSettings::builder().build().unwrap()).unwrap();
     let x0 = [-3.0, 4.0];
     let plain = sqp.minimize(&Padded { padding: 0 }, &x0, &mut []);
-    let padded = sqp.minimize(&Padded { padding: 200 }, &x0, &mut []);
     assert_eq!(plain.status, Status::Converged, "{plain:?}");
-    // Bit for bit: the same QPs were solved.
+    // Below the working set's row count (64) the QPs are solved whole:
+    // bit for bit the same QPs.
+    let padded = sqp.minimize(&Padded { padding: 40 }, &x0, &mut []);
     assert_eq!(plain.x, padded.x);
     assert_eq!(plain.iterations, padded.iterations);
     assert_eq!(plain.lambda_g[..], padded.lambda_g[..2]);
+    assert!(padded.lambda_g[2..].iter().all(|&l| l == 0.0));
+    // Above it, on a working set: the same QPs but for Clarabel's
+    // round-off, so the same optimum to the KKT test's resolution.
+    let padded = sqp.minimize(&Padded { padding: 200 }, &x0, &mut []);
+    assert_eq!(padded.status, Status::Converged, "{padded:?}");
+    for (a, b) in padded.x.iter().zip(&plain.x) {
+        assert!((a - b).abs() <= 1e-7, "{:?} vs {:?}", padded.x, plain.x);
+    }
     assert!(padded.lambda_g[2..].iter().all(|&l| l == 0.0));
     // The optimum is on x₀ + x₁ = 2 (the unconstrained minimiser violates it).
     assert!(
