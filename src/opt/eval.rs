@@ -85,6 +85,22 @@ impl<'a, P: NlpProblem + ?Sized> Counted<'a, P> {
         }
     }
 
+    /// [`Counted::eval_trial`], or a fresh evaluation where the context
+    /// cannot evaluate the point; `true` when it was evaluated afresh (its
+    /// acceptance must then move the base there: differences through the
+    /// old context would mix two discretisations). A replay holds the
+    /// base's discretisation, which another point's dynamics can make
+    /// unstable — the tiny problem's first step, the circular ratio 1 →
+    /// 1.7, replayed to tip deflections of 1e16 m where its own slew is
+    /// well behaved — and a failed replay says nothing of the point.
+    pub fn eval_trial_or_fresh(&self, x: &[f64]) -> Result<(Evaluation, bool), EvalError> {
+        match self.eval_trial(x) {
+            Ok(e) => Ok((e, false)),
+            Err(_) if self.base.is_some() => Ok((self.eval(x)?, true)),
+            Err(e) => Err(e),
+        }
+    }
+
     /// Moves the base to an accepted point whose trial evaluation is `e`:
     /// with a context the point is evaluated afresh (its own
     /// discretisation); without one, `e` already is that evaluation.

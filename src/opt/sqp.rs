@@ -772,8 +772,12 @@ impl Sqp {
             let mut xt: Vec<f64> = (0..s.x.len())
                 .map(|j| (s.x[j] + dir.d[j]).clamp(lo[j], hi[j]))
                 .collect();
-            let ratio = match ctx.eval_trial(&xt) {
-                Ok(et) => Some(((merit0 - merit(&et, s.rho)) / pred, et)),
+            let mut fresh = false;
+            let ratio = match ctx.eval_trial_or_fresh(&xt) {
+                Ok((et, f)) => {
+                    fresh = f;
+                    Some(((merit0 - merit(&et, s.rho)) / pred, et))
+                }
                 Err(_) => None,
             };
             // A trial the curved constraints reject, or hold back on the
@@ -781,8 +785,9 @@ impl Sqp {
             let ratio = match ratio {
                 Some((r, et)) if r < set.armijo || held_back(r, dir.at_trust, viol, &et) => {
                     match self.correct(s, ctx, lo, hi, &dir.d, &xt, &et, merit0, pred) {
-                        Some((xc, ec, rc)) if rc > r => {
+                        Some((xc, ec, rc, fc)) if rc > r => {
                             xt = xc;
+                            fresh = fc;
                             Some((rc, ec))
                         }
                         _ => Some((r, et)),
@@ -799,16 +804,16 @@ impl Sqp {
             // its own and is rejected: one_beam_long's circular case once
             // took a step of 19 on one (f 4.3 → 0 on the replay, the
             // violation 3e-3 → 49 on its own slew) and never recovered.
-            let far = self.beyond_context(s, &xt);
+            // (A trial its context could not evaluate was evaluated afresh,
+            // and is judged by that, as a far one is.)
+            let far = self.beyond_context(s, &xt) || fresh;
             let ratio = match ratio {
-                Some((r, _)) if r >= set.armijo && ctx.base.is_some() && far => {
-                    match ctx.eval(&xt) {
-                        Ok(ef) if merit(&ef, s.rho) <= merit0 + merit0.abs().max(1.0) => {
-                            Some((r, ef))
-                        }
-                        _ => None,
-                    }
-                }
+                Some((r, _)) if r >= set.armijo && ctx.base.is_some() && far && !fresh => match ctx
+                    .eval(&xt)
+                {
+                    Ok(ef) if merit(&ef, s.rho) <= merit0 + merit0.abs().max(1.0) => Some((r, ef)),
+                    _ => None,
+                },
                 other => other,
             };
             match ratio {
@@ -882,8 +887,8 @@ impl Sqp {
     /// residual windows just after T_req (one_beam's circular case 3,
     /// two_beam_payload's) the violation of a first trial grows as |d|²,
     /// and one correction held the steps to ~2e-2 for hundreds of
-    /// iterations. Returns the accepted point, its evaluation and merit
-    /// ratio.
+    /// iterations. Returns the accepted point, its evaluation, merit ratio
+    /// and whether it was evaluated afresh ([`Counted::eval_trial_or_fresh`]).
     #[allow(clippy::too_many_arguments)] // the step's natural inputs
     fn correct<P: NlpProblem + ?Sized>(
         &self,
@@ -896,7 +901,7 @@ impl Sqp {
         et: &Evaluation,
         merit0: f64,
         pred: f64,
-    ) -> Option<(Vec<f64>, Evaluation, f64)> {
+    ) -> Option<(Vec<f64>, Evaluation, f64, bool)> {
         let set = &self.settings;
         let (mut xk, mut ek) = (xt.to_vec(), et.clone());
         for k in 0..CORRECTIONS {
@@ -924,10 +929,10 @@ impl Sqp {
             let xc: Vec<f64> = (0..s.x.len())
                 .map(|j| (s.x[j] + c.d[j]).clamp(lo[j], hi[j]))
                 .collect();
-            let ec = ctx.eval_trial(&xc).ok()?;
+            let (ec, fresh) = ctx.eval_trial_or_fresh(&xc).ok()?;
             let rc = (merit0 - merit(&ec, s.rho)) / pred;
             if rc >= set.armijo {
-                return Some((xc, ec, rc));
+                return Some((xc, ec, rc, fresh));
             }
             if !(max_violation(&ec) < max_violation(&ek)) {
                 return None;
@@ -1311,9 +1316,10 @@ impl Sqp {
         // kept row (an optimum that meets the rows left out is optimal
         // with them, their elastic variables and duals 0). A design
         // keeps ~150 rows of which a handful bind, and Clarabel's time
-        // grows with the rows and their elastic variables.
-        let solve_on = |kept: &[usize], rho: f64| -> Option<Direction> {
-            let mg = kept.len();
+        // grows with the rows and their elastic variables. `solve_on`
+        // solves it on the rows `rows_in` (a subset of `kept`).
+        let solve_on = |rows_in: &[usize], rho: f64| -> Option<Direction> {
+            let mg = rows_in.len();
             let nv = n + mg + mh;
             // A regularised B (Powell's damping keeps it positive definite; the
             // floor guards round-off).
@@ -1327,7 +1333,7 @@ impl Sqp {
             }
             let mut rows: Vec<Vec<f64>> = Vec::new();
             let mut rhs: Vec<f64> = Vec::new();
-            for (k, &i) in kept.iter().enumerate() {
+            for (k, &i) in rows_in.iter().enumerate() {
                 let mut r = vec![0.0; nv];
                 r[..n].copy_from_slice(&s.jac.dg[i]);
                 r[n + k] = -1.0;
@@ -1389,7 +1395,7 @@ impl Sqp {
             // reduction that ended the run. Such a QP is solved again in
             // scaled variables and the better answer kept.
             let still = rho
-                * (kept.iter().map(|&i| gc[i].max(0.0)).sum::<f64>()
+                * (rows_in.iter().map(|&i| gc[i].max(0.0)).sum::<f64>()
                     + hc.iter().map(|v| v.abs()).sum::<f64>());
             let objective = |u: &[f64]| {
                 let quad: f64 = (0..nv)
@@ -1412,7 +1418,7 @@ impl Sqp {
             }
             let elastic: f64 = qp.d[n..].iter().map(|v| v.max(0.0)).sum();
             let mut lambda_g = vec![0.0; s.e.g.len()];
-            for (k, &i) in kept.iter().enumerate() {
+            for (k, &i) in rows_in.iter().enumerate() {
                 lambda_g[i] = qp.duals[k];
             }
             let lambda_h: Vec<f64> = (0..mh)

@@ -65,6 +65,9 @@ pub struct Slew<'a, const D: usize, const J: usize> {
     pub q_pos: SVector<f64, D>,
     pub q_vel: SVector<f64, D>,
     pub r: [f64; J],
+    /// Per joint, its link's length: a tip deflection beyond it means the
+    /// slew diverged (see [`SimError::TipBeyondLength`]).
+    pub tip_limits: [f64; J],
 }
 
 impl<const D: usize, const J: usize> Slew<'_, D, J> {
@@ -351,6 +354,32 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
         }
         m
     });
+    // A closed loop that blows up can stay finite to the horizon: an
+    // unstable design point's slew grew to tip deflections of 1e16 m, and
+    // the quadrature of its squares (DOPRI5's weights are not all
+    // positive) gave a tip ISE of −1e29, which the optimiser took for the
+    // best point it had seen. Such numbers are no metrics of the slew.
+    for (j, m) in joints.iter().enumerate() {
+        if !(m.tip_peak <= slew.tip_limits[j]) {
+            return Err(SimError::TipBeyondLength {
+                joint: j + 1,
+                tip: m.tip_peak,
+                length: slew.tip_limits[j],
+            });
+        }
+        if !(m.tip_ise >= 0.0) {
+            return Err(SimError::NegativeIntegral {
+                integral: "tip ISE",
+                value: m.tip_ise,
+            });
+        }
+    }
+    if !(yt[2 * D + J] >= 0.0) {
+        return Err(SimError::NegativeIntegral {
+            integral: "quadratic index",
+            value: yt[2 * D + J],
+        });
+    }
     Ok(EngineRun {
         joints,
         quadratic_index: yt[2 * D + J],

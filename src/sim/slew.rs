@@ -95,6 +95,16 @@ pub enum SimError {
     PlanMismatch(usize, usize),
     #[error("a plant of {0} motor(s) cannot run in a study of {1}")]
     StructureMismatch(usize, usize),
+    /// The slew blew up without leaving f64: a tip deflection beyond the
+    /// link's length, where the linear beam model no longer holds.
+    #[error(
+        "the slew diverged: link {joint}'s tip deflected {tip:.3e} m, beyond the link's length of {length} m (the closed loop is unstable)"
+    )]
+    TipBeyondLength { joint: usize, tip: f64, length: f64 },
+    /// An integral of squares came out negative: the quadrature of values
+    /// that grew without bound.
+    #[error("the slew diverged: its {integral} came out {value:.3e}, below 0 (the closed loop is unstable)")]
+    NegativeIntegral { integral: &'static str, value: f64 },
 }
 
 /// The one-beam closed loop (the kernel of [`super::engine`]): D = 1 + modes
@@ -268,6 +278,7 @@ fn run_fixed<const D: usize, const M: usize, const N: usize>(
         q_pos: SVector::from_fn(|i, _| q_diag[i]),
         q_vel: SVector::from_fn(|i, _| q_diag[D + i]),
         r: [r],
+        tip_limits: [plant.beam.length],
     };
     let run = super::engine::run::<_, D, 1, M, N>(&ode, &slew, settings, opts, None)?;
     let [joint] = run.joints;

@@ -206,6 +206,7 @@ fn run_fixed<const D: usize, const M: usize, const N: usize>(
         q_pos: SVector::from_fn(|i, _| q_diag[i]),
         q_vel: SVector::from_fn(|i, _| q_diag[D + i]),
         r,
+        tip_limits: [p.link1.length, p.link2.length],
     };
     let run = super::engine::run::<_, D, 2, M, N>(&ode, &slew, settings, opts, init)?;
     Ok((

@@ -1,0 +1,110 @@
+//! A slew that blows up is a failed slew, never a set of metrics.
+//!
+//! An unstable closed loop can grow for the whole horizon without leaving
+//! f64: a design point of a one-mode problem reached tip deflections of
+//! 1e16 m, and the quadrature of their squares gave a tip ISE of −1e29,
+//! which the optimiser took for its best point. The engine now refuses a
+//! slew whose tip deflects beyond its link's length (the linear beam
+//! model no longer holds there), and the optimiser sees a failed
+//! evaluation.
+
+mod common;
+
+use serde_json::Value;
+use std::process::Command;
+
+/// `slewgear simulate PROBLEM --design FILE` with the committed design's
+/// gains multiplied by `factor`: (exit code, stderr).
+fn simulate_with_gains(problem: &str, design: &str, factor: f64, tag: &str) -> (i32, String) {
+    let mut d: Value = serde_json::from_str(&std::fs::read_to_string(design).unwrap()).unwrap();
+    for row in d["gains"].as_array_mut().unwrap() {
+        for g in row.as_array_mut().unwrap() {
+            *g = Value::from(factor * g.as_f64().unwrap());
+        }
+    }
+    let dir = std::env::temp_dir().join(format!("slewgear_diverged_{tag}_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("design.json");
+    std::fs::write(&f, d.to_string()).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        .args(["simulate", problem, "--design", f.to_str().unwrap()])
+        .output()
+        .unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// one_beam's design gains ×20: the beam's tip swings to 1.46 m, past the
+/// beam's length of 1 m. The slew fails (exit 1) and says why. The gains
+/// reversed leave the loop unstable too, but the amplifier's saturation
+/// bounds the swing: that slew is simulated as before, its instability
+/// noted. (The two-beam kernel runs the same engine check, with each
+/// link's length; its committed gains ×±20 saturate short of a link's
+/// length, or end in a step-size underflow first.)
+#[test]
+fn a_slew_whose_tip_swings_past_the_beam_fails_and_says_so() {
+    let (code, err) = simulate_with_gains(
+        "problems/one_beam.json",
+        "results/one_beam/design.json",
+        20.0,
+        "one",
+    );
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("noncircular slew failed: the slew diverged: link 1's tip deflected")
+            && err.contains("beyond the link's length of 1 m (the closed loop is unstable)"),
+        "{err}"
+    );
+    let (code, err) = simulate_with_gains(
+        "problems/one_beam.json",
+        "results/one_beam/design.json",
+        -1.0,
+        "one_bounded",
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("is not stable at the target"), "{err}");
+}
+
+/// Where it was found: the tiny problem (one mode, one gauge;
+/// `common::tiny_problem`), its circular case 3's first trial step from
+/// the start (n0 = 1, the LQR gains) to n0 = 1.70. The trial is scored by
+/// replaying the start's DOPRI5 steps, and that replay blew up: f =
+/// −1.3e50, taken for the best point of the run. Now the replay is a
+/// failed slew (the tip far beyond the beam's 1 m), and the optimiser
+/// evaluates such a trial afresh (`Counted::eval_trial`): the point's own
+/// slew is well behaved.
+#[test]
+fn a_replay_that_blows_up_fails_where_the_points_own_slew_does_not() {
+    use slewgear::design::problem::GearVariables;
+    use slewgear::design::SlewDesign;
+    use slewgear::opt::NlpProblem;
+    use slewgear::sim::integrator::Method;
+    use slewgear::study::Study;
+    let dir = std::env::temp_dir().join(format!("slewgear_diverged_tiny_{}", std::process::id()));
+    let p = slewgear::problem::load(&common::tiny_problem(&dir)).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    let mut study = Study::new(&p).unwrap();
+    // As its design run chose: DOP853, whose candidate-peak form scores
+    // with DOPRI5 (`design::accuracy::peaks_method`).
+    study.set_integrator(Method::Dop853);
+    let mut dp = SlewDesign::new(&study, GearVariables::Ratio, 1.0).unwrap();
+    dp.set_form(slewgear::problem::TimeMaxima::Peaks);
+    let x0 = dp.start_point();
+    assert_eq!(x0, [1.0, 1.0, 1.0, -1.0]);
+    let ctx = dp.derivative_context(&x0).unwrap();
+    let x = [
+        1.7001065235054196,
+        0.5836379997351089,
+        0.9138132144640363,
+        -1.005536719843101,
+    ];
+    match dp.evaluate_near(&ctx, &x) {
+        Err(e) => assert!(e.0.contains("the slew diverged"), "{}", e.0),
+        Ok(e) => panic!("a replay that blew up gave f = {:e}", e.f),
+    }
+    let own = dp.evaluate(&x).unwrap();
+    assert!(own.f > 0.0 && own.f < 1.0, "{}", own.f);
+}
