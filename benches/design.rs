@@ -9,8 +9,13 @@ use std::time::Duration;
 
 fn bench(c: &mut Criterion) {
     let p = slewgear::problem::load(Path::new("problems/one_beam.json")).unwrap();
-    let dir = std::env::temp_dir().join("slewgear_bench_design");
-    let opts = DesignOptions::new(dir);
+    // The runs' output folder, removed when the guard drops after the
+    // benchmarks.
+    let tmp = tempfile::Builder::new()
+        .prefix("slewgear_bench_design_")
+        .tempdir()
+        .unwrap();
+    let opts = DesignOptions::new(tmp.path().join("out"));
     let mut g = c.benchmark_group("design_run");
     g.sample_size(10).measurement_time(Duration::from_secs(40));
     for threads in [1, 2] {

@@ -332,12 +332,14 @@ mod tests {
 
     #[test]
     fn a_live_lock_is_refused_and_a_stale_one_taken_over() {
-        let dir = std::env::temp_dir().join(format!("slewgear_lock_{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir_guard = tempfile::Builder::new()
+            .prefix("slewgear_lock_")
+            .tempdir()
+            .unwrap();
+        let dir = dir_guard.path();
         // pid 1 is always alive on Linux.
         std::fs::write(dir.join(LOCK_FILE), "1").unwrap();
-        match OutputLock::claim(&dir) {
+        match OutputLock::claim(dir) {
             Err(LockError::Held { pid: 1, .. }) => {}
             other => panic!("{other:?}"),
         }
@@ -345,7 +347,7 @@ mod tests {
         // whose pid was reused — stale.
         let t1 = start_time(1).expect("pid 1's start time");
         std::fs::write(dir.join(LOCK_FILE), format!("1 {}", t1 + 1)).unwrap();
-        let lock = OutputLock::claim(&dir).unwrap();
+        let lock = OutputLock::claim(dir).unwrap();
         let mine = std::fs::read_to_string(dir.join(LOCK_FILE)).unwrap();
         let me = std::process::id();
         assert_eq!(mine, format!("{me} {}", start_time(me).unwrap()));
@@ -353,17 +355,16 @@ mod tests {
         // pid 1 with its own start time: alive.
         std::fs::write(dir.join(LOCK_FILE), format!("1 {t1}")).unwrap();
         assert!(matches!(
-            OutputLock::claim(&dir),
+            OutputLock::claim(dir),
             Err(LockError::Held { pid: 1, .. })
         ));
         // A pid beyond the kernel's maximum never runs.
         std::fs::write(dir.join(LOCK_FILE), "4294967295").unwrap();
         std::fs::write(dir.join(".result.json.tmp99"), "half").unwrap();
-        let lock = OutputLock::claim(&dir).unwrap();
-        assert_eq!(remove_temporaries(&dir).unwrap(), 1);
+        let lock = OutputLock::claim(dir).unwrap();
+        assert_eq!(remove_temporaries(dir).unwrap(), 1);
         assert!(dir.join(LOCK_FILE).exists());
         drop(lock);
         assert!(!dir.join(LOCK_FILE).exists());
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -4,15 +4,23 @@
 use serde_json::{json, Value};
 use std::process::Command;
 
+/// A fresh scratch directory `slewgear_<what>_…`, removed when the guard
+/// drops (also when the test fails).
+fn scratch(what: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("slewgear_{what}_"))
+        .tempdir()
+        .unwrap()
+}
+
 fn base() -> Value {
     serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap()
 }
 
 /// Runs `slewgear check` on `text`; returns (exit code, stderr).
 fn check_text(name: &str, text: &str) -> (i32, String) {
-    let dir = std::env::temp_dir().join(format!("slewgear_cli_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let f = dir.join(format!("{name}.json"));
+    let dir = scratch("cli");
+    let f = dir.path().join(format!("{name}.json"));
     std::fs::write(&f, text).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
         .arg("check")
@@ -314,7 +322,8 @@ fn design_options_are_checked_before_any_work() {
         );
     }
     // An output folder under a file: a bad option, the path named.
-    let file = std::env::temp_dir().join(format!("slewgear_file_{}", std::process::id()));
+    let dir = scratch("file");
+    let file = dir.path().join("afile");
     std::fs::write(&file, "x").unwrap();
     let under = file.join("sub");
     let (code, err) = run(&[
@@ -418,8 +427,8 @@ fn absurd_sizes_are_refused() {
 /// before any work (exit 2), for every command that writes.
 #[test]
 fn an_output_folder_that_is_a_file_is_a_bad_option() {
-    let dir = std::env::temp_dir().join(format!("slewgear_out_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir_guard = scratch("out");
+    let dir = dir_guard.path();
     let file = dir.join("afile");
     std::fs::write(&file, "x").unwrap();
     let under = file.join("sub");
@@ -429,7 +438,6 @@ fn an_output_folder_that_is_a_file_is_a_bad_option() {
     // A link to a folder that does not exist: exit 1 with "File exists"
     // once the command tried to make it.
     let dangling = dir.join("dangling");
-    let _ = std::fs::remove_file(&dangling);
     std::os::unix::fs::symlink(dir.join("nowhere/deeper"), &dangling).unwrap();
     for args in [
         vec!["design", "problems/one_beam.json", "--out"],
@@ -476,8 +484,8 @@ fn an_lqr_the_weights_cannot_give_is_bad_input() {
         .unwrap()
         .len();
     set(&mut v, "/control/lqr/q_diag", json!(vec![0.0; n]));
-    let dir = std::env::temp_dir().join(format!("slewgear_lqr_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir_guard = scratch("lqr");
+    let dir = dir_guard.path();
     let f = dir.join("q_zero.json");
     std::fs::write(&f, serde_json::to_string_pretty(&v).unwrap()).unwrap();
     // `check` builds the study as every command does, so it refuses the
@@ -650,8 +658,8 @@ fn a_section_written_as_an_array_is_refused() {
     set(&mut v, "/pairs/0/limits", Value::Array(fields));
     rejected("positional_limits", v, "pairs[0].limits", "not an array");
     // A design file's law.
-    let dir = std::env::temp_dir().join(format!("slewgear_cli_pos_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir_guard = scratch("cli_pos");
+    let dir = dir_guard.path();
     let mut d: Value =
         serde_json::from_str(&std::fs::read_to_string("results/one_beam/design.json").unwrap())
             .unwrap();
@@ -991,8 +999,8 @@ fn an_empty_file_is_called_empty() {
 fn a_start_law_outside_the_bounds_is_noted() {
     let mut v = base();
     set(&mut v, "/design/c1_bounds", json!({"rad": [2.0, 10.0]}));
-    let dir = std::env::temp_dir().join(format!("slewgear_c1start_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir_guard = scratch("c1start");
+    let dir = dir_guard.path();
     let f = dir.join("p.json");
     std::fs::write(&f, v.to_string()).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
@@ -1033,8 +1041,8 @@ fn a_plant_too_stiff_for_the_step_limit_is_refused_by_design() {
     let mut short = base();
     short["simulation"] = json!({"max_steps": 1000});
     for (name, v) in [("stiff", stiff), ("short", short)] {
-        let dir = std::env::temp_dir().join(format!("slewgear_cli_{name}_{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir_guard = scratch(&format!("cli_{name}"));
+        let dir = dir_guard.path();
         let f = dir.join(format!("{name}.json"));
         std::fs::write(&f, serde_json::to_string_pretty(&v).unwrap()).unwrap();
         let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
@@ -1058,7 +1066,6 @@ fn a_plant_too_stiff_for_the_step_limit_is_refused_by_design() {
             assert!(err.contains(part), "{name}: no `{part}` in: {err}");
         }
         assert!(!dir.join("out/result.json").exists(), "{name}");
-        std::fs::remove_dir_all(&dir).ok();
     }
 }
 

@@ -2,9 +2,19 @@
 
 use std::process::Command;
 
+/// A fresh scratch directory `slewgear_<what>_…`, removed when the guard
+/// drops (also when the test fails).
+fn scratch(what: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("slewgear_{what}_"))
+        .tempdir()
+        .unwrap()
+}
+
 #[test]
 fn gear_json_reports_the_example_infeasible_and_writes_files() {
-    let dir = std::env::temp_dir().join(format!("slewgear_gear_{}", std::process::id()));
+    let tmp = scratch("gear");
+    let dir = tmp.path().join("out");
     let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
         .args(["gear", "problems/gear_example.json", "--json", "--out"])
         .arg(&dir)
@@ -67,7 +77,8 @@ fn gear_design_checks_the_gains_as_simulate_does() {
         serde_json::from_str(&std::fs::read_to_string("results/one_beam/design.json").unwrap())
             .unwrap();
     d["gains"] = serde_json::json!([[1.0, 2.0]]);
-    let f = std::env::temp_dir().join(format!("slewgear_gear_gains_{}.json", std::process::id()));
+    let tmp = scratch("gear_gains");
+    let f = tmp.path().join("design.json");
     std::fs::write(&f, d.to_string()).unwrap();
     for cmd in ["gear", "simulate"] {
         let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
@@ -106,7 +117,8 @@ fn the_exported_cams_mesh_by_rotations_alone_for_either_slew_sense() {
     let mut p: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap();
     let c = p["pairs"][0]["center_distance_m"].as_f64().unwrap();
-    let base = std::env::temp_dir().join(format!("slewgear_mesh_{}", std::process::id()));
+    let base_guard = scratch("mesh");
+    let base = base_guard.path();
     let mut ys = Vec::new();
     for target in [90.0, -90.0] {
         p["slew"]["joints"][0]["target"] = serde_json::json!({ "deg": target });

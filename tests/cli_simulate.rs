@@ -3,6 +3,15 @@
 use serde_json::{json, Value};
 use std::process::Command;
 
+/// A fresh scratch directory `slewgear_<what>_…`, removed when the guard
+/// drops (also when the test fails).
+fn scratch(what: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("slewgear_{what}_"))
+        .tempdir()
+        .unwrap()
+}
+
 fn run(args: &[&str]) -> (i32, Value, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
         .args(args)
@@ -66,8 +75,8 @@ fn json_has_metrics_gains_eigenvalues_and_gear_checks() {
 #[test]
 fn design_file_round_trip_and_bad_design_files() {
     let (_, base, _) = run(&["simulate", "problems/one_beam.json", "--json"]);
-    let dir = std::env::temp_dir().join(format!("slewgear_sim_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir_guard = scratch("sim");
+    let dir = dir_guard.path();
     // The problem's own law and G₀ as a design file: the same slew.
     let design = json!({
         "problem": "one_beam",
@@ -113,7 +122,8 @@ fn design_file_round_trip_and_bad_design_files() {
 
 #[test]
 fn out_writes_histories_and_figures() {
-    let dir = std::env::temp_dir().join(format!("slewgear_simout_{}", std::process::id()));
+    let tmp = scratch("simout");
+    let dir = tmp.path().join("out");
     let (code, _, err) = run(&[
         "simulate",
         "problems/one_beam.json",
@@ -167,7 +177,8 @@ fn an_unstable_loop_and_a_slew_off_the_gears_are_noted() {
     for g in d["gains"][0].as_array_mut().unwrap() {
         *g = json!(-g.as_f64().unwrap());
     }
-    let f = std::env::temp_dir().join(format!("slewgear_destab_{}.json", std::process::id()));
+    let tmp = scratch("destab");
+    let f = tmp.path().join("destab.json");
     std::fs::write(&f, d.to_string()).unwrap();
     let (code, _, err) = simulate_design(&f);
     assert_eq!(code, 0, "{err}");
@@ -189,7 +200,8 @@ fn a_result_of_another_version_of_the_problem_is_noted() {
     let mut p: Value =
         serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap();
     p["slew"]["required_time_s"] = json!(7.0);
-    let f = std::env::temp_dir().join(format!("slewgear_other_{}.json", std::process::id()));
+    let tmp = scratch("other");
+    let f = tmp.path().join("other.json");
     std::fs::write(&f, p.to_string()).unwrap();
     let note = "was made from another version of problem `one_beam` (its problem hash differs)";
     for (problem, noted) in [

@@ -12,11 +12,13 @@ fn slewgear(args: &[&str]) -> Output {
         .unwrap()
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("slewgear_design_files_{name}"));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh scratch directory, removed when the guard drops (also when the
+/// test fails).
+fn tmp(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("slewgear_design_files_{name}_"))
+        .tempdir()
+        .unwrap()
 }
 
 /// The committed one_beam result's design as a standalone design.json.
@@ -33,8 +35,9 @@ fn design_json(dir: &Path) -> PathBuf {
 
 #[test]
 fn a_result_and_its_design_file_simulate_identically() {
-    let dir = tmp("simulate");
-    let d = design_json(&dir);
+    let dir_guard = tmp("simulate");
+    let dir = dir_guard.path();
+    let d = design_json(dir);
     let run = |design: &str| {
         let o = slewgear(&[
             "simulate",
@@ -64,7 +67,8 @@ fn a_result_and_its_design_file_simulate_identically() {
 
 #[test]
 fn bad_design_files_are_refused_with_file_and_field() {
-    let dir = tmp("bad");
+    let dir_guard = tmp("bad");
+    let dir = dir_guard.path();
     let cases: [(&str, &str, &str); 5] = [
         (
             "format.json",
@@ -111,7 +115,8 @@ fn bad_design_files_are_refused_with_file_and_field() {
 
 #[test]
 fn cam_dxf_round_trips_the_pitch_curves_and_closes_the_outline() {
-    let dir = tmp("dxf");
+    let dir_guard = tmp("dxf");
+    let dir = dir_guard.path();
     let o = slewgear(&[
         "gear",
         "problems/one_beam.json",
@@ -233,7 +238,8 @@ fn cam_dxf_round_trips_the_pitch_curves_and_closes_the_outline() {
 /// found it, session 28), as did one with no cases at all.
 #[test]
 fn an_edited_result_is_refused_as_a_design_file() {
-    let dir = tmp("edited_result");
+    let dir_guard = tmp("edited_result");
+    let dir = dir_guard.path();
     let good: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string("results/one_beam/result.json").unwrap())
             .unwrap();

@@ -9,7 +9,11 @@ use slewgear::report::design::report_markdown;
 #[test]
 fn an_unconverged_run_says_so_first_and_gives_no_verdict() {
     let p = common::one_beam_problem();
-    let dir = std::env::temp_dir().join(format!("slewgear_outcome_{}", std::process::id()));
+    let tmp = tempfile::Builder::new()
+        .prefix("slewgear_outcome_")
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path().join("out");
     let mut opts = DesignOptions::new(dir.clone());
     // Three iterations cannot reach a KKT point from G₀.
     opts.optimiser.max_iterations = 3;
@@ -97,8 +101,11 @@ fn an_unreachable_limit_is_not_refined_and_is_named_first() {
         .unwrap()
         .constraints
         .min_stability_margin_per_s = 50.0;
-    let dir = std::env::temp_dir().join(format!("slewgear_unreachable_{}", std::process::id()));
-    let mut opts = DesignOptions::new(dir);
+    let tmp = tempfile::Builder::new()
+        .prefix("slewgear_unreachable_")
+        .tempdir()
+        .unwrap();
+    let mut opts = DesignOptions::new(tmp.path().join("out"));
     opts.optimiser.max_iterations = 15;
     let r = run_design(&p, &opts, &mut |_, _| {}).unwrap();
     for c in r.cases.iter().filter(|c| c.optimiser.is_some()) {

@@ -11,9 +11,12 @@ mod common;
 
 #[test]
 fn a_stalled_case_is_restarted_and_converges() {
-    let dir = std::env::temp_dir().join(format!("slewgear_restart_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let base = common::tiny_problem(&dir);
+    let dir_guard = tempfile::Builder::new()
+        .prefix("slewgear_restart_")
+        .tempdir()
+        .unwrap();
+    let dir = dir_guard.path();
+    let base = common::tiny_problem(dir);
     let mut p: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&base).unwrap()).unwrap();
     p["slew"]["required_time_s"] = serde_json::json!(5.0);
@@ -32,5 +35,4 @@ fn a_stalled_case_is_restarted_and_converges() {
         (f - 1.6628e-4).abs() < 1e-3 * 1.6628e-4,
         "case 3 objective {f:e}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }

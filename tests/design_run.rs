@@ -21,7 +21,11 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 #[test]
 fn design_is_verified_reproducible_and_resumable() {
     let p = common::one_beam_problem();
-    let base = std::env::temp_dir().join(format!("slewgear_design_{}", std::process::id()));
+    let base_guard = tempfile::Builder::new()
+        .prefix("slewgear_design_")
+        .tempdir()
+        .unwrap();
+    let base = base_guard.path();
     // A: uninterrupted, two threads.
     let opts_a = DesignOptions::new(base.join("a"));
     let a = pool(2)
@@ -171,7 +175,11 @@ fn design_is_verified_reproducible_and_resumable() {
 #[test]
 fn a_checkpoint_of_another_problem_is_refused() {
     let mut p = common::one_beam_problem();
-    let dir = std::env::temp_dir().join(format!("slewgear_design_ck_{}", std::process::id()));
+    let tmp = tempfile::Builder::new()
+        .prefix("slewgear_design_ck_")
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path().join("out");
     let mut opts = DesignOptions::new(dir.clone());
     opts.stop_after = Some(1);
     assert!(matches!(
@@ -188,7 +196,11 @@ fn a_checkpoint_of_another_problem_is_refused() {
 #[test]
 fn an_edited_checkpoint_is_refused_with_the_field() {
     let p = common::one_beam_problem();
-    let dir = std::env::temp_dir().join(format!("slewgear_design_edit_{}", std::process::id()));
+    let tmp = tempfile::Builder::new()
+        .prefix("slewgear_design_edit_")
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path().join("out");
     // The checksum refuses every edit before its fields are range-checked
     // (`SqpState::validate`, which guards a checksum-valid but inconsistent
     // state, is tested in tests/optimiser_defects.rs).
@@ -230,9 +242,12 @@ fn an_edited_checkpoint_is_refused_with_the_field() {
 /// on the thread count or on what ran beside each optimisation.
 #[test]
 fn concurrent_cases_and_starts_are_bit_identical_for_one_and_two_threads() {
-    let dir = std::env::temp_dir().join(format!("slewgear_concurrent_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let f = common::tiny_problem(&dir);
+    let dir_guard = tempfile::Builder::new()
+        .prefix("slewgear_concurrent_")
+        .tempdir()
+        .unwrap();
+    let dir = dir_guard.path();
+    let f = common::tiny_problem(dir);
     let mut v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&f).unwrap()).unwrap();
     v["design"]["multistart"] = serde_json::json!(3);
@@ -251,5 +266,4 @@ fn concurrent_cases_and_starts_are_bit_identical_for_one_and_two_threads() {
         })
         .collect();
     assert!(results[0] == results[1], "1 and 2 threads differ");
-    let _ = std::fs::remove_dir_all(&dir);
 }

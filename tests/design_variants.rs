@@ -7,6 +7,15 @@ mod common;
 
 use slewgear::design::{run_design, DesignOptions};
 
+/// A fresh scratch directory `slewgear_<what>_…`, removed when the guard
+/// drops (also when the test fails).
+fn scratch(what: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("slewgear_{what}_"))
+        .tempdir()
+        .unwrap()
+}
+
 fn design(name: &str) -> slewgear::design::DesignResult {
     let path = format!("problems/{name}.json");
     run(
@@ -17,7 +26,8 @@ fn design(name: &str) -> slewgear::design::DesignResult {
 
 /// A design run of `p` in a fresh temporary folder named by `tag`.
 fn run(tag: &str, p: &slewgear::problem::ProblemSpec) -> slewgear::design::DesignResult {
-    let dir = std::env::temp_dir().join(format!("slewgear_variant_{tag}_{}", std::process::id()));
+    let tmp = scratch(&format!("variant_{tag}"));
+    let dir = tmp.path().join("out");
     run_design(p, &DesignOptions::new(dir), &mut |_, _| {}).unwrap()
 }
 
@@ -91,7 +101,8 @@ fn the_ks_form_converges_on_one_beam() {
     if let Some(d) = &mut p.design {
         d.time_maxima = slewgear::problem::TimeMaxima::Ks { rho: 100.0 };
     }
-    let dir = std::env::temp_dir().join(format!("slewgear_variant_ks_{}", std::process::id()));
+    let tmp = scratch("variant_ks");
+    let dir = tmp.path().join("out");
     let r = run_design(&p, &DesignOptions::new(dir), &mut |_, _| {}).unwrap();
     for c in &r.cases[2..] {
         let o = c.optimiser.as_ref().unwrap();
@@ -121,7 +132,8 @@ fn one_beam_scored_by_the_exponential_integrator_converges() {
     let mut p = slewgear::problem::load(std::path::Path::new("problems/one_beam.json")).unwrap();
     p.simulation.integrator = IntegratorSpec::Lawson5;
     p.design.as_mut().unwrap().time_maxima = TimeMaxima::Ks { rho: 100.0 };
-    let dir = std::env::temp_dir().join(format!("slewgear_lawson5_{}", std::process::id()));
+    let tmp = scratch("lawson5");
+    let dir = tmp.path().join("out");
     let r = run_design(&p, &DesignOptions::new(dir), &mut |_, _| {}).unwrap();
     assert_eq!(r.settings.integrator.chosen, Method::Lawson5);
     assert!(r.verdict.all_converged_and_verified, "{:?}", r.verdict);
@@ -240,8 +252,9 @@ fn a_damped_design_converges_under_mode_refinement() {
 #[test]
 fn the_default_form_runs_ks_only_where_the_peaks_fail() {
     use slewgear::problem::TimeMaxima;
-    let dir = std::env::temp_dir().join(format!("slewgear_fallback_{}", std::process::id()));
-    let peaks = slewgear::problem::load(&common::tiny_problem(&dir)).unwrap();
+    let dir_guard = scratch("fallback");
+    let dir = dir_guard.path();
+    let peaks = slewgear::problem::load(&common::tiny_problem(dir)).unwrap();
     let with = |form: TimeMaxima| {
         let mut p = peaks.clone();
         p.design.as_mut().unwrap().time_maxima = form;
@@ -302,7 +315,8 @@ fn a_warm_ks_result_does_not_preempt_the_cold_peaks() {
         p.design.as_ref().unwrap().time_maxima,
         TimeMaxima::PeaksThenKs
     );
-    let dir = std::env::temp_dir().join(format!("slewgear_warm_ks_{}", std::process::id()));
+    let tmp = scratch("warm_ks");
+    let dir = tmp.path().join("out");
     let mut o = DesignOptions::new(dir);
     o.warm_start = Some(WarmStart {
         case3: Some(vec![

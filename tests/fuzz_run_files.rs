@@ -39,6 +39,8 @@ fn run_bounded(args: &[&str]) -> Output {
         }
         if t.elapsed() > HANG {
             let _ = child.kill();
+            // Reaped before the panic drops the scratch directory.
+            let _ = child.wait();
             panic!("slewgear {args:?} hung for {HANG:?}");
         }
         std::thread::sleep(Duration::from_millis(20));
@@ -46,7 +48,9 @@ fn run_bounded(args: &[&str]) -> Output {
 }
 
 struct Fixture {
-    dir: PathBuf,
+    /// The scratch directory of the fixture and of every case; a static is
+    /// never dropped, so [`remove_fixture_dir`] removes it at exit.
+    dir: tempfile::TempDir,
     problem: PathBuf,
     /// (checkpoint JSON, the iteration count the run stopped at).
     checkpoints: Vec<(Value, usize)>,
@@ -54,12 +58,25 @@ struct Fixture {
     sweep: PathBuf,
 }
 
+static FIXTURE: OnceLock<Fixture> = OnceLock::new();
+
+/// Run by `exit` once the test harness is done (after passing and failing
+/// tests alike).
+extern "C" fn remove_fixture_dir() {
+    if let Some(f) = FIXTURE.get() {
+        let _ = std::fs::remove_dir_all(f.dir.path());
+    }
+}
+
 fn fixture() -> &'static Fixture {
-    static F: OnceLock<Fixture> = OnceLock::new();
-    F.get_or_init(|| {
-        let dir = std::env::temp_dir().join(format!("slewgear_fuzzrun_{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let problem = tiny_problem(&dir);
+    FIXTURE.get_or_init(|| {
+        // Dropped (removed) if building the fixture panics.
+        let guard = tempfile::Builder::new()
+            .prefix("slewgear_fuzzrun_")
+            .tempdir()
+            .unwrap();
+        let dir = guard.path();
+        let problem = tiny_problem(dir);
         let p = problem.to_str().unwrap();
         let mut checkpoints = Vec::new();
         // Early in case 3, and later with finished cases in `completed`.
@@ -100,8 +117,11 @@ fn fixture() -> &'static Fixture {
             "{}",
             String::from_utf8_lossy(&o.stderr)
         );
+        // SAFETY: registers a plain function with no arguments, which
+        // libc calls once, at process exit.
+        assert_eq!(unsafe { libc::atexit(remove_fixture_dir) }, 0);
         Fixture {
-            dir,
+            dir: guard,
             problem,
             checkpoints,
             sweep,
@@ -112,7 +132,7 @@ fn fixture() -> &'static Fixture {
 fn case_dir(tag: &str) -> PathBuf {
     static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let k = N.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-    let d = fixture().dir.join(format!("{tag}{k}"));
+    let d = fixture().dir.path().join(format!("{tag}{k}"));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d

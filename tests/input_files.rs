@@ -7,13 +7,16 @@
 mod common;
 
 use serde_json::{json, Value};
-use std::path::PathBuf;
+use std::path::Path;
 use std::process::{Command, Output};
 
-fn dir() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("slewgear_input_files_{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A test's scratch directory, removed when the guard drops (also when
+/// the test fails).
+fn scratch() -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix("slewgear_input_files_")
+        .tempdir()
+        .unwrap()
 }
 
 use common::slewgear_no_panic as slewgear;
@@ -32,20 +35,21 @@ fn problem(name: &str) -> Value {
         .unwrap()
 }
 
-fn write(name: &str, text: &str) -> String {
-    let f = dir().join(name);
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let f = dir.join(name);
     std::fs::write(&f, text).unwrap();
     f.display().to_string()
 }
 
 #[test]
 fn a_device_or_a_fifo_is_not_read() {
+    let dir = scratch();
     // /dev/zero never ends (it filled 4 GB in 3 s); a FIFO blocks for ever.
     refused(
         &slewgear(&["check", "/dev/zero"]),
         &["/dev/zero", "not a regular file"],
     );
-    let fifo = dir().join("fifo.json");
+    let fifo = dir.path().join("fifo.json");
     let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
     assert!(made.success());
     let f = fifo.display().to_string();
@@ -63,7 +67,12 @@ fn design_text() -> String {
 
 #[test]
 fn a_design_file_may_start_with_a_byte_order_mark() {
-    let f = write("bom_design.json", &format!("\u{feff}{}", design_text()));
+    let dir = scratch();
+    let f = write(
+        dir.path(),
+        "bom_design.json",
+        &format!("\u{feff}{}", design_text()),
+    );
     let out = slewgear(&["simulate", "problems/one_beam.json", "--design", &f]);
     assert!(
         out.status.success(),
@@ -74,12 +83,13 @@ fn a_design_file_may_start_with_a_byte_order_mark() {
 
 #[test]
 fn a_duplicated_key_in_a_design_file_is_refused() {
+    let dir = scratch();
     // serde_json's Value keeps the last of duplicated keys; the typed read
     // refuses them, as for problem files.
     let text = design_text();
     let dup = text.replacen("\"gains\"", "\"gains\": [[0.0]], \"gains\"", 1);
     assert_ne!(dup, text);
-    let f = write("dup_design.json", &dup);
+    let f = write(dir.path(), "dup_design.json", &dup);
     refused(
         &slewgear(&["simulate", "problems/one_beam.json", "--design", &f]),
         &["duplicate field `gains`"],
@@ -87,7 +97,7 @@ fn a_duplicated_key_in_a_design_file_is_refused() {
     // Also inside a result.json's design.
     let result = std::fs::read_to_string("results/one_beam/result.json").unwrap();
     let dup = result.replacen("\"laws\"", "\"gains\": [[0.0]], \"laws\"", 1);
-    let f = write("dup_result.json", &dup);
+    let f = write(dir.path(), "dup_result.json", &dup);
     refused(
         &slewgear(&["simulate", "problems/one_beam.json", "--design", &f]),
         &["duplicate field `gains`"],
@@ -96,6 +106,7 @@ fn a_duplicated_key_in_a_design_file_is_refused() {
 
 #[test]
 fn a_duplicated_key_in_a_result_file_given_to_robust_is_refused() {
+    let dir = scratch();
     // `robust` read a result.json's cases from the parsed value, which
     // keeps the last of duplicated keys: a second `gains` in case 3 was
     // the design it evaluated. The typed read refuses it with its path.
@@ -111,7 +122,7 @@ fn a_duplicated_key_in_a_result_file_given_to_robust_is_refused() {
         &result[..third],
         &result[third..]
     );
-    let f = write("dup_robust_result.json", &dup);
+    let f = write(dir.path(), "dup_robust_result.json", &dup);
     let out = slewgear(&[
         "robust",
         "problems/one_beam_uncertain.json",
@@ -120,17 +131,18 @@ fn a_duplicated_key_in_a_result_file_given_to_robust_is_refused() {
         "--samples",
         "4",
         "--out",
-        &dir().join("robust_dup").display().to_string(),
+        &dir.path().join("robust_dup").display().to_string(),
     ]);
     refused(&out, &[&f, "cases[2]", "duplicate field `gains`"]);
 }
 
 #[test]
 fn problem_file_gains_obey_the_design_files_bound() {
+    let dir = scratch();
     let mut p = problem("one_beam");
     let g0 = vec![vec![1e300; 5]];
     p["control"]["gains"] = json!(g0);
-    let f = write("huge_gains.json", &p.to_string());
+    let f = write(dir.path(), "huge_gains.json", &p.to_string());
     refused(
         &slewgear(&["check", &f]),
         &["control.gains[0][0]", "× the largest LQR gain"],
@@ -139,13 +151,14 @@ fn problem_file_gains_obey_the_design_files_bound() {
 
 #[test]
 fn uncertainty_must_give_problems() {
+    let dir = scratch();
     // A count cannot be uncertain (a sample of 11.57 modes is no plant).
     let mut p = problem("one_beam_uncertain");
     p["uncertainty"] = json!([{
         "path": "plant.one_beam.beam.modes",
         "distribution": {"uniform": {"lo": 2.0, "hi": 4.0}}
     }]);
-    let f = write("u_modes.json", &p.to_string());
+    let f = write(dir.path(), "u_modes.json", &p.to_string());
     refused(
         &slewgear(&["check", &f]),
         &["uncertainty[0].path", "a count"],
@@ -155,7 +168,7 @@ fn uncertainty_must_give_problems() {
         "path": "plant.one_beam.beam.length_m",
         "distribution": {"uniform": {"lo": -1.0, "hi": 1.0}}
     }]);
-    let f = write("u_length.json", &p.to_string());
+    let f = write(dir.path(), "u_length.json", &p.to_string());
     refused(
         &slewgear(&["check", &f]),
         &["uncertainty[0].distribution", "at its end -1", "length_m"],
@@ -164,19 +177,20 @@ fn uncertainty_must_give_problems() {
 
 #[test]
 fn design_errors_name_the_file_and_the_field() {
+    let dir = scratch();
     // An LQR that fails (no weight on anything): the file and control.lqr.
     let mut p = problem("one_beam");
     let n = p["control"]["lqr"]["q_diag"].as_array().unwrap().len();
     p["control"]["lqr"]["q_diag"] = json!(vec![0.0; n]);
-    let f = write("q_zero.json", &p.to_string());
-    let out_dir = dir().join("q_zero_out").display().to_string();
+    let f = write(dir.path(), "q_zero.json", &p.to_string());
+    let out_dir = dir.path().join("q_zero_out").display().to_string();
     refused(
         &slewgear(&["design", &f, "--out", &out_dir, "--quiet"]),
         &[&f, "control.lqr"],
     );
     // No design section.
     let f = "problems/gear_example.json";
-    let out_dir = dir().join("gear_out").display().to_string();
+    let out_dir = dir.path().join("gear_out").display().to_string();
     refused(
         &slewgear(&["design", f, "--out", &out_dir, "--quiet"]),
         &[f, "design: missing"],
@@ -186,7 +200,7 @@ fn design_errors_name_the_file_and_the_field() {
     let mut p = problem("one_beam");
     p.as_object_mut().unwrap().remove("control");
     p.as_object_mut().unwrap().remove("design");
-    let f = write("no_control.json", &p.to_string());
+    let f = write(dir.path(), "no_control.json", &p.to_string());
     let out = slewgear(&["simulate", &f]);
     refused(&out, &[&f, "control: missing"]);
     assert!(!String::from_utf8_lossy(&out.stderr).contains("no plant"));
@@ -194,9 +208,10 @@ fn design_errors_name_the_file_and_the_field() {
 
 #[test]
 fn a_slew_beyond_the_files_step_limit_names_the_setting() {
+    let dir = scratch();
     let mut p = problem("one_beam");
     p["simulation"]["max_steps"] = json!(1);
-    let f = write("max_steps_1.json", &p.to_string());
+    let f = write(dir.path(), "max_steps_1.json", &p.to_string());
     refused(&slewgear(&["simulate", &f]), &[&f, "simulation.max_steps"]);
 }
 
@@ -205,10 +220,11 @@ fn a_slew_beyond_the_files_step_limit_names_the_setting() {
 /// `simulate` ran on for days (a helper's probe, killed at 60 s).
 #[test]
 fn a_step_limit_past_ten_million_is_refused() {
+    let dir = scratch();
     let mut p = problem("one_beam");
     p["plant"]["one_beam"]["beam"]["youngs_modulus_pa"] = json!(1e20);
     p["simulation"]["max_steps"] = json!(1_000_000_000_000u64);
-    let f = write("max_steps_1e12.json", &p.to_string());
+    let f = write(dir.path(), "max_steps_1e12.json", &p.to_string());
     for cmd in ["check", "simulate"] {
         refused(
             &slewgear(&[cmd, &f]),

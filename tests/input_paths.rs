@@ -11,11 +11,13 @@ use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("slewgear_inputs_{}_{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh scratch directory, removed when the guard drops (also when the
+/// test fails).
+fn tmp(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("slewgear_inputs_{name}_"))
+        .tempdir()
+        .unwrap()
 }
 
 fn run(args: &[&str]) -> Output {
@@ -40,7 +42,8 @@ fn design_file(law: Value) -> Value {
 
 /// `simulate --design` with this design; (exit code, stderr).
 fn simulate_design(name: &str, d: &Value) -> (i32, String) {
-    let dir = tmp(name);
+    let dir_guard = tmp(name);
+    let dir = dir_guard.path();
     let f = dir.join("design.json");
     std::fs::write(&f, serde_json::to_string(d).unwrap()).unwrap();
     let o = run(&[
@@ -115,7 +118,8 @@ fn design_file_laws_are_validated_like_problem_laws() {
 
 #[test]
 fn a_problem_table_must_cover_the_design_range() {
-    let dir = tmp("problem_table");
+    let dir_guard = tmp("problem_table");
+    let dir = dir_guard.path();
     let mut p = one_beam();
     p["pairs"][0]["law"] = json!({"ratio_table": {"angle_unit": "deg",
         "points": [[0.0, 1.0], [1.0, 1.1]]}});
@@ -134,7 +138,8 @@ fn sensors_the_output_feedback_cannot_see_are_refused() {
     // A potentiometer at 1e-12 V/rad (1e-11 is seen: the cut-off is
     // relative) or gauges at 1e300 V/strain left G₀ without position
     // feedback: the slew never moved, and `simulate` exited 0.
-    let dir = tmp("sensors");
+    let dir_guard = tmp("sensors");
+    let dir = dir_guard.path();
     for (field, value) in [
         ("potentiometer_v_per_rad", 1e-12),
         ("strain_gauge_v_per_strain", 1e300),
@@ -164,7 +169,8 @@ fn sensors_the_output_feedback_cannot_see_are_refused() {
 
 #[test]
 fn a_slew_below_the_tolerance_is_refused() {
-    let dir = tmp("tiny_slew");
+    let dir_guard = tmp("tiny_slew");
+    let dir = dir_guard.path();
     let mut p = one_beam();
     p["slew"]["joints"][0]["target"] = json!({"deg": 1e-9});
     let f = dir.join("p.json");
@@ -201,8 +207,9 @@ fn design(problem: &Path, out: &Path, extra: &[&str]) -> Output {
 /// An interrupted run's checkpoint (`--stop-after`), then damaged copies.
 #[test]
 fn damaged_edited_and_random_checkpoints_are_refused() {
-    let dir = tmp("checkpoints");
-    let prob = quick_problem(&dir);
+    let dir_guard = tmp("checkpoints");
+    let dir = dir_guard.path();
+    let prob = quick_problem(dir);
     let out = dir.join("out");
     let o = design(&prob, &out, &["--stop-after", "3"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
@@ -292,8 +299,9 @@ fn damaged_edited_and_random_checkpoints_are_refused() {
 
 #[test]
 fn the_output_folder_is_locked_cleaned_and_never_left_stale() {
-    let dir = tmp("folder");
-    let prob = quick_problem(&dir);
+    let dir_guard = tmp("folder");
+    let dir = dir_guard.path();
+    let prob = quick_problem(dir);
     let out = dir.join("out");
     std::fs::create_dir_all(&out).unwrap();
     // A live holder (pid 1 always runs): refused with its pid.
@@ -337,12 +345,13 @@ fn the_output_folder_is_locked_cleaned_and_never_left_stale() {
 /// `name` says: a copied problem file does not write over the original's.
 #[test]
 fn the_default_folder_follows_the_problem_file() {
-    let dir = tmp("stem");
-    let prob = quick_problem(&dir);
+    let dir_guard = tmp("stem");
+    let dir = dir_guard.path();
+    let prob = quick_problem(dir);
     let mine = dir.join("mine.json");
     std::fs::copy(&prob, &mine).unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
-        .current_dir(&dir)
+        .current_dir(dir)
         .args(["design", "mine.json", "--quiet", "--stop-after", "1"])
         .output()
         .unwrap();
@@ -353,8 +362,9 @@ fn the_default_folder_follows_the_problem_file() {
 
 #[test]
 fn an_output_path_under_a_file_names_the_path() {
-    let dir = tmp("under_file");
-    let prob = quick_problem(&dir);
+    let dir_guard = tmp("under_file");
+    let dir = dir_guard.path();
+    let prob = quick_problem(dir);
     let file = dir.join("plain_file");
     std::fs::write(&file, "x").unwrap();
     let out = file.join("out");
@@ -372,7 +382,8 @@ fn an_output_path_under_a_file_names_the_path() {
 /// a Riccati solve failed.
 #[test]
 fn degenerate_plants_are_named_for_what_is_wrong() {
-    let dir = tmp("degenerate");
+    let dir_guard = tmp("degenerate");
+    let dir = dir_guard.path();
     let cases = [
         (
             "payload",
@@ -418,7 +429,8 @@ fn without_timing(path: &Path) -> Value {
 /// and resumed each time ends with the uninterrupted run's result.
 #[test]
 fn multistart_runs_are_checkpointed_and_resume_to_the_same_result() {
-    let dir = tmp("multistart");
+    let dir_guard = tmp("multistart");
+    let dir = dir_guard.path();
     let mut p = one_beam();
     p["slew"]["duration_s"] = json!(2.0);
     p["slew"]["required_time_s"] = json!(1.5);
@@ -474,8 +486,9 @@ fn multistart_runs_are_checkpointed_and_resume_to_the_same_result() {
 fn thread_counts_are_bounded_by_the_machine_and_do_not_change_results() {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let max = 4 * cores;
-    let dir = tmp("threads");
-    let prob = quick_problem(&dir);
+    let dir_guard = tmp("threads");
+    let dir = dir_guard.path();
+    let prob = quick_problem(dir);
     let too_many = (max + 1).to_string();
     let o = design(&prob, &dir.join("x"), &["--threads", &too_many]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
@@ -499,15 +512,16 @@ fn thread_counts_are_bounded_by_the_machine_and_do_not_change_results() {
 /// result.json.
 #[test]
 fn a_signal_stops_the_run_resumably() {
-    let dir = tmp("signal");
-    let prob = quick_problem(&dir);
+    let dir_guard = tmp("signal");
+    let dir = dir_guard.path();
+    let prob = quick_problem(dir);
     let a = dir.join("a");
     let o = design(&prob, &a, &[]);
     let code = o.status.code();
     assert!(matches!(code, Some(0) | Some(4)), "{}", stderr(&o));
     for (k, signal) in [libc::SIGINT, libc::SIGTERM].into_iter().enumerate() {
         let b = dir.join(format!("b{k}"));
-        let child = Command::new(env!("CARGO_BIN_EXE_slewgear"))
+        let mut child = Command::new(env!("CARGO_BIN_EXE_slewgear"))
             .args([
                 "design",
                 prob.to_str().unwrap(),
@@ -522,7 +536,12 @@ fn a_signal_stops_the_run_resumably() {
         let ck = b.join("checkpoint.json");
         let t0 = std::time::Instant::now();
         while !ck.exists() {
-            assert!(t0.elapsed().as_secs() < 120, "no checkpoint appeared");
+            if t0.elapsed().as_secs() >= 120 {
+                // Not left running (writing into the scratch directory).
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!("no checkpoint appeared");
+            }
             std::thread::sleep(std::time::Duration::from_millis(20));
         }
         // SAFETY: kill(2) on our own child's pid.
@@ -545,13 +564,14 @@ fn a_signal_stops_the_run_resumably() {
 /// And a problem without a design section leaves no folder behind.
 #[test]
 fn a_default_folder_is_always_a_folder_of_its_own() {
-    let dir = tmp("dots");
-    let prob = quick_problem(&dir);
+    let dir_guard = tmp("dots");
+    let dir = dir_guard.path();
+    let prob = quick_problem(dir);
     std::fs::copy(&prob, dir.join("...json")).unwrap();
     std::fs::write(dir.join("report.md"), "mine").unwrap();
     for cmd in ["design", "report"] {
         let o = Command::new(env!("CARGO_BIN_EXE_slewgear"))
-            .current_dir(&dir)
+            .current_dir(dir)
             .args([cmd, "...json", "--quiet"])
             .output()
             .unwrap();
@@ -589,7 +609,8 @@ fn the_peak_voltage_never_exceeds_the_amplifier() {
             *g = json!(g.as_f64().unwrap() * 10.0);
         }
     }
-    let dir = tmp("volt");
+    let dir_guard = tmp("volt");
+    let dir = dir_guard.path();
     let f = dir.join("design.json");
     std::fs::write(&f, d.to_string()).unwrap();
     let o = run(&[
@@ -615,7 +636,8 @@ fn the_peak_voltage_never_exceeds_the_amplifier() {
 /// a retry loop of `--resume` read success), 0 when every case did.
 #[test]
 fn resuming_a_finished_run_gives_its_own_exit_code() {
-    let dir = tmp("resume_done");
+    let dir_guard = tmp("resume_done");
+    let dir = dir_guard.path();
     let good: Value = serde_json::from_str(
         &std::fs::read_to_string("results/one_beam_payload/result.json").unwrap(),
     )

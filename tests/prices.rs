@@ -15,9 +15,11 @@ use std::path::Path;
 /// change of ~6e-3 relative).
 #[test]
 fn the_price_of_a_limit_predicts_re_optimisation() {
-    let dir = std::env::temp_dir().join("slewgear_prices");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir_guard = tempfile::Builder::new()
+        .prefix("slewgear_prices_")
+        .tempdir()
+        .unwrap();
+    let dir = dir_guard.path();
     let text = std::fs::read_to_string("problems/one_beam_weak_motor.json").unwrap();
     let mut p: Value = serde_json::from_str(&text).unwrap();
     let a = design(

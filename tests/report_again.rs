@@ -7,13 +7,15 @@
 mod common;
 
 use common::{slewgear, tiny_problem};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("slewgear-report-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh scratch directory, removed when the guard drops (also when the
+/// test fails).
+fn tmp(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("slewgear_report_{name}_"))
+        .tempdir()
+        .unwrap()
 }
 
 /// Every file of `dir` but result.json and design.json, by name.
@@ -32,8 +34,9 @@ fn drawn(dir: &Path) -> Vec<(String, Vec<u8>)> {
 
 #[test]
 fn a_report_drawn_again_is_the_one_the_run_wrote() {
-    let d = tmp("again");
-    let problem = tiny_problem(&d);
+    let d_guard = tmp("again");
+    let d = d_guard.path();
+    let problem = tiny_problem(d);
     let out = d.join("run");
     common::design_run(&problem, &out);
     let written = drawn(&out);
@@ -76,7 +79,8 @@ fn a_report_drawn_again_is_the_one_the_run_wrote() {
 #[test]
 fn committed_two_joint_and_robust_runs_are_drawn_again() {
     for name in ["two_beam", "one_beam_uncertain"] {
-        let d = tmp(&format!("committed_{name}"));
+        let d_guard = tmp(&format!("committed_{name}"));
+        let d = d_guard.path();
         let src = Path::new("results").join(name);
         let written = drawn(&src);
         std::fs::copy(src.join("result.json"), d.join("result.json")).unwrap();
@@ -95,7 +99,7 @@ fn committed_two_joint_and_robust_runs_are_drawn_again() {
         );
         // What report draws (design.json and design_robust.json are the
         // run's own) is what the run drew.
-        let again = drawn(&d);
+        let again = drawn(d);
         assert!(again.iter().any(|(n, _)| n == "report.md"), "{name}");
         assert!(
             again.len() + 2 >= written.len(),
@@ -134,7 +138,8 @@ fn committed_results_read_back_losslessly() {
 
 #[test]
 fn damaged_and_foreign_results_are_refused_with_file_and_field() {
-    let d = tmp("bad");
+    let d_guard = tmp("bad");
+    let d = d_guard.path();
     let problem = d.join("one_beam_payload.json");
     std::fs::copy("problems/one_beam_payload.json", &problem).unwrap();
     let good: serde_json::Value =
@@ -653,7 +658,8 @@ fn a_failed_cases_nan_reads_back() {
         v["cases"][2]["optimiser"][f] = serde_json::Value::Null;
     }
     v["cases"][2]["optimiser"]["history"][0]["f"] = serde_json::Value::Null;
-    let d = tmp("nan");
+    let d_guard = tmp("nan");
+    let d = d_guard.path();
     let f = d.join("result.json");
     std::fs::write(&f, serde_json::to_string_pretty(&v).unwrap()).unwrap();
     let r = slewgear::design::load_result(&f).unwrap_or_else(|e| panic!("{e}"));

@@ -3,7 +3,7 @@
 //! visible: the screenshot has one plotted area per figure.
 
 use serde_json::{json, Value};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 /// Renders `html` with the repository's script; the screenshot's pixels
@@ -98,16 +98,19 @@ fn check(html: &Path, png: &Path) {
     );
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("slewgear_html_{name}"));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh scratch directory, removed when the guard drops (also when the
+/// test fails).
+fn tmp(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("slewgear_html_{name}_"))
+        .tempdir()
+        .unwrap()
 }
 
 #[test]
 fn a_fresh_report_renders_with_every_figure() {
-    let dir = tmp("fresh");
+    let dir_guard = tmp("fresh");
+    let dir = dir_guard.path();
     let mut p: Value =
         serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap();
     p["slew"]["duration_s"] = json!(2.0);
@@ -136,7 +139,8 @@ fn a_fresh_report_renders_with_every_figure() {
 
 #[test]
 fn the_committed_one_beam_report_renders_with_every_figure() {
-    let dir = tmp("committed");
+    let dir_guard = tmp("committed");
+    let dir = dir_guard.path();
     check(
         Path::new("results/one_beam/report.html"),
         &dir.join("report.png"),

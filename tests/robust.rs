@@ -9,11 +9,13 @@ use slewgear::robust::sample_parameters;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("slewgear_robust_{name}"));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh scratch directory, removed when the guard drops (also when the
+/// test fails).
+fn tmp(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("slewgear_robust_{name}_"))
+        .tempdir()
+        .unwrap()
 }
 
 fn problem() -> ProblemSpec {
@@ -83,8 +85,9 @@ fn samples_follow_their_distributions() {
 
 #[test]
 fn a_robust_run_is_the_same_on_one_and_two_threads() {
-    let dir = tmp("threads");
-    let d = design_file(&dir);
+    let dir_guard = tmp("threads");
+    let dir = dir_guard.path();
+    let d = design_file(dir);
     let run = |threads: &str| {
         let out = dir.join(format!("t{threads}"));
         let o = robust(
@@ -127,8 +130,9 @@ fn a_robust_run_is_the_same_on_one_and_two_threads() {
 
 #[test]
 fn bad_robust_input_is_refused_by_name() {
-    let dir = tmp("bad");
-    let d = design_file(&dir);
+    let dir_guard = tmp("bad");
+    let dir = dir_guard.path();
+    let d = design_file(dir);
     let ds = d.to_str().unwrap();
     let o = robust(
         &[
@@ -251,7 +255,8 @@ fn bad_robust_input_is_refused_by_name() {
 /// payload (+4.9e-2 of f* re-optimised) and the hub inertia +2 % (+9e-4).
 #[test]
 fn sensitivities_predict_re_optimisation() {
-    let dir = tmp("sensitivity");
+    let dir_guard = tmp("sensitivity");
+    let dir = dir_guard.path();
     let mut p: Value =
         serde_json::from_str(&std::fs::read_to_string("problems/one_beam_uncertain.json").unwrap())
             .unwrap();
@@ -372,8 +377,9 @@ fn tiny_robust(dir: &Path) -> PathBuf {
 fn the_robust_design_holds_on_every_scenario() {
     use slewgear::design::problem::{evaluate_point, weighted_objective};
     use slewgear::problem::uncertainty::{perturbed, sample_parameters};
-    let dir = tmp("robust_design");
-    let prob = tiny_robust(&dir);
+    let dir_guard = tmp("robust_design");
+    let dir = dir_guard.path();
+    let prob = tiny_robust(dir);
     let out = dir.join("out");
     let r = common::design_run(&prob, &out);
     let c6 = &r["cases"][5];
@@ -386,7 +392,7 @@ fn the_robust_design_holds_on_every_scenario() {
     assert!(md.contains("## Robust design (case 6)"), "{md}");
     let p = slewgear::problem::load(&prob).unwrap();
     let design = slewgear::problem::load_design(&out.join("design_robust.json")).unwrap();
-    let verify = slewgear::design::DesignOptions::new(dir.clone()).verify;
+    let verify = slewgear::design::DesignOptions::new(dir.to_path_buf()).verify;
     let d = p.design.clone().unwrap();
     let mut problems = vec![{
         let mut q = p.clone();
@@ -451,7 +457,6 @@ fn the_robust_design_holds_on_every_scenario() {
         "{err}"
     );
     assert!(err.contains("design.robust.scenarios"), "{err}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A metric linear in an uncertain parameter has the closed-form mean: with
@@ -463,7 +468,8 @@ fn the_robust_design_holds_on_every_scenario() {
 /// scrambled Sobol points of a linear function integrate far closer).
 #[test]
 fn a_metric_linear_in_a_parameter_has_the_closed_form_mean() {
-    let dir = tmp("linear");
+    let dir_guard = tmp("linear");
+    let dir = dir_guard.path();
     let mut p: Value =
         serde_json::from_str(&std::fs::read_to_string("problems/one_beam.json").unwrap()).unwrap();
     p["uncertainty"] = serde_json::json!([
@@ -520,5 +526,4 @@ fn a_metric_linear_in_a_parameter_has_the_closed_form_mean() {
         "Monte Carlo {mc} against {closed}"
     );
     assert!((k_mean - 1.0).abs() < 1e-3, "sample mean of k_pot {k_mean}");
-    let _ = std::fs::remove_dir_all(&dir);
 }

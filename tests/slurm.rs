@@ -18,9 +18,14 @@ fn s(p: &Path) -> &str {
 
 #[test]
 fn slurm_array_sweep_equals_the_unsharded_sweep() {
-    let dir = std::env::temp_dir().join(format!("slewgear_slurm_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let prob = tiny_problem(&dir);
+    // Removed when the guard drops, after the cluster is stopped (its state
+    // lives in `cluster/`).
+    let dir_guard = tempfile::Builder::new()
+        .prefix("slewgear_slurm_")
+        .tempdir()
+        .unwrap();
+    let dir = dir_guard.path();
+    let prob = tiny_problem(dir);
     let state = dir.join("cluster");
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let start = Command::new(root.join("scripts/slurm/cluster.sh"))
@@ -111,5 +116,4 @@ fn slurm_array_sweep_equals_the_unsharded_sweep() {
             logs()
         );
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }

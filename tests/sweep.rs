@@ -6,14 +6,16 @@
 mod common;
 
 use common::{copy_dir, slewgear, tiny_problem};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Output;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("slewgear_sweep_{}_{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A fresh scratch directory, removed when the guard drops (also when the
+/// test fails).
+fn tmp(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("slewgear_sweep_{name}_"))
+        .tempdir()
+        .unwrap()
 }
 
 fn s(p: &Path) -> &str {
@@ -63,8 +65,9 @@ const VARY: &str = "slew.required_time_s=5:7:3";
 
 #[test]
 fn sharded_and_resumed_sweeps_equal_the_whole_one_and_merge_refuses_bad_sets() {
-    let dir = tmp("shards");
-    let prob = tiny_problem(&dir);
+    let dir_guard = tmp("shards");
+    let dir = dir_guard.path();
+    let prob = tiny_problem(dir);
     // The whole sweep, 2 threads: base design, 3 points, merged.
     let whole = dir.join("whole");
     let o = slewgear(&[
@@ -279,7 +282,6 @@ fn sharded_and_resumed_sweeps_equal_the_whole_one_and_merge_refuses_bad_sets() {
         std::os::unix::fs::symlink(p.join("p0001/nothing.json"), &rec).unwrap();
     });
     assert!(err.contains("p0001/point.json: cannot read"), "{err}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A one_beam sweep started from the committed one_beam result with case
@@ -309,8 +311,9 @@ fn sweep_from_edited_start(
 
 #[test]
 fn bad_sweep_options_are_clear_errors() {
-    let dir = tmp("options");
-    let prob = tiny_problem(&dir);
+    let dir_guard = tmp("options");
+    let dir = dir_guard.path();
+    let prob = tiny_problem(dir);
     let out = dir.join("out");
     let cases: [(&[&str], &str); 11] = [
         (&["--vary", "slew.required_time_s=5:7"], "--vary[0]"),
@@ -392,7 +395,7 @@ fn bad_sweep_options_are_clear_errors() {
     assert!(stderr(&o).contains("another problem"), "{}", stderr(&o));
     // This problem's result with a start of the wrong length (it was
     // dropped without a word, and the points started from their own).
-    let o = sweep_from_edited_start(&dir, "short", |x| *x = serde_json::json!([1.0, 2.0]));
+    let o = sweep_from_edited_start(dir, "short", |x| *x = serde_json::json!([1.0, 2.0]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("cases[3].optimiser.x") && stderr(&o).contains("2 values"),
@@ -400,7 +403,7 @@ fn bad_sweep_options_are_clear_errors() {
         stderr(&o)
     );
     // A start outside the base's box (it was clamped without a word).
-    let o = sweep_from_edited_start(&dir, "far", |x| x[1] = serde_json::json!(1e3));
+    let o = sweep_from_edited_start(dir, "far", |x| x[1] = serde_json::json!(1e3));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("cases[3].optimiser.x[1]") && stderr(&o).contains("outside"),
@@ -411,7 +414,6 @@ fn bad_sweep_options_are_clear_errors() {
     let o = slewgear(&["merge", s(&dir.join("nothing"))]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("shard.json"), "{}", stderr(&o));
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// `merge` checks what a point's record claims against the point's own
@@ -488,7 +490,8 @@ fn merge_refuses_point_records_their_problem_contradicts() {
         ),
     ];
     for (k, (pointer, value, needle)) in edits.into_iter().enumerate() {
-        let dir = tmp(&format!("merge_edit{k}"));
+        let dir_guard = tmp(&format!("merge_edit{k}"));
+        let dir = dir_guard.path();
         let shard = dir.join("shard");
         std::fs::create_dir_all(shard.join("points")).unwrap();
         std::fs::copy(src.join("shard.json"), shard.join("shard.json")).unwrap();
