@@ -22,15 +22,16 @@ fn simulate_with_gains(problem: &str, design: &str, factor: f64, tag: &str) -> (
             *g = Value::from(factor * g.as_f64().unwrap());
         }
     }
-    let dir = std::env::temp_dir().join(format!("slewgear_diverged_{tag}_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let f = dir.join("design.json");
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("slewgear_diverged_{tag}_"))
+        .tempdir()
+        .unwrap();
+    let f = dir.path().join("design.json");
     std::fs::write(&f, d.to_string()).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
         .args(["simulate", problem, "--design", f.to_str().unwrap()])
         .output()
         .unwrap();
-    std::fs::remove_dir_all(&dir).unwrap();
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stderr).into_owned(),
@@ -83,9 +84,11 @@ fn a_replay_that_blows_up_fails_where_the_points_own_slew_does_not() {
     use slewgear::opt::NlpProblem;
     use slewgear::sim::integrator::Method;
     use slewgear::study::Study;
-    let dir = std::env::temp_dir().join(format!("slewgear_diverged_tiny_{}", std::process::id()));
-    let p = slewgear::problem::load(&common::tiny_problem(&dir)).unwrap();
-    std::fs::remove_dir_all(&dir).unwrap();
+    let dir = tempfile::Builder::new()
+        .prefix("slewgear_diverged_tiny_")
+        .tempdir()
+        .unwrap();
+    let p = slewgear::problem::load(&common::tiny_problem(dir.path())).unwrap();
     let mut study = Study::new(&p).unwrap();
     // As its design run chose: DOP853, whose candidate-peak form scores
     // with DOPRI5 (`design::accuracy::peaks_method`).
