@@ -230,10 +230,10 @@ proptest! {
 #[test]
 fn a_finished_run_in_a_checkpoint_is_checked_against_its_problem() {
     let f = fixture();
-    // The first stop (in steps of 20 iterations) whose checkpoint holds a
-    // finished case.
-    let (ck, stop, key) = (100..400)
-        .step_by(20)
+    // The first stop (in steps of 10 iterations) whose checkpoint holds a
+    // finished case (the whole tiny run takes ~100 iterations).
+    let (ck, stop, key) = (10..400)
+        .step_by(10)
         .find_map(|stop| {
             let out = case_dir("stop");
             let o = run_bounded(&[

@@ -495,10 +495,11 @@ pub struct DesignResult {
     pub design_gears: Vec<crate::gear::SlewGear>,
 }
 
-/// The checkpoint format this build writes and reads (7: session 30's
-/// direction QP and refinement rule, under which a run resumed from an
-/// earlier build's state would follow neither build's path).
-pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-7";
+/// The checkpoint format this build writes and reads (8: trials whose
+/// replay fails are scored by their own slews, and a slew that blows up
+/// is a failed one — a run resumed from an earlier build's state would
+/// follow neither build's path).
+pub const CHECKPOINT_FORMAT: &str = "slewgear-checkpoint-8";
 
 /// The checksum of a checkpoint: FNV-1a of its JSON value (`checksum`
 /// empty), so a fuzzer can sign an edited one and reach the validation
