@@ -55,8 +55,8 @@ fn a_slew_whose_tip_swings_past_the_beam_fails_and_says_so() {
     );
     assert_eq!(code, 1, "{err}");
     assert!(
-        err.contains("noncircular slew failed: the slew diverged: link 1's tip deflected")
-            && err.contains("beyond the link's length of 1 m (the closed loop is unstable)"),
+        err.contains("noncircular slew failed: the slew blew up: link 1's tip deflected")
+            && err.contains("beyond the link's length of 1 m, where the linear beam model"),
         "{err}"
     );
     let (code, err) = simulate_with_gains(
@@ -105,7 +105,7 @@ fn a_replay_that_blows_up_fails_where_the_points_own_slew_does_not() {
         -1.005536719843101,
     ];
     match dp.evaluate_near(&ctx, &x) {
-        Err(e) => assert!(e.0.contains("the slew diverged"), "{}", e.0),
+        Err(e) => assert!(e.0.contains("the slew blew up"), "{}", e.0),
         Ok(e) => panic!("a replay that blew up gave f = {:e}", e.f),
     }
     let own = dp.evaluate(&x).unwrap();

@@ -598,7 +598,9 @@ fn a_default_folder_is_always_a_folder_of_its_own() {
 }
 
 /// The amplifier saturates at e_max: the refined peak of its flat top used
-/// to come out above it (24.0012 V of 24 with the gains ×10).
+/// to come out above it (24.0012 V of 24 with the gains ×10; ×5, used
+/// here, 24.0004 V before the clamp). ×6 and more swing the beam's tip
+/// past its length, a slew that fails (`tests/diverged.rs`).
 #[test]
 fn the_peak_voltage_never_exceeds_the_amplifier() {
     let mut d: Value =
@@ -606,7 +608,7 @@ fn the_peak_voltage_never_exceeds_the_amplifier() {
             .unwrap();
     for row in d["gains"].as_array_mut().unwrap() {
         for g in row.as_array_mut().unwrap() {
-            *g = json!(g.as_f64().unwrap() * 10.0);
+            *g = json!(g.as_f64().unwrap() * 5.0);
         }
     }
     let dir_guard = tmp("volt");

@@ -98,12 +98,14 @@ pub enum SimError {
     /// The slew blew up without leaving f64: a tip deflection beyond the
     /// link's length, where the linear beam model no longer holds.
     #[error(
-        "the slew diverged: link {joint}'s tip deflected {tip:.3e} m, beyond the link's length of {length} m (the closed loop is unstable)"
+        "the slew blew up: link {joint}'s tip deflected {tip:.3e} m, beyond the link's length of {length} m, where the linear beam model no longer holds"
     )]
     TipBeyondLength { joint: usize, tip: f64, length: f64 },
     /// An integral of squares came out negative: the quadrature of values
     /// that grew without bound.
-    #[error("the slew diverged: its {integral} came out {value:.3e}, below 0 (the closed loop is unstable)")]
+    #[error(
+        "the slew blew up: its {integral} came out {value:.3e}, below 0 (a quadrature of values grown without bound)"
+    )]
     NegativeIntegral { integral: &'static str, value: f64 },
 }
 
