@@ -111,3 +111,44 @@ fn a_replay_that_blows_up_fails_where_the_points_own_slew_does_not() {
     let own = dp.evaluate(&x).unwrap();
     assert!(own.f > 0.0 && own.f < 1.0, "{}", own.f);
 }
+
+/// The two-beam kernel runs the same check with each link's own length:
+/// link 2 (0.4 m) released from a first-mode deflection of about 0.44 m
+/// at its tip, no feedback, for 10 ms, fails as link 2, whose length it
+/// names, while link 1 (0.6 m) stays within its own. (Released from
+/// 0.5 m, the run ends first in a step-size underflow at 25 ms: the
+/// check reads the finished run's peaks.)
+#[test]
+fn a_two_beam_link_swinging_past_its_own_length_fails_by_name() {
+    use slewgear::gear::SlewGear;
+    use slewgear::model::TwoBeam;
+    use slewgear::problem::PlantSpec;
+    use slewgear::sim::two_beam::integrate_two_beam_from;
+    use slewgear::sim::SimError;
+    let p = common::two_beam_problem();
+    let Some(PlantSpec::TwoBeam(t)) = &p.plant else {
+        unreachable!()
+    };
+    let gears = [0, 1].map(|k| SlewGear::from_spec(&p.pairs[k], &p.slew.joints[k], true));
+    let tb = TwoBeam::new(t, &p.slew, gears);
+    let dof = tb.dof();
+    let n1 = t.link1.modes;
+    let g = nalgebra::DMatrix::zeros(2, tb.cf.nrows());
+    let settings = slewgear::sim::SimSettings::default();
+    // ξ = [θ1, θ2, q of link 1, q of link 2]; a clamped-free mode shape is
+    // 2 at the tip.
+    let swing = |q: f64| {
+        let mut init = vec![0.0; 2 * dof];
+        init[2 + n1] = q;
+        integrate_two_beam_from(&tb, &g, &init, 0.01, &settings)
+    };
+    match swing(0.22) {
+        Err(SimError::TipBeyondLength { joint, tip, length }) => {
+            assert_eq!((joint, length), (2, 0.4), "tip {tip}");
+            assert!(tip > 0.4 && tip < 0.5, "{tip}");
+        }
+        other => panic!("{:?}", other.map(|_| ())),
+    }
+    // A tenth of it swings within both lengths and runs.
+    swing(0.025).unwrap();
+}

@@ -66,7 +66,7 @@ pub struct Slew<'a, const D: usize, const J: usize> {
     pub q_vel: SVector<f64, D>,
     pub r: [f64; J],
     /// Per joint, its link's length: a tip deflection beyond it means the
-    /// slew diverged (see [`SimError::TipBeyondLength`]).
+    /// slew blew up (see [`SimError::TipBeyondLength`]).
     pub tip_limits: [f64; J],
 }
 
@@ -354,11 +354,12 @@ pub fn run<S: Structure<D, J>, const D: usize, const J: usize, const M: usize, c
         }
         m
     });
-    // A closed loop that blows up can stay finite to the horizon: an
-    // unstable design point's slew grew to tip deflections of 1e16 m, and
-    // the quadrature of its squares (DOPRI5's weights are not all
-    // positive) gave a tip ISE of −1e29, which the optimiser took for the
-    // best point it had seen. Such numbers are no metrics of the slew.
+    // A slew that blows up can stay finite to the horizon: a replay of
+    // another point's DOPRI5 steps (the tiny problem's first trial) grew
+    // to tip deflections of 1e16 m, and the quadrature of their squares
+    // (DOPRI5's weights are not all positive) gave a tip ISE of −1e29,
+    // which the optimiser took for the best point it had seen. Such
+    // numbers are no metrics of the slew.
     for (j, m) in joints.iter().enumerate() {
         if !(m.tip_peak <= slew.tip_limits[j]) {
             return Err(SimError::TipBeyondLength {
