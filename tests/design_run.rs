@@ -149,6 +149,15 @@ fn design_is_verified_reproducible_and_resumable() {
         .as_f64()
         .expect("the checkpoint holds the run's time so far");
     assert!(before > 0.0);
+    // The stop wrote the checkpoint of its own iteration (between stops
+    // they are written at most once a second): it holds all 25.
+    let in_progress: u64 = ck["in_progress"]
+        .as_object()
+        .expect("the stopped optimisation's state")
+        .values()
+        .map(|s| s["iteration"].as_u64().unwrap())
+        .sum();
+    assert_eq!(ck["iterations"].as_u64().unwrap() + in_progress, 25);
     opts_b.stop_after = None;
     opts_b.resume = true;
     let resumed_at = std::time::Instant::now();

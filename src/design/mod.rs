@@ -2,7 +2,7 @@
 //! with the LQR output feedback G₀, the optimal noncircular pair with G₀,
 //! the best circular design (ratio and gains), the design (c1, c2 and gains
 //! together) and the best circular design with a ZVD-shaped reference —
-//! optimised with SQP, checkpointed every iteration, verified by a fresh
+//! optimised with SQP, checkpointed as they go, verified by a fresh
 //! tight-tolerance simulation, and written as `result.json`.
 
 pub mod accuracy;

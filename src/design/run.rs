@@ -895,7 +895,19 @@ struct CaseRun<'a> {
     /// when this one began.
     earlier_seconds: f64,
     wall: Instant,
+    /// When an iteration's checkpoint was last written (see
+    /// [`CHECKPOINT_INTERVAL`]); taken with `ck` held.
+    last_save: Mutex<Option<Instant>>,
 }
+
+/// An optimiser iteration writes the checkpoint when this long has passed
+/// since the last one was (and always the first, and when the run stops):
+/// serialising it every iteration took a tenth of a one-beam run (the
+/// state and every finished case, digested, written and renamed ~250
+/// times in 2.8 s), and the lock it holds serialised the cases running
+/// beside each other. A run killed outright loses at most this much;
+/// resuming from any iteration gives the same result.
+const CHECKPOINT_INTERVAL: std::time::Duration = std::time::Duration::from_secs(1);
 
 impl DesignError {
     /// Which of two failures of concurrent optimisations to report: bad
@@ -1026,10 +1038,10 @@ fn optimise_case(
         return Ok(done.clone());
     }
     if multistarts > 1 {
-        // The starts run concurrently, each checkpointed every iteration
-        // like a single run (an interrupt loses at most one iteration of
-        // each); they are gathered in start order, so the result is the
-        // same for any thread count.
+        // The starts run concurrently, each checkpointed like a single run
+        // (an interrupt loses nothing, a kill at most
+        // `CHECKPOINT_INTERVAL` of each); they are gathered in start
+        // order, so the result is the same for any thread count.
         let starts = design_starts(dp, x0, multistarts);
         let all = all_or_first_error(
             starts
@@ -1106,13 +1118,19 @@ fn optimise_case(
     let mut stopped_at = None;
     let result = {
         let mut checkpoint = |s: &SqpState| {
-            let total = {
+            let (total, stopping) = {
                 let mut ck = run.ck();
                 ck.in_progress.insert(key.to_string(), s.clone());
-                if let Err(e) = run.save(&ck) {
-                    write_err = Some(e);
+                let total = ck.total_iterations();
+                let stopping = stop.now(total) || run.abort.load(Ordering::SeqCst);
+                let mut last = run.last_save.lock().unwrap_or_else(|e| e.into_inner());
+                if stopping || last.is_none_or(|t| t.elapsed() >= CHECKPOINT_INTERVAL) {
+                    match run.save(&ck) {
+                        Ok(()) => *last = Some(Instant::now()),
+                        Err(e) => write_err = Some(e),
+                    }
                 }
-                ck.total_iterations()
+                (total, stopping)
             };
             // A checkpoint that cannot be written ends the run: going on
             // would make progress an interruption loses.
@@ -1120,7 +1138,7 @@ fn optimise_case(
                 run.abort.store(true, Ordering::SeqCst);
                 return false;
             }
-            if stop.now(total) || run.abort.load(Ordering::SeqCst) {
+            if stopping {
                 stopped_at = Some(total);
                 return false;
             }
@@ -1798,6 +1816,7 @@ pub fn run_design(
         abort: AtomicBool::new(false),
         earlier_seconds,
         wall,
+        last_save: Mutex::new(None),
     };
     let opt_start = Instant::now();
     let starts = design.multistart;
