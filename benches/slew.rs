@@ -134,6 +134,40 @@ fn bench_slew(c: &mut Criterion) {
             })
         });
     }
+    // What a one-beam design run's slews are since session 29 (`auto`
+    // chooses lawson5 there): lawson5 without the motion signals, adaptive
+    // (a base point, a fresh trial) and replaying a base's steps and
+    // reading its candidate peaks (the difference columns and trials).
+    let l5 = with(&s.settings, Method::Lawson5, 1e-7);
+    let (l5_base, l5_trace) = simulate_one_beam(
+        &s.noncircular,
+        &g,
+        &s.q_diag,
+        s.r,
+        &l5,
+        RunOptions {
+            record_steps: true,
+            ..RunOptions::default()
+        },
+    )
+    .unwrap();
+    let l5_probes = [l5_base.joint.windows.probes.clone()];
+    for (name, replay) in [
+        ("noncircular_3_modes_lawson5_scoring", false),
+        ("noncircular_3_modes_lawson5_scoring_replay", true),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let opts = RunOptions {
+                    replay: replay.then_some(&l5_trace.steps),
+                    probes: replay.then_some(&l5_probes[..]),
+                    without_motion: true,
+                    ..RunOptions::default()
+                };
+                black_box(simulate_one_beam(&s.noncircular, &g, &s.q_diag, s.r, &l5, opts).unwrap())
+            })
+        });
+    }
     group.finish();
     let p2 = problem::load(Path::new("problems/two_beam.json")).unwrap();
     let s2 = slewgear::study::TwoBeamStudy::new(&p2).unwrap();

@@ -230,17 +230,30 @@ impl<const N: usize, const M: usize> LawsonDense<'_, N, M> {
     /// (k/s·s rounds off for some k, s ≥ 22), so the sample is matched to
     /// within rounding.
     fn propagators(&self, th: f64) -> (Blocks<M>, Blocks<M>) {
+        match self.cached(th) {
+            Some((e, phi)) => (*e, *phi),
+            None => {
+                let m = &self.lin.modal;
+                (m.exp(th * self.h), m.phi1(th * self.h))
+            }
+        }
+    }
+
+    /// [`LawsonDense::propagators`] where they are cached (by reference:
+    /// a copy of the pair is 4M numbers a sample).
+    #[inline]
+    fn cached(&self, th: f64) -> Option<(&Blocks<M>, &Blocks<M>)> {
         let s = self.samples;
         let x = th * s as f64;
         let k = x.round();
         if (x - k).abs() <= 1e-9 && k >= 1.0 && (k as usize) < s {
-            return self.dense[k as usize - 1];
+            let (e, phi) = &self.dense[k as usize - 1];
+            return Some((e, phi));
         }
         if th == 1.0 {
-            return (self.rung.fwd[4], self.rung.phi[4]);
+            return Some((&self.rung.fwd[4], &self.rung.phi[4]));
         }
-        let m = &self.lin.modal;
-        (m.exp(th * self.h), m.phi1(th * self.h))
+        None
     }
 }
 
@@ -275,6 +288,29 @@ impl<const N: usize, const M: usize> Propagator<N> for LawsonDense<'_, N, M> {
             for (r, out) in rates.iter_mut().enumerate() {
                 *out = m.p.row(at + r).dot(&q.transpose());
             }
+        }
+    }
+
+    fn map_head(&self, th: f64, v: &[f64], y: &mut [f64]) {
+        let m = &self.lin.modal;
+        let owned;
+        let (e, phi) = match self.cached(th) {
+            Some(c) => c,
+            None => {
+                owned = self.propagators(th);
+                (&owned.0, &owned.1)
+            }
+        };
+        let w = SVector::<f64, M>::from_column_slice(v);
+        let u = m.apply(phi, &self.g) + m.apply(e, &w);
+        // Row i of start + P u, its terms summed in column order as
+        // nalgebra's product sums them (the same bits as `map`).
+        for (i, out) in y.iter_mut().enumerate() {
+            let mut acc = u[0] * m.p[(i, 0)];
+            for j in 1..M {
+                acc += u[j] * m.p[(i, j)];
+            }
+            *out = self.start[i] + acc;
         }
     }
 }

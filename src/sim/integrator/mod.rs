@@ -43,6 +43,10 @@ pub trait Propagator<const N: usize> {
         at: usize,
         rates: &mut [f64],
     );
+    /// Components [0, y.len()) of y(θ) (y.len() ≤ M) from v(θ)'s first M
+    /// (`v`): the same numbers as those rows of [`Propagator::map`], the
+    /// others not formed (a scoring slew reads the positions alone).
+    fn map_head(&self, th: f64, v: &[f64], y: &mut [f64]);
 }
 
 /// Why an integration stopped early.
@@ -211,6 +215,16 @@ impl<const N: usize> Step<'_, N> {
     #[inline]
     pub fn state_rows<const M: usize>(&self, th: f64, at: usize) -> SVector<f64, M> {
         if let Some(p) = self.exp {
+            let m = p.rows();
+            if at + M <= m {
+                // Rows of the linear part alone: v on its M rows, and only
+                // the rows asked for mapped.
+                let mut v = [0.0; N];
+                self.poly_into(th, &mut v[..m]);
+                let mut y = [0.0; N];
+                p.map_head(th, &v[..m], &mut y[..at + M]);
+                return SVector::<f64, M>::from_column_slice(&y[at..at + M]);
+            }
             let mut y = self.poly_rows::<N>(th, 0);
             let v = y;
             let m = p.rows();
@@ -265,6 +279,21 @@ impl<const N: usize> Step<'_, N> {
                 (y, rates)
             }
             None => (v, dv.fixed_rows::<R>(at).into_owned()),
+        }
+    }
+
+    /// Components [0, out.len()) of the polynomial at θ: the arithmetic
+    /// of [`Step::poly_rows`] at a length known at run time.
+    #[inline]
+    fn poly_into(&self, th: f64, out: &mut [f64]) {
+        let th1 = 1.0 - th;
+        let last = self.rc.len() - 1;
+        out.copy_from_slice(&self.rc[last].as_slice()[..out.len()]);
+        for k in (0..last).rev() {
+            let m = if k % 2 == 0 { th } else { th1 };
+            for (a, ri) in out.iter_mut().zip(self.rc[k].as_slice()) {
+                *a = ri + *a * m;
+            }
         }
     }
 
