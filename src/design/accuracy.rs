@@ -13,6 +13,7 @@ use crate::sim::integrator::Method;
 use crate::sim::SimSettings;
 use crate::study::{Plant, Study};
 use nalgebra::DMatrix;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -172,20 +173,37 @@ pub fn choose(
             Record::Scoring,
         )
     };
+    // Every slew of the measurement is independent: the references and
+    // each candidate on each probe run side by side, and are read below
+    // in order (the same choice for any thread count).
     let refs = probes
-        .iter()
+        .par_iter()
         .map(|(p, g)| eval(p, g, &reference))
+        .collect::<Vec<_>>()
+        .into_iter()
         .collect::<Result<Vec<_>, _>>()?;
+    let runs: Vec<Result<PointEvaluation, _>> = CANDIDATES
+        .par_iter()
+        .flat_map_iter(|&method| {
+            let s = scoring.with_method(method);
+            probes
+                .iter()
+                .map(move |(p, g)| (p, g, s.clone()))
+                .collect::<Vec<_>>()
+        })
+        .map(|(p, g, s)| eval(p, g, &s))
+        .collect();
+    let mut runs = runs.into_iter();
     let mut trials = Vec::new();
     for method in CANDIDATES {
-        let s = scoring.with_method(method);
         let (mut evaluations, mut samples, mut fe, mut ce) = (0, 0, 0.0f64, 0.0f64);
         let mut reason = None;
-        for ((p, g), r) in probes.iter().zip(&refs) {
+        let of_method: Vec<_> = runs.by_ref().take(probes.len()).collect();
+        for (run, r) in of_method.into_iter().zip(&refs) {
             // The Runge–Kutta pairs run wherever the reference does;
             // lawson5 (its step capped on a fast real pole) may not, and
             // is then no candidate.
-            let e = match eval(p, g, &s) {
+            let e = match run {
                 Ok(e) => e,
                 Err(e) if method == Method::Lawson5 => {
                     reason = Some(e.to_string());

@@ -1932,13 +1932,17 @@ pub fn run_design(
             Some(summary(&r5, starts, agree5, refine5, &dp5)),
         ),
     ];
-    let mut results = Vec::new();
-    let mut histories = Vec::new();
-    for (id, name, desc, plant, g, opt) in cases {
-        let (c, h) = verify_case(&dp4, id, name, desc, plant, g, opt, v)?;
-        results.push(c);
-        histories.push(h);
-    }
+    // The verification slews are independent: side by side, gathered in
+    // case order (the same results for any thread count).
+    let verified_cases = all_or_first_error(
+        cases
+            .into_par_iter()
+            .map(|(id, name, desc, plant, g, opt)| {
+                verify_case(&dp4, id, name, desc, plant, g, opt, v)
+            })
+            .collect(),
+    )?;
+    let (mut results, mut histories): (Vec<_>, Vec<_>) = verified_cases.into_iter().unzip();
     if let Some((dp6, r6, refine6, agree6)) = &case6 {
         let (plant6, g6) = dp6.point(&r6.x);
         let (c, h) = verify_case(
