@@ -150,7 +150,9 @@ fn design_is_verified_reproducible_and_resumable() {
         .expect("the checkpoint holds the run's time so far");
     assert!(before > 0.0);
     // The stop wrote the checkpoint of its own iteration (between stops
-    // they are written at most once a second): it holds all 25.
+    // they are written at most once a second): it holds all 25 (on one
+    // thread; beside it, a concurrent optimisation's next iteration would
+    // add its own before stopping).
     let in_progress: u64 = ck["in_progress"]
         .as_object()
         .expect("the stopped optimisation's state")

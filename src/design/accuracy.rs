@@ -182,17 +182,13 @@ pub fn choose(
         .collect::<Vec<_>>()
         .into_iter()
         .collect::<Result<Vec<_>, _>>()?;
-    let runs: Vec<Result<PointEvaluation, _>> = CANDIDATES
-        .par_iter()
-        .flat_map_iter(|&method| {
-            let s = scoring.with_method(method);
-            probes
-                .iter()
-                .map(move |(p, g)| (p, g, s.clone()))
-                .collect::<Vec<_>>()
-        })
-        .map(|(p, g, s)| eval(p, g, &s))
+    let settings: Vec<SimSettings> = CANDIDATES.iter().map(|&m| scoring.with_method(m)).collect();
+    let pairs: Vec<(&SimSettings, &(Plant, DMatrix<f64>))> = settings
+        .iter()
+        .flat_map(|s| probes.iter().map(move |pg| (s, pg)))
         .collect();
+    let runs: Vec<Result<PointEvaluation, _>> =
+        pairs.par_iter().map(|(s, (p, g))| eval(p, g, s)).collect();
     let mut runs = runs.into_iter();
     let mut trials = Vec::new();
     for method in CANDIDATES {

@@ -43,7 +43,8 @@ pub trait Propagator<const N: usize> {
         at: usize,
         rates: &mut [f64],
     );
-    /// Components [0, y.len()) of y(θ) (y.len() ≤ M) from v(θ)'s first M
+    /// Components [0, y.len()) of y(θ) (y.len() at most the linear part's
+    /// M rows) from v(θ)'s first M
     /// (`v`): the same numbers as those rows of [`Propagator::map`], the
     /// others not formed (a scoring slew reads the positions alone).
     fn map_head(&self, th: f64, v: &[f64], y: &mut [f64]);
