@@ -92,79 +92,66 @@ fn bench_slew(c: &mut Criterion) {
         let name = format!("verification_3_modes_{}_{rtol:.0e}", method.name());
         bench_one(&mut group, name, &s, &set);
     }
-    let (base, trace) = s
-        .simulate(
-            &s.noncircular,
-            &g,
-            RunOptions {
-                record_steps: true,
-                ..RunOptions::default()
-            },
-        )
-        .unwrap();
-    // A replay of the recorded steps, and what a design run's difference
-    // columns run: the replay that also reads the windowed maxima at the
-    // base run's candidate peaks.
-    // The last is what a design run's difference columns run since session
-    // 27: the same replay without the motion signals (the objective weighs
-    // no motion peak).
-    let probes = [base.joint.windows.probes.clone()];
-    for (name, probes, without_motion) in [
-        ("noncircular_3_modes_replay", None, false),
+    // Replays of a recorded run's steps: what a design run's difference
+    // columns and trials run. With the study's default integrator (DOPRI5):
+    // the plain replay, the one that also reads the windowed maxima at the
+    // base run's candidate peaks, and that one without the motion signals
+    // (since session 27; the objective weighs no motion peak). With lawson5
+    // (what `auto` chooses for one_beam since session 29): the scoring slew
+    // adaptive (a base point, a fresh trial) and as a replay reading the
+    // candidate peaks.
+    let l5 = with(&s.settings, Method::Lawson5, 1e-7);
+    let record = |set: &SimSettings| {
+        let opts = RunOptions {
+            record_steps: true,
+            ..RunOptions::default()
+        };
+        let (base, trace) =
+            simulate_one_beam(&s.noncircular, &g, &s.q_diag, s.r, set, opts).unwrap();
+        (trace.steps, [base.joint.windows.probes.clone()])
+    };
+    let (steps, probes) = record(&s.settings);
+    let (l5_steps, l5_probes) = record(&l5);
+    for (name, set, replay, probes, without_motion) in [
+        (
+            "noncircular_3_modes_replay",
+            &s.settings,
+            Some(&steps),
+            None,
+            false,
+        ),
         (
             "noncircular_3_modes_replay_probes",
+            &s.settings,
+            Some(&steps),
             Some(&probes[..]),
             false,
         ),
         (
             "noncircular_3_modes_scoring_replay",
+            &s.settings,
+            Some(&steps),
             Some(&probes[..]),
+            true,
+        ),
+        ("noncircular_3_modes_lawson5_scoring", &l5, None, None, true),
+        (
+            "noncircular_3_modes_lawson5_scoring_replay",
+            &l5,
+            Some(&l5_steps),
+            Some(&l5_probes[..]),
             true,
         ),
     ] {
         group.bench_function(name, |b| {
             b.iter(|| {
                 let opts = RunOptions {
-                    replay: Some(&trace.steps),
+                    replay,
                     probes,
                     without_motion,
                     ..RunOptions::default()
                 };
-                black_box(s.simulate(&s.noncircular, &g, opts).unwrap())
-            })
-        });
-    }
-    // What a one-beam design run's slews are since session 29 (`auto`
-    // chooses lawson5 there): lawson5 without the motion signals, adaptive
-    // (a base point, a fresh trial) and replaying a base's steps and
-    // reading its candidate peaks (the difference columns and trials).
-    let l5 = with(&s.settings, Method::Lawson5, 1e-7);
-    let (l5_base, l5_trace) = simulate_one_beam(
-        &s.noncircular,
-        &g,
-        &s.q_diag,
-        s.r,
-        &l5,
-        RunOptions {
-            record_steps: true,
-            ..RunOptions::default()
-        },
-    )
-    .unwrap();
-    let l5_probes = [l5_base.joint.windows.probes.clone()];
-    for (name, replay) in [
-        ("noncircular_3_modes_lawson5_scoring", false),
-        ("noncircular_3_modes_lawson5_scoring_replay", true),
-    ] {
-        group.bench_function(name, |b| {
-            b.iter(|| {
-                let opts = RunOptions {
-                    replay: replay.then_some(&l5_trace.steps),
-                    probes: replay.then_some(&l5_probes[..]),
-                    without_motion: true,
-                    ..RunOptions::default()
-                };
-                black_box(simulate_one_beam(&s.noncircular, &g, &s.q_diag, s.r, &l5, opts).unwrap())
+                black_box(simulate_one_beam(&s.noncircular, &g, &s.q_diag, s.r, set, opts).unwrap())
             })
         });
     }

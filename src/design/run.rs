@@ -895,8 +895,8 @@ struct CaseRun<'a> {
     /// when this one began.
     earlier_seconds: f64,
     wall: Instant,
-    /// When an iteration's checkpoint was last written (see
-    /// [`CHECKPOINT_INTERVAL`]); taken with `ck` held.
+    /// When the checkpoint was last written (see [`CHECKPOINT_INTERVAL`]);
+    /// taken with `ck` held, never the other way round.
     last_save: Mutex<Option<Instant>>,
 }
 
@@ -958,9 +958,20 @@ impl CaseRun<'_> {
         self.ck.lock().unwrap_or_else(|e| e.into_inner())
     }
 
+    /// Writes the checkpoint (called with `ck` held) and notes when.
     fn save(&self, ck: &Checkpoint) -> Result<(), DesignError> {
         let seconds = self.earlier_seconds + self.wall.elapsed().as_secs_f64();
-        Ok(write_atomic(self.ck_path, &ck.to_bytes(seconds)?)?)
+        write_atomic(self.ck_path, &ck.to_bytes(seconds)?)?;
+        *self.last_save.lock().unwrap_or_else(|e| e.into_inner()) = Some(Instant::now());
+        Ok(())
+    }
+
+    /// Whether an iteration's checkpoint is due ([`CHECKPOINT_INTERVAL`]).
+    fn save_due(&self) -> bool {
+        self.last_save
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .is_none_or(|t| t.elapsed() >= CHECKPOINT_INTERVAL)
     }
 
     /// The error of a run stopped after `iterations` in total.
@@ -1123,11 +1134,9 @@ fn optimise_case(
                 ck.in_progress.insert(key.to_string(), s.clone());
                 let total = ck.total_iterations();
                 let stopping = stop.now(total) || run.abort.load(Ordering::SeqCst);
-                let mut last = run.last_save.lock().unwrap_or_else(|e| e.into_inner());
-                if stopping || last.is_none_or(|t| t.elapsed() >= CHECKPOINT_INTERVAL) {
-                    match run.save(&ck) {
-                        Ok(()) => *last = Some(Instant::now()),
-                        Err(e) => write_err = Some(e),
+                if stopping || run.save_due() {
+                    if let Err(e) = run.save(&ck) {
+                        write_err = Some(e);
                     }
                 }
                 (total, stopping)
