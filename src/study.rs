@@ -353,7 +353,7 @@ impl TwoBeamStudy {
         &self,
         plant: &crate::model::TwoBeam,
         g: &DMatrix<f64>,
-    ) -> Result<crate::sim::two_beam::TwoBeamResult, SimError> {
+    ) -> Result<Metrics, SimError> {
         crate::sim::two_beam::simulate_two_beam(plant, g, &self.q_diag, self.r, &self.settings)
     }
 }
@@ -518,18 +518,12 @@ impl PlantModel for OneBeam {
         settings: &SimSettings,
         opts: RunOptions<'_>,
     ) -> Result<Outcome, SimError> {
-        let (r, t) = simulate_one_beam(self, g, q_diag, r[0], settings, opts)?;
+        let (metrics, t) =
+            crate::sim::slew::simulate_one_beam_traced(self, g, q_diag, r[0], settings, opts)?;
         Ok(Outcome {
-            metrics: Metrics {
-                joints: vec![r.joint],
-                quadratic_index: r.quadratic_index,
-                steps: r.steps,
-                rejected_steps: r.rejected_steps,
-                evaluations: r.evaluations,
-                samples: r.samples,
-            },
-            plan: t.steps,
-            histories: vec![t.history],
+            metrics,
+            plan: t.plan,
+            histories: t.histories,
         })
     }
     fn clone_box(&self) -> Box<dyn PlantModel> {
@@ -605,7 +599,7 @@ impl PlantModel for TwoBeam {
         settings: &SimSettings,
         opts: RunOptions<'_>,
     ) -> Result<Outcome, SimError> {
-        let (res, t) = crate::sim::two_beam::simulate_two_beam_with(
+        let (metrics, t) = crate::sim::two_beam::simulate_two_beam_with(
             self,
             g,
             q_diag,
@@ -613,18 +607,10 @@ impl PlantModel for TwoBeam {
             settings,
             opts,
         )?;
-        let [h1, h2] = t.histories;
         Ok(Outcome {
-            metrics: Metrics {
-                joints: res.joints,
-                quadratic_index: res.quadratic_index,
-                steps: res.steps,
-                rejected_steps: res.rejected_steps,
-                evaluations: res.evaluations,
-                samples: res.samples,
-            },
-            plan: t.steps,
-            histories: vec![h1, h2],
+            metrics,
+            plan: t.plan,
+            histories: t.histories,
         })
     }
     fn clone_box(&self) -> Box<dyn PlantModel> {
@@ -633,19 +619,7 @@ impl PlantModel for TwoBeam {
 }
 
 /// Metrics of a slew of either structure (MODEL.md §6, per joint).
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-pub struct Metrics {
-    pub joints: Vec<crate::sim::JointMetrics>,
-    pub quadratic_index: f64,
-    pub steps: usize,
-    pub rejected_steps: usize,
-    pub evaluations: usize,
-    /// Dense samples the metrics read: a cost `auto` weighs (not written
-    /// with the metrics, so results of every integrator the problem names
-    /// keep their form).
-    #[serde(skip)]
-    pub samples: usize,
-}
+pub use crate::sim::engine::SlewMetrics as Metrics;
 
 /// A slew's metrics with its step plan and (if asked) histories per joint.
 #[derive(Clone, Debug)]

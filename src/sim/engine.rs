@@ -76,6 +76,34 @@ impl<const D: usize, const J: usize> Slew<'_, D, J> {
     }
 }
 
+/// A slew's metrics, whatever the structure (MODEL.md §6): per joint, the
+/// quadratic index and the integrator's counters.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct SlewMetrics {
+    pub joints: Vec<JointMetrics>,
+    pub quadratic_index: f64,
+    pub steps: usize,
+    pub rejected_steps: usize,
+    pub evaluations: usize,
+    /// Dense samples the metrics read: a cost `auto` weighs (not written
+    /// with the metrics, so results of every integrator the problem names
+    /// keep their form).
+    #[serde(skip)]
+    pub samples: usize,
+}
+
+/// What a slew kept besides its metrics.
+#[derive(Clone, Debug, Default)]
+pub struct SlewTrace {
+    pub plan: StepPlan,
+    /// Per joint: its signals with its link's modal coordinates (when asked).
+    pub histories: Vec<Vec<HistoryRow>>,
+    /// Final [ξ; ξ̇].
+    pub final_state: Vec<f64>,
+    /// (t, [ξ; ξ̇]) at every step end, when asked.
+    pub step_states: Vec<(f64, Vec<f64>)>,
+}
+
 /// A finished run: per-joint metrics, the quadratic index, the counters
 /// and what was asked to be kept.
 pub struct EngineRun<const J: usize> {
@@ -93,6 +121,39 @@ pub struct EngineRun<const J: usize> {
     pub final_state: Vec<f64>,
     /// (t, [ξ; ξ̇]) at every step end, when asked.
     pub step_states: Vec<(f64, Vec<f64>)>,
+}
+
+impl<const J: usize> EngineRun<J> {
+    /// The run as the structure-independent metrics and trace.
+    pub fn into_parts(self) -> (SlewMetrics, SlewTrace) {
+        (
+            SlewMetrics {
+                joints: self.joints.to_vec(),
+                quadratic_index: self.quadratic_index,
+                steps: self.steps,
+                rejected_steps: self.rejected_steps,
+                evaluations: self.evaluations,
+                samples: self.samples,
+            },
+            SlewTrace {
+                plan: self.plan,
+                histories: self.histories.into(),
+                final_state: self.final_state,
+                step_states: self.step_states,
+            },
+        )
+    }
+}
+
+impl<const D: usize, const J: usize> Slew<'_, D, J> {
+    /// The quadratic index's weights on ξ and ξ̇ from Q's diagonal over
+    /// [ξ; ξ̇].
+    pub fn weights(q_diag: &[f64]) -> (SVector<f64, D>, SVector<f64, D>) {
+        (
+            SVector::from_fn(|i, _| q_diag[i]),
+            SVector::from_fn(|i, _| q_diag[D + i]),
+        )
+    }
 }
 
 /// The closed loop augmented with the integrals, as an ODE over N.

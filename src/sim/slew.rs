@@ -4,7 +4,7 @@
 //! dense output. The number of modes is a runtime value; the kernel is
 //! instantiated for every count up to [`MAX_MODES`](crate::model::MAX_MODES).
 
-use super::engine::{Slew, Structure};
+use super::engine::{Slew, SlewMetrics, SlewTrace, Structure};
 use super::integrator::{IntegrateError, Method};
 use super::metrics::JointMetrics;
 use crate::gear::SlewGear;
@@ -65,6 +65,24 @@ pub struct SlewResult {
     /// Dense samples the metrics read (a cost, not a metric: not written).
     #[serde(skip)]
     pub samples: usize,
+}
+
+impl From<SlewMetrics> for SlewResult {
+    /// The one joint's view of a one-beam slew's metrics.
+    fn from(m: SlewMetrics) -> Self {
+        SlewResult {
+            joint: m
+                .joints
+                .into_iter()
+                .next()
+                .expect("a one-beam slew has one joint"),
+            quadratic_index: m.quadratic_index,
+            steps: m.steps,
+            rejected_steps: m.rejected_steps,
+            evaluations: m.evaluations,
+            samples: m.samples,
+        }
+    }
 }
 
 /// One row of a recorded time history.
@@ -261,6 +279,18 @@ pub struct RunTrace {
     pub step_states: Vec<(f64, Vec<f64>)>,
 }
 
+impl From<SlewTrace> for RunTrace {
+    /// The one joint's view of a one-beam slew's trace.
+    fn from(t: SlewTrace) -> Self {
+        RunTrace {
+            steps: t.plan,
+            history: t.histories.into_iter().next().unwrap_or_default(),
+            final_state: t.final_state,
+            step_states: t.step_states,
+        }
+    }
+}
+
 fn run_fixed<const D: usize, const M: usize, const N: usize>(
     plant: &OneBeam,
     g: &DMatrix<f64>,
@@ -268,8 +298,9 @@ fn run_fixed<const D: usize, const M: usize, const N: usize>(
     r: f64,
     settings: &SimSettings,
     opts: RunOptions<'_>,
-) -> Result<(SlewResult, RunTrace), SimError> {
+) -> Result<(SlewMetrics, SlewTrace), SimError> {
     let ode = OneBeamOde::<D>::new(plant, g);
+    let (q_pos, q_vel) = Slew::<D, 1>::weights(q_diag);
     let slew = Slew {
         start: [plant.start],
         target: [plant.target],
@@ -277,30 +308,12 @@ fn run_fixed<const D: usize, const M: usize, const N: usize>(
         horizon: plant.horizon,
         shaper: &plant.shaper,
         joint_ranges: [plant.drive.gear.joint_range()],
-        q_pos: SVector::from_fn(|i, _| q_diag[i]),
-        q_vel: SVector::from_fn(|i, _| q_diag[D + i]),
+        q_pos,
+        q_vel,
         r: [r],
         tip_limits: [plant.beam.length],
     };
-    let run = super::engine::run::<_, D, 1, M, N>(&ode, &slew, settings, opts, None)?;
-    let [joint] = run.joints;
-    let [history] = run.histories;
-    Ok((
-        SlewResult {
-            joint,
-            quadratic_index: run.quadratic_index,
-            steps: run.steps,
-            rejected_steps: run.rejected_steps,
-            evaluations: run.evaluations,
-            samples: run.samples,
-        },
-        RunTrace {
-            steps: run.plan,
-            history,
-            final_state: run.final_state,
-            step_states: run.step_states,
-        },
-    ))
+    Ok(super::engine::run::<_, D, 1, M, N>(&ode, &slew, settings, opts, None)?.into_parts())
 }
 
 macro_rules! dispatch_modes {
@@ -333,6 +346,18 @@ pub fn simulate_one_beam(
     settings: &SimSettings,
     opts: RunOptions<'_>,
 ) -> Result<(SlewResult, RunTrace), SimError> {
+    simulate_one_beam_traced(plant, g, q_diag, r, settings, opts).map(|(m, t)| (m.into(), t.into()))
+}
+
+/// As [`simulate_one_beam`], in the structure-independent form.
+pub fn simulate_one_beam_traced(
+    plant: &OneBeam,
+    g: &DMatrix<f64>,
+    q_diag: &[f64],
+    r: f64,
+    settings: &SimSettings,
+    opts: RunOptions<'_>,
+) -> Result<(SlewMetrics, SlewTrace), SimError> {
     check_inputs(plant, g)?;
     dispatch_modes!(
         plant.beam.n_modes(),

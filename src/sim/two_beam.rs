@@ -3,31 +3,15 @@
 //! coefficient matrices, Cholesky per evaluation, no allocation), with
 //! saturated two-input output feedback and per-joint metrics.
 
-use super::engine::{Slew, Structure};
-use super::metrics::JointMetrics;
-use super::slew::{HistoryRow, RunOptions, SimError, SimSettings, StepPlan};
+use super::engine::{Slew, SlewMetrics, SlewTrace, Structure};
+use super::slew::{RunOptions, SimError, SimSettings};
 use crate::gear::SlewGear;
 use crate::model::{Motor, TwoBeam};
 use nalgebra::{DMatrix, SMatrix, SVector};
-use serde::Serialize;
 
 /// Augmented integrals: tip ISE ×2, quadratic index, electrical energy ×2,
 /// motor angles ×2, driving-gear angles ×2.
 pub const AUG2: usize = 9;
-
-/// A two-beam slew's result.
-#[derive(Clone, Debug, Serialize)]
-pub struct TwoBeamResult {
-    /// Joint 1 (with link 1's tip) and joint 2 (with link 2's tip).
-    pub joints: Vec<JointMetrics>,
-    pub quadratic_index: f64,
-    pub steps: usize,
-    pub rejected_steps: usize,
-    pub evaluations: usize,
-    /// Dense samples the metrics read (a cost, not a metric: not written).
-    #[serde(skip)]
-    pub samples: usize,
-}
 
 /// The closed loop on fixed-size types.
 pub struct TwoBeamOde<const D: usize> {
@@ -171,16 +155,6 @@ impl<const D: usize> Structure<D, 2> for TwoBeamOde<D> {
     }
 }
 
-/// What a run returns besides the metrics.
-#[derive(Clone, Debug, Default)]
-pub struct TwoBeamTrace {
-    pub steps: StepPlan,
-    /// Per joint: the joint's signals with its link's tip and modal
-    /// coordinates (the one-beam row format).
-    pub histories: [Vec<HistoryRow>; 2],
-    pub final_state: Vec<f64>,
-}
-
 /// One run from the rest start (or `init`, a given [ξ; ξ̇]) over the
 /// horizon (or `horizon`).
 #[allow(clippy::too_many_arguments)] // the run's inputs
@@ -193,9 +167,10 @@ fn run_fixed<const D: usize, const M: usize, const N: usize>(
     opts: RunOptions<'_>,
     init: Option<&[f64]>,
     horizon: Option<f64>,
-) -> Result<(TwoBeamResult, TwoBeamTrace), SimError> {
+) -> Result<(SlewMetrics, SlewTrace), SimError> {
     let ode = TwoBeamOde::<D>::new(p, g);
     let horizon = horizon.unwrap_or(p.horizon);
+    let (q_pos, q_vel) = Slew::<D, 2>::weights(q_diag);
     let slew = Slew {
         start: p.start,
         target: p.target,
@@ -203,27 +178,12 @@ fn run_fixed<const D: usize, const M: usize, const N: usize>(
         horizon,
         shaper: &p.shaper,
         joint_ranges: [0, 1].map(|j| p.drives[j].gear.joint_range()),
-        q_pos: SVector::from_fn(|i, _| q_diag[i]),
-        q_vel: SVector::from_fn(|i, _| q_diag[D + i]),
+        q_pos,
+        q_vel,
         r,
         tip_limits: [p.link1.length, p.link2.length],
     };
-    let run = super::engine::run::<_, D, 2, M, N>(&ode, &slew, settings, opts, init)?;
-    Ok((
-        TwoBeamResult {
-            joints: run.joints.to_vec(),
-            quadratic_index: run.quadratic_index,
-            steps: run.steps,
-            rejected_steps: run.rejected_steps,
-            evaluations: run.evaluations,
-            samples: run.samples,
-        },
-        TwoBeamTrace {
-            steps: run.plan,
-            histories: run.histories,
-            final_state: run.final_state,
-        },
-    ))
+    Ok(super::engine::run::<_, D, 2, M, N>(&ode, &slew, settings, opts, init)?.into_parts())
 }
 
 macro_rules! dispatch_dof {
@@ -252,7 +212,7 @@ pub fn simulate_two_beam(
     q_diag: &[f64],
     r: [f64; 2],
     settings: &SimSettings,
-) -> Result<TwoBeamResult, SimError> {
+) -> Result<SlewMetrics, SimError> {
     simulate_two_beam_with(p, g, q_diag, r, settings, RunOptions::default()).map(|(r, _)| r)
 }
 
@@ -264,7 +224,7 @@ pub fn simulate_two_beam_with(
     r: [f64; 2],
     settings: &SimSettings,
     opts: RunOptions<'_>,
-) -> Result<(TwoBeamResult, TwoBeamTrace), SimError> {
+) -> Result<(SlewMetrics, SlewTrace), SimError> {
     if g.nrows() != 2 || g.ncols() != p.cf.nrows() {
         return Err(SimError::GainShape(g.nrows(), g.ncols(), p.cf.nrows()));
     }
