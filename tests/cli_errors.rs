@@ -1,16 +1,15 @@
 //! Bad problem files: each is rejected with the offending field's path and
 //! the reason, exit code 2, never a panic.
 
+mod common;
+
 use serde_json::{json, Value};
 use std::process::Command;
 
 /// A fresh scratch directory `slewgear_<what>_…`, removed when the guard
 /// drops (also when the test fails).
 fn scratch(what: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("slewgear_{what}_"))
-        .tempdir()
-        .unwrap()
+    common::scratch(&format!("slewgear_{what}_"))
 }
 
 fn base() -> Value {

@@ -1,14 +1,13 @@
 //! `slewgear gear` end to end on the shipped problems.
 
+mod common;
+
 use std::process::Command;
 
 /// A fresh scratch directory `slewgear_<what>_…`, removed when the guard
 /// drops (also when the test fails).
 fn scratch(what: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("slewgear_{what}_"))
-        .tempdir()
-        .unwrap()
+    common::scratch(&format!("slewgear_{what}_"))
 }
 
 #[test]

@@ -1,15 +1,14 @@
 //! `slewgear simulate` end to end.
 
+mod common;
+
 use serde_json::{json, Value};
 use std::process::Command;
 
 /// A fresh scratch directory `slewgear_<what>_…`, removed when the guard
 /// drops (also when the test fails).
 fn scratch(what: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("slewgear_{what}_"))
-        .tempdir()
-        .unwrap()
+    common::scratch(&format!("slewgear_{what}_"))
 }
 
 fn run(args: &[&str]) -> (i32, Value, String) {

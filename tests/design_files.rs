@@ -2,6 +2,8 @@
 //! design.json drives `simulate --design` and `gear --design`, and `gear
 //! --out` writes each cam as DXF that the DXF crate reads back.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -15,10 +17,7 @@ fn slewgear(args: &[&str]) -> Output {
 /// A fresh scratch directory, removed when the guard drops (also when the
 /// test fails).
 fn tmp(name: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("slewgear_design_files_{name}_"))
-        .tempdir()
-        .unwrap()
+    common::scratch(&format!("slewgear_design_files_{name}_"))
 }
 
 /// The committed one_beam result's design as a standalone design.json.

@@ -9,10 +9,7 @@ use slewgear::report::design::report_markdown;
 #[test]
 fn an_unconverged_run_says_so_first_and_gives_no_verdict() {
     let p = common::one_beam_problem();
-    let tmp = tempfile::Builder::new()
-        .prefix("slewgear_outcome_")
-        .tempdir()
-        .unwrap();
+    let tmp = common::scratch("slewgear_outcome_");
     let dir = tmp.path().join("out");
     let mut opts = DesignOptions::new(dir.clone());
     // Three iterations cannot reach a KKT point from G₀.
@@ -101,10 +98,7 @@ fn an_unreachable_limit_is_not_refined_and_is_named_first() {
         .unwrap()
         .constraints
         .min_stability_margin_per_s = 50.0;
-    let tmp = tempfile::Builder::new()
-        .prefix("slewgear_unreachable_")
-        .tempdir()
-        .unwrap();
+    let tmp = common::scratch("slewgear_unreachable_");
     let mut opts = DesignOptions::new(tmp.path().join("out"));
     opts.optimiser.max_iterations = 15;
     let r = run_design(&p, &opts, &mut |_, _| {}).unwrap();

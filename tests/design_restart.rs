@@ -11,10 +11,7 @@ mod common;
 
 #[test]
 fn a_stalled_case_is_restarted_and_converges() {
-    let dir_guard = tempfile::Builder::new()
-        .prefix("slewgear_restart_")
-        .tempdir()
-        .unwrap();
+    let dir_guard = common::scratch("slewgear_restart_");
     let dir = dir_guard.path();
     let base = common::tiny_problem(dir);
     let mut p: serde_json::Value =

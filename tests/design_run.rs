@@ -21,10 +21,7 @@ fn pool(threads: usize) -> rayon::ThreadPool {
 #[test]
 fn design_is_verified_reproducible_and_resumable() {
     let p = common::one_beam_problem();
-    let base_guard = tempfile::Builder::new()
-        .prefix("slewgear_design_")
-        .tempdir()
-        .unwrap();
+    let base_guard = common::scratch("slewgear_design_");
     let base = base_guard.path();
     // A: uninterrupted, two threads.
     let opts_a = DesignOptions::new(base.join("a"));
@@ -186,10 +183,7 @@ fn design_is_verified_reproducible_and_resumable() {
 #[test]
 fn a_checkpoint_of_another_problem_is_refused() {
     let mut p = common::one_beam_problem();
-    let tmp = tempfile::Builder::new()
-        .prefix("slewgear_design_ck_")
-        .tempdir()
-        .unwrap();
+    let tmp = common::scratch("slewgear_design_ck_");
     let dir = tmp.path().join("out");
     let mut opts = DesignOptions::new(dir.clone());
     opts.stop_after = Some(1);
@@ -207,10 +201,7 @@ fn a_checkpoint_of_another_problem_is_refused() {
 #[test]
 fn an_edited_checkpoint_is_refused_with_the_field() {
     let p = common::one_beam_problem();
-    let tmp = tempfile::Builder::new()
-        .prefix("slewgear_design_edit_")
-        .tempdir()
-        .unwrap();
+    let tmp = common::scratch("slewgear_design_edit_");
     let dir = tmp.path().join("out");
     // The checksum refuses every edit before its fields are range-checked
     // (`SqpState::validate`, which guards a checksum-valid but inconsistent
@@ -253,10 +244,7 @@ fn an_edited_checkpoint_is_refused_with_the_field() {
 /// on the thread count or on what ran beside each optimisation.
 #[test]
 fn concurrent_cases_and_starts_are_bit_identical_for_one_and_two_threads() {
-    let dir_guard = tempfile::Builder::new()
-        .prefix("slewgear_concurrent_")
-        .tempdir()
-        .unwrap();
+    let dir_guard = common::scratch("slewgear_concurrent_");
     let dir = dir_guard.path();
     let f = common::tiny_problem(dir);
     let mut v: serde_json::Value =

@@ -10,10 +10,7 @@ use slewgear::design::{run_design, DesignOptions};
 /// A fresh scratch directory `slewgear_<what>_…`, removed when the guard
 /// drops (also when the test fails).
 fn scratch(what: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("slewgear_{what}_"))
-        .tempdir()
-        .unwrap()
+    common::scratch(&format!("slewgear_{what}_"))
 }
 
 fn design(name: &str) -> slewgear::design::DesignResult {

@@ -22,10 +22,7 @@ fn simulate_with_gains(problem: &str, design: &str, factor: f64, tag: &str) -> (
             *g = Value::from(factor * g.as_f64().unwrap());
         }
     }
-    let dir = tempfile::Builder::new()
-        .prefix(&format!("slewgear_diverged_{tag}_"))
-        .tempdir()
-        .unwrap();
+    let dir = common::scratch(&format!("slewgear_diverged_{tag}_"));
     let f = dir.path().join("design.json");
     std::fs::write(&f, d.to_string()).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_slewgear"))
@@ -84,10 +81,7 @@ fn a_replay_that_blows_up_fails_where_the_points_own_slew_does_not() {
     use slewgear::opt::NlpProblem;
     use slewgear::sim::integrator::Method;
     use slewgear::study::Study;
-    let dir = tempfile::Builder::new()
-        .prefix("slewgear_diverged_tiny_")
-        .tempdir()
-        .unwrap();
+    let dir = common::scratch("slewgear_diverged_tiny_");
     let p = slewgear::problem::load(&common::tiny_problem(dir.path())).unwrap();
     let mut study = Study::new(&p).unwrap();
     // As its design run chose: DOP853, whose candidate-peak form scores

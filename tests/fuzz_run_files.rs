@@ -71,10 +71,7 @@ extern "C" fn remove_fixture_dir() {
 fn fixture() -> &'static Fixture {
     FIXTURE.get_or_init(|| {
         // Dropped (removed) if building the fixture panics.
-        let guard = tempfile::Builder::new()
-            .prefix("slewgear_fuzzrun_")
-            .tempdir()
-            .unwrap();
+        let guard = common::scratch("slewgear_fuzzrun_");
         let dir = guard.path();
         let problem = tiny_problem(dir);
         let p = problem.to_str().unwrap();

@@ -13,10 +13,7 @@ use std::process::{Command, Output};
 /// A test's scratch directory, removed when the guard drops (also when
 /// the test fails).
 fn scratch() -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix("slewgear_input_files_")
-        .tempdir()
-        .unwrap()
+    common::scratch("slewgear_input_files_")
 }
 
 use common::slewgear_no_panic as slewgear;

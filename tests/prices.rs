@@ -15,10 +15,7 @@ use std::path::Path;
 /// change of ~6e-3 relative).
 #[test]
 fn the_price_of_a_limit_predicts_re_optimisation() {
-    let dir_guard = tempfile::Builder::new()
-        .prefix("slewgear_prices_")
-        .tempdir()
-        .unwrap();
+    let dir_guard = common::scratch("slewgear_prices_");
     let dir = dir_guard.path();
     let text = std::fs::read_to_string("problems/one_beam_weak_motor.json").unwrap();
     let mut p: Value = serde_json::from_str(&text).unwrap();

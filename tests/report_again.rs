@@ -12,10 +12,7 @@ use std::path::Path;
 /// A fresh scratch directory, removed when the guard drops (also when the
 /// test fails).
 fn tmp(name: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("slewgear_report_{name}_"))
-        .tempdir()
-        .unwrap()
+    common::scratch(&format!("slewgear_report_{name}_"))
 }
 
 /// Every file of `dir` but result.json and design.json, by name.

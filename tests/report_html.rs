@@ -2,6 +2,8 @@
 //! installed by `scripts/render_report.sh` when absent) with every figure
 //! visible: the screenshot has one plotted area per figure.
 
+mod common;
+
 use serde_json::{json, Value};
 use std::path::Path;
 use std::process::Command;
@@ -101,10 +103,7 @@ fn check(html: &Path, png: &Path) {
 /// A fresh scratch directory, removed when the guard drops (also when the
 /// test fails).
 fn tmp(name: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("slewgear_html_{name}_"))
-        .tempdir()
-        .unwrap()
+    common::scratch(&format!("slewgear_html_{name}_"))
 }
 
 #[test]

@@ -12,10 +12,7 @@ use std::process::{Command, Output};
 /// A fresh scratch directory, removed when the guard drops (also when the
 /// test fails).
 fn tmp(name: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("slewgear_robust_{name}_"))
-        .tempdir()
-        .unwrap()
+    common::scratch(&format!("slewgear_robust_{name}_"))
 }
 
 fn problem() -> ProblemSpec {

@@ -20,10 +20,7 @@ fn s(p: &Path) -> &str {
 fn slurm_array_sweep_equals_the_unsharded_sweep() {
     // Removed when the guard drops, after the cluster is stopped (its state
     // lives in `cluster/`).
-    let dir_guard = tempfile::Builder::new()
-        .prefix("slewgear_slurm_")
-        .tempdir()
-        .unwrap();
+    let dir_guard = common::scratch("slewgear_slurm_");
     let dir = dir_guard.path();
     let prob = tiny_problem(dir);
     let state = dir.join("cluster");

@@ -12,10 +12,7 @@ use std::process::Output;
 /// A fresh scratch directory, removed when the guard drops (also when the
 /// test fails).
 fn tmp(name: &str) -> tempfile::TempDir {
-    tempfile::Builder::new()
-        .prefix(&format!("slewgear_sweep_{name}_"))
-        .tempdir()
-        .unwrap()
+    common::scratch(&format!("slewgear_sweep_{name}_"))
 }
 
 fn s(p: &Path) -> &str {

@@ -132,7 +132,40 @@ impl SlewGear {
     /// convexity margins, cam extent and minimum radii as fractions of C,
     /// from `samples` points refined by golden section. The full
     /// [`SlewGear::check`] adds the numerical checks and the verdict.
+    /// Remembered per thread for the closed-form laws: a design run's
+    /// difference columns of the gains repeat their base point's pairs, and
+    /// the scans cost as much as a fifth of a slew's samples.
     pub fn design_checks(&self, samples: usize) -> DesignChecks {
+        let Some(key) = self.checks_key(samples) else {
+            return self.scan_design_checks(samples);
+        };
+        RECENT_CHECKS.with(|cell| {
+            let mut recent = cell.borrow_mut();
+            if let Some((_, c)) = recent.iter().find(|(k, _)| *k == key) {
+                return *c;
+            }
+            let c = self.scan_design_checks(samples);
+            if recent.len() >= RECENT_CHECKS_KEPT {
+                recent.remove(0);
+            }
+            recent.push((key, c));
+            c
+        })
+    }
+
+    /// Everything [`SlewGear::design_checks`] depends on, bit for bit,
+    /// for a closed-form law (`None` for the others).
+    fn checks_key(&self, samples: usize) -> Option<ChecksKey> {
+        let (tag, a, b) = match self.pair.law {
+            Law::Hyperbolic { c1, c2 } => (0, c1, c2),
+            Law::Constant { n0 } => (1, n0, 0.0),
+            _ => return None,
+        };
+        let bits = [a, b, self.pair.c, self.start, self.target, self.margin].map(f64::to_bits);
+        Some((tag, samples, bits))
+    }
+
+    fn scan_design_checks(&self, samples: usize) -> DesignChecks {
         let (lo, hi) = (-self.margin, self.span() + self.margin);
         let p = &self.pair;
         let e = p.extremes(lo, hi, samples);
@@ -180,6 +213,18 @@ impl SlewGear {
     }
 }
 
+/// A closed-form law's kind and the bits of what its checks depend on.
+type ChecksKey = (u8, usize, [u64; 6]);
+
+/// How many pairs' checks each thread remembers: a design run evaluates a
+/// point's pairs, then its columns, one point at a time per thread.
+const RECENT_CHECKS_KEPT: usize = 4;
+
+thread_local! {
+    static RECENT_CHECKS: std::cell::RefCell<Vec<(ChecksKey, DesignChecks)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// See [`SlewGear::design_checks`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DesignChecks {
@@ -223,4 +268,38 @@ pub fn convexity_crossing_c1(
         g.check().convexity_margin.driving - target
     };
     find_root(margin, lo, hi, 1e-10)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gear(law: Law, c: f64, target: f64, margin: f64) -> SlewGear {
+        SlewGear::new(law, c, 0.0, target, margin, GearLimits::default())
+    }
+
+    /// The remembered checks are each pair's own: every input they depend
+    /// on is in the key (a pair that differs in one of them alone, checked
+    /// between two looks at another, gets its own scan's numbers).
+    #[test]
+    fn remembered_checks_are_each_pairs_own() {
+        let hyperbolic = |c1: f64| Law::Hyperbolic { c1, c2: c1 + 0.8 };
+        let base = gear(hyperbolic(1.2), 0.1, 1.5, 0.1);
+        let others = [
+            gear(hyperbolic(1.3), 0.1, 1.5, 0.1),
+            gear(hyperbolic(1.2), 0.12, 1.5, 0.1),
+            gear(hyperbolic(1.2), 0.1, 1.4, 0.1),
+            gear(hyperbolic(1.2), 0.1, 1.5, 0.2),
+            gear(Law::Constant { n0: 1.2 }, 0.1, 1.5, 0.1),
+        ];
+        let first = base.design_checks(201);
+        assert_eq!(first, base.scan_design_checks(201));
+        for other in &others {
+            let c = other.design_checks(201);
+            assert_eq!(c, other.scan_design_checks(201));
+            assert_ne!(c, first);
+            assert_eq!(base.design_checks(201), first);
+        }
+        assert_eq!(base.design_checks(11), base.scan_design_checks(11));
+    }
 }

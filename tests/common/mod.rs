@@ -90,3 +90,9 @@ pub fn copy_dir(from: &Path, to: &Path) {
         }
     }
 }
+
+/// A scratch directory under the system's temporary one, removed when the
+/// guard drops (kept with `keep()` by a test that wants to show it).
+pub fn scratch(prefix: &str) -> tempfile::TempDir {
+    tempfile::Builder::new().prefix(prefix).tempdir().unwrap()
+}
