@@ -416,9 +416,32 @@ fn finish(
     }
     for c in &result.cases {
         if let Some(o) = c.optimiser.as_ref().filter(|o| o.starts > 1) {
+            // The starts that did not reach the best, and where they ended.
+            let best = slewgear::design::StartEnd::best_objective(&o.start_ends);
+            let others: Vec<String> = o
+                .start_ends
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| !e.reached(best))
+                .map(|(i, e)| {
+                    format!(
+                        "start {} {}, {}",
+                        i + 1,
+                        e.status.describe(),
+                        e.against(best)
+                    )
+                })
+                .collect();
             println!(
-                "  case {}: {} of {} starts reached the best objective",
-                c.id, o.starts_at_best, o.starts
+                "  case {}: {} of {} starts reached the best objective{}",
+                c.id,
+                o.starts_at_best,
+                o.starts,
+                if others.is_empty() {
+                    String::new()
+                } else {
+                    format!("; {}", others.join("; "))
+                }
             );
         }
     }

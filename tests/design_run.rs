@@ -261,8 +261,48 @@ fn concurrent_cases_and_starts_are_bit_identical_for_one_and_two_threads() {
                 .unwrap();
             let case3 = r.cases[2].optimiser.as_ref().unwrap();
             assert_eq!(case3.starts, 3);
+            starts_are_accounted_for(&r, &dir.join(format!("t{threads}")));
             json_without_timing(&r)
         })
         .collect();
     assert!(results[0] == results[1], "1 and 2 threads differ");
+}
+
+/// Every optimised case of a multistart run says how each start ended, in
+/// result.json and the report; starts_at_best counts the ends that reached
+/// the best; a result file whose ends contradict it is refused.
+fn starts_are_accounted_for(r: &slewgear::design::DesignResult, out: &std::path::Path) {
+    use slewgear::design::StartEnd;
+    for c in r.cases.iter().filter(|c| c.optimiser.is_some()) {
+        let o = c.optimiser.as_ref().unwrap();
+        assert_eq!(o.start_ends.len(), o.starts, "case {}", c.id);
+        let best = StartEnd::best_objective(&o.start_ends);
+        let reached = o.start_ends.iter().filter(|e| e.reached(best)).count();
+        assert_eq!(reached, o.starts_at_best, "case {}", c.id);
+        assert!(
+            o.start_ends.iter().all(|e| e.evaluations > 0),
+            "case {}",
+            c.id
+        );
+    }
+    let md = slewgear::report::design::report_markdown(r);
+    assert!(md.contains("How each start ended"), "{md}");
+    assert!(md.contains("| 4 design | 3 |"), "{md}");
+    std::fs::create_dir_all(out).unwrap();
+    let mut v = serde_json::to_value(r).unwrap();
+    let good = out.join("result.json");
+    std::fs::write(&good, serde_json::to_string(&v).unwrap()).unwrap();
+    slewgear::design::load_result(&good).unwrap_or_else(|e| panic!("{e}"));
+    let ends = v["cases"][3]["optimiser"]["start_ends"]
+        .as_array_mut()
+        .unwrap();
+    ends.pop();
+    let bad = out.join("bad_result.json");
+    std::fs::write(&bad, serde_json::to_string(&v).unwrap()).unwrap();
+    let edited = slewgear::design::load_result(&bad).unwrap_or_else(|e| panic!("{e}"));
+    let err = slewgear::design::check_result(&edited)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("start_ends"), "{err}");
+    slewgear::design::check_result(r).unwrap_or_else(|e| panic!("{e}"));
 }

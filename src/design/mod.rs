@@ -12,5 +12,5 @@ pub mod run;
 pub use problem::{constraint_names, ConstraintKind, ConstraintName, ConstraintValue, SlewDesign};
 pub use run::{
     check_result, load_result, restore_report_data, run_design, CaseResult, DesignError,
-    DesignOptions, DesignResult,
+    DesignOptions, DesignResult, StartEnd,
 };

@@ -173,6 +173,77 @@ impl std::fmt::Display for BoundSide {
     }
 }
 
+/// How one of a case's multistart starts ended, before the best start
+/// went on (restarts, refinement rounds): what a user needs to judge
+/// whether the starts found one optimum or several.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StartEnd {
+    pub status: Status,
+    /// Normalised objective (1 = case 1).
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
+    pub objective: f64,
+    #[serde(deserialize_with = "crate::num::f64_or_nan")]
+    pub max_violation: f64,
+    pub evaluations: usize,
+}
+
+impl StartEnd {
+    /// The lowest objective of the converged starts (∞ when none
+    /// converged).
+    pub fn best_objective(ends: &[StartEnd]) -> f64 {
+        ends.iter()
+            .filter(|e| e.status.is_converged())
+            .map(|e| e.objective)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Whether this start reached `best` (converged, within 0.1 %: the
+    /// test of `starts_at_best`).
+    pub fn reached(&self, best: f64) -> bool {
+        self.status.is_converged()
+            && (self.objective - best).abs() <= AT_BEST * best.abs().max(1e-12)
+    }
+
+    /// Its objective against `best`: "the best", or the relative
+    /// difference ("+1.23 %"; below 0.01 % in two significant digits).
+    pub fn against(&self, best: f64) -> String {
+        if !(best.is_finite() && self.objective.is_finite()) {
+            return "—".to_string();
+        }
+        if self.objective == best {
+            return "the best".to_string();
+        }
+        let r = 100.0 * (self.objective - best) / best.abs().max(1e-300);
+        if r.abs() < 1e-2 {
+            format!("{r:+.1e} %")
+        } else {
+            format!("{r:+.2} %")
+        }
+    }
+
+    fn of(r: &OptResult) -> Self {
+        StartEnd {
+            status: r.status,
+            objective: r.f,
+            max_violation: r.max_violation,
+            evaluations: r.evaluations,
+        }
+    }
+}
+
+/// How close (relative) a start's objective must come to the best to have
+/// reached it.
+const AT_BEST: f64 = 1e-3;
+
+/// How a case's starts ended: how many reached the best objective, and
+/// each one's end (empty for a single start).
+#[derive(Clone, Debug, Default, PartialEq)]
+struct Agreement {
+    at_best: usize,
+    ends: Vec<StartEnd>,
+}
+
 /// The optimiser's account of a case.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -191,6 +262,9 @@ pub struct OptSummary {
     pub starts: usize,
     /// Starts that reached the best objective (converged, within 0.1 %).
     pub starts_at_best: usize,
+    /// With several starts: how each ended, in start order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub start_ends: Vec<StartEnd>,
     /// Verification-driven refinement rounds (0: the first optimum verified).
     pub refinements: usize,
     /// The extra back-off each constraint got from those rounds (scaled).
@@ -526,6 +600,9 @@ struct Checkpoint {
     /// Per case key: how many multistart runs reached the best objective.
     #[serde(default)]
     agreement: BTreeMap<String, usize>,
+    /// Per case key with several starts: how each start ended.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    start_ends: BTreeMap<String, Vec<StartEnd>>,
     /// The optimisations under way (several when cases or starts run side
     /// by side), by key.
     in_progress: BTreeMap<String, SqpState>,
@@ -699,6 +776,7 @@ impl Checkpoint {
             problem_hash,
             completed: BTreeMap::new(),
             agreement: BTreeMap::new(),
+            start_ends: BTreeMap::new(),
             in_progress: BTreeMap::new(),
             iterations: 0,
             seconds: 0.0,
@@ -807,6 +885,14 @@ impl Checkpoint {
                 return Err(bad(format!(
                     "agreement ({key}): {a} starts at the best, of {} start(s)",
                     multistart.max(1)
+                )));
+            }
+        }
+        for (key, ends) in &self.start_ends {
+            if ends.len() != multistart {
+                return Err(bad(format!(
+                    "start_ends ({key}): {} starts' ends, of {multistart} start(s)",
+                    ends.len()
                 )));
             }
         }
@@ -1069,7 +1155,7 @@ fn optimise_case(
         let agree = all
             .iter()
             .filter(|r| {
-                rank(r, tol).0 == 0 && (r.f - best.f).abs() <= 1e-3 * best.f.abs().max(1e-12)
+                rank(r, tol).0 == 0 && (r.f - best.f).abs() <= AT_BEST * best.f.abs().max(1e-12)
             })
             .count();
         // The case's cost is every start's.
@@ -1078,6 +1164,8 @@ fn optimise_case(
         let mut ck = run.ck();
         ck.completed.insert(key.to_string(), best.clone());
         ck.agreement.insert(key.to_string(), agree);
+        ck.start_ends
+            .insert(key.to_string(), all.iter().map(StartEnd::of).collect());
         run.save(&ck)?;
         return Ok(best);
     }
@@ -1258,7 +1346,7 @@ fn optimise_verified_form(
     dp: &mut SlewDesign<'_>,
     multistarts: usize,
     x0: &[f64],
-) -> Result<(OptResult, usize, usize), DesignError> {
+) -> Result<(OptResult, usize, Agreement), DesignError> {
     let r = optimise_case_restarting(run, key, dp, x0, multistarts)?;
     let tol = run.feasibility_tolerance();
     let (r, rounds) = refine(&mut CaseRefinement { run, key, dp }, r, tol)?;
@@ -1411,12 +1499,17 @@ fn optimise_verified(
     dp: &mut SlewDesign<'_>,
     multistarts: usize,
     x0: &[f64],
-) -> Result<(OptResult, usize, usize), DesignError> {
+) -> Result<(OptResult, usize, Agreement), DesignError> {
     let choice = time_maxima_choice(dp);
     let forms = choice.forms();
     let fresh = dp.extra_backoff.clone();
     let tol = run.feasibility_tolerance();
-    type Found = ((OptResult, usize, usize), TimeMaxima, Vec<f64>, (u8, f64));
+    type Found = (
+        (OptResult, usize, Agreement),
+        TimeMaxima,
+        Vec<f64>,
+        (u8, f64),
+    );
     let mut best: Option<Found> = None;
     let mut cost = (0, 0);
     for form in forms {
@@ -1475,7 +1568,7 @@ fn optimise_started(
     multistarts: usize,
     x0: &[f64],
     warm: Option<&Vec<f64>>,
-) -> Result<(OptResult, usize, usize), DesignError> {
+) -> Result<(OptResult, usize, Agreement), DesignError> {
     let Some(w) = warm.filter(|w| w.len() == x0.len() && w.iter().all(|v| v.is_finite())) else {
         return optimise_verified(run, key, dp, multistarts, x0);
     };
@@ -1536,8 +1629,12 @@ fn optimise_started(
     Ok((r, refine, agree))
 }
 
-fn agreement(run: &CaseRun<'_>, key: &str) -> usize {
-    run.ck().agreement.get(key).copied().unwrap_or(1)
+fn agreement(run: &CaseRun<'_>, key: &str) -> Agreement {
+    let ck = run.ck();
+    Agreement {
+        at_best: ck.agreement.get(key).copied().unwrap_or(1),
+        ends: ck.start_ends.get(key).cloned().unwrap_or_default(),
+    }
 }
 
 /// The variables of x on their box (within 1e-9 of its width): name,
@@ -1624,7 +1721,7 @@ fn check_account(study: &Study, i: usize, c: &CaseResult) -> Result<(), DesignEr
 fn summary(
     r: &OptResult,
     starts: usize,
-    starts_at_best: usize,
+    agreement: &Agreement,
     refinements: usize,
     dp: &SlewDesign<'_>,
 ) -> OptSummary {
@@ -1642,7 +1739,8 @@ fn summary(
         at_bounds,
         constraint_multipliers,
         time_maxima: dp.form,
-        starts_at_best,
+        starts_at_best: agreement.at_best,
+        start_ends: agreement.ends.clone(),
         refinements,
         extra_backoff: dp.extra_backoff.clone(),
         status: r.status,
@@ -1865,9 +1963,9 @@ pub fn run_design(
     // when a start near it is at hand.
     let case4_done = rank(&r4a, tol).0 == 0 && r4a.f <= r3.f;
     let n3 = dp3.n_gear();
-    let case4_again = || -> Result<(OptResult, usize, usize), DesignError> {
+    let case4_again = || -> Result<(OptResult, usize, Agreement), DesignError> {
         if case4_done {
-            return Ok((r4a.clone(), refine4a, agree4a));
+            return Ok((r4a.clone(), refine4a, agree4a.clone()));
         }
         let mut dp4b = SlewDesign::new(&study, GearVariables::Hyperbolic, f_ref)
             .ok_or(DesignError::NoDesign)?;
@@ -1889,7 +1987,7 @@ pub fn run_design(
             dp4.set_form(dp4b.form);
             (r4b, refine4b, agree4b)
         } else {
-            (r4a.clone(), refine4a, agree4a)
+            (r4a.clone(), refine4a, agree4a.clone())
         };
         (r.iterations, r.evaluations) = (it, ev);
         Ok((r, refine, agree))
@@ -1922,7 +2020,7 @@ pub fn run_design(
             CASES[2].1,
             &plant3,
             &g3,
-            Some(summary(&r3, starts, agree3, refine3, &dp3)),
+            Some(summary(&r3, starts, &agree3, refine3, &dp3)),
         ),
         (
             4,
@@ -1930,7 +2028,7 @@ pub fn run_design(
             CASES[3].1,
             &plant4,
             &g4,
-            Some(summary(&r4, starts, agree4, refine4, &dp4)),
+            Some(summary(&r4, starts, &agree4, refine4, &dp4)),
         ),
         (
             5,
@@ -1938,7 +2036,7 @@ pub fn run_design(
             CASES[4].1,
             &plant5,
             &g5,
-            Some(summary(&r5, starts, agree5, refine5, &dp5)),
+            Some(summary(&r5, starts, &agree5, refine5, &dp5)),
         ),
     ];
     // The verification slews are independent: side by side, gathered in
@@ -1961,7 +2059,7 @@ pub fn run_design(
             CASES[5].1,
             &plant6,
             &g6,
-            Some(summary(r6, 1, *agree6, *refine6, dp6)),
+            Some(summary(r6, 1, agree6, *refine6, dp6)),
             v,
         )?;
         results.push(c);
@@ -2096,6 +2194,21 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
                 return bad(format!(
                     "cases[{i}].optimiser: {} of {} starts at the best",
                     o.starts_at_best, o.starts
+                ));
+            }
+            let converged = o
+                .start_ends
+                .iter()
+                .filter(|e| e.status.is_converged())
+                .count();
+            if !o.start_ends.is_empty()
+                && (o.start_ends.len() != o.starts || converged < o.starts_at_best)
+            {
+                return bad(format!(
+                    "cases[{i}].optimiser.start_ends: {} ends ({converged} converged) for {} starts, {} at the best",
+                    o.start_ends.len(),
+                    o.starts,
+                    o.starts_at_best
                 ));
             }
             for (field, v) in [

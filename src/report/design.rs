@@ -2,7 +2,7 @@
 //! gears and the gains buy, and the SVG figures of a design run.
 
 use super::{write_slew_figures, Trace};
-use crate::design::{CaseResult, ConstraintKind, DesignResult};
+use crate::design::{CaseResult, ConstraintKind, DesignResult, StartEnd};
 use crate::fsutil::write_atomic;
 use crate::gear::export::mesh_svg;
 use crate::plot::{chart_svg, line_chart_svg, Chart, Series};
@@ -364,12 +364,20 @@ fn optimiser_section(s: &mut String, r: &DesignResult) {
             } else if o.starts > 1 && o.starts_at_best < o.starts {
                 let _ = writeln!(
                     s,
-                    "\nCase {}: {} of {} starts reached the best objective; the others ended at other local optima or did not converge.",
-                    k.id, o.starts_at_best, o.starts
+                    "\nCase {}: {} of {} starts reached the best objective; {}.",
+                    k.id,
+                    o.starts_at_best,
+                    o.starts,
+                    if o.start_ends.is_empty() {
+                        "the others ended at other local optima or did not converge"
+                    } else {
+                        "the table below gives where each ended"
+                    }
                 );
             }
         }
     }
+    start_ends_table(s, c);
     for k in c.iter() {
         if let Some(o) = &k.optimiser {
             if !o.at_bounds.is_empty() {
@@ -928,6 +936,43 @@ fn prices_section(r: &DesignResult) -> String {
         "\n## What the limits cost\n\nFirst-order prices from the optimiser's multipliers: how much the \
          objective would fall if a binding limit were relaxed (a maximum raised, a minimum lowered).\n\n{t}"
     )
+}
+
+/// Each multistart start's end (cases with several starts), against the
+/// best converged start: the evidence for one optimum or several.
+fn start_ends_table(s: &mut String, c: &[CaseResult]) {
+    let many: Vec<_> = c
+        .iter()
+        .filter_map(|k| k.optimiser.as_ref().map(|o| (k, o)))
+        .filter(|(_, o)| o.start_ends.len() > 1)
+        .collect();
+    if many.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\nHow each start ended (before the best one went on to its restarts and refinement rounds; \
+         objectives normalised, 1 = case 1; against the best converged start):\n"
+    );
+    let _ = writeln!(s, "| case | start | status | objective | against the best | max violation (scaled) | evaluations |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for (k, o) in many {
+        let best = StartEnd::best_objective(&o.start_ends);
+        for (i, e) in o.start_ends.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "| {} {} | {} | {} | {:.6e} | {} | {} | {} |",
+                k.id,
+                k.name,
+                i + 1,
+                e.status.describe(),
+                e.objective,
+                e.against(best),
+                crate::num::sci(e.max_violation),
+                e.evaluations
+            );
+        }
+    }
 }
 
 #[cfg(test)]
