@@ -417,7 +417,7 @@ fn finish(
     for c in &result.cases {
         if let Some(o) = c.optimiser.as_ref().filter(|o| o.starts > 1) {
             // The starts that did not reach the best, and where they ended.
-            let best = slewgear::design::StartEnd::best_objective(&o.start_ends);
+            let best = slewgear::design::StartEnd::kept_objective(&o.start_ends);
             let others: Vec<String> = o
                 .start_ends
                 .iter()

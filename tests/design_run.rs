@@ -273,11 +273,24 @@ fn concurrent_cases_and_starts_are_bit_identical_for_one_and_two_threads() {
 /// the best; a result file whose ends contradict it is refused.
 fn starts_are_accounted_for(r: &slewgear::design::DesignResult, out: &std::path::Path) {
     use slewgear::design::StartEnd;
+    // Cases 3 and 5 end at one of their starts; case 4's may be its
+    // second start from case 3's ratio (then its ends are not given).
     for c in r.cases.iter().filter(|c| c.optimiser.is_some()) {
         let o = c.optimiser.as_ref().unwrap();
-        assert_eq!(o.start_ends.len(), o.starts, "case {}", c.id);
-        let best = StartEnd::best_objective(&o.start_ends);
-        let reached = o.start_ends.iter().filter(|e| e.reached(best)).count();
+        if c.id != 4 || !o.start_ends.is_empty() {
+            assert_eq!(o.start_ends.len(), o.starts, "case {}", c.id);
+        }
+        if o.start_ends.is_empty() {
+            continue;
+        }
+        assert_eq!(
+            o.start_ends.iter().filter(|e| e.kept).count(),
+            1,
+            "case {}",
+            c.id
+        );
+        let kept = StartEnd::kept_objective(&o.start_ends);
+        let reached = o.start_ends.iter().filter(|e| e.reached(kept)).count();
         assert_eq!(reached, o.starts_at_best, "case {}", c.id);
         assert!(
             o.start_ends.iter().all(|e| e.evaluations > 0),
@@ -287,13 +300,13 @@ fn starts_are_accounted_for(r: &slewgear::design::DesignResult, out: &std::path:
     }
     let md = slewgear::report::design::report_markdown(r);
     assert!(md.contains("How each start ended"), "{md}");
-    assert!(md.contains("| 4 design | 3 |"), "{md}");
+    assert!(md.contains("| 3 circular_optimised | 3 |"), "{md}");
     std::fs::create_dir_all(out).unwrap();
     let mut v = serde_json::to_value(r).unwrap();
-    let good = out.join("result.json");
+    let good = out.join("copied_result.json");
     std::fs::write(&good, serde_json::to_string(&v).unwrap()).unwrap();
     slewgear::design::load_result(&good).unwrap_or_else(|e| panic!("{e}"));
-    let ends = v["cases"][3]["optimiser"]["start_ends"]
+    let ends = v["cases"][2]["optimiser"]["start_ends"]
         .as_array_mut()
         .unwrap();
     ends.pop();

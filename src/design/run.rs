@@ -186,20 +186,21 @@ pub struct StartEnd {
     #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub max_violation: f64,
     pub evaluations: usize,
+    /// The start the multistart kept (the best by status, then objective):
+    /// the one the others are measured against.
+    pub kept: bool,
 }
 
 impl StartEnd {
-    /// The lowest objective of the converged starts (∞ when none
-    /// converged).
-    pub fn best_objective(ends: &[StartEnd]) -> f64 {
+    /// The kept start's objective (NaN when none is marked kept).
+    pub fn kept_objective(ends: &[StartEnd]) -> f64 {
         ends.iter()
-            .filter(|e| e.status.is_converged())
-            .map(|e| e.objective)
-            .fold(f64::INFINITY, f64::min)
+            .find(|e| e.kept)
+            .map_or(f64::NAN, |e| e.objective)
     }
 
-    /// Whether this start reached `best` (converged, within 0.1 %: the
-    /// test of `starts_at_best`).
+    /// Whether this start reached `best`, the kept start's objective
+    /// (converged, within 0.1 %: the test of `starts_at_best`).
     pub fn reached(&self, best: f64) -> bool {
         self.status.is_converged()
             && (self.objective - best).abs() <= AT_BEST * best.abs().max(1e-12)
@@ -211,8 +212,8 @@ impl StartEnd {
         if !(best.is_finite() && self.objective.is_finite()) {
             return "—".to_string();
         }
-        if self.objective == best {
-            return "the best".to_string();
+        if self.kept {
+            return "kept".to_string();
         }
         let r = 100.0 * (self.objective - best) / best.abs().max(1e-300);
         if r.abs() < 1e-2 {
@@ -222,12 +223,13 @@ impl StartEnd {
         }
     }
 
-    fn of(r: &OptResult) -> Self {
+    fn of(r: &OptResult, kept: bool) -> Self {
         StartEnd {
             status: r.status,
             objective: r.f,
             max_violation: r.max_violation,
             evaluations: r.evaluations,
+            kept,
         }
     }
 }
@@ -600,9 +602,6 @@ struct Checkpoint {
     /// Per case key: how many multistart runs reached the best objective.
     #[serde(default)]
     agreement: BTreeMap<String, usize>,
-    /// Per case key with several starts: how each start ended.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    start_ends: BTreeMap<String, Vec<StartEnd>>,
     /// The optimisations under way (several when cases or starts run side
     /// by side), by key.
     in_progress: BTreeMap<String, SqpState>,
@@ -776,7 +775,6 @@ impl Checkpoint {
             problem_hash,
             completed: BTreeMap::new(),
             agreement: BTreeMap::new(),
-            start_ends: BTreeMap::new(),
             in_progress: BTreeMap::new(),
             iterations: 0,
             seconds: 0.0,
@@ -885,14 +883,6 @@ impl Checkpoint {
                 return Err(bad(format!(
                     "agreement ({key}): {a} starts at the best, of {} start(s)",
                     multistart.max(1)
-                )));
-            }
-        }
-        for (key, ends) in &self.start_ends {
-            if ends.len() != multistart {
-                return Err(bad(format!(
-                    "start_ends ({key}): {} starts' ends, of {multistart} start(s)",
-                    ends.len()
                 )));
             }
         }
@@ -1164,8 +1154,6 @@ fn optimise_case(
         let mut ck = run.ck();
         ck.completed.insert(key.to_string(), best.clone());
         ck.agreement.insert(key.to_string(), agree);
-        ck.start_ends
-            .insert(key.to_string(), all.iter().map(StartEnd::of).collect());
         run.save(&ck)?;
         return Ok(best);
     }
@@ -1630,10 +1618,25 @@ fn optimise_started(
 }
 
 fn agreement(run: &CaseRun<'_>, key: &str) -> Agreement {
+    let tol = run.feasibility_tolerance();
     let ck = run.ck();
+    // A multistart's starts are kept as `{key}_start{k}` (checkpointed,
+    // so a resumed run has them too); the one it kept is the best by
+    // `rank`, as when it ran.
+    let all: Vec<OptResult> = (0..)
+        .map_while(|k| ck.completed.get(&format!("{key}_start{k}")).cloned())
+        .collect();
+    let kept = best_index(&all, tol);
     Agreement {
         at_best: ck.agreement.get(key).copied().unwrap_or(1),
-        ends: ck.start_ends.get(key).cloned().unwrap_or_default(),
+        ends: if all.len() > 1 {
+            all.iter()
+                .enumerate()
+                .map(|(k, r)| StartEnd::of(r, k == kept))
+                .collect()
+        } else {
+            Vec::new()
+        },
     }
 }
 
@@ -2196,20 +2199,19 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
                     o.starts_at_best, o.starts
                 ));
             }
-            let converged = o
-                .start_ends
-                .iter()
-                .filter(|e| e.status.is_converged())
-                .count();
-            if !o.start_ends.is_empty()
-                && (o.start_ends.len() != o.starts || converged < o.starts_at_best)
-            {
-                return bad(format!(
-                    "cases[{i}].optimiser.start_ends: {} ends ({converged} converged) for {} starts, {} at the best",
-                    o.start_ends.len(),
-                    o.starts,
-                    o.starts_at_best
-                ));
+            if !o.start_ends.is_empty() {
+                let kept = StartEnd::kept_objective(&o.start_ends);
+                let reached = o.start_ends.iter().filter(|e| e.reached(kept)).count();
+                let marked = o.start_ends.iter().filter(|e| e.kept).count();
+                if o.start_ends.len() != o.starts || marked != 1 || reached != o.starts_at_best {
+                    return bad(format!(
+                        "cases[{i}].optimiser.start_ends: {} ends ({marked} kept, {reached} at the kept \
+                         one's objective) for {} starts, {} at the best",
+                        o.start_ends.len(),
+                        o.starts,
+                        o.starts_at_best
+                    ));
+                }
             }
             for (field, v) in [
                 ("lambda_g", &o.lambda_g),

@@ -952,12 +952,12 @@ fn start_ends_table(s: &mut String, c: &[CaseResult]) {
     let _ = writeln!(
         s,
         "\nHow each start ended (before the best one went on to its restarts and refinement rounds; \
-         objectives normalised, 1 = case 1; against the best converged start):\n"
+         objectives normalised, 1 = case 1; against the start kept, the best by status and then objective):\n"
     );
-    let _ = writeln!(s, "| case | start | status | objective | against the best | max violation (scaled) | evaluations |");
+    let _ = writeln!(s, "| case | start | status | objective | against the kept start | max violation (scaled) | evaluations |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for (k, o) in many {
-        let best = StartEnd::best_objective(&o.start_ends);
+        let best = StartEnd::kept_objective(&o.start_ends);
         for (i, e) in o.start_ends.iter().enumerate() {
             let _ = writeln!(
                 s,
