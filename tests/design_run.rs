@@ -317,5 +317,17 @@ fn starts_are_accounted_for(r: &slewgear::design::DesignResult, out: &std::path:
         .unwrap_err()
         .to_string();
     assert!(err.contains("start_ends"), "{err}");
+    // No start converged: none at the best, which a run can write and
+    // `report` must read back.
+    let mut v = serde_json::to_value(r).unwrap();
+    let o = &mut v["cases"][2]["optimiser"];
+    o["starts_at_best"] = serde_json::json!(0);
+    for e in o["start_ends"].as_array_mut().unwrap() {
+        e["status"] = serde_json::json!("stalled");
+    }
+    let none = out.join("none_at_best.json");
+    std::fs::write(&none, serde_json::to_string(&v).unwrap()).unwrap();
+    let read = slewgear::design::load_result(&none).unwrap_or_else(|e| panic!("{e}"));
+    slewgear::design::check_result(&read).unwrap_or_else(|e| panic!("{e}"));
     slewgear::design::check_result(r).unwrap_or_else(|e| panic!("{e}"));
 }

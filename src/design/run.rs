@@ -1617,6 +1617,31 @@ fn optimise_started(
     Ok((r, refine, agree))
 }
 
+/// Case 4's account with its second start (from case 3's ratio) as one
+/// start more: the first run's starts' ends (or its own result, for a
+/// single start) and the second's, the winner kept, and the starts at
+/// its objective counted among them all.
+fn with_second_start(first: &Agreement, r4a: &OptResult, r4b: &OptResult, won: bool) -> Agreement {
+    let mut ends: Vec<StartEnd> = if first.ends.is_empty() {
+        vec![StartEnd::of(r4a, !won)]
+    } else {
+        first
+            .ends
+            .iter()
+            .map(|e| StartEnd {
+                kept: e.kept && !won,
+                ..*e
+            })
+            .collect()
+    };
+    ends.push(StartEnd::of(r4b, won));
+    let kept = StartEnd::kept_objective(&ends);
+    Agreement {
+        at_best: ends.iter().filter(|e| e.reached(kept)).count(),
+        ends,
+    }
+}
+
 fn agreement(run: &CaseRun<'_>, key: &str) -> Agreement {
     let tol = run.feasibility_tolerance();
     let ck = run.ck();
@@ -1753,7 +1778,12 @@ fn summary(
         iterations: r.iterations,
         phase1_iterations: r.phase1_iterations,
         evaluations: r.evaluations,
-        starts,
+        // Case 4's second start counts as one more.
+        starts: if agreement.ends.is_empty() {
+            starts
+        } else {
+            agreement.ends.len()
+        },
         x: r.x.clone(),
         lambda_g: r.lambda_g.clone(),
         bound_multipliers: r.bound_multipliers.clone(),
@@ -1979,18 +2009,20 @@ pub fn run_design(
             gear.extend([c1, n0 * c1]);
         }
         let x4b = dp4b.with_gains_of(&gear, &r3.x, n3);
-        let (r4b, refine4b, agree4b) = optimise_verified(&run, "case4_warm", &mut dp4b, 1, &x4b)?;
+        let (r4b, refine4b, _) = optimise_verified(&run, "case4_warm", &mut dp4b, 1, &x4b)?;
         // The case's cost is both starts'.
         let (it, ev) = (
             r4a.iterations + r4b.iterations,
             r4a.evaluations + r4b.evaluations,
         );
-        let (mut r, refine, agree) = if rank(&r4b, tol) < rank(&r4a, tol) {
+        let won = rank(&r4b, tol) < rank(&r4a, tol);
+        let agree = with_second_start(&agree4a, &r4a, &r4b, won);
+        let (mut r, refine) = if won {
             dp4.extra_backoff = dp4b.extra_backoff.clone();
             dp4.set_form(dp4b.form);
-            (r4b, refine4b, agree4b)
+            (r4b, refine4b)
         } else {
-            (r4a.clone(), refine4a, agree4a.clone())
+            (r4a.clone(), refine4a)
         };
         (r.iterations, r.evaluations) = (it, ev);
         Ok((r, refine, agree))
@@ -2193,7 +2225,8 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
             }
         }
         if let Some(o) = &c.optimiser {
-            if !(o.starts >= 1 && (1..=o.starts).contains(&o.starts_at_best)) {
+            // None at the best where no start converged.
+            if !(o.starts >= 1 && o.starts_at_best <= o.starts) {
                 return bad(format!(
                     "cases[{i}].optimiser: {} of {} starts at the best",
                     o.starts_at_best, o.starts
@@ -2744,6 +2777,47 @@ mod tests {
         let mut r = OptResult::failed(x, 1, 0.0);
         (r.status, r.max_violation, r.iterations, r.f) = (Status::Converged, 0.0, 1, 0.0);
         r
+    }
+
+    fn ended(status: Status, f: f64) -> OptResult {
+        let mut r = OptResult::failed(vec![0.0], 7, 0.0);
+        (r.status, r.f, r.max_violation) = (status, f, 0.0);
+        r
+    }
+
+    /// Case 4's second start (from case 3's ratio) is one start more in
+    /// its account: kept when it won, the first run's pick otherwise, and
+    /// the starts at the kept one's objective counted among all of them.
+    #[test]
+    fn a_second_start_of_case_4_is_one_start_more() {
+        let first = Agreement {
+            at_best: 2,
+            ends: vec![
+                StartEnd::of(&ended(Status::Converged, 0.5), false),
+                StartEnd::of(&ended(Status::Converged, 0.4), true),
+                StartEnd::of(&ended(Status::Stalled, 0.3), false),
+                StartEnd::of(&ended(Status::Converged, 0.4002), false),
+            ],
+        };
+        let (r4a, r4b) = (
+            ended(Status::Converged, 0.4),
+            ended(Status::Converged, 0.35),
+        );
+        let won = with_second_start(&first, &r4a, &r4b, true);
+        assert_eq!(won.ends.len(), 5);
+        assert_eq!(won.ends.iter().filter(|e| e.kept).count(), 1);
+        assert!(won.ends[4].kept && won.at_best == 1);
+        let lost = with_second_start(&first, &r4a, &ended(Status::Converged, 0.4001), false);
+        assert!(lost.ends[1].kept && !lost.ends[4].kept);
+        assert_eq!(lost.at_best, 3);
+        // A single first start counts its own result.
+        let single = Agreement {
+            at_best: 1,
+            ends: Vec::new(),
+        };
+        let two = with_second_start(&single, &ended(Status::Stalled, 0.6), &r4b, true);
+        assert_eq!((two.ends.len(), two.at_best), (2, 1));
+        assert!(!two.ends[0].kept && two.ends[1].kept);
     }
 
     impl Refinable for Scripted {

@@ -951,8 +951,10 @@ fn start_ends_table(s: &mut String, c: &[CaseResult]) {
     }
     let _ = writeln!(
         s,
-        "\nHow each start ended (before the best one went on to its restarts and refinement rounds; \
-         objectives normalised, 1 = case 1; against the start kept, the best by status and then objective):\n"
+        "\nHow each start ended (before the kept one went on to its restarts and refinement rounds; \
+         a case 4 with one start more than the problem asks for also ran from case 3's ratio — its last \
+         start, after its own rounds — because its first optimum did not converge or did not beat case 3; objectives \
+         normalised, 1 = case 1; against the start kept, the best by status and then objective):\n"
     );
     let _ = writeln!(s, "| case | start | status | objective | against the kept start | max violation (scaled) | evaluations |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
