@@ -2225,8 +2225,11 @@ fn check_result_shape(r: &DesignResult, joints: usize, robust: bool) -> Result<(
             }
         }
         if let Some(o) = &c.optimiser {
-            // None at the best where no start converged.
-            if !(o.starts >= 1 && o.starts_at_best <= o.starts) {
+            // None at the best only where the starts' ends (checked
+            // below) say that none converged; a single start is its own
+            // best.
+            let least = usize::from(o.start_ends.is_empty());
+            if !(o.starts >= 1 && (least..=o.starts).contains(&o.starts_at_best)) {
                 return bad(format!(
                     "cases[{i}].optimiser: {} of {} starts at the best",
                     o.starts_at_best, o.starts
