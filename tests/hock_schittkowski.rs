@@ -2,7 +2,8 @@
 //! collection, with their published starting points and optima,
 //! finite-difference gradients: the development set below, a held-out set
 //! (`common::hs_more`), a third set added later still
-//! (`common::hs_third`) and a fourth from a probe (`common::hs_fourth`). Tolerance: f to 1e-6 relative (absolute where
+//! (`common::hs_third`), a fourth from a probe (`common::hs_fourth`) and a fifth
+//! from another (`common::hs_fifth`). Tolerance: f to 1e-6 relative (absolute where
 //! f* = 0) and violation ≤ 1e-6 on every regular problem.
 
 mod common;
@@ -12,6 +13,7 @@ use slewgear::opt::{
 };
 
 use common::hs::{is_honest, is_kkt_point, max_violation_of, none, Hs, Modified, INF};
+use common::hs_fifth::{fifth, F_AT_START};
 use common::hs_fourth::fourth;
 use common::hs_more::{held_out, LOCAL_SOLUTIONS};
 use common::hs_third::{third, DOCUMENTED_OTHER};
@@ -900,6 +902,151 @@ fn the_fourth_set_converges_to_its_optima_in_every_scaling() {
                 } else {
                     r.status == Status::Converged && f_ok(p, f) && is_kkt_point(&m, &r).is_ok()
                 };
+                if !ok {
+                    failures.push(format!(
+                        "{name} {} {what}: {:?}, f = {f} (f* = {}), {:?}, {:?}",
+                        p.name,
+                        r.status,
+                        p.fstar,
+                        is_kkt_point(&m, &r),
+                        is_honest(&m, &r)
+                    ));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// The fifth set's published points: f(x*) = f* to the digits x* is
+/// printed with (1e-5 relative, absolute where f* = 0), x* feasible to
+/// 2e-5 and inside its box (to 1e-9: HS116's x₁₀ = 0.0999999999985 is
+/// printed below its bound 0.1), and f(x0) where the book prints it.
+#[test]
+fn the_fifth_sets_published_points_hold_their_optima() {
+    for c in fifth() {
+        let p = &c.p;
+        let e0 = p.evaluate(&p.x0).unwrap();
+        assert_eq!((e0.g.len(), e0.h.len()), (p.mg, p.mh), "{}", p.name);
+        if let Some((_, f0)) = F_AT_START.iter().find(|(n, _)| *n == p.name) {
+            assert!(((e0.f - f0) / f0).abs() < 1e-5, "{} f(x0) {}", p.name, e0.f);
+        }
+        let Some(xs) = &c.xstar else { continue };
+        let e = p.evaluate(xs).unwrap();
+        let err = if p.fstar == 0.0 {
+            e.f.abs()
+        } else {
+            ((e.f - p.fstar) / p.fstar).abs()
+        };
+        let in_box = (0..p.n).all(|i| {
+            xs[i] >= p.lo[i] - 1e-9 * p.lo[i].abs().max(1.0)
+                && xs[i] <= p.hi[i] + 1e-9 * p.hi[i].abs().max(1.0)
+        });
+        assert!(
+            err < 1e-5 && max_violation_of(&e) < 2e-5 && in_box,
+            "{}: f(x*) {} violation {:e} in box {in_box}",
+            p.name,
+            e.f,
+            max_violation_of(&e)
+        );
+    }
+}
+
+/// Runs of the fifth set that do not end `converged` at f*, each checked
+/// by hand (session 34) and honest. HS054: the first step, which meets
+/// the equality row (violation 5 600 at the start), also carries x₅ onto
+/// the flat tail of −exp(−h/2), a stationary plateau (SQP), or leaves
+/// x₃ ≈ 4e6 and x₆ = 5e7 where their gradients per unit are below the
+/// KKT tolerance (GRG). HS059's start lies outside the box; both solvers
+/// reach PROB.FOR's documented second solution (f = −6.754566).
+/// HS097: SQP ends at a vertex whose reduced costs are all positive (f =
+/// 4.071246), a local minimum. HS105: the published x* is not
+/// stationary (∂f/∂x₈ = 0.015 there); the runs end 5e-6 below f* or at
+/// a bound-constrained point 2e-6 above. HS116 (13 variables, scales
+/// 1–1000): other local solutions, or the iteration limit. HS057 with
+/// the objective ×1e-6 (SQP): stalled at f* to 6e-11, its KKT residual
+/// at the round-off of forward differences.
+const FIFTH_OTHER: [(&str, &str, &str); 10] = [
+    ("sqp", "HS054", "*"),
+    ("grg", "HS054", "*"),
+    ("sqp", "HS059", "*"),
+    ("grg", "HS059", "*"),
+    ("sqp", "HS097", "*"),
+    ("sqp", "HS105", "*"),
+    ("grg", "HS105", "*"),
+    ("sqp", "HS116", "*"),
+    ("grg", "HS116", "*"),
+    ("sqp", "HS057", "×1e-6"),
+];
+
+/// The fifth set (a probe of session 34, never tuned on), both solvers:
+/// from the published start, with the objective ×1e-6 and ×1e6, `converged`
+/// at f* (1e-6 relative) at a KKT point, but for the runs `FIFTH_OTHER`
+/// lists; from the start moved by ±3 % and with f NaN in a ball around the
+/// first trial point, an honest status. Every run honest (`is_honest`:
+/// `converged` is a KKT point, `stalled` feasible), `evaluation_failed`
+/// only at a point where f is not finite, and a NaN f only with `stalled`
+/// and no KKT residual (GRG's phase 1, which does not use f, may end
+/// feasible inside the ball — HS068, HS069 — where its differences of f
+/// are 0: a residual of 0 was reported there).
+#[test]
+fn the_fifth_set_converges_or_says_why_not() {
+    let mut failures = Vec::new();
+    for (name, solve) in solvers() {
+        for c in fifth() {
+            let p = &c.p;
+            let moved: Vec<f64> =
+                p.x0.iter()
+                    .enumerate()
+                    .map(|(i, v)| {
+                        let u = ((i as u64 * 2654435761 + 7) % 1000) as f64 / 1000.0 - 0.5;
+                        let w = if *v != 0.0 { v.abs() } else { 0.1 };
+                        (v + 0.06 * u * w).clamp(p.lo[i], p.hi[i])
+                    })
+                    .collect();
+            let log = Logged(p, Default::default());
+            let r0 = solve(&log, &p.x0);
+            let pts = log.1.into_inner().unwrap();
+            let x0c: Vec<f64> = (0..p.n).map(|i| p.x0[i].clamp(p.lo[i], p.hi[i])).collect();
+            let dist = |a: &[f64], b: &[f64]| {
+                a.iter()
+                    .zip(b)
+                    .map(|(u, v)| (u - v) * (u - v))
+                    .sum::<f64>()
+                    .sqrt()
+            };
+            let ball = pts
+                .iter()
+                .find(|x| dist(x, &x0c) > 1e-3)
+                .map(|t| (t.clone(), 0.25 * dist(t, &x0c)))
+                .filter(|(t, r)| dist(&r0.x, t) > *r);
+            let mut runs = vec![
+                ("start", 1.0, &p.x0, None),
+                ("×1e-6", 1e-6, &p.x0, None),
+                ("×1e6", 1e6, &p.x0, None),
+                ("moved", 1.0, &moved, None),
+            ];
+            if ball.is_some() {
+                runs.push(("nan", 1.0, &p.x0, ball));
+            }
+            for (what, k, x0, nan_ball) in runs {
+                let m = Modified { p, k, nan_ball };
+                let r = solve(&m, x0);
+                let f = r.f / k;
+                let other = FIFTH_OTHER
+                    .iter()
+                    .any(|(s, n, w)| *s == name && *n == p.name && (*w == "*" || *w == what));
+                let at_optimum =
+                    r.status == Status::Converged && f_ok(p, f) && is_kkt_point(&m, &r).is_ok();
+                let failed_honestly = r.status != Status::EvaluationFailed
+                    || m.evaluate(&r.x).map_or(true, |e| !e.f.is_finite());
+                let nan_only_stalled = r.f.is_finite()
+                    || (!r.kkt_residual.is_finite()
+                        && matches!(r.status, Status::Stalled | Status::EvaluationFailed));
+                let ok = is_honest(&m, &r).is_ok()
+                    && failed_honestly
+                    && nan_only_stalled
+                    && (other || matches!(what, "moved" | "nan") || at_optimum);
                 if !ok {
                     failures.push(format!(
                         "{name} {} {what}: {:?}, f = {f} (f* = {}), {:?}, {:?}",

@@ -688,6 +688,13 @@ impl<'s, 'p, P: NlpProblem + ?Sized> Walk<'s, 'p, P> {
         if self.s.phase == 2 && is_unbounded(self.s.e.f, max_violation(&self.s.e), tol, x, lo, hi) {
             return self.stop(observers, Status::Unbounded);
         }
+        if self.s.phase == 2 && !self.s.e.f.is_finite() {
+            // Phase 1, which does not use f, ended feasible where f is not
+            // finite (its differences of f are 0 there): no KKT test can
+            // pass, and none is reported.
+            self.s.kkt = f64::NAN;
+            return self.stop(observers, Status::Stalled);
+        }
         let red = match self.reduce(&b) {
             Ok(red) => red,
             Err(st) => return Next::Stop(st),

@@ -104,7 +104,9 @@ pub enum Status {
     /// The iteration limit was reached.
     MaxIterations,
     /// No acceptable step along the search direction (a kink or noise);
-    /// the point is feasible and the best found.
+    /// the point is feasible and the best found. (GRG's phase 1 does not
+    /// use f and may end feasible where f is not finite: phase 2 then
+    /// stalls at once, with f and the KKT residual NaN.)
     Stalled,
     /// No acceptable step, and the point violates the constraints.
     StalledInfeasible,

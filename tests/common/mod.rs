@@ -3,6 +3,7 @@
 
 pub mod fuzz;
 pub mod hs;
+pub mod hs_fifth;
 pub mod hs_fourth;
 pub mod hs_more;
 pub mod hs_third;

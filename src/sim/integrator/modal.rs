@@ -173,7 +173,14 @@ impl<const M: usize> Modal<M> {
     /// The block matrix times x.
     #[inline]
     pub fn apply(&self, b: &Blocks<M>, x: &SVector<f64, M>) -> SVector<f64, M> {
-        SVector::from_fn(|i, _| b.c[i] * x[i] + b.s[i] * x[self.partner[i]])
+        // The partners gathered first, then two whole-vector products: the
+        // same c·x + s·x_partner per row as a row-by-row form, in a shape
+        // the compiler vectorises (this is the integrator's inner loop).
+        let mut xp = *x;
+        for (v, &j) in xp.iter_mut().zip(&self.partner) {
+            *v = x[j];
+        }
+        b.c.component_mul(x) + b.s.component_mul(&xp)
     }
 }
 
