@@ -1,6 +1,7 @@
 //! Deterministic multistart: starting points from a Halton sequence in the
 //! bounds (plus the user's start first), runs in parallel, best kept by
-//! (status converged/feasible, f, index) — the same for any thread count.
+//! (status converged/feasible, f — the violation where none is feasible —,
+//! index): the same for any thread count.
 
 use super::{Minimizer, NlpProblem, OptResult, Status};
 use rayon::prelude::*;
@@ -44,21 +45,24 @@ pub fn starting_points(x0: &[f64], lo: &[f64], hi: &[f64], count: usize) -> Vec<
 /// when ranking.
 const FEASIBLE: f64 = 1e-6;
 
-/// (class, f): 0 converged (or unbounded) and feasible within `tol`, 1
-/// feasible, 2 neither. An unbounded start outranks every converged one
-/// by its f: the problem has no minimum, and the local one another start
-/// found must not be reported as the best.
+/// (class, key): 0 converged (or unbounded) and feasible within `tol`,
+/// 1 feasible, 2 neither; the key is f in classes 0 and 1 and the
+/// violation in class 2 — of results that are all infeasible the least
+/// infeasible is the best, whatever its f (a lower f bought with a larger
+/// violation is no better answer). An unbounded start outranks every
+/// converged one by its f: the problem has no minimum, and the local one
+/// another start found must not be reported as the best.
 pub fn rank(r: &OptResult, tol: f64) -> (u8, f64) {
     let feasible = r.is_feasible(tol) && r.status != Status::EvaluationFailed;
     let ended = r.status.is_converged() || r.status == Status::Unbounded;
-    let class = if ended && feasible {
-        0
+    let (class, key) = if ended && feasible {
+        (0, r.f)
     } else if feasible {
-        1
+        (1, r.f)
     } else {
-        2
+        (2, r.max_violation)
     };
-    (class, if r.f.is_finite() { r.f } else { f64::INFINITY })
+    (class, if key.is_finite() { key } else { f64::INFINITY })
 }
 
 /// The index of the best result by [`rank`], ties to the earliest — the
@@ -107,5 +111,21 @@ mod tests {
             ended(Status::Stalled, -5.0),
         ];
         assert_eq!(best_index(&runs, 1e-6), 1);
+    }
+
+    /// Of starts that all end infeasible, the least infeasible is kept,
+    /// not the one of lowest f (found on an input-shaped case whose second
+    /// start reached f 76× lower at 13× the violation).
+    #[test]
+    fn of_infeasible_ends_the_least_infeasible_is_best() {
+        let mut a = ended(Status::Infeasible, 15.9);
+        a.max_violation = 0.068;
+        let mut b = ended(Status::Infeasible, 0.21);
+        b.max_violation = 0.86;
+        assert_eq!(best_index(&[b.clone(), a.clone()], 1e-6), 1);
+        assert!(rank(&a, 1e-6) < rank(&b, 1e-6));
+        // Feasible ones still rank by f, above every infeasible one.
+        let c = ended(Status::Stalled, 20.0);
+        assert_eq!(best_index(&[a, b, c], 1e-6), 2);
     }
 }
