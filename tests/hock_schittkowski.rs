@@ -953,36 +953,80 @@ fn the_fifth_sets_published_points_hold_their_optima() {
 }
 
 /// Runs of the fifth set that do not end `converged` at f*, each checked
-/// by hand (session 34) and honest. HS054: the first step, which meets
-/// the equality row (violation 5 600 at the start), also carries x₅ onto
-/// the flat tail of −exp(−h/2), a stationary plateau (SQP), or leaves
-/// x₃ ≈ 4e6 and x₆ = 5e7 where their gradients per unit are below the
-/// KKT tolerance (GRG). HS059's start lies outside the box; both solvers
-/// reach PROB.FOR's documented second solution (f = −6.754566).
-/// HS097: SQP ends at a vertex whose reduced costs are all positive (f =
-/// 4.071246), a local minimum. HS105: the published x* is not
-/// stationary (∂f/∂x₈ = 0.015 there); the runs end 5e-6 below f* or at
-/// a bound-constrained point 2e-6 above. HS116 (13 variables, scales
-/// 1–1000): other local solutions, or the iteration limit. HS057 with
-/// the objective ×1e-6 (SQP): stalled at f* to 6e-11, its KKT residual
-/// at the round-off of forward differences.
-const FIFTH_OTHER: [(&str, &str, &str); 10] = [
-    ("sqp", "HS054", "*"),
-    ("grg", "HS054", "*"),
-    ("sqp", "HS059", "*"),
-    ("grg", "HS059", "*"),
-    ("sqp", "HS097", "*"),
-    ("sqp", "HS105", "*"),
-    ("grg", "HS105", "*"),
-    ("sqp", "HS116", "*"),
-    ("grg", "HS116", "*"),
-    ("sqp", "HS057", "×1e-6"),
+/// by hand (session 34), with the status and f each ends at (f to `rel`
+/// relative, or absolute where the pinned f is 0; NaN: any f). HS054: the
+/// first step, which meets the equality row (violation 5 600 at the
+/// start), also carries x₅ onto the flat tail of −exp(−h/2), a stationary
+/// plateau at f = 0 (SQP), or leaves x₃ ≈ 4e6 and x₆ = 5e7 where their
+/// gradients per unit are below the KKT tolerance (GRG, f = −0.867409).
+/// HS059's start lies outside the box; both solvers reach PROB.FOR's
+/// documented second solution (f = −6.754566). HS097: SQP ends at a
+/// vertex whose reduced costs are all positive (f = 4.071246), a local
+/// minimum. HS105: the published x* is not stationary (∂f/∂x₈ = 0.015
+/// there); the runs end 5e-6 below f* or at a bound-constrained point 2e-6
+/// above. HS116 (13 variables, scales 1–1000): another local solution
+/// (SQP, 2.7e-5 above f*), or the iteration limit. HS057 with the
+/// objective ×1e-6 (SQP): stalled at f* to 6e-11, its KKT residual at the
+/// round-off of forward differences.
+#[allow(clippy::type_complexity)] // a table: solver, problem, run, status, f, rel
+const FIFTH_OTHER: [(&str, &str, &str, Status, f64, f64); 16] = [
+    ("sqp", "HS054", "*", Status::Converged, 0.0, 1e-9),
+    (
+        "grg",
+        "HS054",
+        "start",
+        Status::MaxIterations,
+        -0.867409,
+        1e-5,
+    ),
+    ("grg", "HS054", "×1e-6", Status::Converged, -0.867409, 1e-5),
+    ("grg", "HS054", "×1e6", Status::Converged, -0.867409, 1e-5),
+    ("sqp", "HS059", "*", Status::Converged, -6.754566019, 1e-8),
+    ("grg", "HS059", "*", Status::Converged, -6.754566019, 1e-8),
+    ("sqp", "HS097", "*", Status::Converged, 4.071246357, 1e-8),
+    ("sqp", "HS105", "*", Status::Converged, 1138.416240, 1e-5),
+    ("grg", "HS105", "*", Status::Converged, 1138.416240, 1e-5),
+    ("sqp", "HS116", "start", Status::Converged, 97.591035, 1e-6),
+    (
+        "sqp",
+        "HS116",
+        "×1e-6",
+        Status::MaxIterations,
+        f64::NAN,
+        0.0,
+    ),
+    ("sqp", "HS116", "×1e6", Status::MaxIterations, f64::NAN, 0.0),
+    (
+        "grg",
+        "HS116",
+        "start",
+        Status::MaxIterations,
+        f64::NAN,
+        0.0,
+    ),
+    (
+        "grg",
+        "HS116",
+        "×1e-6",
+        Status::MaxIterations,
+        f64::NAN,
+        0.0,
+    ),
+    ("grg", "HS116", "×1e6", Status::MaxIterations, f64::NAN, 0.0),
+    (
+        "sqp",
+        "HS057",
+        "×1e-6",
+        Status::Stalled,
+        0.028459669721,
+        1e-9,
+    ),
 ];
 
 /// The fifth set (a probe of session 34, never tuned on), both solvers:
 /// from the published start, with the objective ×1e-6 and ×1e6, `converged`
 /// at f* (1e-6 relative) at a KKT point, but for the runs `FIFTH_OTHER`
-/// lists; from the start moved by ±3 % and with f NaN in a ball around the
+/// lists, which end with the status and f it pins; from the start moved by ±3 % and with f NaN in a ball around the
 /// first trial point, an honest status. Every run honest (`is_honest`:
 /// `converged` is a KKT point, `stalled` feasible), `evaluation_failed`
 /// only at a point where f is not finite, and a NaN f only with `stalled`
@@ -1033,9 +1077,23 @@ fn the_fifth_set_converges_or_says_why_not() {
                 let m = Modified { p, k, nan_ball };
                 let r = solve(&m, x0);
                 let f = r.f / k;
-                let other = FIFTH_OTHER
-                    .iter()
-                    .any(|(s, n, w)| *s == name && *n == p.name && (*w == "*" || *w == what));
+                // (The exemptions are of the published start and its
+                // scalings; a moved or NaN-ball run is held to honesty.)
+                let published = !matches!(what, "moved" | "nan");
+                let other = FIFTH_OTHER.iter().find(|(s, n, w, ..)| {
+                    published && *s == name && *n == p.name && (*w == "*" || *w == what)
+                });
+                // An exempted run ends as pinned: its status, and f where
+                // one is given.
+                let as_pinned = other.is_none_or(|(.., st, fp, rel)| {
+                    r.status == *st
+                        && (fp.is_nan()
+                            || if *fp == 0.0 {
+                                f.abs() <= *rel
+                            } else {
+                                ((f - fp) / fp).abs() <= *rel
+                            })
+                });
                 let at_optimum =
                     r.status == Status::Converged && f_ok(p, f) && is_kkt_point(&m, &r).is_ok();
                 let failed_honestly = r.status != Status::EvaluationFailed
@@ -1046,7 +1104,8 @@ fn the_fifth_set_converges_or_says_why_not() {
                 let ok = is_honest(&m, &r).is_ok()
                     && failed_honestly
                     && nan_only_stalled
-                    && (other || matches!(what, "moved" | "nan") || at_optimum);
+                    && as_pinned
+                    && (other.is_some() || matches!(what, "moved" | "nan") || at_optimum);
                 if !ok {
                     failures.push(format!(
                         "{name} {} {what}: {:?}, f = {f} (f* = {}), {:?}, {:?}",

@@ -186,8 +186,9 @@ pub struct StartEnd {
     #[serde(deserialize_with = "crate::num::f64_or_nan")]
     pub max_violation: f64,
     pub evaluations: usize,
-    /// The start the multistart kept (the best by status, then objective):
-    /// the one the others are measured against.
+    /// The start the multistart kept (the best by status, then objective,
+    /// or violation where none is feasible; see `rank`): the one the others
+    /// are measured against.
     pub kept: bool,
 }
 
@@ -1251,7 +1252,7 @@ const RESTARTS: usize = 2;
 
 /// [`optimise_case`], restarted from its own end point while it ends
 /// `stalled` or `stalled_infeasible` (no acceptable step) and the restart
-/// ranks better (converged and feasible first, then the objective): a fresh start resets the
+/// ranks better (`rank`: converged and feasible first, then the objective): a fresh start resets the
 /// quasi-Newton matrix and the trust region and freezes a new step
 /// sequence there, which is what a stall near an optimum usually lacks.
 /// Each restart is its own checkpointed key (`key_restartK`); the cost is
@@ -1603,7 +1604,7 @@ fn optimise_started(
         (true, false) => true,
         (false, true) => false,
         (true, true) => cold.0.f < warm_run.0.f,
-        (false, false) => rank(&cold.0, tol) < rank(&warm_run.0, tol),
+        (false, false) => rank_across(&cold.0, tol) < rank_across(&warm_run.0, tol),
     };
     let (mut r, refine, agree) = if cold_better {
         cold
@@ -1621,6 +1622,16 @@ fn optimise_started(
 /// start more: the first run's starts' ends (or its own result, for a
 /// single start) and the second's, the winner kept, and the starts at
 /// its objective counted among them all.
+/// [`rank`] for two runs on different back-offs (a refinement's warm and
+/// cold rounds, case 4's two starts), whose violations include different
+/// margins and so do not compare: infeasible ones are ordered by f.
+fn rank_across(r: &OptResult, tol: f64) -> (u8, f64) {
+    match rank(r, tol) {
+        (2, _) => (2, if r.f.is_finite() { r.f } else { f64::INFINITY }),
+        other => other,
+    }
+}
+
 fn with_second_start(first: &Agreement, r4a: &OptResult, r4b: &OptResult, won: bool) -> Agreement {
     let mut ends: Vec<StartEnd> = if first.ends.is_empty() {
         vec![StartEnd::of(r4a, !won)]
@@ -2015,7 +2026,7 @@ pub fn run_design(
             r4a.iterations + r4b.iterations,
             r4a.evaluations + r4b.evaluations,
         );
-        let won = rank(&r4b, tol) < rank(&r4a, tol);
+        let won = rank_across(&r4b, tol) < rank_across(&r4a, tol);
         let agree = with_second_start(&agree4a, &r4a, &r4b, won);
         let (mut r, refine) = if won {
             dp4.extra_backoff = dp4b.extra_backoff.clone();

@@ -532,8 +532,9 @@ impl OptResult {
     /// Checks what a result read back claims against its own numbers and
     /// the tolerances it was run with: `converged` only within them, the
     /// violation the one its g and h give, multipliers finite (λ of an
-    /// inequality never negative), an objective unless the start failed,
-    /// and at least one evaluation per iteration. The error names the field.
+    /// inequality never negative), an objective unless the start failed
+    /// (or GRG stalled where f is not finite, its residual NaN), and at
+    /// least one evaluation per iteration. The error names the field.
     ///
     /// `kkt_tolerance` is the one the run was judged with: the settings'
     /// where the problem declares its objective scale (every design run),
@@ -624,7 +625,10 @@ impl OptResult {
                 show(self.lambda_g[i])
             ));
         }
-        if self.status != Status::EvaluationFailed && !self.f.is_finite() {
+        // (GRG's phase 2 stalls at once, f and the residual NaN, where
+        // phase 1 ended feasible at a point without a finite f.)
+        let nan_stall = self.status == Status::Stalled && self.kkt_residual.is_nan();
+        if self.status != Status::EvaluationFailed && !nan_stall && !self.f.is_finite() {
             return Err(format!("f = {} is not finite", show(self.f)));
         }
         counts_within(&[
