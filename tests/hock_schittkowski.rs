@@ -531,36 +531,17 @@ impl NlpProblem for Logged<'_> {
 
 #[test]
 fn a_nan_region_at_the_first_trial_point_is_survived_honestly() {
-    // The first trial point is the first evaluated point farther than 1e-3
-    // from the start (the others are differences and the noise estimate);
-    // f is NaN within a quarter of the first step around it, a region that
-    // does not contain the optimum.
+    // f is NaN in a ball around the first trial point that does not
+    // contain the run's end (`nan_ball`).
     for (name, solve) in solvers() {
         for p in all_problems() {
-            let log = Logged(&p, Default::default());
-            solve(&log, &p.x0);
-            let pts = log.1.into_inner().unwrap();
-            let dist = |a: &[f64], b: &[f64]| {
-                a.iter()
-                    .zip(b)
-                    .map(|(u, v)| (u - v) * (u - v))
-                    .sum::<f64>()
-                    .sqrt()
-            };
-            // The start as the solvers see it: projected into the bounds.
-            let x0: Vec<f64> = (0..p.n).map(|i| p.x0[i].clamp(p.lo[i], p.hi[i])).collect();
-            let Some(trial) = pts.iter().find(|x| dist(x, &x0) > 1e-3) else {
+            let Some(ball) = nan_ball(&p, &solve) else {
                 continue;
             };
-            let r0 = solve(&p, &p.x0);
-            let radius = 0.25 * dist(trial, &x0);
-            if dist(&r0.x, trial) <= radius {
-                continue;
-            }
             let m = Modified {
                 p: &p,
                 k: 1.0,
-                nan_ball: Some((trial.clone(), radius)),
+                nan_ball: Some(ball),
             };
             let r = solve(&m, &p.x0);
             assert_ne!(r.status, Status::EvaluationFailed, "{name} {}", p.name);
@@ -874,15 +855,7 @@ fn the_fourth_set_converges_to_its_optima_in_every_scaling() {
     for (name, solve) in solvers() {
         for c in fourth() {
             let p = &c.p;
-            let moved: Vec<f64> =
-                p.x0.iter()
-                    .enumerate()
-                    .map(|(i, v)| {
-                        let u = ((i as u64 * 2654435761 + 7) % 1000) as f64 / 1000.0 - 0.5;
-                        let w = if *v != 0.0 { v.abs() } else { 0.1 };
-                        (v + 0.06 * u * w).clamp(p.lo[i], p.hi[i])
-                    })
-                    .collect();
+            let moved = moved_start(p);
             for (what, k, x0) in [
                 ("start", 1.0, &p.x0),
                 ("×1e-6", 1e-6, &p.x0),
@@ -903,14 +876,7 @@ fn the_fourth_set_converges_to_its_optima_in_every_scaling() {
                     r.status == Status::Converged && f_ok(p, f) && is_kkt_point(&m, &r).is_ok()
                 };
                 if !ok {
-                    failures.push(format!(
-                        "{name} {} {what}: {:?}, f = {f} (f* = {}), {:?}, {:?}",
-                        p.name,
-                        r.status,
-                        p.fstar,
-                        is_kkt_point(&m, &r),
-                        is_honest(&m, &r)
-                    ));
+                    failures.push(failure(name, what, &m, &r));
                 }
             }
         }
@@ -1039,31 +1005,8 @@ fn the_fifth_set_converges_or_says_why_not() {
     for (name, solve) in solvers() {
         for c in fifth() {
             let p = &c.p;
-            let moved: Vec<f64> =
-                p.x0.iter()
-                    .enumerate()
-                    .map(|(i, v)| {
-                        let u = ((i as u64 * 2654435761 + 7) % 1000) as f64 / 1000.0 - 0.5;
-                        let w = if *v != 0.0 { v.abs() } else { 0.1 };
-                        (v + 0.06 * u * w).clamp(p.lo[i], p.hi[i])
-                    })
-                    .collect();
-            let log = Logged(p, Default::default());
-            let r0 = solve(&log, &p.x0);
-            let pts = log.1.into_inner().unwrap();
-            let x0c: Vec<f64> = (0..p.n).map(|i| p.x0[i].clamp(p.lo[i], p.hi[i])).collect();
-            let dist = |a: &[f64], b: &[f64]| {
-                a.iter()
-                    .zip(b)
-                    .map(|(u, v)| (u - v) * (u - v))
-                    .sum::<f64>()
-                    .sqrt()
-            };
-            let ball = pts
-                .iter()
-                .find(|x| dist(x, &x0c) > 1e-3)
-                .map(|t| (t.clone(), 0.25 * dist(t, &x0c)))
-                .filter(|(t, r)| dist(&r0.x, t) > *r);
+            let moved = moved_start(p);
+            let ball = nan_ball(p, &solve);
             let mut runs = vec![
                 ("start", 1.0, &p.x0, None),
                 ("×1e-6", 1e-6, &p.x0, None),
@@ -1107,17 +1050,61 @@ fn the_fifth_set_converges_or_says_why_not() {
                     && as_pinned
                     && (other.is_some() || matches!(what, "moved" | "nan") || at_optimum);
                 if !ok {
-                    failures.push(format!(
-                        "{name} {} {what}: {:?}, f = {f} (f* = {}), {:?}, {:?}",
-                        p.name,
-                        r.status,
-                        p.fstar,
-                        is_kkt_point(&m, &r),
-                        is_honest(&m, &r)
-                    ));
+                    failures.push(failure(name, what, &m, &r));
                 }
             }
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// The start moved by up to ±3 % of each coordinate (0.1 where it is 0)
+/// in a fixed pattern, inside the bounds: the fourth and fifth sets'
+/// perturbed start.
+fn moved_start(p: &Hs) -> Vec<f64> {
+    p.x0.iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let u = ((i as u64 * 2654435761 + 7) % 1000) as f64 / 1000.0 - 0.5;
+            let w = if *v != 0.0 { v.abs() } else { 0.1 };
+            (v + 0.06 * u * w).clamp(p.lo[i], p.hi[i])
+        })
+        .collect()
+}
+
+/// A failed run of a set's test: solver, problem, run, status, f against
+/// f*, and the KKT and honesty checks.
+fn failure(solver: &str, what: &str, m: &Modified<'_>, r: &OptResult) -> String {
+    format!(
+        "{solver} {} {what}: {:?}, f = {} (f* = {}), {:?}, {:?}",
+        m.p.name,
+        r.status,
+        r.f / m.k,
+        m.p.fstar,
+        is_kkt_point(m, r),
+        is_honest(m, r)
+    )
+}
+
+/// The NaN ball of a problem for a solver: f is NaN within a quarter of
+/// the first step around the first trial point (the first evaluated point
+/// farther than 1e-3 from the start as the solver sees it, projected into
+/// the bounds; the points before it are differences and the noise
+/// estimate) — `None` where there is no trial point or the run ends in
+/// that ball (it would contain the optimum).
+fn nan_ball(p: &Hs, solve: &Solve) -> Option<(Vec<f64>, f64)> {
+    let log = Logged(p, Default::default());
+    let r0 = solve(&log, &p.x0);
+    let pts = log.1.into_inner().unwrap();
+    let dist = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(u, v)| (u - v) * (u - v))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let x0: Vec<f64> = (0..p.n).map(|i| p.x0[i].clamp(p.lo[i], p.hi[i])).collect();
+    let trial = pts.iter().find(|x| dist(x, &x0) > 1e-3)?;
+    let radius = 0.25 * dist(trial, &x0);
+    (dist(&r0.x, trial) > radius).then(|| (trial.clone(), radius))
 }

@@ -84,8 +84,8 @@ fn g117(x: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-// ---------- HS095 ----------
-fn g09x(x: &[f64], b: [f64; 4]) -> Vec<f64> {
+// ---------- HS095 (HS097 takes other right-hand sides b) ----------
+pub fn g09x(x: &[f64], b: [f64; 4]) -> Vec<f64> {
     vec![
         -(17.1 * x[0] + 38.2 * x[1] + 204.2 * x[2] + 212.3 * x[3] + 623.4 * x[4] + 1495.5 * x[5]
             - 169.0 * x[0] * x[2]
@@ -125,15 +125,15 @@ fn qs99(x: &[f64]) -> (f64, f64, f64) {
     (q, s, r)
 }
 
-// ---------- HS101 ----------
-fn f101(x: &[f64]) -> f64 {
-    10.0 * x[0] * x[3].powi(2) * x[6].powf(-0.25) / (x[1] * x[5].powi(3))
+// ---------- HS101 (HS102 / HS103 take another exponent a of x₇) ----------
+pub fn f10x(x: &[f64], a: f64) -> f64 {
+    10.0 * x[0] * x[3].powi(2) * x[6].powf(a) / (x[1] * x[5].powi(3))
         + 15.0 * x[2] * x[3] / (x[0] * x[1].powi(2) * x[4] * x[6].sqrt())
         + 20.0 * x[1] * x[5] / (x[0].powi(2) * x[3] * x[4].powi(2))
         + 25.0 * x[0].powi(2) * x[1].powi(2) * x[4].sqrt() * x[6] / (x[2] * x[5].powi(2))
 }
-fn g101(x: &[f64]) -> Vec<f64> {
-    let f = f101(x);
+pub fn g10x(x: &[f64], a: f64) -> Vec<f64> {
+    let f = f10x(x, a);
     vec![
         -(1.0
             - 0.5 * x[0].sqrt() * x[6] / (x[2] * x[5].powi(2))
@@ -466,8 +466,8 @@ pub fn fourth() -> Vec<Case> {
             p: Hs {
                 name: "HS101",
                 n: 7,
-                f: f101,
-                g: g101,
+                f: |x| f10x(x, -0.25),
+                g: |x| g10x(x, -0.25),
                 mg: 6,
                 h: none,
                 mh: 0,

@@ -162,15 +162,7 @@ pub fn held_out() -> Vec<Hs> {
             name: "HS023",
             n: 2,
             f: |x| x[0] * x[0] + x[1] * x[1],
-            g: |x| {
-                vec![
-                    -(x[0] + x[1] - 1.0),
-                    -(x[0] * x[0] + x[1] * x[1] - 1.0),
-                    -(9.0 * x[0] * x[0] + x[1] * x[1] - 9.0),
-                    -(x[0] * x[0] - x[1]),
-                    -(x[1] * x[1] - x[0]),
-                ]
-            },
+            g: hs023_rows,
             mg: 5,
             h: none,
             mh: 0,
@@ -486,5 +478,16 @@ pub fn held_out() -> Vec<Hs> {
                 .collect(),
             fstar: 664.82045,
         },
+    ]
+}
+
+/// HS023's five inequality rows (TP225 has the same without bounds).
+pub fn hs023_rows(x: &[f64]) -> Vec<f64> {
+    vec![
+        -(x[0] + x[1] - 1.0),
+        -(x[0] * x[0] + x[1] * x[1] - 1.0),
+        -(9.0 * x[0] * x[0] + x[1] * x[1] - 9.0),
+        -(x[0] * x[0] - x[1]),
+        -(x[1] * x[1] - x[0]),
     ]
 }
